@@ -1,0 +1,5 @@
+import sys
+
+from lambda_exu.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of ``lambda-exu``; see :mod:`lambda_exu.cli`."""
