@@ -1,0 +1,699 @@
+"""Scenario and study configuration: one tree of frozen dataclasses, read from TOML.
+
+A **scenario configuration** (:class:`ScenarioConfig`) fully defines one run: the scenario's
+name and options, the controller's name and options, the robot as overrides of the default
+parameter tree (:mod:`fem_data.parameters`), the plant's options (e.g. the step size) and a
+seed. A run is a pure function of it; its :meth:`~ScenarioConfig.config_hash` (sha256 of the
+canonical JSON) identifies the run in result files and on resume.
+
+A **study** (:class:`StudyConfig`) is one or more base scenario configurations, parameter
+variations over dotted paths and a seed. :meth:`StudyConfig.expand` gives the runs, the
+cartesian product ``bases x grid x zip groups x replicates``, each with its own derived seed.
+
+Dotted paths address a scenario configuration:
+
+=================================  ==========================================================
+``scenario``                       the scenario's name (``"line-fast"``)
+``scenario.<key>[.<key>...]``      a scenario option (alias of ``scenario_options.<key>``)
+``controller``                     the controller's name (``"rigid"``, ``"flexible"``)
+``controller.<key>[...]``          a controller option (alias of ``controller_options.<key>``)
+``robot.<path>``                   a robot parameter, e.g. ``robot.long_link.section.material.E``
+``plant.<key>``                    a plant option, e.g. ``plant.step_size`` (s)
+``seed``                           the configuration's seed (a study replaces it by a derived one)
+=================================  ==========================================================
+
+A study file (TOML)::
+
+    name = "speed"                # default: the file's stem
+    description = "NRMSE and oscillation vs line duration"
+    seed = 2024                   # the study seed; each run gets a seed derived from it
+    replicates = 1                # independent repetitions (different seeds) of every point
+
+    [base]                        # or several [[base]] tables
+    scenario = "line-fast"
+    controller = "flexible"
+    [base.scenario_options]
+    duration = 1.0
+    [base.robot.end_effector]
+    mass = 0.25
+    [base.plant]
+    step_size = 1e-4
+
+    [grid]                        # cartesian product of these lists
+    controller = ["rigid", "flexible"]
+    "scenario.duration" = [0.3, 1.0, 3.0]
+
+    [[zip]]                       # lists varied together (equal lengths); several groups allowed
+    "robot.long_link.section.thickness" = [1.2e-3, 1.5e-3, 1.8e-3]
+    "robot.short_link.section.thickness" = [1.2e-3, 1.5e-3, 1.8e-3]
+
+Every value is validated on construction (robot overrides through
+:func:`fem_data.parameters.load_robot`, so a bad ``E`` in a grid fails at load time, not
+half-way through the study); errors are :class:`~fem_data.errors.ParameterError` naming the
+dotted parameter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fem_data.errors import ParameterError
+from fem_data.parameters import default_robot, load_robot, robot_to_dict
+
+__all__ = [
+    "FrozenDict",
+    "freeze",
+    "thaw",
+    "canonical_json",
+    "ScenarioConfig",
+    "StudyConfig",
+    "RunSpec",
+    "derive_seed",
+    "parse_set",
+    "parse_value",
+    "load_study",
+]
+
+#: top-level fields of a scenario configuration a dotted path may start with
+_LEAF_FIELDS = ("scenario", "controller", "seed")
+_TABLE_FIELDS = ("scenario_options", "controller_options", "robot", "plant")
+_ALIASES = {"scenario": "scenario_options", "controller": "controller_options"}
+
+
+# ---------------------------------------------------------------------------------------------
+# hashable, picklable values
+# ---------------------------------------------------------------------------------------------
+class FrozenDict(Mapping):
+    """An immutable, hashable, picklable mapping with string keys.
+
+    Nested dictionaries and lists are frozen too (see :func:`freeze`). Equality is by content;
+    the hash is that of the canonical JSON of the content.
+    """
+
+    __slots__ = ("_data", "_hash")
+
+    def __init__(self, data: Mapping[str, Any] | Iterable[tuple[str, Any]] = ()):
+        items = dict(data)
+        for key in items:
+            if not isinstance(key, str):
+                raise ParameterError("key", key, "a string")
+        object.__setattr__(self, "_data", {k: freeze(v) for k, v in sorted(items.items())})
+        object.__setattr__(self, "_hash", None)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __hash__(self) -> int:
+        if self._hash is None:
+            object.__setattr__(self, "_hash", hash(canonical_json(self)))
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Mapping):
+            return thaw(self) == thaw(other)
+        return NotImplemented
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("FrozenDict is immutable")
+
+    def __repr__(self) -> str:
+        return f"FrozenDict({thaw(self)!r})"
+
+    def __reduce__(self):
+        return (FrozenDict, (thaw(self),))
+
+
+def freeze(value: Any) -> Any:
+    """Nested dicts become :class:`FrozenDict`, lists become tuples; scalars are kept."""
+    if isinstance(value, FrozenDict):
+        return value
+    if isinstance(value, Mapping):
+        return FrozenDict(value)
+    if isinstance(value, (list, tuple)):
+        return tuple(freeze(v) for v in value)
+    return value
+
+
+def thaw(value: Any) -> Any:
+    """Inverse of :func:`freeze`: plain nested dicts and lists (JSON/TOML-able)."""
+    if isinstance(value, Mapping):
+        return {k: thaw(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [thaw(v) for v in value]
+    return value
+
+
+def canonical_json(value: Any) -> str:
+    """The canonical JSON text of a value: sorted keys, no whitespace, shortest float repr.
+
+    Equal configurations give equal text in every process and on every platform, so its
+    sha256 can key results.
+    """
+    return json.dumps(thaw(value), sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=True)
+
+
+def _check_plain(name: str, value: Any) -> None:
+    """Only TOML/JSON types (and None) may appear in a configuration."""
+    if value is None or isinstance(value, (bool, int, str)):
+        return
+    if isinstance(value, float):
+        if math.isnan(value):
+            raise ParameterError(name, value, "a number (not NaN)")
+        return
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            if not isinstance(k, str) or not k:
+                raise ParameterError(name, k, "a table with non-empty string keys")
+            _check_plain(f"{name}.{k}", v)
+        return
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_plain(f"{name}[{i}]", v)
+        return
+    raise ParameterError(name, value, "a bool, number, string, list or table (TOML types)")
+
+
+# ---------------------------------------------------------------------------------------------
+# robot overrides: validated and normalised against the default tree
+# ---------------------------------------------------------------------------------------------
+def _normalise_like(value: Any, like: Any) -> Any:
+    """Make ``1`` and ``1.0`` the same override where the default is a float (stable hashes)."""
+    if isinstance(value, Mapping) and isinstance(like, Mapping):
+        return {k: _normalise_like(v, like.get(k)) for k, v in value.items()}
+    if isinstance(like, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(like, list) and isinstance(value, (list, tuple)):
+        return [_normalise_like(v, like[0] if like else None) for v in value]
+    return value
+
+
+_DEFAULT_ROBOT_DICT: dict[str, Any] | None = None
+
+
+def _validate_robot(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    global _DEFAULT_ROBOT_DICT
+    if _DEFAULT_ROBOT_DICT is None:
+        _DEFAULT_ROBOT_DICT = robot_to_dict(default_robot())
+    plain = thaw(overrides)
+    try:
+        load_robot(None, plain)
+    except ParameterError as err:
+        raise ParameterError(f"robot.{err.name}", err.value, err.limit) from None
+    return _normalise_like(plain, _DEFAULT_ROBOT_DICT)
+
+
+def _set_nested(table: Mapping[str, Any], keys: Sequence[str], value: Any) -> dict[str, Any]:
+    out = thaw(table)
+    node = out
+    for key in keys[:-1]:
+        child = node.get(key)
+        if not isinstance(child, dict):
+            child = {}
+            node[key] = child
+        node = child
+    node[keys[-1]] = thaw(value)
+    return out
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    if isinstance(value, Mapping) and value:
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}", v, out)
+    else:
+        out[prefix] = thaw(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# one run
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Everything that defines one run; immutable, hashable, picklable.
+
+    Attributes
+    ----------
+    scenario : str
+        Name of a registered scenario (see :mod:`studies.scenarios`), e.g. ``"line-fast"``.
+    controller : str
+        Name of the controller, e.g. ``"rigid"`` or ``"flexible"``.
+    scenario_options : FrozenDict
+        Options of the scenario (e.g. ``duration`` in s); nested tables allowed.
+    controller_options : FrozenDict
+        Options of the controller (e.g. gains).
+    robot : FrozenDict
+        Overrides of the default robot parameter tree, nested like
+        :class:`fem_data.parameters.RobotParameters` (``{"long_link": {"length": 0.8}}``);
+        validated on construction.
+    plant : FrozenDict
+        Plant options, e.g. ``step_size`` in s.
+    seed : int
+        Seed of every random number used by the run (>= 0).
+    """
+
+    scenario: str
+    controller: str = "flexible"
+    scenario_options: FrozenDict = field(default_factory=FrozenDict)
+    controller_options: FrozenDict = field(default_factory=FrozenDict)
+    robot: FrozenDict = field(default_factory=FrozenDict)
+    plant: FrozenDict = field(default_factory=FrozenDict)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("scenario", "controller"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value.strip():
+                raise ParameterError(name, value, "a non-empty name (string)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError("seed", self.seed, "an integer >= 0")
+        for name in _TABLE_FIELDS:
+            value = getattr(self, name)
+            if value is None:
+                value = {}
+            if not isinstance(value, Mapping):
+                raise ParameterError(name, value, "a table (mapping)")
+            _check_plain(name, value)
+            if name == "robot":
+                value = _validate_robot(value)
+            object.__setattr__(self, name, freeze(value))
+        step = self.plant.get("step_size")
+        if step is not None and (isinstance(step, bool) or not isinstance(step, (int, float))
+                                 or not math.isfinite(step) or step <= 0):
+            raise ParameterError("plant.step_size", step, "a finite number > 0 s")
+
+    # -- conversions --------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dictionary (TOML/JSON-able); :meth:`from_dict` inverts it."""
+        return {f.name: thaw(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], name: str = "base") -> ScenarioConfig:
+        """Build from a table as in a study file's ``[base]``; unknown keys are errors.
+
+        Parameters
+        ----------
+        data : mapping
+            Keys: ``scenario`` (required), ``controller``, ``scenario_options``,
+            ``controller_options``, ``robot``, ``plant``, ``seed``.
+        name : str
+            Name of the table, used in error messages.
+        """
+        if not isinstance(data, Mapping):
+            raise ParameterError(name, data, "a table")
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key in data:
+            if key not in known:
+                raise ParameterError(f"{name}.{key}", data[key], f"a known key (one of {sorted(known)})")
+        if "scenario" not in data:
+            raise ParameterError(f"{name}.scenario", None, "given (the scenario's name)")
+        try:
+            return cls(**dict(data))
+        except ParameterError as err:
+            raise ParameterError(f"{name}.{err.name}", err.value, err.limit) from None
+
+    def canonical_json(self) -> str:
+        """Canonical JSON of :meth:`to_dict` (see :func:`canonical_json`)."""
+        return canonical_json(self.to_dict())
+
+    def config_hash(self) -> str:
+        """sha256 (64 hex digits) of the canonical JSON: the identity of the run."""
+        return hashlib.sha256(self.canonical_json().encode("ascii")).hexdigest()
+
+    def robot_parameters(self):
+        """The robot: :class:`fem_data.parameters.RobotParameters` with :attr:`robot` applied."""
+        return load_robot(None, thaw(self.robot))
+
+    def flat(self) -> dict[str, Any]:
+        """The configuration as ``{dotted path: value}`` (options as ``scenario.<key>``, ...)."""
+        out: dict[str, Any] = {"scenario": self.scenario, "controller": self.controller, "seed": self.seed}
+        for name, prefix in (("scenario_options", "scenario"), ("controller_options", "controller"),
+                             ("robot", "robot"), ("plant", "plant")):
+            table = getattr(self, name)
+            for k, v in table.items():
+                _flatten(f"{prefix}.{k}", v, out)
+        return out
+
+    # -- dotted paths -------------------------------------------------------------------------
+    def get_value(self, path: str) -> Any:
+        """The value at a dotted path (see the module docstring); ``KeyError`` if unset."""
+        field_name, keys = _split_path(path)
+        value: Any = getattr(self, field_name)
+        for key in keys:
+            if not isinstance(value, Mapping) or key not in value:
+                raise KeyError(path)
+            value = value[key]
+        return thaw(value)
+
+    def with_value(self, path: str, value: Any) -> ScenarioConfig:
+        """A copy with the value at a dotted path replaced (validated).
+
+        Raises
+        ------
+        ParameterError
+            For an unknown path or an invalid value; the message names ``path``.
+        """
+        field_name, keys = _split_path(path)
+        if not keys:
+            new = value
+        else:
+            new = _set_nested(getattr(self, field_name), keys, value)
+        try:
+            return dataclasses.replace(self, **{field_name: new})
+        except ParameterError as err:
+            if err.name.startswith("robot.") or err.name == path:
+                raise
+            raise ParameterError(path, value, err.limit) from None
+
+
+def _split_path(path: str) -> tuple[str, list[str]]:
+    if not isinstance(path, str) or not path or any(not part for part in path.split(".")):
+        raise ParameterError("path", path, "a dotted parameter path such as 'robot.long_link.length'")
+    head, *keys = path.split(".")
+    if head in _LEAF_FIELDS and not keys:
+        return head, []
+    if head in _ALIASES and keys:
+        return _ALIASES[head], keys
+    if head in _TABLE_FIELDS:
+        return head, keys
+    raise ParameterError(path, None, "a path starting with one of scenario, controller, robot, plant, seed, "
+                                     "scenario_options, controller_options")
+
+
+# ---------------------------------------------------------------------------------------------
+# a study
+# ---------------------------------------------------------------------------------------------
+def derive_seed(study_seed: int, config: ScenarioConfig, replicate: int = 0) -> int:
+    """The seed of one run: 32 bits of sha256(study seed, replicate, configuration).
+
+    Depends on the content of the configuration, not on its position in the study, so adding
+    a variation does not change the seeds (and hashes) of the runs already done.
+    """
+    text = f"{int(study_seed)}|{int(replicate)}|{config.canonical_json()}"
+    return int(hashlib.sha256(text.encode("ascii")).hexdigest()[:8], 16)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a study.
+
+    Attributes
+    ----------
+    index : int
+        Position in the study's expansion (0-based).
+    config : ScenarioConfig
+        The run's configuration, with its derived seed.
+    config_hash : str
+        sha256 of ``config``'s canonical JSON (64 hex digits).
+    run_id : str
+        First 16 hex digits of ``config_hash``; names the run's files.
+    replicate : int
+        Replicate number (0-based).
+    varied : FrozenDict
+        The values the study's variations set for this run, ``{dotted path: value}``.
+    """
+
+    index: int
+    config: ScenarioConfig
+    config_hash: str
+    run_id: str
+    replicate: int = 0
+    varied: FrozenDict = field(default_factory=FrozenDict)
+
+    @property
+    def seed(self) -> int:
+        """The run's seed (that of :attr:`config`)."""
+        return self.config.seed
+
+
+def _as_values(path: str, values: Any) -> tuple[Any, ...]:
+    if not isinstance(values, (list, tuple)) or len(values) == 0:
+        raise ParameterError(path, values, "a non-empty list of values")
+    _check_plain(path, list(values))
+    return tuple(freeze(v) for v in values)
+
+
+def _flatten_variations(prefix: str, table: Mapping[str, Any], out: dict[str, Any]) -> None:
+    """``{"robot": {"long_link": {"length": [..]}}}`` and ``{"robot.long_link.length": [..]}`` alike."""
+    for key, value in table.items():
+        path = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, Mapping):
+            _flatten_variations(path, value, out)
+        else:
+            if path in out:
+                raise ParameterError(path, value, "given once")
+            out[path] = value
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A study: base scenario configuration(s), parameter variations and a seed.
+
+    Attributes
+    ----------
+    name : str
+        Name of the study (names the output, e.g. ``"speed"``).
+    base : tuple of ScenarioConfig
+        One or more base configurations; every variation applies to each of them.
+    grid : tuple of (path, values)
+        Cartesian product over these dotted paths.
+    zips : tuple of tuple of (path, values)
+        Groups of paths varied together (equal list lengths); the groups combine with each
+        other and with the grid as a cartesian product.
+    seed : int
+        The study seed; each run's seed is :func:`derive_seed` of it.
+    replicates : int
+        Independent repetitions of every point (they differ only in their seed).
+    description : str
+        Free text.
+    """
+
+    name: str
+    base: tuple[ScenarioConfig, ...]
+    grid: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    zips: tuple[tuple[tuple[str, tuple[Any, ...]], ...], ...] = ()
+    seed: int = 0
+    replicates: int = 1
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ParameterError("name", self.name, "a non-empty string")
+        base = (self.base,) if isinstance(self.base, ScenarioConfig) else tuple(self.base)
+        if not base or not all(isinstance(b, ScenarioConfig) for b in base):
+            raise ParameterError("base", self.base, "one or more ScenarioConfig")
+        object.__setattr__(self, "base", base)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError("seed", self.seed, "an integer >= 0")
+        if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
+            raise ParameterError("replicates", self.replicates, "an integer >= 1")
+        grid = self.grid.items() if isinstance(self.grid, Mapping) else self.grid
+        grid = tuple((str(p), _as_values(str(p), v)) for p, v in grid)
+        zips = []
+        for group in self.zips:
+            items = group.items() if isinstance(group, Mapping) else group
+            items = tuple((str(p), _as_values(str(p), v)) for p, v in items)
+            if not items:
+                continue
+            n = len(items[0][1])
+            for path, values in items:
+                if len(values) != n:
+                    raise ParameterError(path, thaw(values),
+                                         f"a list of {n} values, as long as {items[0][0]} in its zip group")
+            zips.append(items)
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "zips", tuple(zips))
+        seen: set[str] = set()
+        for path, _ in (*grid, *(item for group in zips for item in group)):
+            _split_path(path)
+            if path in seen:
+                raise ParameterError(path, None, "varied once only (in the grid or one zip group)")
+            seen.add(path)
+        # validate every value of every run now, not half-way through the study
+        seen_hashes: dict[str, RunSpec] = {}
+        for run in self.expand():
+            other = seen_hashes.setdefault(run.config_hash, run)
+            if other is not run:
+                raise ParameterError("variations", thaw(run.varied),
+                                     f"distinct runs (run {run.index} equals run {other.index})")
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], default_name: str = "study") -> StudyConfig:
+        """Build from the tables of a study file (see the module docstring)."""
+        known = {"name", "description", "seed", "replicates", "base", "grid", "zip"}
+        for key in data:
+            if key not in known:
+                raise ParameterError(key, data[key], f"a known study key (one of {sorted(known)})")
+        raw_base = data.get("base")
+        if raw_base is None:
+            raise ParameterError("base", None, "a [base] table (or [[base]] tables) with at least 'scenario'")
+        if isinstance(raw_base, Mapping):
+            bases = (ScenarioConfig.from_dict(raw_base, "base"),)
+        elif isinstance(raw_base, list):
+            bases = tuple(ScenarioConfig.from_dict(b, f"base[{i}]") for i, b in enumerate(raw_base))
+        else:
+            raise ParameterError("base", raw_base, "a table or an array of tables")
+        grid: dict[str, Any] = {}
+        raw_grid = data.get("grid", {})
+        if not isinstance(raw_grid, Mapping):
+            raise ParameterError("grid", raw_grid, "a table of {path = [values]}")
+        _flatten_variations("", raw_grid, grid)
+        raw_zip = data.get("zip", [])
+        if isinstance(raw_zip, Mapping):
+            raw_zip = [raw_zip]
+        if not isinstance(raw_zip, list):
+            raise ParameterError("zip", raw_zip, "a table or an array of tables of {path = [values]}")
+        zips = []
+        for i, group in enumerate(raw_zip):
+            if not isinstance(group, Mapping):
+                raise ParameterError(f"zip[{i}]", group, "a table of {path = [values]}")
+            flat: dict[str, Any] = {}
+            _flatten_variations("", group, flat)
+            zips.append(tuple(flat.items()))
+        return cls(name=data.get("name", default_name), base=bases, grid=tuple(grid.items()), zips=tuple(zips),
+                   seed=data.get("seed", 0), replicates=data.get("replicates", 1),
+                   description=data.get("description", ""))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> StudyConfig:
+        """Read a study file (``tomllib``); the name defaults to the file's stem."""
+        p = Path(path)
+        if not p.is_file():
+            raise ParameterError("study file", str(p), "an existing TOML file")
+        try:
+            with p.open("rb") as fh:
+                data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as err:
+            raise ParameterError("study file", str(p), f"valid TOML ({err})") from None
+        return cls.from_dict(data, default_name=p.stem)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary in the layout of a study file (``from_dict(to_dict())`` round-trips)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "seed": self.seed,
+            "replicates": self.replicates,
+            "base": [b.to_dict() for b in self.base],
+            "grid": {p: thaw(v) for p, v in self.grid},
+            "zip": [{p: thaw(v) for p, v in group} for group in self.zips],
+        }
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> StudyConfig:
+        """A copy with ``--set``-style overrides applied (see :func:`parse_set`).
+
+        ``study.seed``, ``study.replicates``, ``study.name``, ``study.description`` set the study's
+        fields; ``grid.<path>`` (a list) adds or replaces a grid axis; any other dotted path sets
+        the value in every base configuration and removes any variation of that path.
+        """
+        fields_: dict[str, Any] = {}
+        bases = list(self.base)
+        grid = dict(self.grid)
+        zips = [dict(group) for group in self.zips]
+        for key, value in overrides.items():
+            if key.startswith("study."):
+                attr = key[len("study."):]
+                if attr not in ("seed", "replicates", "name", "description"):
+                    raise ParameterError(key, value, "one of study.seed, study.replicates, study.name, "
+                                                     "study.description")
+                fields_[attr] = value
+            elif key.startswith("grid."):
+                path = key[len("grid."):]
+                for group in zips:
+                    group.pop(path, None)
+                grid[path] = value
+            else:
+                grid.pop(key, None)
+                for group in zips:
+                    group.pop(key, None)
+                bases = [b.with_value(key, value) for b in bases]
+        return dataclasses.replace(self, base=tuple(bases), grid=tuple(grid.items()),
+                                   zips=tuple(tuple(g.items()) for g in zips if g), **fields_)
+
+    # -- expansion ----------------------------------------------------------------------------
+    def _points(self) -> Iterator[tuple[tuple[str, Any], ...]]:
+        axes = [[((path, v),) for v in values] for path, values in self.grid]
+        for group in self.zips:
+            n = len(group[0][1])
+            axes.append([tuple((path, values[i]) for path, values in group) for i in range(n)])
+        for combo in itertools.product(*axes):
+            yield tuple(item for part in combo for item in part)
+
+    def expand(self) -> list[RunSpec]:
+        """The study's runs in a stable order: bases x grid x zip groups x replicates.
+
+        Returns
+        -------
+        list of RunSpec
+            Each with its configuration (seed replaced by :func:`derive_seed`), hash and id.
+
+        Raises
+        ------
+        ParameterError
+            If a variation gives an invalid configuration; names the path.
+        """
+        runs: list[RunSpec] = []
+        for base in self.base:
+            for point in self._points():
+                config = base
+                for path, value in point:
+                    config = config.with_value(path, value)
+                for replicate in range(self.replicates):
+                    seeded = dataclasses.replace(config, seed=derive_seed(self.seed, config, replicate))
+                    digest = seeded.config_hash()
+                    runs.append(RunSpec(index=len(runs), config=seeded, config_hash=digest, run_id=digest[:16],
+                                        replicate=replicate, varied=FrozenDict(dict(point))))
+        return runs
+
+    def __len__(self) -> int:
+        return len(self.base) * self.replicates * math.prod(
+            [len(v) for _, v in self.grid] + [len(g[0][1]) for g in self.zips])
+
+
+# ---------------------------------------------------------------------------------------------
+# command line helpers
+# ---------------------------------------------------------------------------------------------
+def parse_value(text: str) -> Any:
+    """A command-line value as TOML (``1e-4``, ``true``, ``[1, 2]``, ``"x"``), else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_set(items: Iterable[str] | None) -> dict[str, Any]:
+    """Parse ``--set key=value`` items into ``{dotted key: value}`` (values by :func:`parse_value`).
+
+    Examples
+    --------
+    >>> parse_set(["plant.step_size=1e-4", "controller=rigid", "grid.scenario.duration=[0.5, 1]"])
+    {'plant.step_size': 0.0001, 'controller': 'rigid', 'grid.scenario.duration': [0.5, 1]}
+    """
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError("--set", item, "of the form key=value, e.g. plant.step_size=1e-4")
+        out[key] = parse_value(text.strip())
+    return out
+
+
+def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> StudyConfig:
+    """Read a study file and apply ``--set`` overrides (see :meth:`StudyConfig.with_overrides`)."""
+    study = StudyConfig.from_toml(path)
+    return study.with_overrides(overrides) if overrides else study
