@@ -1,0 +1,61 @@
+"""Small pure run functions for the runner's tests (importable by worker processes by name)."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fem_data.errors import LambdaExuError
+
+__all__ = ["SimulationError", "polynomial", "failing", "slow", "counting"]
+
+
+class SimulationError(LambdaExuError):
+    """Stand-in for the toolkit's simulation error: carries the simulated time it failed at."""
+
+    def __init__(self, message: str, time: float):
+        super().__init__(message)
+        self.time = time
+
+
+def polynomial(config) -> dict:
+    """Metrics from the configuration only: y = a x^2 + b, a seeded random draw, and a time series."""
+    x = float(config.scenario_options.get("x", 0.0))
+    a = float(config.scenario_options.get("a", 1.0))
+    rng = np.random.default_rng(config.seed)
+    t = np.linspace(0.0, 1.0, 11)
+    out = {"y": a * x * x + config.robot_parameters().long_link.length, "draw": float(rng.normal()),
+           "controller_is_rigid": config.controller == "rigid", "t": t, "signal": np.sin(x * t)}
+    if "extra_metric_from" in config.scenario_options and x >= config.scenario_options["extra_metric_from"]:
+        out["late_metric"] = x + 0.5
+    return out
+
+
+def failing(config) -> dict:
+    """Like :func:`polynomial`, but x == 3 raises a SimulationError at t = 0.25 s and x == 4 a ValueError."""
+    x = config.scenario_options.get("x", 0.0)
+    if x == 3:
+        raise SimulationError("Newton did not converge", time=0.25)
+    if x == 4:
+        raise ValueError("x = 4 is\nnot allowed")
+    return polynomial(config)
+
+
+def counting(config) -> dict:
+    """Like :func:`polynomial`; leaves one file per call in ``scenario_options['calls_dir']``."""
+    calls = Path(config.scenario_options["calls_dir"])
+    calls.mkdir(parents=True, exist_ok=True)
+    (calls / f"{config.config_hash()[:16]}-{os.getpid()}-{time.monotonic_ns()}").touch()
+    delay = float(config.scenario_options.get("delay", 0.0))
+    if delay:
+        time.sleep(delay)
+    return polynomial(config)
+
+
+def slow(config) -> dict:
+    """:func:`polynomial` after sleeping ``scenario_options['delay']`` s."""
+    time.sleep(float(config.scenario_options.get("delay", 0.1)))
+    return polynomial(config)
