@@ -81,7 +81,13 @@ __all__ = [
     "parse_set",
     "parse_value",
     "load_study",
+    "STUDY_DIR",
+    "available_studies",
+    "study_path",
 ]
+
+#: where the named studies (``paper.toml``, ``speed.toml``, ...) live
+STUDY_DIR = Path(__file__).resolve().parent
 
 #: top-level fields of a scenario configuration a dotted path may start with
 _LEAF_FIELDS = ("scenario", "controller", "seed")
@@ -697,3 +703,29 @@ def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     """Read a study file and apply ``--set`` overrides (see :meth:`StudyConfig.with_overrides`)."""
     study = StudyConfig.from_toml(path)
     return study.with_overrides(overrides) if overrides else study
+
+
+def available_studies() -> dict[str, Path]:
+    """The named studies: ``{name: path}`` of the TOML files in :data:`STUDY_DIR`, sorted."""
+    return {p.stem: p for p in sorted(STUDY_DIR.glob("*.toml"))}
+
+
+def study_path(name_or_path: str | Path) -> Path:
+    """The file of a named study (``"paper"``) or the given path of a ``.toml`` file.
+
+    Raises
+    ------
+    ParameterError
+        If neither exists; the message lists the named studies.
+    """
+    text = str(name_or_path)
+    p = Path(text)
+    if p.suffix == ".toml" or p.is_file() or "/" in text:
+        if not p.is_file():
+            raise ParameterError("study file", text, "an existing TOML file")
+        return p
+    named = available_studies()
+    if text in named:
+        return named[text]
+    listing = ", ".join(named) if named else "none installed yet"
+    raise ParameterError("study", text, f"a named study ({listing}) or a path to a .toml file")

@@ -1,0 +1,91 @@
+"""``lambda-exu study``: run a parameter study (a named one or a TOML file) and summarise it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from lambda_exu.commands._common import emit_json
+
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
+
+NAME = "study"
+HELP = "run a parameter study (serial, local processes or MPI); results to DIR/results.csv, time series to .npz"
+DESCRIPTION = (
+    "Run the study NAME (a TOML file under studies/, e.g. 'paper') or FILE.toml: its base scenario "
+    "configuration(s) times the grid and zip variations, each run with its own derived seed. Each run's "
+    "row (parameters, metrics, status, error, wall time, seed, versions, config hash) is appended to "
+    "DIR/results.csv as it finishes and its time series go to DIR/runs/<run_id>.npz. Running the same "
+    "study again on the same DIR resumes it: runs already recorded as ok are skipped. A failed run is "
+    "recorded and the study goes on; the exit code is 1 if any run failed. Under MPI start it as "
+    "`mpiexec -n N python -m mpi4py.futures -m lambda_exu study NAME --out DIR --backend mpi` "
+    "(rank 0 runs the study, the other N-1 ranks the runs)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("study", metavar="NAME|FILE.toml", help="a named study under studies/ or a study TOML file")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created; reused to resume)")
+    p.add_argument("--backend", choices=("serial", "process", "mpi"), default="process",
+                   help="where the runs execute (default: process)")
+    p.add_argument("--workers", type=int, metavar="N", default=None,
+                   help="worker processes (default: all cores; for mpi: the ranks started by mpiexec)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a value, repeatable: a dotted path set in every run and no longer varied "
+                        "(plant.step_size=5e-5, robot.end_effector.mass=0.3, controller=rigid), "
+                        "grid.PATH=[...] to vary a path, study.seed=N / study.replicates=N; "
+                        "values are TOML (strings may be bare)")
+    p.add_argument("--run-function", metavar="MODULE:FUNCTION", default=None,
+                   help="run function called with each configuration (default: the registered scenarios)")
+    p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (out dir, csv path, counts ok/failed/skipped/total) on stdout")
+
+
+def _summary_columns(table, study) -> list[str]:
+    varied = [p for p, _ in study.grid] + [p for group in study.zips for p, _ in group]
+    front = ["run_id", "status"] + [c for c in ("scenario", "controller") if c not in varied]
+    varied = [c for c in varied if c in table.columns]
+    metrics = [c for c in table.columns
+               if c not in set(front) | set(varied) and not c.startswith(("scenario.", "controller.", "robot.",
+                                                                          "plant.", "version."))
+               and c not in ("index", "seed", "replicate", "error", "failed_at_s", "series_file", "study",
+                             "config_hash", "config", "wall_time_s")]
+    return front + varied + metrics[:6] + ["wall_time_s"]
+
+
+def run(args: argparse.Namespace) -> int:
+    from studies.config import load_study, parse_set, study_path
+    from studies.runner import DEFAULT_RUN_FUNCTION, run_study
+
+    study = load_study(study_path(args.study), parse_set(args.overrides))
+    run_function = args.run_function or DEFAULT_RUN_FUNCTION
+    if args.dry_run:
+        runs = study.expand()
+        if args.json:
+            emit_json({"study": study.name, "runs": [{"run_id": r.run_id, "seed": r.seed, **dict(r.varied)}
+                                                     for r in runs]})
+        else:
+            print(f"study {study.name}: {len(runs)} runs")
+            for r in runs:
+                varied = ", ".join(f"{k}={v!r}" for k, v in r.varied.items())
+                print(f"  {r.run_id}  {r.config.scenario:16s} {r.config.controller:10s} seed={r.seed:<10d} {varied}")
+        return 0
+    table = run_study(study, run_function, args.out, backend=args.backend, workers=args.workers,
+                      progress=not args.no_progress)
+    counts = table.attrs["counts"]
+    if args.json:
+        emit_json({"study": study.name, "out_dir": table.attrs["out_dir"], "csv": table.attrs["csv"],
+                   "counts": counts, "backend": args.backend})
+    else:
+        import pandas as pd
+
+        with pd.option_context("display.width", 160, "display.max_columns", 20, "display.max_colwidth", 40):
+            print(table[_summary_columns(table, study)].to_string(index=False))
+        print(f"\nstudy {study.name}: {counts['total']} runs, {counts['ok']} ok "
+              f"({counts['skipped']} already done), {counts['failed']} failed")
+        print(f"results: {table.attrs['csv']}")
+        for _, row in table[table["status"] != "ok"].iterrows():
+            print(f"  failed {row['run_id']}: {row['error']}", file=sys.stderr)
+    return 1 if counts["failed"] else 0
