@@ -150,7 +150,7 @@ class Link:
     section: Section = field(default_factory=Section)
     material: Material = field(default_factory=Material)
     damping_beta: float = 5e-4
-    elements: int = 24
+    elements: int = 28
 
     def __post_init__(self) -> None:
         _positive("link.length", self.length, "m")
@@ -433,7 +433,7 @@ class RobotParameters:
     slider1: Slider = field(default_factory=Slider)
     slider2: Slider = field(default_factory=Slider)
     long_link: Link = field(default_factory=lambda: Link(length=0.70))
-    short_link: Link = field(default_factory=lambda: Link(length=0.30, elements=12))
+    short_link: Link = field(default_factory=lambda: Link(length=0.30, elements=24))
     joint_c: JointC = field(default_factory=JointC)
     end_effector: EndEffector = field(default_factory=EndEffector)
     tool: Tool = field(default_factory=Tool)
