@@ -528,13 +528,7 @@ class StudyConfig:
             if path in seen:
                 raise ParameterError(path, None, "varied once only (in the grid or one zip group)")
             seen.add(path)
-        # validate every value of every run now, not half-way through the study
-        seen_hashes: dict[str, RunSpec] = {}
-        for run in self.expand():
-            other = seen_hashes.setdefault(run.config_hash, run)
-            if other is not run:
-                raise ParameterError("variations", thaw(run.varied),
-                                     f"distinct runs (run {run.index} equals run {other.index})")
+        self.expand()  # validates every value of every run now, not half-way through the study
 
     # -- construction -------------------------------------------------------------------------
     @classmethod
@@ -645,7 +639,9 @@ class StudyConfig:
         Returns
         -------
         list of RunSpec
-            Each with its configuration (seed replaced by :func:`derive_seed`), hash and id.
+            Each with its configuration (seed replaced by :func:`derive_seed`), hash and id. Two
+            points that give the same configuration (e.g. a zip group after one of its paths was
+            fixed by ``--set``) are both listed, with the same hash; a study runs them once.
 
         Raises
         ------

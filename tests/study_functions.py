@@ -10,7 +10,7 @@ import numpy as np
 
 from fem_data.errors import LambdaExuError
 
-__all__ = ["SimulationError", "polynomial", "failing", "slow", "counting"]
+__all__ = ["SimulationError", "polynomial", "failing", "slow", "counting", "flaky", "colliding", "not_a_mapping"]
 
 
 class SimulationError(LambdaExuError):
@@ -59,3 +59,24 @@ def slow(config) -> dict:
     """:func:`polynomial` after sleeping ``scenario_options['delay']`` s."""
     time.sleep(float(config.scenario_options.get("delay", 0.1)))
     return polynomial(config)
+
+
+def flaky(config) -> dict:
+    """Fails on the first call for a configuration (leaves a marker in ``calls_dir``), then succeeds."""
+    calls = Path(config.scenario_options["calls_dir"])
+    calls.mkdir(parents=True, exist_ok=True)
+    marker = calls / f"{config.config_hash()[:16]}.seen"
+    if not marker.exists():
+        marker.touch()
+        raise RuntimeError("first attempt fails")
+    return polynomial(config)
+
+
+def colliding(config) -> dict:
+    """Returns metrics named like reserved columns (``seed``, ``status``) besides an ordinary one."""
+    return {"seed": -1, "status": "mine", "ordinary": 1.5}
+
+
+def not_a_mapping(config):
+    """Returns a list instead of a mapping: a broken run function."""
+    return [1, 2, 3]
