@@ -1,0 +1,507 @@
+"""The controllers' models of the λ-robot, paper Section 3, eqs. (1)-(9).
+
+Two models, built from the same beam FE (:func:`fem_data.beam.link_fe`) and robot parameters as the
+plant, with equations of motion derived symbolically (:mod:`control._derivation`, Lagrange's equations)
+and evaluated numerically:
+
+* :func:`rigid_model` — ``q = [s1, s2, α1, α2]``, ``q_i = [s1, s2]``, ``q_d = [α1, α2]``; rigid links whose
+  mass, first moment and rotary inertia about the joint are the FE mass matrix projected on the rigid-body
+  modes (long link with the bracket at C and the end-effector at E);
+* :func:`flexible_model` — ``q = [s1, s2, q_e, α1, α2]``, ``q_i = [s1, s2, q_e]``; ``q_e`` is the amplitude of
+  the long link's first elastic mode with A pinned and C pinned transversally (:func:`long_link_mode`),
+  normalized so that ``q_e`` is the tip deflection at E normal to the chord, in m. The long link's floating
+  frame is the chord A→C, so α1 is the same angle as in the rigid model and the loop closure stays
+  rigid-like; the short link is rigid; stiffness-proportional damping ``β k_e`` on ``q_e``.
+
+Equations (paper numbering; the vector of generalized coordinates is ordered ``q = [q_i, q_d]``)::
+
+    (1a) M(q) q̈ = f(q, q̇) + B u + Cᵀ λ            (1b) c(q) = 0,  C = ∂c/∂q = [C_i, C_d]
+    (2)  c̈ = C q̈ + c'' ,                           c'' = Ċ q̇
+    (3)  q̈ = J_c q̈_i + b'' ,  J_c = [I; −C_d⁻¹ C_i],  b'' = [0; −C_d⁻¹ c'']
+    (4)  J_cᵀ M (J_c q̈_i + b'') = J_cᵀ (f + B u)     (J_cᵀ Cᵀ = 0 removes λ)
+    (5)  M̄ q̈_i = f̄ + B̄ u ,  M̄ = J_cᵀ M J_c,  f̄ = J_cᵀ (f − M b''),  B̄ = J_cᵀ B
+    (6)  q̈_i = M̄⁻¹ (f̄ + B̄ u)
+    (7)  x = s(q_i)    (8) ẋ = J q̇_i,  ẍ = J q̈_i + J̇ q̇_i    (9) ẍ = J M̄⁻¹ (f̄ + B̄ u) + J̇ q̇_i
+
+**Sign of f̄.** The paper prints ``f̄ = J_cᵀ (M b'' + f)``. Moving ``J_cᵀ M b''`` of eq. (4) to the right-hand
+side gives ``f̄ = J_cᵀ (f − M b'')``, which is what is implemented (the printed sign is a typo; the test
+``test_energy_conserved_without_friction`` integrates eq. (6) and would fail with it).
+
+``f`` contains the Coriolis/centrifugal forces ``−(Ṁ q̇ − ∂T/∂q)``, the elastic force ``−k_e q_e``, the modal
+damping ``−β k_e q̇_e`` and the carriages' viscous friction ``−d_k ṡ_k``; Coulomb friction of the carriages is
+not modelled (``robot.slider*.coulomb`` is 0 by default). ``B`` maps ``u = [F1, F2]`` (N) onto ``s1, s2``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from control._derivation import PARAMETER_NAMES, derived_functions
+from fem_data.errors import LambdaExuError, ParameterError
+from fem_data.parameters import RobotParameters
+from lambda_exu.kinematics import loop_angles
+
+__all__ = [
+    "LongLinkMode",
+    "LinkInertia",
+    "ModelTerms",
+    "ControllerModel",
+    "long_link_mode",
+    "link_inertia",
+    "rigid_model",
+    "flexible_model",
+    "controller_model",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class LongLinkMode:
+    """The long link's first elastic mode, A pinned, C pinned transversally (the flexible model's ``q_e``).
+
+    Attributes
+    ----------
+    phi : ndarray, shape (n_dof,)
+        Nodal mode shape (DOFs ``ux, uy, rz`` per node, link frame = chord A→C), normalized to
+        ``u_y(E) = 1`` (so ``q_e`` is the tip deflection in m).
+    x_nodes : ndarray, shape (n_nodes,)
+        FE node positions from A in m.
+    frequency_hz : float
+        Natural frequency of the constrained link (A pinned, C pinned transversally), Hz.
+    modal_mass : float
+        ``φᵀ M φ`` in kg.
+    modal_stiffness : float
+        ``k_e = φᵀ K φ`` in N/m.
+    u_C, u_E : ndarray, shape (2,)
+        Mode displacement ``(u_x, u_y)`` at C and at E, in m per m of ``q_e``.
+    tip_slope : float
+        Rotation of the link section at E per unit ``q_e`` in rad/m (``r`` of eq. 12).
+    gauge_positions : ndarray, shape (n_g,)
+        Strain-gauge positions from A in m.
+    gauge_strain : ndarray, shape (n_g,)
+        Bending strain at the gauges per unit ``q_e``, ``(t/2) φ''(x_g)`` in 1/m.
+    """
+
+    phi: np.ndarray
+    x_nodes: np.ndarray
+    frequency_hz: float
+    modal_mass: float
+    modal_stiffness: float
+    u_C: np.ndarray
+    u_E: np.ndarray
+    tip_slope: float
+    gauge_positions: np.ndarray
+    gauge_strain: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class LinkInertia:
+    """Inertia data of the links, the Gram matrices of the FFRF bases under the FE mass matrices.
+
+    Attributes
+    ----------
+    G_long : ndarray, shape (5, 5)
+        Long link (with payloads), basis ``[T_x, T_y, T_r, ĨΦ, Φ]``: ``G[0,0]`` is the mass in kg,
+        ``G[1,2]`` the first moment ``m x_cm`` about A in kg m, ``G[2,2]`` the rotary inertia about A in kg m².
+    G_short : ndarray, shape (3, 3)
+        Short link, basis ``[T_x, T_y, T_r]`` about B.
+    mode : LongLinkMode
+        The elastic mode (used by the flexible model only).
+    """
+
+    G_long: np.ndarray
+    G_short: np.ndarray
+    mode: LongLinkMode
+
+    @property
+    def long_mass(self) -> float:
+        """Long-link mass incl. bracket and end-effector in kg."""
+        return float(self.G_long[0, 0])
+
+    @property
+    def long_com(self) -> float:
+        """Long-link centre of mass, distance from A along the link in m."""
+        return float(self.G_long[1, 2] / self.G_long[0, 0])
+
+    @property
+    def long_inertia_A(self) -> float:
+        """Long-link rotary inertia about A in kg m²."""
+        return float(self.G_long[2, 2])
+
+
+@functools.lru_cache(maxsize=8)
+def long_link_mode(robot: RobotParameters) -> LongLinkMode:
+    """First elastic mode of the long link with A pinned (``ux, uy``) and C pinned transversally (``uy``).
+
+    Solved directly on the FE matrices of :func:`fem_data.beam.link_fe` (payloads included): the generalized
+    eigenproblem ``K φ = ω² M φ`` restricted to the free DOFs (dense, ``scipy.linalg.eigh``). This is the
+    same mode as ``reduction.modal_reduction(fe, [("A","ux"),("A","uy"),("C","uy")], 1)``.
+
+    Parameters
+    ----------
+    robot : RobotParameters
+
+    Returns
+    -------
+    LongLinkMode
+    """
+    from fem_data.beam import link_fe
+
+    fe = link_fe(robot, "long", payload=True)
+    M = fe.M.toarray()
+    K = fe.K.toarray()
+    fixed = [fe.dof("A", "ux"), fe.dof("A", "uy"), fe.dof("C", "uy")]
+    free = np.setdiff1d(np.arange(fe.n_dof), fixed)
+    w2, V = scipy.linalg.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)], subset_by_index=[0, 0])
+    phi = np.zeros(fe.n_dof)
+    phi[free] = V[:, 0]
+    uE = fe.displacement_rows(fe.length) @ phi
+    phi = phi / uE[1]
+    t = fe.section.thickness
+    gauges = np.asarray(robot.sensors.gauge_positions, dtype=float)
+    gauge_strain = np.array([0.5 * t * (fe.curvature_row(g) @ phi) for g in gauges])
+    phi.setflags(write=False)
+    return LongLinkMode(
+        phi=phi,
+        x_nodes=np.array(fe.x_nodes),
+        frequency_hz=float(math.sqrt(w2[0]) / (2 * math.pi)),
+        modal_mass=float(phi @ M @ phi),
+        modal_stiffness=float(phi @ K @ phi),
+        u_C=fe.displacement_rows(robot.joint_c.position_on_long) @ phi,
+        u_E=fe.displacement_rows(fe.length) @ phi,
+        tip_slope=float(fe.slope_row(fe.length) @ phi),
+        gauge_positions=gauges,
+        gauge_strain=gauge_strain,
+    )
+
+
+def _rotate_nodal(u: np.ndarray) -> np.ndarray:
+    """The nodal operator Ĩ: (ux, uy, rz) → (−uy, ux, 0) per node (ω × displacement)."""
+    out = np.zeros_like(u)
+    out[0::3] = -u[1::3]
+    out[1::3] = u[0::3]
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def link_inertia(robot: RobotParameters) -> LinkInertia:
+    """Gram matrices of the links' FFRF bases (see :class:`LinkInertia`) from the beam FE mass matrices."""
+    from fem_data.beam import link_fe
+
+    mode = long_link_mode(robot)
+    fe = link_fe(robot, "long", payload=True)
+    R = fe.rigid_body_modes()
+    basis = np.column_stack([R, _rotate_nodal(mode.phi), mode.phi])
+    G_long = basis.T @ (fe.M @ basis)
+    fes = link_fe(robot, "short", payload=True)
+    Rs = fes.rigid_body_modes()
+    G_short = Rs.T @ (fes.M @ Rs)
+    G_long = 0.5 * (G_long + G_long.T)
+    G_short = 0.5 * (G_short + G_short.T)
+    return LinkInertia(G_long=G_long, G_short=G_short, mode=mode)
+
+
+@dataclass(frozen=True, eq=False)
+class ModelTerms:
+    """All terms of eqs. (1)-(9) evaluated at one state.
+
+    Attributes
+    ----------
+    q, q_dot : ndarray, shape (n,)
+        Generalized coordinates ``[q_i, q_d]`` and velocities (m, rad; m/s, rad/s).
+    M : ndarray, shape (n, n)
+        Mass matrix, eq. (1a).
+    f : ndarray, shape (n,)
+        Coriolis/centrifugal + elastic + friction forces, eq. (1a).
+    B : ndarray, shape (n, 2)
+        Input matrix, eq. (1a).
+    c : ndarray, shape (2,)
+        Loop-closure residual in m, eq. (1b).
+    C : ndarray, shape (2, n)
+        Constraint Jacobian ∂c/∂q.
+    c_dd : ndarray, shape (2,)
+        Local constraint accelerations ``c'' = Ċ q̇``, eq. (2), m/s².
+    J_c : ndarray, shape (n, n_i)
+        Eq. (3).
+    b_dd : ndarray, shape (n,)
+        ``b''`` of eq. (3).
+    M_bar, f_bar, B_bar : ndarray, shapes (n_i, n_i), (n_i,), (n_i, 2)
+        Eq. (5).
+    x : ndarray, shape (2,)
+        End-effector position E in m, eq. (7).
+    J : ndarray, shape (2, n_i)
+        Workspace Jacobian, eq. (8a).
+    J_dot : ndarray, shape (2, n_i)
+        Its time derivative, eq. (8b).
+    J_dot_q_dot : ndarray, shape (2,)
+        ``J̇ q̇_i`` in m/s².
+    """
+
+    q: np.ndarray
+    q_dot: np.ndarray
+    M: np.ndarray
+    f: np.ndarray
+    B: np.ndarray
+    c: np.ndarray
+    C: np.ndarray
+    c_dd: np.ndarray
+    J_c: np.ndarray
+    b_dd: np.ndarray
+    M_bar: np.ndarray
+    f_bar: np.ndarray
+    B_bar: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    J_dot: np.ndarray
+    J_dot_q_dot: np.ndarray
+
+    @property
+    def x_dot(self) -> np.ndarray:
+        """End-effector velocity ``J q̇_i`` in m/s, eq. (8a)."""
+        n_i = self.J.shape[1]
+        return self.J @ self.q_dot[:n_i]
+
+    def q_i_ddot(self, u: np.ndarray) -> np.ndarray:
+        """Independent accelerations of eq. (6) for the input ``u`` (N), shape (n_i,)."""
+        return np.linalg.solve(self.M_bar, self.f_bar + self.B_bar @ np.asarray(u, dtype=float))
+
+
+class ControllerModel:
+    """A controller model (rigid or flexible), eqs. (1)-(9); build with :func:`rigid_model` /
+    :func:`flexible_model`.
+
+    Attributes
+    ----------
+    name : str
+        ``"rigid"`` or ``"flexible"``.
+    robot : RobotParameters
+        The robot it was built from.
+    inertia : LinkInertia
+        Link inertia data from the FE.
+    n : int
+        Number of generalized coordinates (4 rigid, 5 flexible).
+    n_i : int
+        Number of independent coordinates (2 rigid, 3 flexible).
+    coordinate_names : tuple of str
+        Names of ``q``.
+    """
+
+    def __init__(self, robot: RobotParameters, flexible: bool):
+        self.robot = robot
+        self.flexible = bool(flexible)
+        self.name = "flexible" if flexible else "rigid"
+        self.inertia = link_inertia(robot)
+        self._func, self._closure, sizes, self.n = derived_functions(self.flexible)
+        self.n_i = self.n - 2
+        self.coordinate_names = (("s1", "s2", "q_e", "alpha1", "alpha2") if flexible
+                                 else ("s1", "s2", "alpha1", "alpha2"))
+        self._offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        mode = self.inertia.mode
+        values = {f"G{i}{j}": self.inertia.G_long[i, j] for i in range(5) for j in range(i, 5)}
+        values.update({f"Gs{i}{j}": self.inertia.G_short[i, j] for i in range(3) for j in range(i, 3)})
+        values.update(
+            m1=robot.slider1.mass, m2=robot.slider2.mass, d1=robot.slider1.viscous, d2=robot.slider2.viscous,
+            k_e=mode.modal_stiffness, d_e=robot.long_link.damping_beta * mode.modal_stiffness,
+            a=robot.joint_c.position_on_long, b=robot.short_link.length, L=robot.long_link.length,
+            uxC=mode.u_C[0], uyC=mode.u_C[1], uxE=mode.u_E[0], uyE=mode.u_E[1],
+        )
+        self.parameters = tuple(float(values[name]) for name in PARAMETER_NAMES)
+        self._values = values
+        self.B = np.zeros((self.n, 2))
+        self.B[0, 0] = self.B[1, 1] = 1.0
+        self._eye_i = np.eye(self.n_i)
+
+    # ------------------------------------------------------------------ raw terms
+    def _raw(self, q: np.ndarray, q_dot: np.ndarray) -> list[np.ndarray]:
+        out = np.array(self._func(q.tolist(), q_dot.tolist(), self.parameters))
+        o = self._offsets
+        n = self.n
+        return [out[o[0]:o[1]].reshape(n, n), out[o[1]:o[2]], out[o[2]:o[3]], out[o[3]:o[4]].reshape(2, n),
+                out[o[4]:o[5]].reshape(2, n), out[o[5]:o[6]], out[o[6]:o[7]].reshape(2, n),
+                out[o[7]:o[8]].reshape(2, n), out[o[8]], out[o[9]]]
+
+    def _closure_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        out = self._closure(q.tolist(), self.parameters)
+        return np.array(out[:2]), np.array(out[2:]).reshape(2, self.n)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)`` of eq. (1a), shape (n, n)."""
+        return self._raw(np.asarray(q, float), np.zeros(self.n))[0]
+
+    def forces(self, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+        """``f(q, q̇)`` of eq. (1a), shape (n,), N (N m on angles)."""
+        return self._raw(np.asarray(q, float), np.asarray(q_dot, float))[1]
+
+    def constraint(self, q: np.ndarray) -> np.ndarray:
+        """Loop-closure residual ``c(q)`` of eq. (1b) in m, shape (2,)."""
+        return self._closure_terms(np.asarray(q, float))[0]
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``C = ∂c/∂q``, shape (2, n)."""
+        return self._closure_terms(np.asarray(q, float))[1]
+
+    def energy(self, q: np.ndarray, q_dot: np.ndarray) -> tuple[float, float]:
+        """Kinetic and potential energy ``(T, V)`` in J."""
+        raw = self._raw(np.asarray(q, float), np.asarray(q_dot, float))
+        return float(raw[8]), float(raw[9])
+
+    # ------------------------------------------------------------------ loop closure
+    def q_dependent(self, q_i: np.ndarray, tol: float = 1e-12, max_iter: int = 20) -> np.ndarray:
+        """Solve the loop closure ``c([q_i, q_d]) = 0`` for ``q_d = [α1, α2]`` on the assembly branch.
+
+        A closed-form start (circle intersection with the deformed chord A→C) is refined by Newton's method
+        until ``‖c‖∞ ≤ tol`` (m).
+
+        Parameters
+        ----------
+        q_i : ndarray, shape (n_i,)
+            Independent coordinates.
+        tol : float
+            Residual tolerance in m.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            ``[α1, α2]`` in rad.
+
+        Raises
+        ------
+        ParameterError
+            If the pose is unreachable (from :func:`lambda_exu.kinematics.loop_angles`).
+        LambdaExuError
+            If Newton's method does not converge.
+        """
+        q, _ = self._solve_closure(np.asarray(q_i, dtype=float), tol, max_iter)
+        return q[self.n_i:]
+
+    def full_state(self, q_i: np.ndarray, q_i_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Complete ``(q, q̇)`` from the independent ones (loop closure, ``q̇ = J_c q̇_i``)."""
+        q_i = np.asarray(q_i, dtype=float)
+        q = np.concatenate([q_i, self.q_dependent(q_i)])
+        return q, self.evaluate(q_i, q_i_dot, q[self.n_i:]).q_dot
+
+    # ------------------------------------------------------------------ everything at once
+    def evaluate(self, q_i: np.ndarray, q_i_dot: np.ndarray, q_d: np.ndarray | None = None) -> ModelTerms:
+        """Evaluate eqs. (1)-(9) at the independent state.
+
+        Parameters
+        ----------
+        q_i, q_i_dot : ndarray, shape (n_i,)
+            Independent coordinates and velocities.
+        q_d : ndarray, shape (2,), optional
+            Dependent coordinates if already known (must satisfy the loop closure); solved otherwise.
+
+        Returns
+        -------
+        ModelTerms
+        """
+        q_i = np.asarray(q_i, dtype=float)
+        q_i_dot = np.asarray(q_i_dot, dtype=float)
+        n_i, n = self.n_i, self.n
+        if q_d is None:
+            q, C = self._solve_closure(q_i)
+        else:
+            q = np.concatenate([q_i, q_d])
+            C = self._closure(q.tolist(), self.parameters)[2:]
+        # C = [C_i, C_d] (depends on q only); J_c = [I; -C_d^-1 C_i], eq. (3)
+        Cd_inv = _inv2_list(C[n_i], C[n_i + 1], C[n + n_i], C[n + n_i + 1])
+        C = np.array(C).reshape(2, n)
+        J_c = np.empty((n, n_i))
+        J_c[:n_i] = self._eye_i
+        J_c[n_i:] = -Cd_inv @ C[:, :n_i]
+        q_dot = J_c @ q_i_dot
+        M, f, c, _, C_dot, x, X_q, X_q_dot, _, _ = self._raw(q, q_dot)
+        c_dd = C_dot @ q_dot  # eq. (2)
+        b_dd = np.zeros(n)
+        b_dd[n_i:] = -Cd_inv @ c_dd  # eq. (3)
+        J_cT = J_c.T
+        M_bar = J_cT @ M @ J_c  # eq. (5)
+        f_bar = J_cT @ (f - M @ b_dd)  # eq. (5), sign derived from eq. (4) (the paper prints +M b'')
+        B_bar = J_cT[:, :2]  # eq. (5): J_c^T B with B = [I_2; 0]
+        J = X_q @ J_c  # eq. (8a)
+        J_c_dot = np.zeros((n, n_i))
+        J_c_dot[n_i:] = -Cd_inv @ (C_dot @ J_c)
+        J_dot = X_q_dot @ J_c + X_q @ J_c_dot  # eq. (8b)
+        return ModelTerms(q, q_dot, M, f, self.B, c, C, c_dd, J_c, b_dd, M_bar, f_bar, B_bar, x, J, J_dot,
+                          J_dot @ q_i_dot)
+
+    def _solve_closure(self, q_i: np.ndarray, tol: float = 1e-12, max_iter: int = 20) -> tuple[np.ndarray, list]:
+        """``q = [q_i, q_d]`` on the assembly branch and the flat closure output ``C`` there."""
+        s1, s2 = float(q_i[0]), float(q_i[1])
+        a = self._values["a"]
+        if self.flexible:
+            qe = float(q_i[2])
+            ax, ay = a + self._values["uxC"] * qe, self._values["uyC"] * qe
+        else:
+            ax, ay = a, 0.0
+        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), self._values["b"])
+        q_list = [*q_i.tolist(), g1 - math.atan2(ay, ax), g2]
+        n, n_i = self.n, self.n_i
+        for _ in range(max_iter):
+            out = self._closure(q_list, self.parameters)
+            c0, c1 = out[0], out[1]
+            if max(abs(c0), abs(c1)) <= tol:
+                return np.array(q_list), out[2:]
+            C = out[2:]
+            inv = _inv2_list(C[n_i], C[n_i + 1], C[n + n_i], C[n + n_i + 1])
+            q_list[n_i] -= inv[0, 0] * c0 + inv[0, 1] * c1
+            q_list[n_i + 1] -= inv[1, 0] * c0 + inv[1, 1] * c1
+        raise LambdaExuError(f"loop closure did not converge for q_i = {q_i.tolist()} "
+                             f"(|c| = {max(abs(c0), abs(c1)):.3e} m)")
+
+    def forward_kinematics(self, q_i: np.ndarray) -> np.ndarray:
+        """End-effector position ``x = s(q_i)`` of eq. (7) in m, shape (2,)."""
+        q, _ = self._solve_closure(np.asarray(q_i, dtype=float))
+        return self._raw(q, np.zeros(self.n))[5]
+
+    def q_i_ddot(self, q_i: np.ndarray, q_i_dot: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Independent accelerations, eq. (6), shape (n_i,)."""
+        return self.evaluate(q_i, q_i_dot).q_i_ddot(u)
+
+    def inverse_dynamics(self, q_i: np.ndarray, q_i_dot: np.ndarray, q_i_ddot: np.ndarray) -> np.ndarray:
+        """Drive forces ``u`` (N) realizing ``q̈_i`` (least squares ``B̄ u = M̄ q̈_i − f̄``; exact for the
+        rigid model, where ``B̄`` is 2×2), shape (2,)."""
+        t = self.evaluate(q_i, q_i_dot)
+        rhs = t.M_bar @ np.asarray(q_i_ddot, dtype=float) - t.f_bar
+        return np.linalg.lstsq(t.B_bar, rhs, rcond=None)[0]
+
+    def initial_state(self, s: tuple[float, float] | np.ndarray, q_e: float = 0.0) -> np.ndarray:
+        """Independent coordinates at rest for carriage positions ``s`` (and ``q_e`` for the flexible model)."""
+        s = np.asarray(s, dtype=float).reshape(2)
+        return np.concatenate([s, [q_e]]) if self.flexible else s.copy()
+
+    def __repr__(self) -> str:
+        return f"ControllerModel({self.name}, n={self.n}, n_i={self.n_i})"
+
+
+def _inv2_list(a: float, b: float, c: float, d: float) -> np.ndarray:
+    """Inverse of the 2x2 matrix [[a, b], [c, d]] (plain floats in, ndarray out)."""
+    det = a * d - b * c
+    if det == 0.0:
+        raise LambdaExuError("singular loop-closure Jacobian C_d (links aligned: alpha1 == alpha2)")
+    return np.array([[d / det, -b / det], [-c / det, a / det]])
+
+
+@functools.lru_cache(maxsize=8)
+def rigid_model(robot: RobotParameters) -> ControllerModel:
+    """The rigid controller model, ``q = [s1, s2, α1, α2]`` (cached per robot)."""
+    return ControllerModel(robot, flexible=False)
+
+
+@functools.lru_cache(maxsize=8)
+def flexible_model(robot: RobotParameters) -> ControllerModel:
+    """The flexible controller model, ``q = [s1, s2, q_e, α1, α2]`` (cached per robot)."""
+    return ControllerModel(robot, flexible=True)
+
+
+def controller_model(robot: RobotParameters, kind: str) -> ControllerModel:
+    """``rigid_model(robot)`` or ``flexible_model(robot)`` by name (``"rigid"`` / ``"flexible"``)."""
+    if kind == "rigid":
+        return rigid_model(robot)
+    if kind == "flexible":
+        return flexible_model(robot)
+    raise ParameterError("model", kind, "'rigid' or 'flexible'")
