@@ -382,7 +382,7 @@ def _read_rows(path: Path) -> list[dict[str, str]]:
 def read_results(path: str | Path) -> pd.DataFrame:
     """Read a results file (or the ``results.csv`` of a study directory) as a DataFrame.
 
-    Floats are read back exactly (``float_precision="round_trip"``); identifiers, status,
+    Floats are read back exactly (they are written as their shortest repr); identifiers, status,
     error text, versions and the configuration JSON are strings.
     """
     p = Path(path)
@@ -392,8 +392,10 @@ def read_results(path: str | Path) -> pd.DataFrame:
         raise ParameterError("results file", str(p), "an existing results.csv")
     header = pd.read_csv(p, nrows=0).columns
     dtypes = {c: str for c in _STRING_COLUMNS if c in header}
-    return pd.read_csv(p, dtype=dtypes, float_precision="round_trip", keep_default_na=False,
-                       na_values={c: ["", "nan", "NaN"] for c in header if c not in dtypes})
+    # pandas >= 3 parses floats exactly by default (and deprecates the option)
+    exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+    return pd.read_csv(p, dtype=dtypes, keep_default_na=False,
+                       na_values={c: ["", "nan", "NaN"] for c in header if c not in dtypes}, **exact)
 
 
 def _row(spec: RunSpec, record: Mapping[str, Any], study: str, series_file: str) -> dict[str, str]:
