@@ -208,3 +208,17 @@ def test_inverse_dynamics_round_trip(kind):
     u = np.array([12.0, -7.0])
     acc = model.q_i_ddot(q_i, q_i_dot, u)
     np.testing.assert_allclose(model.inverse_dynamics(q_i, q_i_dot, acc), u, rtol=1e-9)
+
+
+def test_mode_agrees_with_reduction_package():
+    from reduction.modal import modal_reduction
+
+    fe = link_fe(ROBOT, "long", payload=True)
+    body = modal_reduction(fe, [("A", "ux"), ("A", "uy"), ("C", "uy")], 1)
+    mode = long_link_mode(ROBOT)
+    # eigenvalue vs Rayleigh quotient of the eigenvector: equal to the eigensolver's accuracy
+    assert float(np.ravel(body.frequencies_hz)[0]) == pytest.approx(mode.frequency_hz, rel=1e-6)
+    psi = np.asarray(body.Psi)[:, 0]
+    scale = (psi @ mode.phi) / (psi @ psi)  # phi = scale * psi
+    np.testing.assert_allclose(scale * psi, mode.phi, atol=1e-6 * np.abs(mode.phi).max())
+    np.testing.assert_allclose(scale * np.asarray(body.gauge_strain_matrix)[:, 0], mode.gauge_strain, rtol=1e-6)
