@@ -10,7 +10,8 @@ import numpy as np
 
 from fem_data.errors import LambdaExuError
 
-__all__ = ["SimulationError", "polynomial", "failing", "slow", "counting", "flaky", "colliding", "not_a_mapping"]
+__all__ = ["SimulationError", "polynomial", "failing", "slow", "counting", "flaky", "colliding", "not_a_mapping",
+           "mass_spring"]
 
 
 class SimulationError(LambdaExuError):
@@ -80,3 +81,33 @@ def colliding(config) -> dict:
 def not_a_mapping(config):
     """Returns a list instead of a mapping: a broken run function."""
     return [1, 2, 3]
+
+
+def mass_spring(config) -> dict:
+    """A unit mass on a spring of stiffness ``scenario_options['k']`` (N/m) in Exudyn, x(0) = 0.1 m, 1 s.
+
+    Builds its own ``SystemContainer``; returns the final position and the analytic one,
+    ``0.1 cos(sqrt(k) t)``.
+    """
+    import exudyn as exu
+    import exudyn.itemInterface as items
+
+    k = float(config.scenario_options.get("k", 100.0))
+    system = exu.SystemContainer()
+    mbs = system.AddSystem()
+    node = mbs.AddNode(items.NodePoint(referenceCoordinates=[0, 0, 0], initialCoordinates=[0.1, 0, 0]))
+    mbs.AddObject(items.MassPoint(mass=1.0, nodeNumber=node))
+    ground = mbs.AddNode(items.NodePointGround())
+    markers = [mbs.AddMarker(items.MarkerNodeCoordinate(nodeNumber=n, coordinate=0)) for n in (ground, node)]
+    mbs.AddObject(items.CoordinateSpringDamper(markerNumbers=markers, stiffness=k, damping=0.0))
+    mbs.Assemble()
+    settings = exu.SimulationSettings()
+    settings.timeIntegration.numberOfSteps = 1000
+    settings.timeIntegration.endTime = 1.0
+    settings.timeIntegration.verboseMode = 0
+    settings.solution.file.write = False
+    settings.show.computationTime = False
+    settings.show.statistics = False
+    mbs.SolveDynamic(settings)
+    x_end = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Position)[0])
+    return {"x_end": x_end, "x_exact": 0.1 * float(np.cos(np.sqrt(k)))}

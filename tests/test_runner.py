@@ -60,6 +60,17 @@ def test_serial_and_process_rows_identical(tmp_path):
         np.testing.assert_array_equal(a["signal"], b["signal"])
 
 
+def test_exudyn_in_worker_processes(tmp_path):
+    """Each worker builds its own SystemContainer; the results are the serial ones and near the analytic ones."""
+    study = StudyConfig("exu", ScenarioConfig("mass-spring"), grid={"scenario.k": [50.0, 100.0, 400.0]})
+    serial = run_study(study, "study_functions:mass_spring", tmp_path / "serial", backend="serial", progress=False)
+    process = run_study(study, "study_functions:mass_spring", tmp_path / "process", backend="process", workers=2,
+                        progress=False)
+    pd.testing.assert_frame_equal(_comparable(serial), _comparable(process))
+    assert (serial["status"] == "ok").all()
+    np.testing.assert_allclose(serial["x_end"], serial["x_exact"], atol=1e-4)  # 1 ms steps, 0.1 m amplitude
+
+
 def test_failed_runs_are_recorded_and_the_study_goes_on(tmp_path):
     study = _study(range(6))
     table = run_study(study, "study_functions:failing", tmp_path, backend="serial", progress=False)
