@@ -548,46 +548,37 @@ def run_study(
     bar = _Progress(len(specs), skipped, progress, study.name)
 
     window = 1 if backend == "serial" else 2 * (workers or os.cpu_count() or 1)
-    executor = make_executor(backend, workers)
+    pool = _Pool(backend, workers)
     queue = iter(pending)
-    in_flight: dict[Future, RunSpec] = {}
+    in_flight: dict[Future, tuple[RunSpec, int]] = {}
     try:
         while True:
             while len(in_flight) < window:
                 spec = next(queue, None)
                 if spec is None:
                     break
-                in_flight[executor.submit(execute_run, ref, spec)] = spec
+                in_flight[pool.submit(execute_run, ref, spec)] = (spec, pool.generation)
             if not in_flight:
                 break
             finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
-            broken = False
             for future in [f for f in in_flight if f in finished]:  # in submission order
-                spec = in_flight.pop(future)
+                spec, generation = in_flight.pop(future)
                 try:
                     record = future.result()
                 except BrokenExecutor as err:
-                    broken = True
-                    record = _failure(err, " (a worker process died, e.g. a crash in native code; "
-                                           "this run may be innocent: run the study again to retry)")
+                    # every run in flight on a pool whose worker died ends here; the culprit is unknown
+                    record = _failure(err, " (a worker process died, e.g. a crash in native code, while this "
+                                           "run was queued or running; run the study again to retry it)")
+                    pool.renew(generation)
                 except Exception as err:  # noqa: BLE001 - e.g. an unpicklable result
                     record = _failure(err)
                 _store(results, out, spec, record, study.name)
                 bar.update(record["status"] == "ok")
-            if broken:
-                for spec in in_flight.values():
-                    record = _failure(BrokenExecutor("the worker pool broke"),
-                                      " (run again to retry)")
-                    _store(results, out, spec, record, study.name)
-                    bar.update(False)
-                in_flight.clear()
-                executor.shutdown(wait=False, cancel_futures=True)
-                executor = make_executor(backend, workers)
     except BaseException:
-        executor.shutdown(wait=False, cancel_futures=True)
+        pool.executor.shutdown(wait=False, cancel_futures=True)
         raise
     else:
-        executor.shutdown(wait=True)
+        pool.executor.shutdown(wait=True)
     finally:
         results.close()
         bar.close()
@@ -603,6 +594,29 @@ def run_study(
     table.attrs["csv"] = str(csv_path)
     table.attrs["out_dir"] = str(out)
     return table
+
+
+class _Pool:
+    """The study's executor, replaced by a fresh one when a worker died (a broken pool)."""
+
+    def __init__(self, backend: str, workers: int | None):
+        self.backend, self.workers = backend, workers
+        self.executor = make_executor(backend, workers)
+        self.generation = 0
+
+    def renew(self, generation: int) -> None:
+        """Replace the executor if it is still the one of ``generation`` (the one that broke)."""
+        if generation == self.generation:
+            self.executor.shutdown(wait=False, cancel_futures=True)
+            self.executor = make_executor(self.backend, self.workers)
+            self.generation += 1
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        try:
+            return self.executor.submit(fn, *args)
+        except BrokenExecutor:
+            self.renew(self.generation)
+            return self.executor.submit(fn, *args)
 
 
 def _store(results: _ResultsFile, out: Path, spec: RunSpec, record: Mapping[str, Any], study: str) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 from fem_data.errors import LambdaExuError
 
 __all__ = ["SimulationError", "polynomial", "failing", "slow", "counting", "flaky", "colliding", "not_a_mapping",
-           "mass_spring"]
+           "mass_spring", "crashing"]
 
 
 class SimulationError(LambdaExuError):
@@ -111,3 +111,11 @@ def mass_spring(config) -> dict:
     mbs.SolveDynamic(settings)
     x_end = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Position)[0])
     return {"x_end": x_end, "x_exact": 0.1 * float(np.cos(np.sqrt(k)))}
+
+
+def crashing(config) -> dict:
+    """Like :func:`polynomial`, but x == 2 kills its process at once (as a segfault in native code would)."""
+    if config.scenario_options.get("x") == 2:
+        os._exit(3)
+    time.sleep(0.02)
+    return polynomial(config)

@@ -95,6 +95,18 @@ def test_failed_runs_are_recorded_and_the_study_goes_on(tmp_path):
     assert (table["config_hash"].str.len() == 64).all()
 
 
+def test_a_dying_worker_fails_its_runs_and_the_study_goes_on(tmp_path):
+    study = _study(range(8))
+    table = run_study(study, "study_functions:crashing", tmp_path, backend="process", workers=2, progress=False)
+    assert len(table) == 16
+    by_x = table.groupby("scenario.x")["status"]
+    assert set(by_x.get_group(2)) == {"failed"}
+    assert table.loc[table["status"] == "failed", "error"].str.startswith("BrokenProcessPool").all()
+    # at most the window of 2 x 2 runs in flight fail with it; the pool is rebuilt for the rest
+    assert (table["status"] == "failed").sum() <= 4 + 2
+    assert set(by_x.get_group(7)) == {"ok"}
+
+
 def test_broken_run_functions_are_failures_too(tmp_path):
     study = _study([0])
     table = run_study(study, "study_functions:not_a_mapping", tmp_path / "a", backend="serial", progress=False)
