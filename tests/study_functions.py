@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from fem_data.errors import LambdaExuError
+from studies.scenarios import register
 
 __all__ = ["SimulationError", "polynomial", "failing", "slow", "counting", "flaky", "colliding", "not_a_mapping",
-           "mass_spring", "crashing"]
+           "mass_spring", "crashing", "registered_poly"]
 
 
 class SimulationError(LambdaExuError):
@@ -118,4 +119,10 @@ def crashing(config) -> dict:
     if config.scenario_options.get("x") == 2:
         os._exit(3)
     time.sleep(0.02)
+    return polynomial(config)
+
+
+@register("test-poly")
+def registered_poly(config) -> dict:
+    """:func:`polynomial`, registered as the scenario ``"test-poly"``."""
     return polynomial(config)

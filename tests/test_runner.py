@@ -17,7 +17,7 @@ import study_functions
 from fem_data.errors import ParameterError
 from lambda_exu.cli import main
 from studies.config import ScenarioConfig, StudyConfig
-from studies.runner import SerialExecutor, make_executor, read_results, run_study
+from studies.runner import DEFAULT_RUN_FUNCTION, SerialExecutor, make_executor, read_results, run_study
 
 HERE = Path(__file__).resolve().parent
 
@@ -191,6 +191,17 @@ def test_csv_valid_after_kill_and_resume_equals_uninterrupted(tmp_path):
     pd.testing.assert_frame_equal(_comparable(resumed), _comparable(fresh))
 
 
+def test_default_run_function_dispatches_to_registered_scenarios(tmp_path):
+    base = ScenarioConfig("test-poly")
+    study = StudyConfig("reg", base, grid={"scenario.x": [1.0, 2.0], "scenario": ["test-poly", "no-such"]})
+    table = run_study(study, DEFAULT_RUN_FUNCTION, tmp_path, backend="serial", progress=False)
+    ok = table[table["scenario"] == "test-poly"]
+    assert (ok["status"] == "ok").all() and list(ok["y"]) == [1.7, 4.7]
+    unknown = table[table["scenario"] == "no-such"]
+    assert (unknown["status"] == "failed").all()
+    assert unknown["error"].str.contains("parameter scenario = 'no-such'").all()
+
+
 def test_run_function_must_be_importable(tmp_path):
     with pytest.raises(ParameterError) as err:
         run_study(_study([0]), lambda config: {}, tmp_path, backend="serial")
@@ -250,3 +261,7 @@ def test_cli_study_json_and_errors(tmp_path, capsys):
     assert "no-such-study" in capsys.readouterr().err
     assert main([*args, "--set", "robot.long_link.length=-1"]) == 2
     assert "robot.long_link.length" in capsys.readouterr().err
+    # with the default run function, an unknown scenario stops before any run
+    assert main(["study", str(path), "--out", str(tmp_path / "unknown"), "--backend", "serial"]) == 2
+    assert "parameter scenario = 'poly'" in capsys.readouterr().err
+    assert not (tmp_path / "unknown" / "results.csv").exists()

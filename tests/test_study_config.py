@@ -21,6 +21,7 @@ from studies.config import (
     parse_set,
     study_path,
 )
+from studies.scenarios import available, get, register, run_scenario
 
 STUDY_TOML = """
 name = "demo"
@@ -220,3 +221,16 @@ def test_named_studies_lookup(tmp_path):
     assert study_path(str(path)) == path
     with pytest.raises(ParameterError):
         study_path(str(tmp_path / "missing.toml"))
+
+
+def test_scenario_registry():
+    import study_functions
+
+    assert get("test-poly") is study_functions.registered_poly and "test-poly" in available()
+    config = ScenarioConfig("test-poly", scenario_options={"x": 2.0})
+    assert run_scenario(config)["y"] == 4.0 + 0.7
+    with pytest.raises(ValueError):
+        register("test-poly")(study_functions.polynomial)  # a second function under the same name
+    with pytest.raises(ParameterError) as err:
+        get("no-such-scenario")
+    assert err.value.name == "scenario" and "test-poly" in str(err.value)
