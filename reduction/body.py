@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from fem_data.beam import BeamFE, FrozenMap, Payload, beam_rows
 from fem_data.errors import ParameterError
 
-__all__ = ["FEInfo", "ReducedBody", "fe_info", "reduced_frequencies_hz"]
+__all__ = ["FEInfo", "ReducedBody", "fe_info", "lowest_eigh", "reduced_frequencies_hz"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,11 +114,38 @@ def fe_info(fe: BeamFE) -> FEInfo:
                   shear_phi=tuple(float(v) for v in fe.shear_phi))
 
 
+def lowest_eigh(K: np.ndarray, M: np.ndarray, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest ``n`` eigenpairs of ``K x = λ M x`` (dense, symmetric, M positive definite).
+
+    The beam spectrum spans ~10 decades (bending to axial), so a direct solve loses the lowest
+    eigenvalues to ``eps λ_max``. This solves the reciprocal problem ``M x = μ (K + σ M) x`` instead,
+    whose largest ``μ = 1 / (λ + σ)`` are the wanted ones and are accurate to ``eps``; ``σ = 0`` when
+    ``K`` is positive definite, else a small positive shift (rigid-body modes: ``λ ≈ 0``).
+
+    Returns
+    -------
+    lam : ndarray, shape (n,)
+        Eigenvalues, ascending.
+    V : ndarray, shape (N, n)
+        Eigenvectors, mass-normalised.
+    """
+    N = K.shape[0]
+    n = N if n is None else int(n)
+    try:
+        scipy.linalg.cholesky(K, lower=True)
+        sigma = 0.0
+    except np.linalg.LinAlgError:
+        sigma = 1e-6 * float(np.median(np.diag(K) / np.diag(M)))
+    mu, V = scipy.linalg.eigh(M, K + sigma * M, subset_by_index=[N - n, N - 1])
+    lam = 1.0 / mu[::-1] - sigma
+    V = V[:, ::-1]
+    V = V / np.sqrt(np.einsum("ik,ik->k", V, M @ V))
+    return lam, V
+
+
 def reduced_frequencies_hz(M_reduced: np.ndarray, K_reduced: np.ndarray) -> np.ndarray:
     """Eigenfrequencies in Hz of ``K x = ω² M x`` (dense, ascending; tiny negative round-off clipped to 0)."""
-    import scipy.linalg
-
-    lam = scipy.linalg.eigh(K_reduced, M_reduced, eigvals_only=True)
+    lam, _ = lowest_eigh(np.asarray(K_reduced, dtype=float), np.asarray(M_reduced, dtype=float))
     return np.sqrt(np.clip(lam, 0.0, None)) / (2.0 * np.pi)
 
 

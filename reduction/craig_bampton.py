@@ -25,7 +25,7 @@ import scipy.linalg
 
 from fem_data.beam import DOF_NAMES, BeamFE
 from fem_data.errors import ParameterError
-from reduction.body import ReducedBody
+from reduction.body import ReducedBody, lowest_eigh
 from reduction.bridge import make_reduced_body
 from reduction.cache import spec_key
 from reduction.modal import normalize_signs
@@ -117,7 +117,7 @@ def craig_bampton(fe: BeamFE, frame_node: int | str, interfaces: Mapping[int | s
         Psi_c[interior] = -scipy.linalg.solve(Kii, Kib, assume_a="pos")
         cols.append(Psi_c)
     if n_fixed_modes:
-        _, V = scipy.linalg.eigh(Kii, Mii, subset_by_index=[0, n_fixed_modes - 1])
+        _, V = lowest_eigh(Kii, Mii, n_fixed_modes)
         Phi = np.zeros((fe.n_dof, n_fixed_modes))
         Phi[interior] = V
         cols.append(normalize_signs(fe, Phi))

@@ -36,7 +36,7 @@ import scipy.linalg
 
 from fem_data.beam import DOF_NAMES, BeamFE
 from fem_data.errors import ParameterError
-from reduction.body import ReducedBody
+from reduction.body import ReducedBody, lowest_eigh
 from reduction.bridge import make_reduced_body
 from reduction.cache import spec_key
 
@@ -127,15 +127,20 @@ def constrained_eigenmodes(fe: BeamFE, fixed_dofs: Sequence[int], n_modes: int |
     k = available if n_modes is None else int(n_modes)
     if k > available:
         raise ParameterError("n_modes", n_modes, f"<= {available} (elastic modes of this mesh and constraint set)")
-    Kff = fe.K[free][:, free].toarray()
-    Mff = fe.M[free][:, free].toarray()
-    lam, V = scipy.linalg.eigh(Kff, Mff, subset_by_index=[0, n_rigid + k - 1])
+    lam, V = lowest_eigh(fe.K[free][:, free].toarray(), fe.M[free][:, free].toarray(), n_rigid + k)
     if n_rigid:
         scale = max(abs(lam[-1]), 1.0)
         if np.any(np.abs(lam[:n_rigid]) > 1e-6 * scale):
             raise RuntimeError(f"expected {n_rigid} rigid-body modes, got eigenvalues {lam[:n_rigid]}")
     Phi = np.zeros((fe.n_dof, k))
     Phi[free] = V[:, n_rigid:]
+    if n_rigid:
+        # remove round-off traces of the rigid-body motions (M-orthogonal projection), renormalise
+        R = fe.rigid_body_modes()
+        R = R @ scipy.linalg.null_space(R[fixed]) if fixed else R
+        MR = fe.M @ R
+        Phi -= R @ np.linalg.solve(R.T @ MR, MR.T @ Phi)
+        Phi /= np.sqrt(np.einsum("ik,ik->k", Phi, fe.M @ Phi))
     return lam[n_rigid:], normalize_signs(fe, Phi)
 
 

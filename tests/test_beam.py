@@ -36,10 +36,16 @@ def _fixed_dofs(fe, bc):
 
 
 def bending_frequencies(fe, bc, n=4):
-    """Lowest n bending frequencies (Hz) of the full FE model, by a dense solve written here."""
+    """Lowest n bending frequencies (Hz) of the full FE model, by a dense solve written here.
+
+    Reciprocal problem M x = mu (K + s M) x, lambda = 1/mu - s: accurate lowest eigenvalues although the
+    spectrum spans ~10 decades; the shift s > 0 admits the rigid-body modes of free-free.
+    """
     M, K = fe.M.toarray(), fe.K.toarray()
     free = np.setdiff1d(np.arange(fe.n_dof), _fixed_dofs(fe, bc))
-    lam, V = scipy.linalg.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)])
+    s = 100.0
+    mu, V = scipy.linalg.eigh(M[np.ix_(free, free)], K[np.ix_(free, free)] + s * M[np.ix_(free, free)])
+    lam, V = 1.0 / mu[::-1] - s, V[:, ::-1]
     full = np.zeros((fe.n_dof, free.size))
     full[free] = V
     axial = np.abs(full[0::3]).max(axis=0) > 1e-6 * np.abs(full[1::3]).max(axis=0)
@@ -138,7 +144,8 @@ def test_convergence_order_h4():
     errs = np.array(errs)
     assert np.all(errs > 0)
     order = np.log2(errs[:-1] / errs[1:])
-    # mode 1 on the finest mesh (error ~1e-9) is at the dense eigensolver's accuracy: left out there
+    # mode 1 on the finest mesh has a discretisation error ~6e-10, the size of the round-off of the discrete
+    # problem itself (stiffness entries ~1e7 cancel to a modal stiffness ~1e2): judged on the first step only
     assert 3.7 < order[0, 0] < 4.3, order
     assert np.all((3.7 < order[:, 1:]) & (order[:, 1:] < 4.3)), order
 
