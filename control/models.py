@@ -314,6 +314,7 @@ class ControllerModel:
         self.B = np.zeros((self.n, 2))
         self.B[0, 0] = self.B[1, 1] = 1.0
         self._eye_i = np.eye(self.n_i)
+        self.output_weight = 1.0
 
     # ------------------------------------------------------------------ raw terms
     def _raw(self, q: np.ndarray, q_dot: np.ndarray) -> list[np.ndarray]:
@@ -473,6 +474,25 @@ class ControllerModel:
         """Independent coordinates at rest for carriage positions ``s`` (and ``q_e`` for the flexible model)."""
         s = np.asarray(s, dtype=float).reshape(2)
         return np.concatenate([s, [q_e]]) if self.flexible else s.copy()
+
+    def with_output_weight(self, mu: float) -> ControllerModel:
+        """A copy whose output (eq. 7) weights the elastic tip deflection by ``mu``.
+
+        ``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]``: ``μ = 1`` is the end-effector E (the default),
+        ``μ = 0`` the rigid-body part of E (the chord's extension), ``0 < μ < 1`` a point in between (output
+        redefinition, see :mod:`control.position`). Dynamics (M, f, c) are unchanged.
+        """
+        if not self.flexible or mu == 1.0:
+            return self
+        other = object.__new__(ControllerModel)
+        other.__dict__.update(self.__dict__)
+        values = dict(self._values)
+        values["uxE"] *= mu
+        values["uyE"] *= mu
+        other._values = values
+        other.parameters = tuple(float(values[name]) for name in PARAMETER_NAMES)
+        other.output_weight = float(mu)
+        return other
 
     def __repr__(self) -> str:
         return f"ControllerModel({self.name}, n={self.n}, n_i={self.n_i})"

@@ -1,0 +1,179 @@
+"""State estimation from the sensors only: the controller's ``q_i, q̇_i`` and the end-effector position.
+
+* ``s, ṡ``: the carriage encoders (``SensorReading.s``, ``SensorReading.s_dot``), used as they are.
+* ``q_e`` (flexible model): least-squares fit of the three strain-gauge readings to the mode's surface
+  strain, ``ε_g = (t/2) φ''(x_g) q_e = g_g q_e`` ⇒ ``q_e = gᵀ ε / gᵀ g`` (one unknown, three equations; the
+  residual ``ε − g q_e`` is what the other, unmodelled modes and the noise leave).
+* ``q̇_e``: a second-order filtered differentiator of the fitted ``q_e``,
+
+      H(s) = ω_f² s / (s² + 2 ζ ω_f s + ω_f²),
+
+  discretized exactly for a zero-order-held input at the controller's sample time. Its group delay at low
+  frequency is ``2 ζ / ω_f`` (with the defaults 40 Hz, ζ = 0.7: 5.6 ms, i.e. 5° of phase at 2.6 Hz, the first
+  mode), its noise gain rises with ``ω_f``. It is a state filter ``[q̂_e, q̂̇_e]`` initialized at rest on the
+  first sample.
+* ``x, ẋ``: forward kinematics of the controller's model, eqs. (7)-(8a), from the estimated ``q_i, q̇_i``.
+
+Nothing here reads plant state: the only input is :class:`lambda_exu.sensors.SensorReading`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from control.models import ControllerModel
+from fem_data.errors import ParameterError
+from lambda_exu.sensors import SensorReading
+
+__all__ = ["EstimatorOptions", "EstimatedState", "FilteredDifferentiator", "SensorEstimator", "modal_coordinate"]
+
+
+@dataclass(frozen=True)
+class EstimatorOptions:
+    """Options of :class:`SensorEstimator`.
+
+    Attributes
+    ----------
+    differentiator_hz : float
+        Bandwidth ``ω_f / 2π`` of the filtered differentiator for ``q̇_e`` in Hz.
+    differentiator_zeta : float
+        Damping ratio ``ζ`` of the differentiator (-).
+    filter_qe : bool
+        Use the differentiator's filtered ``q̂_e`` instead of the raw least-squares fit (less noise, a delay
+        of ``2ζ/ω_f``). Default False.
+    """
+
+    differentiator_hz: float = 40.0
+    differentiator_zeta: float = 0.7
+    filter_qe: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.differentiator_hz > 0:
+            raise ParameterError("estimator.differentiator_hz", self.differentiator_hz, "> 0 Hz")
+        if not self.differentiator_zeta > 0:
+            raise ParameterError("estimator.differentiator_zeta", self.differentiator_zeta, "> 0")
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatedState:
+    """The controller's view of the robot at one sample.
+
+    Attributes
+    ----------
+    t : float
+        Sample time in s.
+    q_i, q_i_dot : ndarray, shape (n_i,)
+        Independent coordinates ``[s1, s2(, q_e)]`` (m) and their rates (m/s).
+    q_e_raw : float
+        Least-squares ``q_e`` from the gauges in m (0 for the rigid model).
+    """
+
+    t: float
+    q_i: np.ndarray
+    q_i_dot: np.ndarray
+    q_e_raw: float
+
+
+def modal_coordinate(strain: np.ndarray, gauge_strain: np.ndarray) -> float:
+    """Least-squares modal amplitude from the gauge strains.
+
+    Parameters
+    ----------
+    strain : ndarray, shape (n_g,)
+        Measured bending strains (-).
+    gauge_strain : ndarray, shape (n_g,)
+        Strain per unit modal coordinate, ``(t/2) φ''(x_g)`` in 1/m.
+
+    Returns
+    -------
+    float
+        ``q_e = gᵀ ε / gᵀ g`` in m.
+    """
+    g = np.asarray(gauge_strain, dtype=float).reshape(-1)
+    e = np.asarray(strain, dtype=float).reshape(-1)
+    if e.shape != g.shape:
+        raise ParameterError("strain", e.shape, f"{g.size} gauge readings (shape ({g.size},))")
+    return float(g @ e / (g @ g))
+
+
+class FilteredDifferentiator:
+    """Discrete second-order filtered differentiator ``ω_f² s / (s² + 2ζω_f s + ω_f²)`` (ZOH-exact).
+
+    Parameters
+    ----------
+    sample_time : float
+        Sample period in s.
+    bandwidth_hz : float
+        ``ω_f / 2π`` in Hz.
+    zeta : float
+        Damping ratio.
+
+    Notes
+    -----
+    State ``z = [y, ẏ]`` of ``ÿ = ω_f² (u − y) − 2ζω_f ẏ``; ``z_{k+1} = A_d z_k + b_d u_k`` with
+    ``A_d = exp(A T)``, ``b_d = A⁻¹(A_d − I) b``. :meth:`update` returns ``(y, ẏ)`` after the step.
+    """
+
+    def __init__(self, sample_time: float, bandwidth_hz: float, zeta: float):
+        w = 2.0 * np.pi * bandwidth_hz
+        A = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+        b = np.array([0.0, w * w])
+        big = np.zeros((3, 3))
+        big[:2, :2] = A
+        big[:2, 2] = b
+        E = scipy.linalg.expm(big * sample_time)
+        self.A_d = E[:2, :2]
+        self.b_d = E[:2, 2]
+        self.z: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the state (the next update initializes at rest on its input)."""
+        self.z = None
+
+    def update(self, u: float) -> tuple[float, float]:
+        """Feed one sample ``u``; return the filtered value and its derivative (unit/s)."""
+        if self.z is None:
+            self.z = np.array([u, 0.0])
+            return float(u), 0.0
+        self.z = self.A_d @ self.z + self.b_d * u
+        return float(self.z[0]), float(self.z[1])
+
+
+class SensorEstimator:
+    """Builds the controller's ``q_i, q̇_i`` from a :class:`~lambda_exu.sensors.SensorReading`.
+
+    Parameters
+    ----------
+    model : ControllerModel
+        The controller's model (rigid: ``q_i = s``; flexible: ``q_i = [s, q_e]``).
+    sample_time : float
+        Controller sample time in s.
+    options : EstimatorOptions, optional
+    """
+
+    def __init__(self, model: ControllerModel, sample_time: float, options: EstimatorOptions | None = None):
+        self.model = model
+        self.options = options or EstimatorOptions()
+        self.sample_time = float(sample_time)
+        self.gauge_strain = model.inertia.mode.gauge_strain
+        self._diff = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
+                                            self.options.differentiator_zeta)
+
+    def reset(self) -> None:
+        """Reset the filter state."""
+        self._diff.reset()
+
+    def update(self, reading: SensorReading) -> EstimatedState:
+        """Estimate the independent state at this sample (call once per sample, in time order)."""
+        s = np.asarray(reading.s, dtype=float)
+        s_dot = np.asarray(reading.s_dot, dtype=float)
+        if not self.model.flexible:
+            return EstimatedState(float(reading.t), s.copy(), s_dot.copy(), 0.0)
+        qe = modal_coordinate(reading.strain, self.gauge_strain)
+        qe_f, qe_dot = self._diff.update(qe)
+        qe_use = qe_f if self.options.filter_qe else qe
+        return EstimatedState(float(reading.t), np.array([s[0], s[1], qe_use]), np.array([s_dot[0], s_dot[1], qe_dot]),
+                              qe)

@@ -1,0 +1,368 @@
+"""Workspace position controller, eq. (10): feedback linearization with a left inverse of B̄.
+
+Derivation
+----------
+Eq. (9) gives the end-effector acceleration ``ẍ = J M̄⁻¹ (f̄ + B̄ u) + J̇ q̇_i``. A desired acceleration
+``v`` is imposed by the input solving ``J M̄⁻¹ B̄ u = v − J̇ q̇_i − J M̄⁻¹ f̄``. With the stable choice
+
+    v = ẍ_d − K_D ė − K_P e,         e = x − x_d,  ė = ẋ − ẋ_d,
+
+the error obeys ``ë + K_D ė + K_P e = 0`` (exponentially stable for positive definite K_P, K_D).
+
+**Sign decision.** The paper prints ``u = −B̄⁻¹ (f̄ + M̄ J⁻¹ (J̇ q̇_i − K_P e − K_D ė))``. For the rigid model
+(B̄, J square) it yields ``ẍ = K_P e + K_D ė``, i.e. ``ë − K_D ė − K_P e = −ẍ_d``, which has a root with
+positive real part for any positive gains: positive feedback. We implement
+``u = B̄⁻¹ (M̄ J⁻¹ (v − J̇ q̇_i) − f̄)`` with the ``v`` above (``ẍ_d`` as feedforward); the literal printed law
+is available as ``PositionOptions(sign="paper")`` only to demonstrate (and test) its instability.
+
+Rigid model (q_i = [s1, s2])
+    ``J`` (2×2) and ``B̄`` (2×2) are invertible away from singular poses: ``u = B̄⁻¹ (M̄ J⁻¹ (v − J̇q̇_i) − f̄)``.
+
+Flexible model (q_i = [s1, s2, q_e])
+    ``B̄ = J_cᵀ B`` is 3×2 (its q_e row is zero, since the drives act on s only and ``J_c = [I; ·]``) and
+    ``J`` is 2×3 (x depends on q_e through the mode's deflection at E). Two inputs can impose two of the
+    three accelerations. Writing eq. (10) as ``u = B̄⁺ (M̄ q̈_i* − f̄)`` with any ``q̈_i*`` satisfying
+    ``J q̈_i* = v − J̇ q̇_i``, the left inverse matters:
+
+    * ``inverse="dynamic"`` (default): ``B̄⁺ = (J M̄⁻¹ B̄)⁻¹ J M̄⁻¹``, a left inverse (``B̄⁺ B̄ = I``) that makes
+      ``ẍ = v`` exactly, independent of which ``q̈_i*`` is chosen: input-output linearization of x, with the
+      elastic coordinate left as internal dynamics. For the tip E these zero dynamics are unstable
+      (non-minimum phase: a real pair ≈ ±87 rad/s at the nominal pose), so the flexible controller adds
+      state feedback of the elastic coordinate, ``v = ẍ_d − K_P e − K_D ė − K_E [q_e; q̇_e]``, designed by LQR on
+      the linearized error dynamics including the q_e oscillator (:func:`lqr_gains`). With the tip itself
+      (μ = 1) the fast unstable zero dynamics need feedback faster than the 1 ms sampling and the q̇_e filter
+      allow (the closed loop on the model diverged in our runs), so the default output is redefined
+      (output redefinition, a standard remedy for non-minimum-phase flexible arms):
+      ``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]`` (:meth:`ControllerModel.with_output_weight`) with
+      μ = ``DEFAULT_OUTPUT_WEIGHT`` = 0.7, whose zero dynamics are a stable, lightly damped oscillation
+      (≈ 5 Hz) that the K_E feedback damps. The tip then deviates from x_μ by ``(1 − μ)`` times the elastic
+      deflection, which is transient (q_e → 0 at rest).
+    * ``inverse="moore-penrose"`` (the paper, literally): ``B̄⁺ = (B̄ᵀB̄)⁻¹B̄ᵀ`` and ``q̈_i* = J⁺ (v − J̇ q̇_i)``
+      (minimum-norm). Since ``B̄ = [I₂; 0]`` it just drops the q_e row: the s-rows of eq. (5) get
+      ``M̄_ss q̈_s + M̄_se q̈_e = M̄_ss q̈_s* + M̄_se q̈_e*`` while q̈_e follows its own row, so ẍ ≠ v in general
+      (the error depends on the elastic motion). Kept for comparison.
+
+For the rigid model both inverses coincide.
+
+Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
+``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from control.estimation import EstimatorOptions, SensorEstimator
+from control.models import ControllerModel
+from control.trajectory import LineTrajectory
+from fem_data.errors import ParameterError
+from lambda_exu.kinematics import carriages_for_tip
+from lambda_exu.sensors import SensorReading
+
+__all__ = [
+    "PositionGains",
+    "PositionOptions",
+    "PositionController",
+    "error_dynamics",
+    "lqr_gains",
+    "default_gains",
+    "DEFAULT_OUTPUT_WEIGHT",
+]
+
+#: default output weight μ of the flexible controller (see the module docstring)
+DEFAULT_OUTPUT_WEIGHT = 0.7
+
+
+def _mat2(value: object, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.shape == ():
+        a = a * np.eye(2)
+    elif a.shape == (2,):
+        a = np.diag(a)
+    if a.shape != (2, 2) or not np.all(np.isfinite(a)):
+        raise ParameterError(name, value, "a scalar, a 2-vector (diagonal) or a 2x2 matrix of finite numbers")
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class PositionGains:
+    """Feedback gains of the position controller.
+
+    Attributes
+    ----------
+    K_P : ndarray, shape (2, 2)
+        Position gain in 1/s².
+    K_D : ndarray, shape (2, 2)
+        Velocity gain in 1/s.
+    K_E : ndarray, shape (2, 2)
+        Elastic-coordinate gains (flexible model only): columns for ``q_e`` (1/s²) and ``q̇_e`` (1/s), acting
+        on ``[q_e − q_e,d, q̇_e − q̇_e,d]`` with ``q_e,d = 0``; zeros for the rigid model.
+    """
+
+    K_P: np.ndarray
+    K_D: np.ndarray
+    K_E: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "K_P", _mat2(self.K_P, "gains.K_P"))
+        object.__setattr__(self, "K_D", _mat2(self.K_D, "gains.K_D"))
+        K_E = np.asarray(self.K_E, dtype=float)
+        if K_E.shape != (2, 2) or not np.all(np.isfinite(K_E)):
+            raise ParameterError("gains.K_E", self.K_E, "a 2x2 matrix (columns for q_e and q_e_dot)")
+        object.__setattr__(self, "K_E", K_E)
+
+    @classmethod
+    def hand_tuned(cls, bandwidth_hz: float = 5.0, zeta: float = 1.0,
+                   K_E: np.ndarray | None = None) -> PositionGains:
+        """``K_P = ω² I``, ``K_D = 2ζω I`` with ``ω = 2π·bandwidth_hz``; ``K_E`` as given (zeros)."""
+        if not bandwidth_hz > 0:
+            raise ParameterError("gains.bandwidth_hz", bandwidth_hz, "> 0 Hz")
+        if not zeta > 0:
+            raise ParameterError("gains.zeta", zeta, "> 0")
+        w = 2.0 * math.pi * bandwidth_hz
+        return cls(K_P=w * w * np.eye(2), K_D=2.0 * zeta * w * np.eye(2),
+                   K_E=np.zeros((2, 2)) if K_E is None else K_E)
+
+    @property
+    def K(self) -> np.ndarray:
+        """The state-feedback matrix on ``[e, q_e, ė, q̇_e]`` (2×6) or ``[e, ė]`` (2×4 when K_E is zero)."""
+        return np.hstack([self.K_P, self.K_E[:, :1], self.K_D, self.K_E[:, 1:]])
+
+
+@dataclass(frozen=True)
+class PositionOptions:
+    """Options of :class:`PositionController`.
+
+    Attributes
+    ----------
+    sign : {"stable", "paper"}
+        ``"stable"``: ``v = ẍ_d − K_D ė − K_P e`` (default); ``"paper"``: the printed eq. (10),
+        ``v = K_P e + K_D ė`` — unstable, for demonstration only.
+    inverse : {"dynamic", "moore-penrose"}
+        The left inverse of B̄ (see the module docstring).
+    output_weight : float or None
+        μ of the controlled output ``x_μ`` (flexible model only; 1 = the end-effector E); None:
+        ``DEFAULT_OUTPUT_WEIGHT`` for the flexible model.
+    feedforward : bool
+        Use ``ẍ_d`` in ``v`` (default True).
+    """
+
+    sign: str = "stable"
+    inverse: str = "dynamic"
+    output_weight: float | None = None
+    feedforward: bool = True
+
+    def __post_init__(self) -> None:
+        if self.sign not in ("stable", "paper"):
+            raise ParameterError("position.sign", self.sign, "'stable' or 'paper'")
+        if self.inverse not in ("dynamic", "moore-penrose"):
+            raise ParameterError("position.inverse", self.inverse, "'dynamic' or 'moore-penrose'")
+        if self.output_weight is not None and not 0.0 <= self.output_weight <= 1.0:
+            raise ParameterError("position.output_weight", self.output_weight, "in [0, 1]")
+
+
+def error_dynamics(model: ControllerModel, q_i: np.ndarray, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Linearized error dynamics of the feedback-linearized model at rest at ``q_i``.
+
+    With ``u`` from the dynamic left inverse, ``ë = v`` exactly; for the flexible model the elastic
+    coordinate adds ``q̈_e = a_q [δq_i] + a_v v`` (finite differences of eq. 6 through the control law).
+
+    Parameters
+    ----------
+    model : ControllerModel
+        The model (with its output weight).
+    q_i : ndarray, shape (n_i,)
+        Operating point (at rest).
+    h : float
+        Finite-difference step.
+
+    Returns
+    -------
+    A, B : ndarray
+        Rigid: state ``[e, ė]``, A 4×4, B 4×2. Flexible: state ``[e, q_e, ė, q̇_e]``, A 6×6, B 6×2.
+    """
+    q_i = np.asarray(q_i, dtype=float)
+    n_i = model.n_i
+    A = np.zeros((2 * n_i, 2 * n_i))
+    A[:n_i, n_i:] = np.eye(n_i)
+    B = np.zeros((2 * n_i, 2))
+    B[n_i:n_i + 2] = np.eye(2)
+    if not model.flexible:
+        return A, B
+
+    def qe_ddot(qi: np.ndarray, qid: np.ndarray, v: np.ndarray) -> float:
+        t = model.evaluate(qi, qid)
+        Mi = np.linalg.inv(t.M_bar)
+        u = np.linalg.solve(t.J @ Mi @ t.B_bar, v - t.J_dot_q_dot - t.J @ Mi @ t.f_bar)
+        return float(np.linalg.solve(t.M_bar, t.f_bar + t.B_bar @ u)[2])
+
+    zero = np.zeros(n_i)
+    a_q = np.array([(qe_ddot(q_i + h * e, zero, np.zeros(2)) - qe_ddot(q_i - h * e, zero, np.zeros(2))) / (2 * h)
+                    for e in np.eye(n_i)])
+    a_qd = np.array([(qe_ddot(q_i, h * e, np.zeros(2)) - qe_ddot(q_i, -h * e, np.zeros(2))) / (2 * h)
+                     for e in np.eye(n_i)])
+    a_v = np.array([(qe_ddot(q_i, zero, h * e) - qe_ddot(q_i, zero, -h * e)) / (2 * h) for e in np.eye(2)])
+    # coordinates: [e, q_e] = T [s, q_e] locally, T = [[J_s, J_e], [0, 1]]
+    J = model.evaluate(q_i, zero).J
+    T = np.vstack([J, [0.0, 0.0, 1.0]])
+    Tinv = np.linalg.inv(T)
+    A[n_i + 2, :n_i] = a_q @ Tinv
+    A[n_i + 2, n_i:] = a_qd @ Tinv
+    B[n_i + 2] = a_v
+    return A, B
+
+
+def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarray | None = None,
+              R: np.ndarray | None = None) -> PositionGains:
+    """LQR gains on the linearized error dynamics (:func:`error_dynamics`), ``scipy.linalg.solve_continuous_are``.
+
+    Parameters
+    ----------
+    model : ControllerModel
+        Rigid or flexible model (with the output weight used by the controller).
+    q_i : ndarray, shape (n_i,), optional
+        Operating point; default ``robot.s_nominal`` with ``q_e = 0``.
+    Q : ndarray, optional
+        State weight (Bryson's rule). Default: rigid ``diag(1/e_p², 1/e_p², 1/e_v², 1/e_v²)`` with
+        ``e_p = 1 mm``, ``e_v = 30 mm/s``; flexible the same on ``e, ė`` and ``1/q_p², 1/q_v²`` on ``q_e, q̇_e``
+        with ``q_p = 10 mm``, ``q_v = 30 mm/s``.
+    R : ndarray, shape (2, 2), optional
+        Input weight on ``v`` (m/s²)⁻²; default ``I / a_max²`` with ``a_max = 1 m/s²``.
+
+    Returns
+    -------
+    PositionGains
+    """
+    if q_i is None:
+        q_i = model.initial_state(model.robot.s_nominal)
+    A, B = error_dynamics(model, q_i)
+    n = A.shape[0]
+    if Q is None:
+        ep, ev, qp, qv = 1e-3, 3e-2, 1e-2, 3e-2
+        diag = [1 / ep**2, 1 / ep**2, 1 / ev**2, 1 / ev**2]
+        if model.flexible:
+            diag = [1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2]
+        Q = np.diag(diag)
+    if R is None:
+        R = np.eye(2) / 1.0**2
+    Q = np.asarray(Q, dtype=float)
+    R = np.asarray(R, dtype=float)
+    if Q.shape != (n, n):
+        raise ParameterError("lqr.Q", Q.shape, f"a {n}x{n} matrix")
+    if R.shape != (2, 2):
+        raise ParameterError("lqr.R", R.shape, "a 2x2 matrix")
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ P)
+    if model.flexible:
+        return PositionGains(K_P=K[:, :2], K_D=K[:, 3:5], K_E=np.column_stack([K[:, 2], K[:, 5]]))
+    return PositionGains(K_P=K[:, :2], K_D=K[:, 2:4])
+
+
+def default_gains(model: ControllerModel, q_i: np.ndarray | None = None) -> PositionGains:
+    """The default gains: hand-tuned (5 Hz, critically damped) for the rigid model; LQR with the default
+    weights at ``q_i`` (default the nominal pose) for the flexible model, whose elastic coordinate needs
+    state feedback (see the module docstring)."""
+    if model.flexible:
+        return lqr_gains(model, q_i)
+    return PositionGains.hand_tuned()
+
+
+class PositionController:
+    """The workspace position controller, eq. (10) with the stable sign; a :class:`lambda_exu.sensors.Controller`.
+
+    Parameters
+    ----------
+    model : ControllerModel
+        ``control.models.rigid_model(robot)`` or ``flexible_model(robot)``.
+    trajectory : LineTrajectory
+        Desired motion of E (anything with ``sample(t) -> (x_d, ẋ_d, ẍ_d)``).
+    gains : PositionGains, optional
+        Default :func:`default_gains` (for the flexible model computed for the options' output weight).
+    options : PositionOptions, optional
+    estimator : SensorEstimator, optional
+        Default ``SensorEstimator(model, sample_time, estimator_options)``.
+    sample_time : float, optional
+        Default ``model.robot.sample_time`` (1 ms).
+    estimator_options : EstimatorOptions, optional
+
+    Attributes
+    ----------
+    sample_time : float
+        Sample period in s (the plant holds u for this long).
+    last_state : EstimatedState or None
+        The estimate used at the last call.
+    last_terms : ModelTerms or None
+        The model terms at the last call.
+
+    Examples
+    --------
+    >>> robot = default_robot()
+    >>> E0 = rigid_pose(robot, *robot.s_nominal).E
+    >>> traj = line_trajectory(robot, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    >>> ctrl = PositionController(flexible_model(robot), traj)      # or rigid_model(robot)
+    >>> u = ctrl(reading)                                             # [F1, F2] in N
+    """
+
+    def __init__(self, model: ControllerModel, trajectory: LineTrajectory, gains: PositionGains | None = None,
+                 options: PositionOptions | None = None, estimator: SensorEstimator | None = None,
+                 sample_time: float | None = None, estimator_options: EstimatorOptions | None = None):
+        self.options = options or PositionOptions()
+        mu = self.options.output_weight
+        self.model = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT if mu is None else mu)
+        self.trajectory = trajectory
+        if gains is None:
+            x0 = np.asarray(trajectory.sample(getattr(trajectory, "t_start", 0.0))[0], dtype=float)
+            q_i0 = self.model.initial_state(carriages_for_tip(model.robot, x0))
+            gains = default_gains(self.model, q_i0)
+        self.gains = gains
+        self.sample_time = float(model.robot.sample_time if sample_time is None else sample_time)
+        if not self.sample_time > 0:
+            raise ParameterError("sample_time", self.sample_time, "> 0 s")
+        self.estimator = estimator or SensorEstimator(self.model, self.sample_time, estimator_options)
+        self.last_state = None
+        self.last_terms = None
+
+    def reset(self) -> None:
+        """Reset the estimator's filter state."""
+        self.estimator.reset()
+        self.last_state = None
+        self.last_terms = None
+
+    def __call__(self, reading: SensorReading) -> np.ndarray:
+        """Drive forces ``u = [F1, F2]`` in N for this sample (unsaturated; the plant saturates)."""
+        state = self.estimator.update(reading)
+        terms = self.model.evaluate(state.q_i, state.q_i_dot)
+        x_d, xd_dot, xd_ddot = self.trajectory.sample(state.t)
+        g = self.gains
+        e = terms.x - x_d
+        e_dot = terms.J @ state.q_i_dot - xd_dot
+        opt = self.options
+        if opt.sign == "paper":
+            v = g.K_P @ e + g.K_D @ e_dot
+        else:
+            v = -g.K_P @ e - g.K_D @ e_dot
+            if opt.feedforward:
+                v = v + xd_ddot
+            if self.model.flexible:
+                v = v - g.K_E[:, 0] * state.q_i[2] - g.K_E[:, 1] * state.q_i_dot[2]
+        self.last_state = state
+        self.last_terms = terms
+        return self.input_for(terms, v)
+
+    def input_for(self, terms, v: np.ndarray) -> np.ndarray:
+        """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left inverse."""
+        rhs = v - terms.J_dot_q_dot
+        if not self.model.flexible:
+            # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign
+            return np.linalg.solve(terms.B_bar, terms.M_bar @ np.linalg.solve(terms.J, rhs) - terms.f_bar)
+        if self.options.inverse == "dynamic":
+            Mi_B = np.linalg.solve(terms.M_bar, np.column_stack([terms.B_bar, terms.f_bar]))
+            JMi = terms.J @ Mi_B
+            return np.linalg.solve(JMi[:, :2], rhs - JMi[:, 2])
+        J = terms.J
+        q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
+        return np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - terms.f_bar, rcond=None)[0]
