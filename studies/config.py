@@ -56,6 +56,7 @@ dotted parameter.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -212,15 +213,21 @@ _DEFAULT_ROBOT_DICT: dict[str, Any] | None = None
 
 
 def _validate_robot(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    return json.loads(_validated_robot_json(canonical_json(overrides)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _validated_robot_json(text: str) -> str:
+    """Validation of robot overrides, cached by their canonical JSON (a study repeats them a lot)."""
     global _DEFAULT_ROBOT_DICT
     if _DEFAULT_ROBOT_DICT is None:
         _DEFAULT_ROBOT_DICT = robot_to_dict(default_robot())
-    plain = thaw(overrides)
+    plain = json.loads(text)
     try:
         load_robot(None, plain)
     except ParameterError as err:
         raise ParameterError(f"robot.{err.name}", err.value, err.limit) from None
-    return _normalise_like(plain, _DEFAULT_ROBOT_DICT)
+    return canonical_json(_normalise_like(plain, _DEFAULT_ROBOT_DICT))
 
 
 def _set_nested(table: Mapping[str, Any], keys: Sequence[str], value: Any) -> dict[str, Any]:
@@ -528,6 +535,7 @@ class StudyConfig:
             if path in seen:
                 raise ParameterError(path, None, "varied once only (in the grid or one zip group)")
             seen.add(path)
+        object.__setattr__(self, "_runs", None)
         self.expand()  # validates every value of every run now, not half-way through the study
 
     # -- construction -------------------------------------------------------------------------
@@ -648,6 +656,8 @@ class StudyConfig:
         ParameterError
             If a variation gives an invalid configuration; names the path.
         """
+        if self.__dict__.get("_runs") is not None:
+            return list(self._runs)
         runs: list[RunSpec] = []
         for base in self.base:
             for point in self._points():
@@ -659,6 +669,7 @@ class StudyConfig:
                     digest = seeded.config_hash()
                     runs.append(RunSpec(index=len(runs), config=seeded, config_hash=digest, run_id=digest[:16],
                                         replicate=replicate, varied=FrozenDict(dict(point))))
+        object.__setattr__(self, "_runs", tuple(runs))
         return runs
 
     def __len__(self) -> int:

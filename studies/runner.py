@@ -262,7 +262,7 @@ def execute_run(function_ref: str, spec: RunSpec) -> dict[str, Any]:
     try:
         func = resolve_function(function_ref)
         record["metrics"], record["series"] = _split_output(func(spec.config))
-    except Exception as err:  # noqa: BLE001 - a failed run is a result
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - a failed run is a result; Ctrl-C still stops
         record.update(_failure(err))
     record["wall_time_s"] = time.perf_counter() - start
     return record
@@ -531,10 +531,37 @@ def run_study(
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     csv_path = out / RESULTS_FILE
+    lock = _lock_directory(out)
+    try:
+        return _run_locked(study, ref, out, csv_path, backend, workers, progress, retry_failed)
+    finally:
+        lock.close()
+
+
+def _lock_directory(out: Path) -> io.TextIOWrapper:
+    """An exclusive lock on ``out/.lock`` (released when the process ends, even when killed)."""
+    fh = (out / ".lock").open("a")
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        return fh
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise LambdaExuError(f"another study is running in {out} (it holds {out / '.lock'})") from None
+    return fh
+
+
+def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend: str, workers: int | None,
+                progress: bool, retry_failed: bool) -> pd.DataFrame:
     specs = list(_unique(study.expand()))
     wanted = {spec.config_hash for spec in specs}
 
     existing = _read_rows(csv_path)
+    if existing and not {"config_hash", "status"} <= set(existing[0]):
+        raise ParameterError("out_dir", str(out), f"a study directory ({csv_path} has no config_hash/status "
+                                                  "columns: not written by the study runner)")
     done = {row["config_hash"] for row in existing if row.get("status") == "ok"}
     redo = wanted - done if retry_failed else wanted - {row.get("config_hash") for row in existing}
     kept = [row for row in existing if row.get("config_hash") not in redo]
@@ -547,8 +574,8 @@ def run_study(
     results = _ResultsFile(csv_path, kept, param_columns)
     bar = _Progress(len(specs), skipped, progress, study.name)
 
-    window = 1 if backend == "serial" else 2 * (workers or os.cpu_count() or 1)
     pool = _Pool(backend, workers)
+    window = 1 if backend == "serial" else 2 * pool.size
     queue = iter(pending)
     in_flight: dict[Future, tuple[RunSpec, int]] = {}
     try:
@@ -603,6 +630,8 @@ class _Pool:
         self.backend, self.workers = backend, workers
         self.executor = make_executor(backend, workers)
         self.generation = 0
+        #: number of workers: as asked, else all cores, or the MPI pool's size (waits for its workers)
+        self.size = int(getattr(self.executor, "num_workers", 0) or 0) or workers or os.cpu_count() or 1
 
     def renew(self, generation: int) -> None:
         """Replace the executor if it is still the one of ``generation`` (the one that broke)."""
@@ -625,6 +654,9 @@ def _store(results: _ResultsFile, out: Path, spec: RunSpec, record: Mapping[str,
     if record["series"]:
         series_file = f"runs/{spec.run_id}.npz"
         _write_atomic(out / series_file, lambda fh: np.savez(fh, **record["series"]))
+    traceback_file = out / "runs" / f"{spec.run_id}.traceback.txt"
     if record.get("traceback"):
-        _write_atomic(out / "runs" / f"{spec.run_id}.traceback.txt", lambda fh: fh.write(record["traceback"].encode()))
+        _write_atomic(traceback_file, lambda fh: fh.write(record["traceback"].encode()))
+    elif traceback_file.exists():  # from an earlier failed attempt
+        traceback_file.unlink()
     results.append(_row(spec, record, study, series_file))

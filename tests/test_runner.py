@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import study_functions
 
-from fem_data.errors import ParameterError
+from fem_data.errors import LambdaExuError, ParameterError
 from lambda_exu.cli import main
 from studies.config import ScenarioConfig, StudyConfig
 from studies.runner import DEFAULT_RUN_FUNCTION, SerialExecutor, make_executor, read_results, run_study
@@ -200,6 +200,26 @@ def test_default_run_function_dispatches_to_registered_scenarios(tmp_path):
     unknown = table[table["scenario"] == "no-such"]
     assert (unknown["status"] == "failed").all()
     assert unknown["error"].str.contains("parameter scenario = 'no-such'").all()
+
+
+def test_one_study_per_directory_at_a_time(tmp_path):
+    import fcntl
+
+    (tmp_path / ".lock").touch()
+    with open(tmp_path / ".lock") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX)
+        with pytest.raises(LambdaExuError, match="another study is running"):
+            run_study(_study([0]), "study_functions:polynomial", tmp_path, backend="serial", progress=False)
+    table = run_study(_study([0]), "study_functions:polynomial", tmp_path, backend="serial", progress=False)
+    assert (table["status"] == "ok").all()
+
+
+def test_refuses_a_foreign_results_file(tmp_path):
+    (tmp_path / "results.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ParameterError) as err:
+        run_study(_study([0]), "study_functions:polynomial", tmp_path, backend="serial", progress=False)
+    assert err.value.name == "out_dir"
+    assert (tmp_path / "results.csv").read_text() == "a,b\n1,2\n"
 
 
 def test_run_function_must_be_importable(tmp_path):
