@@ -122,14 +122,14 @@ def element_shape_functions(xi: np.ndarray | float, length: float, phi: float = 
     ----------
     xi : float or ndarray, shape (q,)
         Local coordinate ``x / Le``.
-    length : float
-        Element length ``Le`` in m.
-    phi : float
+    length : float or ndarray, shape (ne,)
+        Element length ``Le`` in m; an array evaluates ``ne`` elements at once (outputs get a leading axis).
+    phi : float or ndarray, shape (ne,)
         Timoshenko shear parameter ``12 EI / (kappa G A Le^2)``; 0 for Euler-Bernoulli.
 
     Returns
     -------
-    N_u : ndarray, shape (q, 2)
+    N_u : ndarray, shape (q, 2) or (ne, q, 2)
         Axial displacement per ``(ux1, ux2)``.
     N_v : ndarray, shape (q, 4)
         Transverse displacement per ``(uy1, rz1, uy2, rz2)``.
@@ -140,53 +140,61 @@ def element_shape_functions(xi: np.ndarray | float, length: float, phi: float = 
         Bending curvature ``θ'`` (= ``v''`` for Euler-Bernoulli) per ``(uy1, rz1, uy2, rz2)``.
     """
     x = np.atleast_1d(np.asarray(xi, dtype=float))
-    L = float(length)
+    L = np.asarray(length, dtype=float)[..., None]  # (1,) or (ne, 1): broadcasts against x (q,)
+    phi = np.asarray(phi, dtype=float)[..., None] * np.ones_like(L)
     c = 1.0 / (1.0 + phi)
+    one = np.ones_like(L * x)
+    x = x * one
     x2, x3 = x * x, x * x * x
-    N_u = np.stack([1.0 - x, x], axis=1)
+    N_u = np.stack([1.0 - x, x], axis=-1)
     N_v = np.stack([
         c * (2 * x3 - 3 * x2 - phi * x + 1 + phi),
         c * L * (x3 - (2 + phi / 2) * x2 + (1 + phi / 2) * x),
         c * (-2 * x3 + 3 * x2 + phi * x),
         c * L * (x3 - (1 - phi / 2) * x2 - (phi / 2) * x),
-    ], axis=1)
+    ], axis=-1)
     N_theta = np.stack([
         c * 6.0 / L * (x2 - x),
         c * (3 * x2 - (4 + phi) * x + 1 + phi),
         -c * 6.0 / L * (x2 - x),
         c * (3 * x2 - (2 - phi) * x),
-    ], axis=1)
+    ], axis=-1)
     N_kappa = np.stack([
         c * 6.0 / L**2 * (2 * x - 1),
         c / L * (6 * x - (4 + phi)),
         -c * 6.0 / L**2 * (2 * x - 1),
         c / L * (6 * x - (2 - phi)),
-    ], axis=1)
+    ], axis=-1)
     return N_u, N_v, N_theta, N_kappa
 
 
-def _element_matrices(Le: float, phi: float, EA: float, EI: float, rhoA: float, rhoI: float
+def _element_matrices(Le: np.ndarray, phi: np.ndarray, EA: float, EI: float, rhoA: float, rhoI: float
                       ) -> tuple[np.ndarray, np.ndarray]:
-    """Element mass and stiffness (6x6) in the order (ux1, uy1, rz1, ux2, uy2, rz2)."""
-    N_u, N_v, N_t, _ = element_shape_functions(GAUSS_XI, Le, phi)
-    w = GAUSS_W * Le
-    Mu = rhoA * (N_u.T * w) @ N_u
-    Mb = rhoA * (N_v.T * w) @ N_v + rhoI * (N_t.T * w) @ N_t
-    L = Le
-    Kb = EI / ((1.0 + phi) * L**3) * np.array([
-        [12.0, 6 * L, -12.0, 6 * L],
-        [6 * L, (4 + phi) * L**2, -6 * L, (2 - phi) * L**2],
-        [-12.0, -6 * L, 12.0, -6 * L],
-        [6 * L, (2 - phi) * L**2, -6 * L, (4 + phi) * L**2],
-    ])
-    Ku = EA / L * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    """Element mass and stiffness, shape (ne, 6, 6), DOF order (ux1, uy1, rz1, ux2, uy2, rz2)."""
+    Le = np.asarray(Le, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    N_u, N_v, N_t, _ = element_shape_functions(GAUSS_XI, Le, phi)  # (ne, q, k)
+    w = GAUSS_W[None, :] * Le[:, None]
+    Mu = rhoA * np.einsum("eq,eqi,eqj->eij", w, N_u, N_u)
+    Mb = rhoA * np.einsum("eq,eqi,eqj->eij", w, N_v, N_v) + rhoI * np.einsum("eq,eqi,eqj->eij", w, N_t, N_t)
+    L = Le[:, None, None]
+    p = phi[:, None, None]
+    one = np.ones_like(L)
+    Kb = EI / ((1.0 + p) * L**3) * np.concatenate([
+        np.concatenate([12 * one, 6 * L, -12 * one, 6 * L], axis=2),
+        np.concatenate([6 * L, (4 + p) * L**2, -6 * L, (2 - p) * L**2], axis=2),
+        np.concatenate([-12 * one, -6 * L, 12 * one, -6 * L], axis=2),
+        np.concatenate([6 * L, (2 - p) * L**2, -6 * L, (4 + p) * L**2], axis=2),
+    ], axis=1)
+    Ku = (EA / L) * np.array([[1.0, -1.0], [-1.0, 1.0]])
     iu, ib = [0, 3], [1, 2, 4, 5]
-    Me = np.zeros((6, 6))
-    Ke = np.zeros((6, 6))
-    Me[np.ix_(iu, iu)] = Mu
-    Me[np.ix_(ib, ib)] = Mb
-    Ke[np.ix_(iu, iu)] = Ku
-    Ke[np.ix_(ib, ib)] = Kb
+    ne = Le.size
+    Me = np.zeros((ne, 6, 6))
+    Ke = np.zeros((ne, 6, 6))
+    Me[:, [[i] for i in iu], iu] = Mu
+    Me[:, [[i] for i in ib], ib] = Mb
+    Ke[:, [[i] for i in iu], iu] = Ku
+    Ke[:, [[i] for i in ib], ib] = Kb
     return Me, Ke
 
 
@@ -230,15 +238,11 @@ def assemble_beam(x_nodes: np.ndarray, section: Section, material: Material, for
     EI = material.E * section.I_bending
     rhoA = material.rho * section.area
     rhoI = material.rho * section.I_bending if rotary_inertia else 0.0
-    rows, cols, mv, kv = [], [], [], []
-    for e in range(n - 1):
-        Me, Ke = _element_matrices(Le[e], phis[e], EA, EI, rhoA, rhoI)
-        idx = np.arange(3 * e, 3 * e + 6)
-        r, c = np.meshgrid(idx, idx, indexing="ij")
-        rows.append(r.ravel())
-        cols.append(c.ravel())
-        mv.append(Me.ravel())
-        kv.append(Ke.ravel())
+    Me, Ke = _element_matrices(Le, phis, EA, EI, rhoA, rhoI)
+    idx = 3 * np.arange(n - 1)[:, None] + np.arange(6)[None, :]  # (ne, 6)
+    rows = [np.repeat(idx, 6, axis=1).ravel()]
+    cols = [np.tile(idx, (1, 6)).ravel()]
+    mv, kv = [Me.ravel()], [Ke.ravel()]
     for p in payloads:
         rows.append(np.array([3 * p.node, 3 * p.node + 1, 3 * p.node + 2]))
         cols.append(rows[-1])

@@ -109,29 +109,34 @@ def point_cloud(fe: BeamFE) -> PointCloud:
     rho, A = fe.material.rho, fe.section.area
     xn = fe.x_nodes
     n = xn.size
-    rows: list[int] = []
-    cols: list[int] = []
-    vals: list[float] = []
-    pts: list[tuple[float, float, float]] = []
-    mass: list[float] = []
+    pos_blocks: list[np.ndarray] = []
+    mass_blocks: list[np.ndarray] = []
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    count = 0
 
-    def add_point(pos, m, entries):
-        """entries: list of (component 0..2, dof index, coefficient)."""
-        k = len(pts)
-        pts.append(pos)
-        mass.append(m)
-        for comp, dof, c in entries:
-            if c != 0.0:
-                rows.append(3 * k + comp)
-                cols.append(dof)
-                vals.append(c)
+    def add(positions: np.ndarray, masses: np.ndarray, entries: list[tuple[int, np.ndarray, np.ndarray]]) -> None:
+        """positions (k, 3), masses (k,), entries: (component, dof (k,), coefficient (k,)) per point."""
+        nonlocal count
+        k = positions.shape[0]
+        idx = count + np.arange(k)
+        for comp, dof, coef in entries:
+            dof = np.full(k, dof) if np.ndim(dof) == 0 else np.asarray(dof)
+            nz = coef != 0.0
+            rows.append(3 * idx[nz] + comp)
+            cols.append(dof[nz])
+            vals.append(coef[nz])
+        pos_blocks.append(positions)
+        mass_blocks.append(masses)
+        count += k
 
-    # 1. interface points at every node
-    offsets = [(0.0, 0.0), (t / 2, 0.0), (-t / 2, 0.0), (0.0, h / 2), (0.0, 0.0 - h / 2)]
-    for i in range(n):
-        ux, uy, rz = 3 * i, 3 * i + 1, 3 * i + 2
-        for y, z in offsets:
-            add_point((xn[i], y, z), 0.0, [(0, ux, 1.0), (0, rz, -y), (1, uy, 1.0)])
+    # 1. interface points at every node: centre, +y, -y, +z, -z (u_p = (ux - y rz, uy, 0))
+    off = np.array([(0.0, 0.0), (t / 2, 0.0), (-t / 2, 0.0), (0.0, h / 2), (0.0, -h / 2)])
+    node = np.repeat(np.arange(n), 5)
+    y = np.tile(off[:, 0], n)
+    add(np.column_stack([xn[node], y, np.tile(off[:, 1], n)]), np.zeros(5 * n),
+        [(0, 3 * node, np.ones(5 * n)), (0, 3 * node + 2, -y), (1, 3 * node + 1, np.ones(5 * n))])
     node_points = np.arange(5 * n).reshape(n, 5)
 
     # 2. payloads: four points around the node, u_p = u + θ ẑ × r_p = (ux - θ r_y, uy + θ r_x)
@@ -141,32 +146,33 @@ def point_cloud(fe: BeamFE) -> PointCloud:
                 raise ParameterError(f"payload {p.name!r} mass", p.mass, "> 0 kg when Jz > 0 (point-cloud bridge)")
             continue
         r = math.sqrt(p.Jz / p.mass)
-        ux, uy, rz = 3 * p.node, 3 * p.node + 1, 3 * p.node + 2
-        for rx, ry in ((r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r)):
-            add_point((xn[p.node] + rx, ry, 0.0), p.mass / 4.0, [(0, ux, 1.0), (0, rz, -ry), (1, uy, 1.0), (1, rz, rx)])
+        rxy = np.array([(r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r)])
+        i = p.node
+        add(np.column_stack([xn[i] + rxy[:, 0], rxy[:, 1], np.zeros(4)]), np.full(4, p.mass / 4.0),
+            [(0, 3 * i, np.ones(4)), (0, 3 * i + 2, -rxy[:, 1]), (1, 3 * i + 1, np.ones(4)),
+             (1, 3 * i + 2, rxy[:, 0])])
 
-    # 3. quadrature points: 4 Gauss points along x times 2 x 2 across the section
+    # 3. quadrature points: 4 Gauss points along x times 2 x 2 across the section, mass rho dV;
+    #    ordered (element, gauss point, section point)
     g = 1.0 / math.sqrt(3.0)
-    cross = [(sy * g * t / 2, sz * g * h / 2) for sy in (-1, 1) for sz in (-1, 1)]
-    phis = fe.shear_phi
-    for e in range(n - 1):
-        Le = xn[e + 1] - xn[e]
-        N_u, N_v, N_t, _ = element_shape_functions(GAUSS_XI, Le, float(phis[e]))
-        ia = [3 * e, 3 * e + 3]
-        ib = [3 * e + 1, 3 * e + 2, 3 * e + 4, 3 * e + 5]
-        for q in range(GAUSS_XI.size):
-            x = xn[e] + GAUSS_XI[q] * Le
-            m = rho * A * Le * GAUSS_W[q] / 4.0
-            for y, z in cross:
-                entries = [(0, d, c) for d, c in zip(ia, N_u[q], strict=True)]
-                entries += [(0, d, -y * c) for d, c in zip(ib, N_t[q], strict=True)]
-                entries += [(1, d, c) for d, c in zip(ib, N_v[q], strict=True)]
-                add_point((x, y, z), m, entries)
+    cross = np.array([(sy * g * t / 2, sz * g * h / 2) for sy in (-1, 1) for sz in (-1, 1)])
+    nq, nc, ne = GAUSS_XI.size, cross.shape[0], n - 1
+    Le = np.diff(xn)
+    N_u, N_v, N_t, _ = element_shape_functions(GAUSS_XI, Le, fe.shear_phi)  # (ne, nq, k)
+    e = np.repeat(np.arange(ne), nq * nc)
+    q = np.tile(np.repeat(np.arange(nq), nc), ne)
+    yq = np.tile(cross[:, 0], ne * nq)
+    zq = np.tile(cross[:, 1], ne * nq)
+    entries = [(0, 3 * e + a, N_u[e, q, j]) for j, a in enumerate((0, 3))]
+    for j, b in enumerate((1, 2, 4, 5)):
+        entries.append((0, 3 * e + b, -yq * N_t[e, q, j]))
+        entries.append((1, 3 * e + b, N_v[e, q, j]))
+    add(np.column_stack([xn[e] + GAUSS_XI[q] * Le[e], yq, zq]), rho * A * Le[e] * GAUSS_W[q] / nc, entries)
 
-    p_count = len(pts)
-    T = sp.coo_matrix((vals, (rows, cols)), shape=(3 * p_count, 3 * n)).tocsr()
+    T = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(3 * count, 3 * n)).tocsr()
     T.sum_duplicates()
-    return PointCloud(points=np.asarray(pts, dtype=float), masses=np.asarray(mass, dtype=float), T=T,
+    return PointCloud(points=np.vstack(pos_blocks), masses=np.concatenate(mass_blocks), T=T,
                       node_points=node_points, triangles=surface_triangles(n))
 
 

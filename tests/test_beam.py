@@ -44,12 +44,15 @@ def bending_frequencies(fe, bc, n=4):
     M, K = fe.M.toarray(), fe.K.toarray()
     free = np.setdiff1d(np.arange(fe.n_dof), _fixed_dofs(fe, bc))
     s = 100.0
-    mu, V = scipy.linalg.eigh(M[np.ix_(free, free)], K[np.ix_(free, free)] + s * M[np.ix_(free, free)])
+    m = min(free.size, n + 8)  # the lowest n + 8 cover rigid-body and any axial modes below the nth bending one
+    mu, V = scipy.linalg.eigh(M[np.ix_(free, free)], K[np.ix_(free, free)] + s * M[np.ix_(free, free)],
+                              subset_by_index=[free.size - m, free.size - 1])
     lam, V = 1.0 / mu[::-1] - s, V[:, ::-1]
-    full = np.zeros((fe.n_dof, free.size))
+    full = np.zeros((fe.n_dof, m))
     full[free] = V
     axial = np.abs(full[0::3]).max(axis=0) > 1e-6 * np.abs(full[1::3]).max(axis=0)
-    keep = (~axial) & (lam > 1e-6 * lam.max() * 1e-6 + 1e-3)  # drop rigid-body modes (lam ~ 0)
+    keep = (~axial) & (lam > 1e-3)  # drop axial and rigid-body modes (lam ~ 0)
+    assert keep.sum() >= n
     return np.sqrt(lam[keep][:n]) / (2 * math.pi)
 
 

@@ -23,8 +23,8 @@ def _tmp_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("LAMBDA_EXU_CACHE", str(tmp_path / "cache"))
 
 
-def full_frequencies(fe, fixed_dofs):
-    """All frequencies (Hz) of the full FE model with the given DOFs fixed, rigid-body modes dropped.
+def full_frequencies(fe, fixed_dofs, n=12):
+    """The lowest n frequencies (Hz) of the full FE model with the given DOFs fixed, rigid-body modes dropped.
 
     Solved as the reciprocal problem M x = mu (K + s M) x, mu = 1 / (lambda + s), which keeps the lowest
     eigenvalues accurate although the spectrum spans ~10 decades (s > 0 only to allow rigid-body modes).
@@ -32,7 +32,9 @@ def full_frequencies(fe, fixed_dofs):
     free = np.setdiff1d(np.arange(fe.n_dof), fixed_dofs)
     K, M = fe.K.toarray()[np.ix_(free, free)], fe.M.toarray()[np.ix_(free, free)]
     s = 100.0
-    lam = np.sort(1.0 / scipy.linalg.eigh(M, K + s * M, eigvals_only=True) - s)
+    m = min(free.size, n + 3)
+    lam = np.sort(1.0 / scipy.linalg.eigh(M, K + s * M, eigvals_only=True,
+                                           subset_by_index=[free.size - m, free.size - 1]) - s)
     return np.sqrt(lam[lam > 1e-3]) / (2 * math.pi)
 
 

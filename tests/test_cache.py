@@ -1,0 +1,154 @@
+"""Disk cache of reduced bodies: hit, miss, stale inputs, corrupt and truncated files, atomic writes."""
+
+from __future__ import annotations
+
+import os
+import zipfile
+
+import numpy as np
+import pytest
+
+from fem_data.parameters import default_robot
+from reduction import plant_bodies, reduced_link
+from reduction.cache import ENV_VAR, cache_dir, cache_path, get_or_build, load_cached
+
+ROBOT = default_robot()
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    d = tmp_path / "cache"
+    monkeypatch.setenv(ENV_VAR, str(d))
+    return d
+
+
+def _cb(robot=ROBOT, **kw):
+    return reduced_link(robot, "long", "craig-bampton", n_fixed_modes=kw.pop("n_fixed_modes", 3), **kw)
+
+
+def test_location_from_environment(cache):
+    assert cache_dir() == cache
+
+
+def test_default_location(monkeypatch):
+    monkeypatch.delenv(ENV_VAR, raising=False)
+    assert cache_dir() == __import__("pathlib").Path.home() / ".cache" / "lambda_exu"
+
+
+def test_miss_then_hit_gives_the_same_body(cache):
+    body, status = _cb()
+    assert status == "miss" and cache_path(body.key).is_file()
+    again, status = _cb()
+    assert status == "hit" and again.key == body.key
+    for name in ("Psi", "M_reduced", "K_reduced", "frequencies_hz", "point_mode_basis", "gauge_strain_matrix",
+                 "points", "point_masses", "node_points"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(body, name))
+    assert again.mode_labels == body.mode_labels and dict(again.node_sets) == dict(body.node_sets)
+    assert again.fe.payloads[1].Jz == body.fe.payloads[1].Jz
+    assert [p.name for p in cache.iterdir() if p.suffix != ".npz"] == []  # no temporary files left
+
+
+@pytest.mark.parametrize("change", [
+    {"long_link": {"length": 0.71}},
+    {"long_link": {"section": {"thickness": 1.6e-3}}},
+    {"long_link": {"material": {"E": 2.0e11}}},
+    {"end_effector": {"mass": 0.3}},
+    {"joint_c": {"bracket_Jz": 3e-5}},
+    {"joint_c": {"position_on_long": 0.30}},
+    {"sensors": {"gauge_positions": [0.1, 0.2, 0.45]}},
+    {"long_link": {"elements": 30}},
+])
+def test_a_changed_input_is_never_served_stale(cache, change):
+    body, _ = _cb()
+    other, status = _cb(ROBOT.replace(**change))
+    assert status == "miss" and other.key != body.key
+
+
+def test_changed_reduction_arguments_change_the_key(cache):
+    keys = {
+        _cb()[0].key,
+        _cb(n_fixed_modes=4)[0].key,
+        _cb(formulation="timoshenko")[0].key,
+        _cb(payload=False)[0].key,
+        _cb(interfaces={"C": ("ux", "uy"), "E": ("uy",)})[0].key,
+        reduced_link(ROBOT, "long", "modal", n_modes=3, fixed="clamped-free")[0].key,
+        reduced_link(ROBOT, "long", "modal", n_modes=3, fixed="free-free")[0].key,
+    }
+    assert len(keys) == 7
+
+
+def test_key_does_not_depend_on_unrelated_parameters(cache):
+    body, _ = _cb()
+    same, status = _cb(ROBOT.replace(tool={"stiffness": 200.0}, slider1={"mass": 4.0}))
+    assert status == "hit" and same.key == body.key
+
+
+def _rewrite(path, mutate):
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    mutate(arrays)
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def test_truncated_file_is_rebuilt_and_overwritten(cache):
+    body, _ = _cb()
+    path = cache_path(body.key)
+    good = path.read_bytes()
+    path.write_bytes(good[: len(good) // 2])
+    assert load_cached(body.key) is None
+    again, status = _cb()
+    assert status == "rebuilt" and path.read_bytes() == good
+    np.testing.assert_array_equal(again.Psi, body.Psi)
+
+
+def test_garbage_and_empty_files_are_rebuilt(cache):
+    body, _ = _cb()
+    path = cache_path(body.key)
+    for junk in (b"", b"not a zip file at all"):
+        path.write_bytes(junk)
+        assert _cb()[1] == "rebuilt"
+        assert _cb()[1] == "hit"
+
+
+def test_tampered_array_fails_the_checksum(cache):
+    body, _ = _cb()
+    path = cache_path(body.key)
+
+    def flip(arrays):
+        psi = arrays["Psi"].copy()
+        psi[5, 1] *= 1.0 + 1e-12
+        arrays["Psi"] = psi
+
+    _rewrite(path, flip)
+    assert zipfile.is_zipfile(path) and load_cached(body.key) is None
+    again, status = _cb()
+    assert status == "rebuilt"
+    np.testing.assert_array_equal(again.Psi, body.Psi)
+
+
+def test_file_of_another_key_is_not_trusted(cache):
+    a, _ = _cb()
+    b, _ = _cb(n_fixed_modes=4)
+    os.replace(cache_path(b.key), cache_path(a.key))  # a's name, b's content (valid checksum)
+    assert load_cached(a.key) is None
+    again, status = _cb()
+    assert status == "rebuilt" and again.n_modes == a.n_modes
+
+
+def test_use_cache_false_neither_reads_nor_writes(cache):
+    body, status = _cb(use_cache=False)
+    assert status == "off" and not cache.exists()
+
+
+def test_builder_with_wrong_key_is_refused(cache):
+    body, _ = _cb(use_cache=False)
+    with pytest.raises(RuntimeError):
+        get_or_build("0" * 64, lambda: body)
+
+
+def test_plant_bodies_go_through_the_cache(cache):
+    long_body, short_body = plant_bodies(ROBOT)
+    assert sorted(p.name for p in cache.iterdir()) == sorted([f"{long_body.key}.npz", f"{short_body.key}.npz"])
+    again = plant_bodies(ROBOT)
+    np.testing.assert_array_equal(again[0].point_mode_basis, long_body.point_mode_basis)
