@@ -1,0 +1,148 @@
+"""Position controller, eq. (10): stable sign, printed sign unstable, left inverses, LQR, error dynamics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from control.model_sim import simulate_on_model
+from control.models import flexible_model, rigid_model
+from control.position import (
+    PositionController,
+    PositionGains,
+    PositionOptions,
+    error_dynamics,
+    lqr_gains,
+)
+from control.trajectory import LineTrajectory, line_trajectory
+from fem_data.errors import ParameterError
+from fem_data.parameters import default_robot
+from lambda_exu.kinematics import rigid_pose
+from lambda_exu.sensors import Controller, SensorReading
+
+ROBOT = default_robot()
+RIGID, FLEX = rigid_model(ROBOT), flexible_model(ROBOT)
+E0 = rigid_pose(ROBOT, *ROBOT.s_nominal).E
+HOLD = LineTrajectory(E0, E0, 1.0)
+
+
+def _initial(model):
+    return model.initial_state(np.array(ROBOT.s_nominal) + [3e-3, -2e-3], 2e-3)
+
+
+def test_controller_satisfies_protocol_and_returns_two_forces():
+    c = PositionController(FLEX, HOLD)
+    assert isinstance(c, Controller)
+    assert c.sample_time == ROBOT.sample_time
+    g = FLEX.inertia.mode.gauge_strain
+    u = c(SensorReading(t=0.0, s=np.array(ROBOT.s_nominal), s_dot=np.zeros(2), strain=0 * g, force=0.0))
+    assert u.shape == (2,) and np.all(np.isfinite(u))
+
+
+@pytest.mark.parametrize("model", [RIGID, FLEX], ids=["rigid", "flexible"])
+def test_stable_law_converges_from_offset(model):
+    c = PositionController(model, HOLD)
+    sim = simulate_on_model(c, model, _initial(model), 1.0)
+    assert sim.t[-1] == pytest.approx(1.0)
+    err = np.linalg.norm(sim.x - E0, axis=1)
+    assert err[0] > 2e-3
+    assert err[-1] < 1e-2 * err[0]
+    if model.flexible:
+        assert abs(sim.q_i[-1, 2]) < 1e-4  # the elastic coordinate is damped too
+
+
+@pytest.mark.parametrize("model", [RIGID, FLEX], ids=["rigid", "flexible"])
+def test_printed_sign_is_unstable(model):
+    c = PositionController(model, HOLD, options=PositionOptions(sign="paper"))
+    sim = simulate_on_model(c, model, _initial(model), 1.0, divergence=0.05)
+    err = np.linalg.norm(sim.x - E0, axis=1)
+    assert err.max() > 5 * err[0] or sim.t[-1] < 1.0
+
+
+def test_printed_sign_rigid_error_dynamics_have_unstable_root():
+    """Printed law on the rigid model: ẍ = K_P e + K_D ė ⇒ roots of λ² − k_d λ − k_p; one is positive."""
+    g = PositionGains.hand_tuned()
+    kp, kd = g.K_P[0, 0], g.K_D[0, 0]
+    assert max(np.roots([1.0, -kd, -kp]).real) > 0
+    assert max(np.roots([1.0, kd, kp]).real) < 0
+
+
+def test_error_obeys_second_order_law_on_rigid_model():
+    """Continuous (unsampled) law on the rigid model: e(t) = e0 (1 + ωt) e^{-ωt} (critically damped)."""
+    w = 2 * math.pi * 3.0
+    gains = PositionGains.hand_tuned(3.0, 1.0)
+    c = PositionController(RIGID, HOLD, gains=gains)
+    s0 = np.array(ROBOT.s_nominal) + [2e-3, 1e-3]
+    e0 = RIGID.forward_kinematics(s0) - E0
+
+    def rhs(t, y):
+        terms = RIGID.evaluate(y[:2], y[2:])
+        e = terms.x - E0
+        v = -gains.K_P @ e - gains.K_D @ terms.x_dot
+        return np.concatenate([y[2:], terms.q_i_ddot(c.input_for(terms, v))])
+
+    ts = np.linspace(0, 0.5, 11)
+    sol = solve_ivp(rhs, (0, 0.5), np.r_[s0, 0, 0], t_eval=ts, rtol=1e-10, atol=1e-12)
+    for t, y in zip(sol.t, sol.y.T, strict=True):
+        e = RIGID.forward_kinematics(y[:2]) - E0
+        np.testing.assert_allclose(e, e0 * (1 + w * t) * math.exp(-w * t), atol=1e-6 * np.linalg.norm(e0))
+
+
+def test_dynamic_inverse_imposes_workspace_acceleration():
+    v = np.array([0.7, -0.4])
+    q_i, q_i_dot = FLEX.initial_state((0.31, 0.69), 5e-3), np.array([0.2, -0.1, 0.05])
+    terms = FLEX.evaluate(q_i, q_i_dot)
+    dyn = PositionController(FLEX, HOLD, options=PositionOptions(output_weight=1.0))
+    mp = PositionController(FLEX, HOLD, options=PositionOptions(output_weight=1.0, inverse="moore-penrose"))
+    acc = lambda u: terms.J @ terms.q_i_ddot(u) + terms.J_dot_q_dot  # noqa: E731  eq. (9)
+    np.testing.assert_allclose(acc(dyn.input_for(terms, v)), v, atol=1e-9)
+    assert np.linalg.norm(acc(mp.input_for(terms, v)) - v) > 1e-3  # the Moore-Penrose inverse does not
+    # rigid model: B_bar and J square, both inverses are the same and exact
+    tr = RIGID.evaluate(q_i[:2], q_i_dot[:2])
+    r1 = PositionController(RIGID, HOLD)
+    r2 = PositionController(RIGID, HOLD, options=PositionOptions(inverse="moore-penrose"))
+    np.testing.assert_allclose(tr.J @ tr.q_i_ddot(r1.input_for(tr, v)) + tr.J_dot_q_dot, v, atol=1e-10)
+    np.testing.assert_allclose(r1.input_for(tr, v), r2.input_for(tr, v), atol=1e-10)
+
+
+def test_lqr_rigid_matches_double_integrator_riccati():
+    q1, q2, r = 1e6, 1e3, 0.25
+    g = lqr_gains(RIGID, Q=np.diag([q1, q1, q2, q2]), R=r * np.eye(2))
+    kp = math.sqrt(q1 / r)
+    kd = math.sqrt(q2 / r + 2 * kp)
+    np.testing.assert_allclose(g.K_P, kp * np.eye(2), rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(g.K_D, kd * np.eye(2), rtol=1e-8, atol=1e-8)
+
+
+def test_flexible_error_dynamics_tip_is_non_minimum_phase_and_lqr_stabilizes():
+    q_i = FLEX.initial_state(ROBOT.s_nominal)
+    A, _ = error_dynamics(FLEX, q_i)  # output = the tip E
+    assert np.linalg.eigvals(A).real.max() > 10.0  # unstable zero dynamics
+    A7, B7 = error_dynamics(FLEX.with_output_weight(0.7), q_i)
+    assert np.linalg.eigvals(A7).real.max() < 1e-6  # redefined output: stable zero dynamics
+    g = lqr_gains(FLEX.with_output_weight(0.7), q_i)
+    assert np.linalg.eigvals(A7 - B7 @ g.K).real.max() < -1.0
+
+
+def test_flexible_controller_tracks_line_better_than_rigid_on_flexible_model():
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.02)
+    rms = {}
+    for name, model in (("rigid", RIGID), ("flexible", FLEX)):
+        sim = simulate_on_model(PositionController(model, traj), FLEX, FLEX.initial_state(ROBOT.s_nominal), 0.8)
+        assert sim.t[-1] == pytest.approx(0.8)
+        rms[name] = float(np.sqrt(np.mean(np.sum((sim.x - traj.sample(sim.t)[0]) ** 2, axis=1))))
+    assert rms["flexible"] < 0.6 * rms["rigid"]
+
+
+def test_bad_options_and_gains_raise():
+    with pytest.raises(ParameterError):
+        PositionOptions(sign="negative")
+    with pytest.raises(ParameterError):
+        PositionOptions(output_weight=1.5)
+    with pytest.raises(ParameterError):
+        PositionGains(K_P=np.ones(3), K_D=1.0)
+    with pytest.raises(ParameterError):
+        PositionGains.hand_tuned(bandwidth_hz=0.0)
