@@ -157,7 +157,8 @@ def make_executor(backend: str = "process", workers: int | None = None) -> Execu
         raise LambdaExuError(
             f"backend 'mpi' needs mpi4py and an MPI library ({err}); install them with "
             "`pip install 'lambda-exu[mpi]' mpich` (or use --backend process)") from None
-    return MPIPoolExecutor(max_workers=workers)
+    # the workers import run functions by name; they need not (and must not) run the main script
+    return MPIPoolExecutor(max_workers=workers, main=False)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -72,3 +72,25 @@ def test_mpi_backend_rows_equal_serial(tmp_path):
     mpi = read_results(tmp_path / "mpi")
     mpi = mpi.sort_values("index").reset_index(drop=True)
     pd.testing.assert_frame_equal(mpi.drop(columns="wall_time_s"), serial.drop(columns="wall_time_s"))
+
+
+def test_mpi_command_line_as_documented(tmp_path):
+    """``mpiexec -n 3 python -m mpi4py.futures -m lambda_exu study FILE --backend mpi`` (the README's recipe)."""
+    reason = _skip_reason()
+    if reason:
+        pytest.skip(reason)
+    path = tmp_path / "tiny.toml"
+    path.write_text('seed = 4\n[base]\nscenario = "poly"\n[grid]\n"scenario.x" = [0, 1, 2]\n'
+                    'controller = ["rigid", "flexible"]\n')
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+    cmd = [_mpiexec(), "-n", "3", sys.executable, "-m", "mpi4py.futures", "-m", "lambda_exu", "study", str(path),
+           "--out", str(tmp_path / "mpi"), "--backend", "mpi", "--run-function", "study_functions:polynomial",
+           "--json"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert report["counts"] == {"total": 6, "ok": 6, "failed": 0, "skipped": 0}
+    study = StudyConfig.from_toml(path)
+    serial = run_study(study, "study_functions:polynomial", tmp_path / "serial", backend="serial", progress=False)
+    mpi = read_results(report["csv"]).sort_values("index").reset_index(drop=True)
+    pd.testing.assert_frame_equal(mpi.drop(columns="wall_time_s"), serial.drop(columns="wall_time_s"))
