@@ -222,6 +222,17 @@ def test_refuses_a_foreign_results_file(tmp_path):
     assert (tmp_path / "results.csv").read_text() == "a,b\n1,2\n"
 
 
+def test_a_torn_last_line_is_dropped_and_its_run_redone(tmp_path):
+    study = _study(range(2))
+    full = run_study(study, "study_functions:polynomial", tmp_path, backend="serial", progress=False)
+    csv_path = tmp_path / "results.csv"
+    text = csv_path.read_text()
+    csv_path.write_text(text[: len(text) - 40])  # as after a power cut in the middle of the last row
+    again = run_study(study, "study_functions:polynomial", tmp_path, backend="serial", progress=False)
+    assert again.attrs["counts"]["skipped"] == 3
+    pd.testing.assert_frame_equal(_comparable(again), _comparable(full))
+
+
 def test_run_function_must_be_importable(tmp_path):
     with pytest.raises(ParameterError) as err:
         run_study(_study([0]), lambda config: {}, tmp_path, backend="serial")
