@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import csv
 import importlib
+import importlib.util
 import io
 import json
 import math
@@ -123,6 +124,16 @@ class SerialExecutor(Executor):
         self._shutdown = True
 
 
+def _check_backend(backend: str, workers: int | None) -> None:
+    if backend not in BACKENDS:
+        raise ParameterError("backend", backend, f"one of {', '.join(BACKENDS)}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ParameterError("workers", workers, "an integer >= 1")
+    if backend == "mpi" and importlib.util.find_spec("mpi4py") is None:
+        raise LambdaExuError("backend 'mpi' needs mpi4py and an MPI library; install them with "
+                             "`pip install 'lambda-exu[mpi]' mpich` (or use --backend process)")
+
+
 def make_executor(backend: str = "process", workers: int | None = None) -> Executor:
     """An executor of the given backend.
 
@@ -142,10 +153,7 @@ def make_executor(backend: str = "process", workers: int | None = None) -> Execu
     LambdaExuError
         If ``"mpi"`` is asked for and mpi4py is not installed.
     """
-    if backend not in BACKENDS:
-        raise ParameterError("backend", backend, f"one of {', '.join(BACKENDS)}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ParameterError("workers", workers, "an integer >= 1")
+    _check_backend(backend, workers)
     if backend == "serial":
         return SerialExecutor()
     if backend == "process":
@@ -529,6 +537,7 @@ def run_study(
     if not isinstance(study, StudyConfig):
         raise ParameterError("study", study, "a StudyConfig")
     ref = function_reference(run_function)
+    _check_backend(backend, workers)  # before anything is written
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     csv_path = out / RESULTS_FILE

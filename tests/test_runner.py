@@ -257,6 +257,12 @@ def test_executors():
     assert err.value.name == "workers"
 
 
+def test_bad_backend_writes_nothing(tmp_path):
+    with pytest.raises(ParameterError) as err:
+        run_study(_study([0]), "study_functions:polynomial", tmp_path / "out", backend="threads")
+    assert err.value.name == "backend" and not (tmp_path / "out").exists()
+
+
 class _Terminal(io.StringIO):
     def isatty(self) -> bool:
         return True
