@@ -187,7 +187,7 @@ def _versions() -> dict[str, str]:
     try:
         import exudyn
 
-        out["exudyn"] = exudyn.GetVersionString()
+        out["exudyn"] = str(exudyn.__version__)
     except Exception:  # pragma: no cover - exudyn is a hard dependency, but keep the report robust
         pass
     return out
