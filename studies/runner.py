@@ -532,7 +532,8 @@ def run_study(
     pandas.DataFrame
         One row per run of the study in expansion order, as read back from ``results.csv``
         (see :func:`read_results`). ``df.attrs`` holds ``counts`` (``total``, ``ok``, ``failed``,
-        ``skipped``: the ok runs found done and not run again), ``csv`` and ``out_dir``.
+        ``skipped``: the ok runs found done and not run again), ``csv``, ``out_dir`` and
+        ``wall_time_s`` (of this call, s).
     """
     if not isinstance(study, StudyConfig):
         raise ParameterError("study", study, "a StudyConfig")
@@ -542,10 +543,13 @@ def run_study(
     (out / "runs").mkdir(parents=True, exist_ok=True)
     csv_path = out / RESULTS_FILE
     lock = _lock_directory(out)
+    start = time.perf_counter()
     try:
-        return _run_locked(study, ref, out, csv_path, backend, workers, progress, retry_failed)
+        table = _run_locked(study, ref, out, csv_path, backend, workers, progress, retry_failed)
     finally:
         lock.close()
+    table.attrs["wall_time_s"] = time.perf_counter() - start
+    return table
 
 
 def _lock_directory(out: Path) -> io.TextIOWrapper:

@@ -298,6 +298,11 @@ def test_cli_study_json_and_errors(tmp_path, capsys):
     assert "no-such-study" in capsys.readouterr().err
     assert main([*args, "--set", "robot.long_link.length=-1"]) == 2
     assert "robot.long_link.length" in capsys.readouterr().err
+    assert main(["study", str(path), "--dry-run", "--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert [r["scenario.x"] for r in listed["runs"]] == [0, 3, 5]
+    assert [r["run_id"] for r in listed["runs"]] == [r.run_id for r in StudyConfig.from_toml(path).expand()]
+    assert main(["study", str(path)]) == 2 and "--out" in capsys.readouterr().err
     # with the default run function, an unknown scenario stops before any run
     assert main(["study", str(path), "--out", str(tmp_path / "unknown"), "--backend", "serial"]) == 2
     assert "parameter scenario = 'poly'" in capsys.readouterr().err

@@ -25,7 +25,8 @@ DESCRIPTION = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("study", metavar="NAME|FILE.toml", help="a named study under studies/ or a study TOML file")
-    p.add_argument("--out", metavar="DIR", required=True, help="output directory (created; reused to resume)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output directory (created; reused to resume); required unless --dry-run")
     p.add_argument("--backend", choices=("serial", "process", "mpi"), default="process",
                    help="where the runs execute (default: process)")
     p.add_argument("--workers", type=int, metavar="N", default=None,
@@ -77,19 +78,24 @@ def run(args: argparse.Namespace) -> int:
 
         for name in sorted({run.config.scenario for run in study.expand()}):
             get(name)
+    if not args.out:
+        from fem_data.errors import ParameterError
+
+        raise ParameterError("--out", None, "given: the output directory of the study")
     table = run_study(study, run_function, args.out, backend=args.backend, workers=args.workers,
                       progress=not args.no_progress)
     counts = table.attrs["counts"]
     if args.json:
         emit_json({"study": study.name, "out_dir": table.attrs["out_dir"], "csv": table.attrs["csv"],
-                   "counts": counts, "backend": args.backend})
+                   "counts": counts, "backend": args.backend, "wall_time_s": table.attrs["wall_time_s"]})
     else:
         import pandas as pd
 
         with pd.option_context("display.width", 160, "display.max_columns", 20, "display.max_colwidth", 40):
             print(table[_summary_columns(table, study)].to_string(index=False))
         print(f"\nstudy {study.name}: {counts['total']} runs, {counts['ok']} ok "
-              f"({counts['skipped']} already done), {counts['failed']} failed")
+              f"({counts['skipped']} already done), {counts['failed']} failed, "
+              f"{table.attrs['wall_time_s']:.1f} s ({args.backend})")
         print(f"results: {table.attrs['csv']}")
         for _, row in table[table["status"] != "ok"].iterrows():
             print(f"  failed {row['run_id']}: {row['error']}", file=sys.stderr)
