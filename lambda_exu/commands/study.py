@@ -73,15 +73,15 @@ def run(args: argparse.Namespace) -> int:
                 varied = ", ".join(f"{k}={v!r}" for k, v in r.varied.items())
                 print(f"  {r.run_id}  {r.config.scenario:16s} {r.config.controller:10s} seed={r.seed:<10d} {varied}")
         return 0
+    if not args.out:
+        from fem_data.errors import ParameterError
+
+        raise ParameterError("--out", None, "given: the output directory of the study")
     if run_function == DEFAULT_RUN_FUNCTION:  # an unknown scenario is a user error, not N failed runs
         from studies.scenarios import get
 
         for name in sorted({run.config.scenario for run in study.expand()}):
             get(name)
-    if not args.out:
-        from fem_data.errors import ParameterError
-
-        raise ParameterError("--out", None, "given: the output directory of the study")
     table = run_study(study, run_function, args.out, backend=args.backend, workers=args.workers,
                       progress=not args.no_progress)
     counts = table.attrs["counts"]
