@@ -44,6 +44,7 @@ replaced).
 from __future__ import annotations
 
 import csv
+import errno
 import importlib
 import importlib.util
 import io
@@ -561,7 +562,9 @@ def _lock_directory(out: Path) -> io.TextIOWrapper:
         return fh
     try:
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
+    except OSError as err:
+        if err.errno not in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EACCES):
+            return fh  # a file system without flock (some cluster mounts): run unlocked
         fh.close()
         raise LambdaExuError(f"another study is running in {out} (it holds {out / '.lock'})") from None
     return fh
