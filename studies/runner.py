@@ -10,7 +10,10 @@ Backends (all :class:`concurrent.futures.Executor`, see :func:`make_executor`):
     Default workers: ``os.cpu_count()``.
 ``"mpi"``
     :class:`mpi4py.futures.MPIPoolExecutor` (the ``mpi`` extra). Start the study under
-    ``mpiexec -n N python -m mpi4py.futures ...``: rank 0 runs the study, ranks 1..N-1 the runs.
+    ``mpiexec -n N python -m mpi4py.futures -m lambda_exu study ... --backend mpi`` (or a script):
+    rank 0 runs the study and writes every file, ranks 1..N-1 execute the runs. The workers
+    import only the run function, never the main script (``main=False``). Started without
+    ``mpiexec``, the pool spawns ``workers`` processes with ``MPI_Comm_spawn``.
 
 The run function is given by an importable reference ``"module:function"`` (workers import it)
 and is called as ``function(config: ScenarioConfig) -> Mapping[str, object]``. Scalar values of
