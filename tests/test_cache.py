@@ -152,3 +152,22 @@ def test_plant_bodies_go_through_the_cache(cache):
     assert sorted(p.name for p in cache.iterdir()) == sorted([f"{long_body.key}.npz", f"{short_body.key}.npz"])
     again = plant_bodies(ROBOT)
     np.testing.assert_array_equal(again[0].point_mode_basis, long_body.point_mode_basis)
+
+
+def _worker_build(cache_directory):
+    os.environ[ENV_VAR] = cache_directory
+    body, status = _cb()
+    return body.key, status, float(np.abs(body.Psi).sum())
+
+
+def test_parallel_workers_share_the_cache_safely(cache):
+    """Processes building the same body at once all get a valid body; the file left behind is whole."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=3, mp_context=multiprocessing.get_context("fork")) as pool:
+        results = list(pool.map(_worker_build, [str(cache)] * 6))
+    assert len({r[0] for r in results}) == 1 and len({r[2] for r in results}) == 1
+    assert {r[1] for r in results} <= {"hit", "miss"}
+    assert [p.name for p in cache.iterdir()] == [f"{results[0][0]}.npz"]  # no temporary files left
+    assert _cb()[1] == "hit"

@@ -141,3 +141,40 @@ def test_damping_is_stiffness_proportional():
     obj = mbs.GetObject(h.object)
     D = _dense(obj["dampingMatrixReduced"])
     np.testing.assert_allclose(D, 5e-4 * long_body.K_reduced, rtol=1e-9, atol=1e-12 * np.abs(D).max())
+
+
+def test_free_flexible_body_conserves_the_point_cloud_energy():
+    """A free planar CB body (payloads on), spinning and vibrating, no damping: the kinetic energy of the
+    point cloud, 1/2 sum m_p |v_p|^2 with v_p = v_0 + ω × R x_p + R u_p' evaluated here from the points, plus
+    1/2 q^T K q, stays constant under the energy-conserving Newmark rule (spectral radius 1)."""
+    long_body, _ = plant_bodies(ROBOT)
+    sc, mbs = _system()
+    h = add_reduced_body(mbs, long_body, position=(0.1, 0.2), angle=0.3, velocity=(0.2, -0.1), angular_velocity=3.0)
+    planarize(mbs, h)
+    mbs.Assemble()
+    mbs.SetNodeParameter(h.modal_node, "initialCoordinates_t", [0.0, 0.0, 0.05, -0.02, 0.01, 0.0])
+    mbs.Assemble()
+    P, x_ref, m = long_body.point_mode_basis, long_body.points, long_body.point_masses
+    out = exu.OutputVariableType
+
+    def energy():
+        q = np.asarray(mbs.GetNodeOutput(h.modal_node, out.Coordinates))
+        q_t = np.asarray(mbs.GetNodeOutput(h.modal_node, out.Coordinates_t))
+        v0 = np.asarray(mbs.GetNodeOutput(h.rigid_node, out.Velocity))
+        R = np.asarray(mbs.GetNodeOutput(h.rigid_node, out.RotationMatrix)).reshape(3, 3)
+        w = np.asarray(mbs.GetNodeOutput(h.rigid_node, out.AngularVelocity))
+        x = (x_ref + (P @ q).reshape(-1, 3)) @ R.T
+        v = v0 + np.cross(w, x) + (P @ q_t).reshape(-1, 3) @ R.T
+        return 0.5 * np.sum(m[:, None] * v * v) + 0.5 * q @ long_body.K_reduced @ q
+
+    energies = []
+    mbs.SetPreStepUserFunction(lambda mbs_, t: energies.append(energy()) or True)
+    s = _settings()
+    s.timeIntegration.numberOfSteps = 1000
+    s.timeIntegration.endTime = 0.5
+    s.timeIntegration.verboseMode = 0
+    s.timeIntegration.generalizedAlpha.spectralRadius = 1.0
+    mbs.SolveDynamic(s)
+    energies = np.array(energies)
+    assert energies.size >= 1000 and energies[0] > 0.5
+    assert np.ptp(energies) / energies[0] < 3e-4  # measured 7e-5
