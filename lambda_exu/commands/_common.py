@@ -41,3 +41,16 @@ def _plain(obj: Any) -> Any:
 def emit_json(obj: dict[str, Any]) -> None:
     """Print one JSON object on stdout (numpy values converted, non-finite floats as null)."""
     print(json.dumps(_plain(obj)))
+
+
+def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--s1``, ``--s2``: carriage positions in m (default: the robot's nominal pose)."""
+    parser.add_argument("--s1", type=float, default=None, help="carriage 1 position in m (default: nominal)")
+    parser.add_argument("--s2", type=float, default=None, help="carriage 2 position in m (default: nominal)")
+
+
+def pose_from_args(args: argparse.Namespace, robot: RobotParameters) -> tuple[float, float]:
+    """(s1, s2) from ``--s1``/``--s2``, defaulting to ``robot.s_nominal``."""
+    s1 = robot.s_nominal[0] if args.s1 is None else args.s1
+    s2 = robot.s_nominal[1] if args.s2 is None else args.s2
+    return (float(s1), float(s2))

@@ -1,0 +1,41 @@
+"""``lambda-exu static``: linear static displacement of E under a force at E."""
+
+from __future__ import annotations
+
+import argparse
+
+from lambda_exu.commands._common import (
+    add_pose_arguments,
+    add_robot_argument,
+    emit_json,
+    pose_from_args,
+    robot_from_args,
+)
+
+NAME = "static"
+HELP = "linear static displacement of the end-effector under a force at E (locked sliders)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_pose_arguments(p)
+    p.add_argument("--lock-sliders", action="store_true", help="fix both carriages (required: else a mechanism)")
+    p.add_argument("--force", type=float, nargs=2, metavar=("FX", "FY"), required=True, help="force at E in N")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_robot_argument(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lambda_exu.plant import LambdaPlant, PlantOptions
+
+    robot = robot_from_args(args)
+    s0 = pose_from_args(args, robot)
+    plant = LambdaPlant(robot, s0=s0, options=PlantOptions(lock_sliders=args.lock_sliders))
+    res = plant.static_tip_displacement(tuple(args.force))
+    out = {"s1": s0[0], "s2": s0[1], "force": list(args.force), "E": res["E"], "dE": res["dE"],
+           "gauge_strain": res["strain"]}
+    if args.json:
+        emit_json(out)
+    else:
+        print(f"E = [{res['E'][0]:.6f}, {res['E'][1]:.6f}] m; dE = [{res['dE'][0]:.6e}, {res['dE'][1]:.6e}] m "
+              f"under F = {list(args.force)} N")
+    return 0
