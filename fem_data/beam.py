@@ -39,6 +39,8 @@ from fem_data.parameters import Material, RobotParameters, Section
 
 __all__ = [
     "DOF_NAMES",
+    "GAUSS_XI",
+    "GAUSS_W",
     "FORMULATIONS",
     "FrozenMap",
     "Payload",
@@ -59,9 +61,11 @@ DOF_NAMES: tuple[str, str, str] = ("ux", "uy", "rz")
 #: accepted bending formulations
 FORMULATIONS: tuple[str, str] = ("euler-bernoulli", "timoshenko")
 
-# 4-point Gauss-Legendre rule on [0, 1]: exact for polynomials up to degree 7
+# 4-point Gauss-Legendre rule on [0, 1]: exact for polynomials up to degree 7 (the mass integrands are degree 6)
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(4)
+#: Gauss points on [0, 1], shape (4,)
 GAUSS_XI: np.ndarray = 0.5 * (_GAUSS_X + 1.0)
+#: Gauss weights on [0, 1], shape (4,), sum 1
 GAUSS_W: np.ndarray = 0.5 * _GAUSS_W
 
 
@@ -114,7 +118,7 @@ class Payload:
     Jz: float
 
 
-def element_shape_functions(xi: np.ndarray | float, length: float, phi: float = 0.0
+def element_shape_functions(xi: np.ndarray | float, length: float | np.ndarray, phi: float | np.ndarray = 0.0
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Shape functions of one element at local coordinates ``xi`` in [0, 1].
 
