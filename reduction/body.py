@@ -119,8 +119,8 @@ def lowest_eigh(K: np.ndarray, M: np.ndarray, n: int | None = None) -> tuple[np.
 
     The beam spectrum spans ~10 decades (bending to axial), so a direct solve loses the lowest
     eigenvalues to ``eps λ_max``. This solves the reciprocal problem ``M x = μ (K + σ M) x`` instead,
-    whose largest ``μ = 1 / (λ + σ)`` are the wanted ones and are accurate to ``eps``; ``σ = 0`` when
-    ``K`` is positive definite, else a small positive shift (rigid-body modes: ``λ ≈ 0``).
+    whose largest ``μ = 1 / (λ + σ)`` are the wanted ones and are accurate to ``eps``; the small positive
+    shift ``σ`` admits a singular ``K`` (rigid-body modes, ``λ ≈ 0``).
 
     Returns
     -------
@@ -131,11 +131,10 @@ def lowest_eigh(K: np.ndarray, M: np.ndarray, n: int | None = None) -> tuple[np.
     """
     N = K.shape[0]
     n = N if n is None else int(n)
-    try:
-        scipy.linalg.cholesky(K, lower=True)
-        sigma = 0.0
-    except np.linalg.LinAlgError:
-        sigma = 1e-6 * float(np.median(np.diag(K) / np.diag(M)))
+    # Always shift: a Cholesky test cannot tell a singular K (rigid-body modes) from a definite one, as
+    # round-off leaves tiny positive pivots. sigma ~ 1e-6 of the typical diagonal ratio is of the order of
+    # the lowest elastic eigenvalue of a beam mesh, so the accuracy lost, ~eps sigma / lambda, is nil.
+    sigma = 1e-6 * float(np.median(np.diag(K) / np.diag(M)))
     mu, V = scipy.linalg.eigh(M, K + sigma * M, subset_by_index=[N - n, N - 1])
     lam = 1.0 / mu[::-1] - sigma
     V = V[:, ::-1]

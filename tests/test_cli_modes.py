@@ -51,6 +51,20 @@ def test_bare_long_strip_matches_beam_theory(capsys, bc):
         assert f[0] > 1.0  # rigid-body modes left out
 
 
+@pytest.mark.parametrize("bc", ["clamped-free", "pinned-pinned", "free-free"])
+def test_short_strip_without_rotary_inertia_is_the_classical_beam(capsys, bc):
+    """The short strip's 4th free-free mode differs from classical EB by 2e-4 through rotary inertia (physics);
+    without it the default mesh is within 1e-4 of the textbook values for all three end conditions."""
+    res = run_json(capsys, "modes", "--link", "short", "--bc", bc, "--no-rotary-inertia", "--json")
+    t, h, L = 1.5e-3, 0.040, 0.30
+    EI, rhoA = 2.06e11 * h * t**3 / 12, 7850.0 * t * h
+    analytic = np.array(BETA_L[bc]) ** 2 * math.sqrt(EI / (rhoA * L**4)) / (2 * math.pi)
+    assert res["rotary_inertia"] is False
+    np.testing.assert_allclose(res["frequencies_hz"], analytic, rtol=1e-4)
+    with_rotary = run_json(capsys, "modes", "--link", "short", "--bc", bc, "--json")["frequencies_hz"]
+    assert np.all(np.array(with_rotary) < np.array(res["frequencies_hz"]))
+
+
 def test_craig_bampton_with_many_modes_equals_the_clamped_fe(capsys):
     res = run_json(capsys, "modes", "--link", "long", "--bc", "craig-bampton", "--n", "40", "--payload", "--json")
     assert res["method"] == "craig-bampton" and res["payload"] is True and len(res["frequencies_hz"]) == 40

@@ -156,6 +156,22 @@ def test_modal_reduction_named_bcs(bc):
         assert body.frequencies_hz[0] > 1.0
 
 
+@pytest.mark.parametrize("bc", ["clamped-free", "free-free"])
+@pytest.mark.parametrize("link", ["long", "short"])
+def test_modes_of_the_straight_strip_are_pure_bending(link, bc):
+    """Axial and bending DOFs of a straight beam decouple exactly: the low modes carry no ux at all, and each
+    mode satisfies K phi = w^2 M phi to round-off (a check on the eigenvectors, not only the eigenvalues)."""
+    fe = link_fe(ROBOT, link, payload=False)
+    body = modal_reduction(fe, bc, 6)
+    P = body.Psi
+    assert np.abs(P[0::3]).max() < 1e-12 * np.abs(P[1::3]).max()
+    w2 = (2 * math.pi * body.frequencies_hz) ** 2
+    residual = fe.K @ P - (fe.M @ P) * w2
+    fixed = [0, 1, 2] if bc == "clamped-free" else []
+    residual[fixed] = 0.0  # reactions at the clamp
+    assert np.abs(residual).max() < 1e-9 * np.abs(fe.K @ P).max()
+
+
 def test_modal_reduction_controller_case():
     """The long link's first mode, A pinned (ux, uy), C supported (uy): the controller model's coordinate."""
     fe = link_fe(ROBOT, "long")

@@ -52,22 +52,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--elements", type=int, default=None, help="beam elements (default from the robot parameters)")
     p.add_argument("--payload", action="store_true", help="include bracket at C and end-effector at E (long link)")
     p.add_argument("--formulation", choices=FORMULATIONS, default="euler-bernoulli", help="bending theory")
+    p.add_argument("--no-rotary-inertia", dest="rotary_inertia", action="store_false",
+                   help="leave the section's rotary inertia out of the mass (the classical Euler-Bernoulli beam)")
     add_robot_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
 def compute_modes(robot, link: str, bc: str, n: int | None = None, elements: int | None = None,
-                  payload: bool = False, formulation: str = "euler-bernoulli") -> dict:
+                  payload: bool = False, formulation: str = "euler-bernoulli", rotary_inertia: bool = True) -> dict:
     """The result of ``lambda-exu modes`` as a dictionary (see the module docstring).
 
     Returns
     -------
     dict
-        ``link, bc, elements, payload, formulation, n, method, boundary, mode_labels, frequencies_hz``
-        (ascending, Hz), ``mass_kg``; for a bare strip and a named condition also
+        ``link, bc, elements, payload, formulation, rotary_inertia, n, method, boundary, mode_labels,
+        frequencies_hz`` (ascending, Hz), ``mode_kinds``, ``mass_kg``, ``key``; for a bare strip and a named
+        condition also
         ``analytic_eb_hz`` and ``rel_error_vs_eb``.
     """
-    fe = link_fe(robot, link, elements=elements, payload=payload, formulation=formulation)
+    fe = link_fe(robot, link, elements=elements, payload=payload, formulation=formulation,
+                 rotary_inertia=rotary_inertia)
     if bc == "craig-bampton":
         n = (robot.reduction.long_modes if link == "long" else robot.reduction.short_modes) if n is None else n
         frame, interfaces = PLANT_INTERFACES[link]
@@ -86,7 +90,7 @@ def compute_modes(robot, link: str, bc: str, n: int | None = None, elements: int
     axial = np.abs(shapes[0::3]).max(axis=0) > 1e-6 * np.abs(shapes[1::3]).max(axis=0)
     out = {
         "link": link, "bc": bc, "elements": fe.n_elements, "payload": bool(payload), "formulation": formulation,
-        "n": int(n), "method": body.method, "boundary": body.boundary,
+        "rotary_inertia": bool(rotary_inertia), "n": int(n), "method": body.method, "boundary": body.boundary,
         "mode_labels": list(body.mode_labels),
         "frequencies_hz": [float(body.frequencies_hz[i]) for i in order],
         "mode_kinds": ["axial" if a else "bending" for a in axial],
@@ -102,12 +106,14 @@ def compute_modes(robot, link: str, bc: str, n: int | None = None, elements: int
 
 def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
-    res = compute_modes(robot, args.link, args.bc, args.n, args.elements, args.payload, args.formulation)
+    res = compute_modes(robot, args.link, args.bc, args.n, args.elements, args.payload, args.formulation,
+                        args.rotary_inertia)
     if args.json:
         emit_json(res)
         return 0
     print(f"{res['link']} link, {res['boundary']}, {res['elements']} {res['formulation']} elements, "
-          f"{'with' if res['payload'] else 'no'} payload, mass {res['mass_kg']:.4f} kg")
+          f"{'with' if res['payload'] else 'no'} payload, {'with' if res['rotary_inertia'] else 'no'} rotary inertia, "
+          f"mass {res['mass_kg']:.4f} kg")
     has_eb = "analytic_eb_hz" in res
     head = f"{'#':>3}  {'f / Hz':>14}  {'kind':>7}"
     print(head + (f"  {'EB analytic / Hz':>17}  {'rel. diff':>10}" if has_eb else ""))
