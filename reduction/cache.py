@@ -32,7 +32,7 @@ from reduction.body import ReducedBody
 __all__ = ["CODE_VERSION", "ENV_VAR", "cache_dir", "spec_key", "cache_path", "load_cached", "store", "get_or_build"]
 
 #: bump whenever a change of the FE, reduction or bridge code changes a body's numbers
-CODE_VERSION = "reduction-2"
+CODE_VERSION = "reduction-3"
 #: environment variable naming the cache directory
 ENV_VAR = "LAMBDA_EXU_CACHE"
 _CHECKSUM = "__checksum__"
