@@ -20,7 +20,6 @@ import hashlib
 import json
 import os
 import tempfile
-import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -85,7 +84,7 @@ def load_cached(key: str) -> ReducedBody | None:
         if str(arrays[_CHECKSUM][()]) != _checksum(arrays):
             return None
         body = ReducedBody.from_arrays(arrays)
-    except (OSError, ValueError, KeyError, EOFError, TypeError, zipfile.BadZipFile, json.JSONDecodeError):
+    except Exception:  # any file we cannot read and verify is not trusted: the caller rebuilds it
         return None
     return body if body.key == key else None
 

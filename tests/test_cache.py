@@ -105,7 +105,9 @@ def test_truncated_file_is_rebuilt_and_overwritten(cache):
 def test_garbage_and_empty_files_are_rebuilt(cache):
     body, _ = _cb()
     path = cache_path(body.key)
-    for junk in (b"", b"not a zip file at all"):
+    npy = __import__("io").BytesIO()
+    np.save(npy, np.arange(3))
+    for junk in (b"", b"not a zip file at all", npy.getvalue()):
         path.write_bytes(junk)
         assert _cb()[1] == "rebuilt"
         assert _cb()[1] == "hit"
