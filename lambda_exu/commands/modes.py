@@ -21,12 +21,13 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-import scipy.linalg
 
 from fem_data.beam import FORMULATIONS, analytic_eb_frequencies_hz, link_fe
 from fem_data.errors import ParameterError
+from fem_data.parameters import RobotParameters
 from lambda_exu.commands._common import add_robot_argument, emit_json, robot_from_args
 from reduction import PLANT_INTERFACES, craig_bampton, modal_reduction
+from reduction.body import lowest_eigh
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "compute_modes"]
 
@@ -58,7 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
-def compute_modes(robot, link: str, bc: str, n: int | None = None, elements: int | None = None,
+def compute_modes(robot: RobotParameters, link: str, bc: str, n: int | None = None, elements: int | None = None,
                   payload: bool = False, formulation: str = "euler-bernoulli", rotary_inertia: bool = True) -> dict:
     """The result of ``lambda-exu modes`` as a dictionary (see the module docstring).
 
@@ -66,9 +67,9 @@ def compute_modes(robot, link: str, bc: str, n: int | None = None, elements: int
     -------
     dict
         ``link, bc, elements, payload, formulation, rotary_inertia, n, method, boundary, mode_labels,
-        frequencies_hz`` (ascending, Hz), ``mode_kinds``, ``mass_kg``, ``key``; for a bare strip and a named
-        condition also
-        ``analytic_eb_hz`` and ``rel_error_vs_eb``.
+        frequencies_hz`` (ascending, Hz), ``mode_kinds`` (``"bending"``/``"axial"`` per frequency),
+        ``mass_kg``, ``key``; for a bare strip and a named condition also ``analytic_eb_hz`` and
+        ``rel_error_vs_eb`` (per bending mode, classical Euler-Bernoulli without rotary inertia).
     """
     fe = link_fe(robot, link, elements=elements, payload=payload, formulation=formulation,
                  rotary_inertia=rotary_inertia)
@@ -84,15 +85,14 @@ def compute_modes(robot, link: str, bc: str, n: int | None = None, elements: int
         body = modal_reduction(fe, bc, n)
     else:
         raise ParameterError("bc", bc, f"one of {BOUNDARIES}")
-    lam, X = scipy.linalg.eigh(body.K_reduced, body.M_reduced)
-    order = np.argsort(lam)
-    shapes = np.asarray(body.Psi) @ X[:, order]  # eigenmodes of the reduced body on the beam DOFs
+    _, X = lowest_eigh(np.asarray(body.K_reduced), np.asarray(body.M_reduced))  # ascending, as frequencies_hz
+    shapes = np.asarray(body.Psi) @ X  # eigenmodes of the reduced body on the beam DOFs
     axial = np.abs(shapes[0::3]).max(axis=0) > 1e-6 * np.abs(shapes[1::3]).max(axis=0)
     out = {
         "link": link, "bc": bc, "elements": fe.n_elements, "payload": bool(payload), "formulation": formulation,
         "rotary_inertia": bool(rotary_inertia), "n": int(n), "method": body.method, "boundary": body.boundary,
         "mode_labels": list(body.mode_labels),
-        "frequencies_hz": [float(body.frequencies_hz[i]) for i in order],
+        "frequencies_hz": [float(v) for v in body.frequencies_hz],
         "mode_kinds": ["axial" if a else "bending" for a in axial],
         "mass_kg": float(body.fe.total_mass), "key": body.key,
     }
