@@ -1,0 +1,255 @@
+"""Scenarios line-slow and line-fast (paper Fig. 7a/7b): a rest-to-rest straight line of the end-effector.
+
+The line starts at the nominal pose's end-effector position and runs ``length`` (0.20 m) in the
+direction ``direction_deg`` (default -45°: right and down, so the mechanism reconfigures: s2 - s1
+grows from 0.40 m to 0.54 m and the long link swings), in ``duration`` (2.0 s slow, 0.4 s fast),
+then holds for ``hold`` (1.0 s). The position controller (eq. 10) runs with the rigid or the flexible
+model on the same 11-DOF plant; metrics come from ground truth (:mod:`studies.metrics`).
+
+``run(config) -> ScenarioOutcome`` is a pure function of its configuration; :func:`plot` draws the
+paper's figure from outcomes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from control.models import controller_model
+from control.position import PositionController, PositionOptions, lqr_gains
+from control.trajectory import line_trajectory
+from fem_data.errors import ParameterError
+from fem_data.parameters import RobotParameters, load_robot
+from lambda_exu.kinematics import carriages_for_tip, rigid_pose
+from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
+from lambda_exu.result import SimulationResult
+from studies import metrics
+from studies.scenarios import register
+
+__all__ = ["LineScenario", "LINE_SCENARIOS", "ScenarioOutcome", "run_line", "line_slow", "line_fast", "plot_lines"]
+
+
+@dataclass(frozen=True)
+class LineScenario:
+    """A rest-to-rest line of E.
+
+    Attributes
+    ----------
+    name : str
+    length : float
+        Path length in m.
+    duration : float
+        Motion time in s.
+    hold : float
+        Hold time after the motion in s.
+    direction_deg : float
+        Direction of the line against +x in degrees.
+    t_start : float
+        Start of the motion in s (rest before).
+    """
+
+    name: str
+    length: float = 0.20
+    duration: float = 2.0
+    hold: float = 1.0
+    direction_deg: float = -45.0
+    t_start: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("length", "duration"):
+            if not getattr(self, key) > 0:
+                raise ParameterError(f"scenario.{key}", getattr(self, key), "> 0")
+        if not self.hold >= 0:
+            raise ParameterError("scenario.hold", self.hold, ">= 0 s")
+
+    @property
+    def t_end(self) -> float:
+        return self.t_start + self.duration + self.hold
+
+    def endpoints(self, robot: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
+        """Start and end of the line in m (start: the nominal pose's end-effector)."""
+        E0 = rigid_pose(robot, *robot.s_nominal).E
+        d = np.array([math.cos(math.radians(self.direction_deg)), math.sin(math.radians(self.direction_deg))])
+        return E0, E0 + self.length * d
+
+
+LINE_SCENARIOS = {
+    "line-slow": LineScenario("line-slow", duration=2.0),
+    "line-fast": LineScenario("line-fast", duration=0.4),
+}
+
+
+@dataclass
+class ScenarioOutcome:
+    """What one scenario run gives: metrics, the time series and what it was run with."""
+
+    scenario: str
+    controller: str
+    metrics: dict[str, float]
+    result: SimulationResult
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def row(self) -> dict[str, Any]:
+        """Flat dictionary for a results table (scalars only)."""
+        out = {"scenario": self.scenario, "controller": self.controller}
+        out.update(self.metrics)
+        out.update({k: v for k, v in self.info.items() if np.isscalar(v) or v is None})
+        return out
+
+
+def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, Any]) -> RobotParameters:
+    """The robot the controller's model is built from: the plant's, unless ``model_robot`` overrides are
+    given (applied to the default robot), for model-error studies."""
+    overrides = controller_options.get("model_robot")
+    if overrides is None:
+        return plant_robot
+    return load_robot(None, dict(overrides))
+
+
+def build_position_controller(robot: RobotParameters, kind: str, trajectory, controller_options: Mapping[str, Any]):
+    """The position controller of eq. (10) on the ``kind`` ('rigid' | 'flexible') model."""
+    if kind not in ("rigid", "flexible"):
+        raise ParameterError("controller", kind, "'rigid' or 'flexible'")
+    model = controller_model(_model_robot(robot, controller_options), kind)
+    opts = {k: v for k, v in controller_options.items() if k in ("inverse", "output_weight", "feedforward")}
+    options = PositionOptions(**opts) if opts else None
+    ctrl = PositionController(model, trajectory, options=options)
+    if controller_options.get("gains") == "lqr" and ctrl.gains is not None:
+        q0 = ctrl.model.initial_state(carriages_for_tip(model.robot, trajectory.sample(0.0)[0]))
+        ctrl.gains = lqr_gains(ctrl.model, q0)
+    return ctrl
+
+
+def run_line(scenario: LineScenario, kind: str, robot: RobotParameters | None = None,
+             controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
+             raise_on_failure: bool = False) -> ScenarioOutcome:
+    """Run one line scenario with the ``kind`` controller on the 11-DOF plant.
+
+    Returns
+    -------
+    ScenarioOutcome
+        ``metrics``: ``rms_m``, ``max_m``, ``osc_m``, ``nrmse`` (from ground truth E vs x_d),
+        ``peak_force_n`` (largest drive force), ``saturated_samples``; ``result`` with ``x_desired`` added.
+    """
+    robot = robot or load_robot()
+    controller_options = dict(controller_options or {})
+    start, end = scenario.endpoints(robot)
+    traj = line_trajectory(robot, start, end, scenario.duration, t_start=scenario.t_start)
+    ctrl = build_position_controller(robot, kind, traj, controller_options)
+    s0 = carriages_for_tip(robot, start)
+    plant = LambdaPlant(robot, s0=s0, options=plant_options)
+    t0 = time.perf_counter()
+    try:
+        res = plant.simulate(ctrl, scenario.t_end, raise_on_failure=True)
+    except SimulationError as err:
+        if raise_on_failure or err.result is None:
+            raise
+        res = err.result
+    wall = time.perf_counter() - t0
+    x_d = np.array([traj.sample(t)[0] for t in res.t]) if res.t.size else np.zeros((0, 2))
+    xd_dot = np.array([traj.sample(t)[1] for t in res.t]) if res.t.size else np.zeros((0, 2))
+    res.data["x_desired"] = x_d
+    res.data["x_desired_dot"] = xd_dot
+    t_hold = scenario.t_start + scenario.duration
+    if res.t.size:
+        m = metrics.position_metrics(res.t, res["E"], x_d, t_hold, scenario.length)
+        u = np.abs(res["u_applied"])
+    else:
+        m = {"rms": math.nan, "max": math.nan, "osc": math.nan, "nrmse": math.nan}
+        u = np.zeros((1, 2))
+    out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"],
+           "peak_drive_force_n": float(np.nanmax(u)), "saturated_samples": int(res.meta.get("saturated_samples", 0))}
+    info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
+            "controller_s": res.meta.get("controller_s", math.nan)}
+    return ScenarioOutcome(scenario.name, kind, out, res, info)
+
+
+def _scenario_from_config(name: str, options: Mapping[str, Any]) -> LineScenario:
+    base = LINE_SCENARIOS[name]
+    known = {"length", "duration", "hold", "direction_deg", "t_start"}
+    unknown = set(options) - known
+    if unknown:
+        raise ParameterError(f"scenario.{sorted(unknown)[0]}", options[sorted(unknown)[0]],
+                             f"a known option of {name} (one of {sorted(known)})")
+    kw = {k: float(v) for k, v in options.items()}
+    return LineScenario(name, **{**{k: getattr(base, k) for k in known}, **kw})
+
+
+def _plant_options(plant: Mapping[str, Any]) -> PlantOptions | None:
+    return PlantOptions(**dict(plant)) if plant else None
+
+
+def _run_config(config) -> dict[str, Any]:
+    scenario = _scenario_from_config(config.scenario, dict(config.scenario_options))
+    robot = config.robot_parameters()
+    if config.seed and robot.sensors.seed == 0:
+        robot = robot.replace(sensors={"seed": int(config.seed)})
+    outcome = run_line(scenario, config.controller, robot, dict(config.controller_options),
+                       _plant_options(config.plant))
+    row: dict[str, Any] = dict(outcome.metrics)
+    row.update({k: outcome.info[k] for k in ("status", "controller_s")})
+    if outcome.info["status"] != "ok":
+        raise SimulationError(outcome.info["status"], float(outcome.result.t[-1]) if outcome.result.t.size else 0.0,
+                              outcome.info["error"], outcome.result)
+    row["t"] = outcome.result.t
+    row["E"] = outcome.result["E"]
+    row["x_desired"] = outcome.result["x_desired"]
+    row["u_applied"] = outcome.result["u_applied"]
+    return row
+
+
+@register("line-slow")
+def line_slow(config) -> dict[str, Any]:
+    """Registered scenario ``line-slow`` (paper Fig. 7a)."""
+    return _run_config(config)
+
+
+@register("line-fast")
+def line_fast(config) -> dict[str, Any]:
+    """Registered scenario ``line-fast`` (paper Fig. 7b)."""
+    return _run_config(config)
+
+
+def plot_lines(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
+    """Paper Fig. 7: desired vs actual path and the tracking error over time, rigid (r) vs flexible (f).
+
+    Returns a matplotlib Figure with two axes.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(11, 4.2))
+    styles = {"rigid": ("tab:red", "r"), "flexible": ("tab:blue", "f")}
+    drawn_desired = False
+    for oc in outcomes:
+        color, tag = styles.get(oc.controller, ("k", oc.controller))
+        res = oc.result
+        if not drawn_desired:
+            ax_path.plot(res["x_desired"][:, 0], res["x_desired"][:, 1], "k--", lw=1.2, label="desired")
+            drawn_desired = True
+        ax_path.plot(res["E"][:, 0], res["E"][:, 1], color=color, lw=1.0, label=f"{oc.controller}")
+        err = metrics.tracking_error(res["E"], res["x_desired"])
+        m = oc.metrics
+        ax_err.plot(res.t, err * 1e3, color=color, lw=1.0,
+                    label=f"{tag}: rms {m['rms_m'] * 1e3:.2f} mm, max {m['max_m'] * 1e3:.2f} mm, "
+                          f"osc {m['osc_m'] * 1e3:.2f} mm")
+    ax_path.set_xlabel("x in m")
+    ax_path.set_ylabel("y in m")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.legend(loc="best", fontsize=8)
+    ax_path.set_title("end-effector path")
+    ax_err.set_xlabel("t in s")
+    ax_err.set_ylabel("tracking error ‖x − x_d‖ in mm")
+    ax_err.legend(loc="best", fontsize=8)
+    ax_err.set_title("tracking error")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
