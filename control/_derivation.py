@@ -34,7 +34,7 @@ from collections.abc import Callable
 
 import sympy as sp
 
-__all__ = ["PARAMETER_NAMES", "derived_functions"]
+__all__ = ["PARAMETER_NAMES", "PROJECTED_LAYOUT", "derived_functions", "projected_function"]
 
 #: order of the numeric parameter vector ``p`` of the generated functions
 PARAMETER_NAMES: tuple[str, ...] = (
@@ -46,6 +46,14 @@ PARAMETER_NAMES: tuple[str, ...] = (
 
 def _sym_matrix(prefix: str, n: int, params: dict[str, sp.Symbol]) -> sp.Matrix:
     return sp.Matrix(n, n, lambda i, j: params[f"{prefix}{min(i, j)}{max(i, j)}"])
+
+
+_SYMBOLIC: dict[bool, tuple] = {}
+
+
+def _symbolic_blocks(flexible: bool) -> tuple:
+    derived_functions(flexible)
+    return _SYMBOLIC[flexible]
 
 
 @functools.lru_cache(maxsize=2)
@@ -118,6 +126,7 @@ def derived_functions(flexible: bool) -> tuple[Callable, Callable, tuple[int, ..
     for k in range(n):
         Xqdot += sp.diff(Xq, q[k]) * qd[k]
 
+    _SYMBOLIC[flexible] = (M, f, cvec, Cq, Cdot, x, Xq, Xqdot)
     blocks = [M, f, cvec, Cq, Cdot, x, Xq, Xqdot, sp.Matrix([T]), sp.Matrix([V])]
     flat: list[sp.Expr] = []
     sizes = []
@@ -129,3 +138,95 @@ def derived_functions(flexible: bool) -> tuple[Callable, Callable, tuple[int, ..
     func = sp.lambdify([q, qd, pv], flat, modules="math", cse=True)
     closure = sp.lambdify([q, pv], list(cvec) + list(Cq), modules="math", cse=True)
     return func, closure, tuple(sizes), n
+
+
+#: blocks returned by the projected function, in order, with their shapes (n: coordinates, i: independent)
+PROJECTED_LAYOUT: tuple[tuple[str, str], ...] = (
+    ("q_dot", "n"), ("M", "nn"), ("f", "n"), ("c", "2"), ("C", "2n"), ("C_dot", "2n"), ("c_dd", "2"),
+    ("J_c", "ni"), ("b_dd", "n"), ("Cd_inv", "22"), ("M_bar", "ii"), ("f_bar", "i"), ("x", "2"),
+    ("X_q", "2n"), ("X_q_dot", "2n"), ("J", "2i"), ("J_dot_q_dot", "2"),
+)
+
+
+def _code_lines(printer, pairs) -> list[str]:
+    return [f"    {sym} = {printer.doprint(expr)}" for sym, expr in pairs]
+
+
+@functools.lru_cache(maxsize=2)
+def projected_function(flexible: bool) -> tuple[Callable, tuple[tuple[str, tuple[int, ...]], ...]]:
+    """Generate one plain-python function for everything a control step needs, eqs. (1)-(9).
+
+    ``proj(q, q_i_dot, p) -> list of float`` computes, in three stages with common subexpressions
+    eliminated, (A) ``C(q)`` and ``J_c``, ``q̇ = J_c q̇_i``; (B) ``M, f, c, Ċ, x, ∂x/∂q, d/dt ∂x/∂q`` at
+    ``(q, q̇)``; (C) ``c'' = Ċ q̇``, ``b''``, ``M̄ = J_cᵀ M J_c``, ``f̄ = J_cᵀ (f − M b'')``, ``J = ∂x/∂q J_c``,
+    ``J̇ q̇_i = (d/dt ∂x/∂q) q̇ + ∂x/∂q b''`` — stage C written on placeholder symbols, so the symbolic work
+    stays small. Returns the function and the layout ``((name, shape), ...)`` of its flat output
+    (:data:`PROJECTED_LAYOUT`).
+    """
+    import math
+
+    from sympy.printing.pycode import PythonCodePrinter
+
+    _, _, _, n = derived_functions(flexible)
+    n_i = n - 2
+    names_q = ["s1", "s2", "q_e", "alpha1", "alpha2"] if flexible else ["s1", "s2", "alpha1", "alpha2"]
+    names_qd = [f"{v}_d" for v in names_q]
+    qd = [sp.Symbol(v, real=True) for v in names_qd]
+    qid = [sp.Symbol(f"qid{k}", real=True) for k in range(n_i)]
+    exprs = _symbolic_blocks(flexible)
+    M, f, cvec, Cq, Cdot, x, Xq, Xqdot = exprs
+    printer = PythonCodePrinter({"fully_qualified_modules": False})
+
+    def ph(prefix: str, rows: int, cols: int) -> sp.Matrix:
+        return sp.Matrix(rows, cols, lambda i, j: sp.Symbol(f"{prefix}_{i}_{j}", real=True))
+
+    lines = ["def _projected(q, qid, p):",
+             f"    {', '.join(names_q)}, = q",
+             f"    {', '.join(str(s) for s in qid)}, = qid",
+             f"    {', '.join(PARAMETER_NAMES)}, = p"]
+    # stage A: C(q), C_d^-1, J_c, q_dot
+    C_ph = ph("Cq", 2, n)
+    repA, redA = sp.cse(list(Cq), symbols=sp.numbered_symbols("xa"))
+    lines += _code_lines(printer, repA)
+    lines += _code_lines(printer, zip(list(C_ph), redA, strict=True))
+    Cd, Ci = C_ph[:, n_i:], C_ph[:, :n_i]
+    det = sp.Symbol("Cd_det", real=True)
+    lines.append(f"    Cd_det = {printer.doprint(Cd[0, 0] * Cd[1, 1] - Cd[0, 1] * Cd[1, 0])}")
+    Cdinv_ph = ph("Cdinv", 2, 2)
+    Cdinv = sp.Matrix([[Cd[1, 1], -Cd[0, 1]], [-Cd[1, 0], Cd[0, 0]]]) / det
+    lines += _code_lines(printer, zip(list(Cdinv_ph), list(Cdinv), strict=True))
+    Jc_ph = ph("Jc", n, n_i)
+    Jc = sp.Matrix.vstack(sp.eye(n_i), -Cdinv_ph * Ci)
+    lines += _code_lines(printer, zip(list(Jc_ph), list(Jc), strict=True))
+    qdot = Jc_ph * sp.Matrix(qid)
+    lines += _code_lines(printer, zip(qd, list(qdot), strict=True))
+    # stage B: the model terms at (q, q_dot)
+    blocks_B = [M, f, cvec, Cdot, x, Xq, Xqdot]
+    phs_B = [ph("Mm", n, n), ph("ff", n, 1), ph("cc", 2, 1), ph("Cdt", 2, n), ph("xx", 2, 1), ph("Xq", 2, n),
+             ph("Xqd", 2, n)]
+    flatB = [e for blk in blocks_B for e in blk]
+    repB, redB = sp.cse(flatB, symbols=sp.numbered_symbols("xb"))
+    lines += _code_lines(printer, repB)
+    lines += _code_lines(printer, zip([s for m in phs_B for s in m], redB, strict=True))
+    # stage C: projections on placeholders
+    Mm, ff, cc, Cdt, xx, Xqm, Xqdm = phs_B
+    qd_vec = sp.Matrix(qd)
+    c_dd = Cdt * qd_vec
+    b_dd = sp.Matrix.vstack(sp.zeros(n_i, 1), -Cdinv_ph * c_dd)
+    M_bar = Jc_ph.T * Mm * Jc_ph
+    f_bar = Jc_ph.T * (ff - Mm * b_dd)
+    J = Xqm * Jc_ph
+    Jdqd = Xqdm * qd_vec + Xqm * b_dd
+    outputs = {"q_dot": qd_vec, "M": Mm, "f": ff, "c": cc, "C": C_ph, "C_dot": Cdt, "c_dd": c_dd, "J_c": Jc_ph,
+               "b_dd": b_dd, "Cd_inv": Cdinv_ph, "M_bar": M_bar, "f_bar": f_bar, "x": xx, "X_q": Xqm,
+               "X_q_dot": Xqdm, "J": J, "J_dot_q_dot": Jdqd}
+    flatC = [e for name, _ in PROJECTED_LAYOUT for e in outputs[name]]
+    repC, redC = sp.cse(flatC, symbols=sp.numbered_symbols("xc"))
+    lines += _code_lines(printer, repC)
+    lines.append("    return [" + ", ".join(printer.doprint(e) for e in redC) + "]")
+    namespace = {"math": math, "sin": math.sin, "cos": math.cos, "sqrt": math.sqrt}
+    exec("\n".join(lines), namespace)  # noqa: S102 - code generated above from sympy expressions
+    dims = {"n": n, "i": n_i, "2": 2}
+    layout = tuple((name, tuple(dims[c] for c in shape) if len(shape) > 1 else (dims[shape],))
+                   for name, shape in PROJECTED_LAYOUT)
+    return namespace["_projected"], layout

@@ -127,7 +127,9 @@ class FilteredDifferentiator:
         E = scipy.linalg.expm(big * sample_time)
         self.A_d = E[:2, :2]
         self.b_d = E[:2, 2]
-        self.z: np.ndarray | None = None
+        (self._a00, self._a01), (self._a10, self._a11) = self.A_d.tolist()
+        self._b0, self._b1 = self.b_d.tolist()
+        self.z: tuple[float, float] | None = None
 
     def reset(self) -> None:
         """Forget the state (the next update initializes at rest on its input)."""
@@ -135,11 +137,13 @@ class FilteredDifferentiator:
 
     def update(self, u: float) -> tuple[float, float]:
         """Feed one sample ``u``; return the filtered value and its derivative (unit/s)."""
+        u = float(u)
         if self.z is None:
-            self.z = np.array([u, 0.0])
-            return float(u), 0.0
-        self.z = self.A_d @ self.z + self.b_d * u
-        return float(self.z[0]), float(self.z[1])
+            self.z = (u, 0.0)
+            return u, 0.0
+        y, yd = self.z
+        self.z = (self._a00 * y + self._a01 * yd + self._b0 * u, self._a10 * y + self._a11 * yd + self._b1 * u)
+        return self.z
 
 
 class SensorEstimator:
@@ -159,6 +163,8 @@ class SensorEstimator:
         self.options = options or EstimatorOptions()
         self.sample_time = float(sample_time)
         self.gauge_strain = model.inertia.mode.gauge_strain
+        g = np.asarray(self.gauge_strain, dtype=float)
+        self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
         self._diff = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
                                             self.options.differentiator_zeta)
 
@@ -172,7 +178,10 @@ class SensorEstimator:
         s_dot = np.asarray(reading.s_dot, dtype=float)
         if not self.model.flexible:
             return EstimatedState(float(reading.t), s.copy(), s_dot.copy(), 0.0)
-        qe = modal_coordinate(reading.strain, self.gauge_strain)
+        strain = np.asarray(reading.strain, dtype=float)
+        if strain.shape != self._ls_row.shape:
+            raise ParameterError("strain", strain.shape, f"{self._ls_row.size} gauge readings")
+        qe = float(self._ls_row @ strain)
         qe_f, qe_dot = self._diff.update(qe)
         qe_use = qe_f if self.options.filter_qe else qe
         return EstimatedState(float(reading.t), np.array([s[0], s[1], qe_use]), np.array([s_dot[0], s_dot[1], qe_dot]),

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from control._derivation import PARAMETER_NAMES, derived_functions
+from control._derivation import PARAMETER_NAMES, derived_functions, projected_function
 from fem_data.errors import LambdaExuError, ParameterError
 from fem_data.parameters import RobotParameters
 from lambda_exu.kinematics import loop_angles
@@ -56,6 +56,7 @@ __all__ = [
     "rigid_model",
     "flexible_model",
     "controller_model",
+    "inv_small",
 ]
 
 
@@ -205,14 +206,15 @@ def link_inertia(robot: RobotParameters) -> LinkInertia:
     return LinkInertia(G_long=G_long, G_short=G_short, mode=mode)
 
 
-@dataclass(frozen=True, eq=False)
 class ModelTerms:
-    """All terms of eqs. (1)-(9) evaluated at one state.
+    """All terms of eqs. (1)-(9) evaluated at one state (read-only views of one flat array).
 
     Attributes
     ----------
-    q, q_dot : ndarray, shape (n,)
-        Generalized coordinates ``[q_i, q_d]`` and velocities (m, rad; m/s, rad/s).
+    q : ndarray, shape (n,)
+        Generalized coordinates ``[q_i, q_d]`` (m, rad).
+    q_dot : ndarray, shape (n,)
+        Generalized velocities ``J_c q̇_i`` (m/s, rad/s).
     M : ndarray, shape (n, n)
         Mass matrix, eq. (1a).
     f : ndarray, shape (n,)
@@ -223,51 +225,80 @@ class ModelTerms:
         Loop-closure residual in m, eq. (1b).
     C : ndarray, shape (2, n)
         Constraint Jacobian ∂c/∂q.
+    C_dot : ndarray, shape (2, n)
+        ``Ċ``.
     c_dd : ndarray, shape (2,)
         Local constraint accelerations ``c'' = Ċ q̇``, eq. (2), m/s².
     J_c : ndarray, shape (n, n_i)
         Eq. (3).
     b_dd : ndarray, shape (n,)
         ``b''`` of eq. (3).
+    Cd_inv : ndarray, shape (2, 2)
+        ``C_d⁻¹``.
     M_bar, f_bar, B_bar : ndarray, shapes (n_i, n_i), (n_i,), (n_i, 2)
-        Eq. (5).
+        Eq. (5); ``f̄ = J_cᵀ (f − M b'')``.
     x : ndarray, shape (2,)
         End-effector position E in m, eq. (7).
+    X_q, X_q_dot : ndarray, shape (2, n)
+        ``∂x/∂q`` and its time derivative.
     J : ndarray, shape (2, n_i)
         Workspace Jacobian, eq. (8a).
-    J_dot : ndarray, shape (2, n_i)
-        Its time derivative, eq. (8b).
     J_dot_q_dot : ndarray, shape (2,)
-        ``J̇ q̇_i`` in m/s².
+        ``J̇ q̇_i = (d/dt ∂x/∂q) q̇ + ∂x/∂q b''`` in m/s², eq. (8b).
+    J_dot : ndarray, shape (2, n_i)
+        ``J̇ = (d/dt ∂x/∂q) J_c + ∂x/∂q J̇_c`` with ``J̇_c = [0; −C_d⁻¹ Ċ J_c]`` (computed on access).
     """
 
-    q: np.ndarray
-    q_dot: np.ndarray
-    M: np.ndarray
-    f: np.ndarray
-    B: np.ndarray
-    c: np.ndarray
-    C: np.ndarray
-    c_dd: np.ndarray
-    J_c: np.ndarray
-    b_dd: np.ndarray
-    M_bar: np.ndarray
-    f_bar: np.ndarray
-    B_bar: np.ndarray
-    x: np.ndarray
-    J: np.ndarray
-    J_dot: np.ndarray
-    J_dot_q_dot: np.ndarray
+    __slots__ = ("_flat", "_index", "q", "q_i_dot", "B", "B_bar")
+
+    def __init__(self, flat: np.ndarray, index: dict, q: np.ndarray, q_i_dot: np.ndarray, B: np.ndarray,
+                 B_bar: np.ndarray):
+        self._flat = flat
+        self._index = index
+        self.q = q
+        self.q_i_dot = q_i_dot
+        self.B = B
+        self.B_bar = B_bar
+
+    def _get(self, name: str) -> np.ndarray:
+        a, b, shape = self._index[name]
+        return self._flat[a:b].reshape(shape)
+
+    q_dot = property(lambda self: self._get("q_dot"))
+    M = property(lambda self: self._get("M"))
+    f = property(lambda self: self._get("f"))
+    c = property(lambda self: self._get("c"))
+    C = property(lambda self: self._get("C"))
+    C_dot = property(lambda self: self._get("C_dot"))
+    c_dd = property(lambda self: self._get("c_dd"))
+    J_c = property(lambda self: self._get("J_c"))
+    b_dd = property(lambda self: self._get("b_dd"))
+    Cd_inv = property(lambda self: self._get("Cd_inv"))
+    M_bar = property(lambda self: self._get("M_bar"))
+    f_bar = property(lambda self: self._get("f_bar"))
+    x = property(lambda self: self._get("x"))
+    X_q = property(lambda self: self._get("X_q"))
+    X_q_dot = property(lambda self: self._get("X_q_dot"))
+    J = property(lambda self: self._get("J"))
+    J_dot_q_dot = property(lambda self: self._get("J_dot_q_dot"))
+
+    @property
+    def J_dot(self) -> np.ndarray:
+        """``J̇`` of eq. (8b), shape (2, n_i)."""
+        J_c = self.J_c
+        n_i = J_c.shape[1]
+        J_c_dot = np.zeros_like(J_c)
+        J_c_dot[n_i:] = -self.Cd_inv @ (self.C_dot @ J_c)
+        return self.X_q_dot @ J_c + self.X_q @ J_c_dot
 
     @property
     def x_dot(self) -> np.ndarray:
         """End-effector velocity ``J q̇_i`` in m/s, eq. (8a)."""
-        n_i = self.J.shape[1]
-        return self.J @ self.q_dot[:n_i]
+        return self.J @ self.q_i_dot
 
     def q_i_ddot(self, u: np.ndarray) -> np.ndarray:
         """Independent accelerations of eq. (6) for the input ``u`` (N), shape (n_i,)."""
-        return np.linalg.solve(self.M_bar, self.f_bar + self.B_bar @ np.asarray(u, dtype=float))
+        return inv_small(self.M_bar) @ (self.f_bar + self.B_bar @ np.asarray(u, dtype=float))
 
 
 class ControllerModel:
@@ -296,6 +327,13 @@ class ControllerModel:
         self.name = "flexible" if flexible else "rigid"
         self.inertia = link_inertia(robot)
         self._func, self._closure, sizes, self.n = derived_functions(self.flexible)
+        self._projected, layout = projected_function(self.flexible)
+        self._index = {}
+        start = 0
+        for name, shape in layout:
+            size = int(np.prod(shape))
+            self._index[name] = (start, start + size, shape)
+            start += size
         self.n_i = self.n - 2
         self.coordinate_names = (("s1", "s2", "q_e", "alpha1", "alpha2") if flexible
                                  else ("s1", "s2", "alpha1", "alpha2"))
@@ -313,6 +351,7 @@ class ControllerModel:
         self._values = values
         self.B = np.zeros((self.n, 2))
         self.B[0, 0] = self.B[1, 1] = 1.0
+        self._B_bar = np.eye(self.n_i)[:, :2]  # eq. (5): J_c^T B, with J_c = [I; .] and B = [I_2; 0]
         self._eye_i = np.eye(self.n_i)
         self.output_weight = 1.0
 
@@ -402,33 +441,12 @@ class ControllerModel:
         """
         q_i = np.asarray(q_i, dtype=float)
         q_i_dot = np.asarray(q_i_dot, dtype=float)
-        n_i, n = self.n_i, self.n
         if q_d is None:
-            q, C = self._solve_closure(q_i)
+            q, _ = self._solve_closure(q_i)
         else:
             q = np.concatenate([q_i, q_d])
-            C = self._closure(q.tolist(), self.parameters)[2:]
-        # C = [C_i, C_d] (depends on q only); J_c = [I; -C_d^-1 C_i], eq. (3)
-        Cd_inv = _inv2_list(C[n_i], C[n_i + 1], C[n + n_i], C[n + n_i + 1])
-        C = np.array(C).reshape(2, n)
-        J_c = np.empty((n, n_i))
-        J_c[:n_i] = self._eye_i
-        J_c[n_i:] = -Cd_inv @ C[:, :n_i]
-        q_dot = J_c @ q_i_dot
-        M, f, c, _, C_dot, x, X_q, X_q_dot, _, _ = self._raw(q, q_dot)
-        c_dd = C_dot @ q_dot  # eq. (2)
-        b_dd = np.zeros(n)
-        b_dd[n_i:] = -Cd_inv @ c_dd  # eq. (3)
-        J_cT = J_c.T
-        M_bar = J_cT @ M @ J_c  # eq. (5)
-        f_bar = J_cT @ (f - M @ b_dd)  # eq. (5), sign derived from eq. (4) (the paper prints +M b'')
-        B_bar = J_cT[:, :2]  # eq. (5): J_c^T B with B = [I_2; 0]
-        J = X_q @ J_c  # eq. (8a)
-        J_c_dot = np.zeros((n, n_i))
-        J_c_dot[n_i:] = -Cd_inv @ (C_dot @ J_c)
-        J_dot = X_q_dot @ J_c + X_q @ J_c_dot  # eq. (8b)
-        return ModelTerms(q, q_dot, M, f, self.B, c, C, c_dd, J_c, b_dd, M_bar, f_bar, B_bar, x, J, J_dot,
-                          J_dot @ q_i_dot)
+        flat = np.array(self._projected(q.tolist(), q_i_dot.tolist(), self.parameters))
+        return ModelTerms(flat, self._index, q, q_i_dot, self.B, self._B_bar)
 
     def _solve_closure(self, q_i: np.ndarray, tol: float = 1e-12, max_iter: int = 20) -> tuple[np.ndarray, list]:
         """``q = [q_i, q_d]`` on the assembly branch and the flat closure output ``C`` there."""
@@ -504,6 +522,27 @@ def _inv2_list(a: float, b: float, c: float, d: float) -> np.ndarray:
     if det == 0.0:
         raise LambdaExuError("singular loop-closure Jacobian C_d (links aligned: alpha1 == alpha2)")
     return np.array([[d / det, -b / det], [-c / det, a / det]])
+
+
+def inv_small(A: np.ndarray) -> np.ndarray:
+    """Inverse of a 2×2 or 3×3 matrix by the adjugate formula (cheaper than LAPACK for these sizes).
+
+    Raises
+    ------
+    LambdaExuError
+        If the matrix is singular.
+    """
+    if A.shape == (2, 2):
+        (a, b), (c, d) = A.tolist()
+        return _inv2_list(a, b, c, d)
+    (a, b, c), (d, e, f), (g, h, i) = A.tolist()
+    co = [e * i - f * h, f * g - d * i, d * h - e * g]
+    det = a * co[0] + b * co[1] + c * co[2]
+    if det == 0.0:
+        raise LambdaExuError("singular 3x3 matrix")
+    return np.array([[co[0], c * h - b * i, b * f - c * e],
+                     [co[1], a * i - c * g, c * d - a * f],
+                     [co[2], b * g - a * h, a * e - b * d]]) / det
 
 
 @functools.lru_cache(maxsize=8)

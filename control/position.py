@@ -57,7 +57,7 @@ import numpy as np
 import scipy.linalg
 
 from control.estimation import EstimatorOptions, SensorEstimator
-from control.models import ControllerModel
+from control.models import ControllerModel, inv_small
 from control.trajectory import LineTrajectory
 from fem_data.errors import ParameterError
 from lambda_exu.kinematics import carriages_for_tip
@@ -314,17 +314,25 @@ class PositionController:
         mu = self.options.output_weight
         self.model = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT if mu is None else mu)
         self.trajectory = trajectory
-        if gains is None:
-            x0 = np.asarray(trajectory.sample(getattr(trajectory, "t_start", 0.0))[0], dtype=float)
-            q_i0 = self.model.initial_state(carriages_for_tip(model.robot, x0))
-            gains = default_gains(self.model, q_i0)
-        self.gains = gains
+        self.gains = gains if gains is not None else default_gains(self.model, self._rest_state()[0])
         self.sample_time = float(model.robot.sample_time if sample_time is None else sample_time)
         if not self.sample_time > 0:
             raise ParameterError("sample_time", self.sample_time, "> 0 s")
         self.estimator = estimator or SensorEstimator(self.model, self.sample_time, estimator_options)
         self.last_state = None
         self.last_terms = None
+        opt = self.options
+        # B_bar = [I_2; 0] always (drives act on s1, s2 and J_c = [I; .]), which the float path relies on
+        self._fast = opt.sign == "stable" and opt.feedforward and opt.inverse == "dynamic"
+        self._ix = {name: a for name, (a, _, _) in self.model._index.items()}
+        self._KP = self.gains.K_P.tolist()
+        self._KD = self.gains.K_D.tolist()
+        self._KE = self.gains.K_E.tolist()
+
+    def _rest_state(self) -> tuple[np.ndarray, np.ndarray]:
+        x0 = np.asarray(self.trajectory.sample(float(getattr(self.trajectory, "t_start", 0.0)))[0], dtype=float)
+        q_i = self.model.initial_state(carriages_for_tip(self.model.robot, x0))
+        return q_i, np.zeros(self.model.n_i)
 
     def reset(self) -> None:
         """Reset the estimator's filter state."""
@@ -337,32 +345,97 @@ class PositionController:
         state = self.estimator.update(reading)
         terms = self.model.evaluate(state.q_i, state.q_i_dot)
         x_d, xd_dot, xd_ddot = self.trajectory.sample(state.t)
-        g = self.gains
-        e = terms.x - x_d
-        e_dot = terms.J @ state.q_i_dot - xd_dot
-        opt = self.options
-        if opt.sign == "paper":
-            v = g.K_P @ e + g.K_D @ e_dot
-        else:
-            v = -g.K_P @ e - g.K_D @ e_dot
-            if opt.feedforward:
-                v = v + xd_ddot
-            if self.model.flexible:
-                v = v - g.K_E[:, 0] * state.q_i[2] - g.K_E[:, 1] * state.q_i_dot[2]
         self.last_state = state
         self.last_terms = terms
-        return self.input_for(terms, v)
+        if self._fast:
+            return self._law_floats(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot)
+        return self.input_for(terms, self.desired_acceleration(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot))
+
+    def desired_acceleration(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
+                             xd_dot: np.ndarray, xd_ddot: np.ndarray) -> np.ndarray:
+        """The workspace acceleration ``v`` (m/s²) the law imposes (see the module docstring)."""
+        g = self.gains
+        e = terms.x - x_d
+        e_dot = terms.J @ q_i_dot - xd_dot
+        if self.options.sign == "paper":
+            return g.K_P @ e + g.K_D @ e_dot
+        v = -g.K_P @ e - g.K_D @ e_dot
+        if self.options.feedforward:
+            v = v + xd_ddot
+        if self.model.flexible:
+            v = v - g.K_E @ np.array([q_i[2], q_i_dot[2]])
+        return v
+
+    def _law_floats(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray, xd_dot: np.ndarray,
+                    xd_ddot: np.ndarray) -> np.ndarray:
+        """Same as ``input_for(terms, desired_acceleration(...))`` for the default options (stable sign,
+        feed-forward, dynamic inverse), on plain floats: the 2×2/3×3 algebra costs less than numpy's call
+        overhead. ``test_fast_law_equals_reference`` checks the two agree."""
+        F = terms._flat.tolist()
+        ix = self._ix
+        x0, x1 = F[ix["x"]:ix["x"] + 2]
+        n_i = self.model.n_i
+        J = F[ix["J"]:ix["J"] + 2 * n_i]
+        jd0, jd1 = F[ix["J_dot_q_dot"]:ix["J_dot_q_dot"] + 2]
+        qd = q_i_dot.tolist()
+        xd0, xd1 = x_d.tolist()
+        vd0, vd1 = xd_dot.tolist()
+        ad0, ad1 = xd_ddot.tolist()
+        e0, e1 = x0 - xd0, x1 - xd1
+        if n_i == 2:
+            ed0 = J[0] * qd[0] + J[1] * qd[1] - vd0
+            ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
+        else:
+            ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
+            ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
+        (p00, p01), (p10, p11) = self._KP
+        (d00, d01), (d10, d11) = self._KD
+        v0 = ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1
+        v1 = ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1
+        Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
+        fb = F[ix["f_bar"]:ix["f_bar"] + n_i]
+        if n_i == 2:
+            # u = M_bar J^-1 (v - J_dot q_dot) - f_bar   (B_bar = I for the rigid model)
+            r0, r1 = v0 - jd0, v1 - jd1
+            det = J[0] * J[3] - J[1] * J[2]
+            a0 = (J[3] * r0 - J[1] * r1) / det
+            a1 = (-J[2] * r0 + J[0] * r1) / det
+            return np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]])
+        (k00, k01), (k10, k11) = self._KE
+        qe, qed = float(q_i[2]), qd[2]
+        r0 = v0 - k00 * qe - k01 * qed - jd0
+        r1 = v1 - k10 * qe - k11 * qed - jd1
+        # u = (J M_bar^-1 B_bar)^-1 (r - J M_bar^-1 f_bar), B_bar = [I_2; 0]
+        a, b, c, d, e_, f, g, h, i = Mb
+        co0, co1, co2 = e_ * i - f * h, f * g - d * i, d * h - e_ * g
+        det = a * co0 + b * co1 + c * co2
+        Mi = (co0, c * h - b * i, b * f - c * e_, co1, a * i - c * g, c * d - a * f, co2, b * g - a * h,
+              a * e_ - b * d)
+        j0, j1, j2, j3, j4, j5 = J
+        # rows of J M_bar^-1 (times det)
+        A00 = j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6]
+        A01 = j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7]
+        A02 = j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8]
+        A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
+        A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
+        A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
+        w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fb[2]) / det
+        w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fb[2]) / det
+        A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
+        detA = A00 * A11 - A01 * A10
+        s0, s1 = r0 - w0, r1 - w1
+        return np.array([(A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA])
 
     def input_for(self, terms, v: np.ndarray) -> np.ndarray:
         """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left inverse."""
         rhs = v - terms.J_dot_q_dot
         if not self.model.flexible:
             # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign
-            return np.linalg.solve(terms.B_bar, terms.M_bar @ np.linalg.solve(terms.J, rhs) - terms.f_bar)
+            return inv_small(terms.B_bar) @ (terms.M_bar @ (inv_small(terms.J) @ rhs) - terms.f_bar)
         if self.options.inverse == "dynamic":
-            Mi_B = np.linalg.solve(terms.M_bar, np.column_stack([terms.B_bar, terms.f_bar]))
-            JMi = terms.J @ Mi_B
-            return np.linalg.solve(JMi[:, :2], rhs - JMi[:, 2])
+            # u = (J M_bar^-1 B_bar)^-1 (v - J_dot q_dot - J M_bar^-1 f_bar)
+            JMi = terms.J @ inv_small(terms.M_bar)
+            return inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ terms.f_bar)
         J = terms.J
         q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
         return np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - terms.f_bar, rcond=None)[0]

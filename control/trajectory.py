@@ -136,8 +136,26 @@ class LineTrajectory:
         x_d, x_d_dot, x_d_ddot : ndarray, shape (2,) or (k, 2)
             m, m/s, m/s².
         """
+        if isinstance(t, (float, int)):
+            return self._sample_scalar(float(t))
         x, v, a, _ = self._derivs(t)
         return x, v, a
+
+    def _sample_scalar(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fast path of :meth:`sample` for one time (plain floats; called every controller sample)."""
+        T = self.duration
+        tau = (t - self.t_start) / T
+        d = self.end - self.start
+        if tau <= 0.0:
+            return self.start.copy(), np.zeros(2), np.zeros(2)
+        if tau >= 1.0:
+            return self.end.copy(), np.zeros(2), np.zeros(2)
+        t2 = tau * tau
+        t3 = t2 * tau
+        s0 = t3 * tau * (35.0 - 84.0 * tau + 70.0 * t2 - 20.0 * t3)
+        s1 = 140.0 * t3 * (1.0 - tau) ** 3 / T
+        s2 = 420.0 * t2 * (1.0 - tau) ** 2 * (1.0 - 2.0 * tau) / (T * T)
+        return self.start + s0 * d, s1 * d, s2 * d
 
     def jerk(self, t: np.ndarray | float) -> np.ndarray:
         """Desired jerk of E in m/s³, shape (2,) or (k, 2)."""

@@ -146,3 +146,17 @@ def test_bad_options_and_gains_raise():
         PositionGains(K_P=np.ones(3), K_D=1.0)
     with pytest.raises(ParameterError):
         PositionGains.hand_tuned(bandwidth_hz=0.0)
+
+
+@pytest.mark.parametrize("model", [RIGID, FLEX], ids=["rigid", "flexible"])
+def test_fast_law_equals_reference(model):
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4)
+    c = PositionController(model, traj)
+    assert c._fast
+    q_i = c.model.initial_state((0.31, 0.69), 4e-3)
+    q_i_dot = np.array([0.2, -0.1, 0.05])[: model.n_i]
+    terms = c.model.evaluate(q_i, q_i_dot)
+    for t in (0.1, 0.2, 0.33):
+        x_d, v_d, a_d = traj.sample(t)
+        ref = c.input_for(terms, c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d))
+        np.testing.assert_allclose(c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d), ref, rtol=1e-10, atol=1e-10)
