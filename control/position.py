@@ -325,9 +325,20 @@ class PositionController:
         # B_bar = [I_2; 0] always (drives act on s1, s2 and J_c = [I; .]), which the float path relies on
         self._fast = opt.sign == "stable" and opt.feedforward and opt.inverse == "dynamic"
         self._ix = {name: a for name, (a, _, _) in self.model._index.items()}
-        self._KP = self.gains.K_P.tolist()
-        self._KD = self.gains.K_D.tolist()
-        self._KE = self.gains.K_E.tolist()
+
+    @property
+    def gains(self) -> PositionGains:
+        """The feedback gains (assignable; the float fast path is refreshed on assignment)."""
+        return self._gains
+
+    @gains.setter
+    def gains(self, value: PositionGains) -> None:
+        if not isinstance(value, PositionGains):
+            raise ParameterError("gains", value, "a PositionGains")
+        self._gains = value
+        self._KP = value.K_P.tolist()
+        self._KD = value.K_D.tolist()
+        self._KE = value.K_E.tolist()
 
     def _rest_state(self) -> tuple[np.ndarray, np.ndarray]:
         x0 = np.asarray(self.trajectory.sample(float(getattr(self.trajectory, "t_start", 0.0)))[0], dtype=float)

@@ -160,3 +160,16 @@ def test_fast_law_equals_reference(model):
         x_d, v_d, a_d = traj.sample(t)
         ref = c.input_for(terms, c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d))
         np.testing.assert_allclose(c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d), ref, rtol=1e-10, atol=1e-10)
+
+
+def test_assigning_gains_reaches_the_fast_path():
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4)
+    c = PositionController(RIGID, traj)
+    q_i, q_i_dot = np.array([0.31, 0.69]), np.zeros(2)
+    terms = c.model.evaluate(q_i, q_i_dot)
+    args = (terms, q_i, q_i_dot, *traj.sample(0.0))
+    u1 = c._law_floats(*args)
+    c.gains = PositionGains.hand_tuned(2.0)
+    u2 = c._law_floats(*args)
+    np.testing.assert_allclose(u2, c.input_for(terms, c.desired_acceleration(*args)), rtol=1e-10)
+    assert np.linalg.norm(u2 - u1) > 1e-3
