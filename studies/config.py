@@ -28,6 +28,8 @@ A study file (TOML)::
     description = "NRMSE and oscillation vs line duration"
     seed = 2024                   # the study seed; each run gets a seed derived from it
     replicates = 1                # independent repetitions (different seeds) of every point
+    report = "studies.beyond:speed_report"   # optional: called after the runs (see StudyConfig.report)
+    skip_missing_scenarios = false           # true: leave out bases whose scenario is not registered
 
     [base]                        # or several [[base]] tables
     scenario = "line-fast"
@@ -492,6 +494,13 @@ class StudyConfig:
         Independent repetitions of every point (they differ only in their seed).
     description : str
         Free text.
+    report : str
+        ``"module:function"`` of the study's report step (figures, tables), ``""`` for none. The
+        ``study`` command calls it after the runs as ``function(study, out_dir) -> Mapping`` (what
+        it wrote); it reads the results from ``out_dir`` (``results.csv``, ``runs/*.npz``).
+    skip_missing_scenarios : bool
+        If true, bases whose scenario is not registered are left out of the run (see
+        :meth:`without_scenarios`) instead of being an error; the report says which are missing.
     """
 
     name: str
@@ -501,6 +510,8 @@ class StudyConfig:
     seed: int = 0
     replicates: int = 1
     description: str = ""
+    report: str = ""
+    skip_missing_scenarios: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -513,6 +524,10 @@ class StudyConfig:
             raise ParameterError("seed", self.seed, "an integer >= 0")
         if isinstance(self.replicates, bool) or not isinstance(self.replicates, int) or self.replicates < 1:
             raise ParameterError("replicates", self.replicates, "an integer >= 1")
+        if not isinstance(self.report, str) or (self.report and ":" not in self.report):
+            raise ParameterError("report", self.report, "a reference 'module:function' (or empty)")
+        if not isinstance(self.skip_missing_scenarios, bool):
+            raise ParameterError("skip_missing_scenarios", self.skip_missing_scenarios, "true or false")
         grid = self.grid.items() if isinstance(self.grid, Mapping) else self.grid
         grid = tuple((str(p), _as_values(str(p), v)) for p, v in grid)
         zips = []
@@ -542,7 +557,8 @@ class StudyConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], default_name: str = "study") -> StudyConfig:
         """Build from the tables of a study file (see the module docstring)."""
-        known = {"name", "description", "seed", "replicates", "base", "grid", "zip"}
+        known = {"name", "description", "seed", "replicates", "base", "grid", "zip", "report",
+                 "skip_missing_scenarios"}
         for key in data:
             if key not in known:
                 raise ParameterError(key, data[key], f"a known study key (one of {sorted(known)})")
@@ -574,7 +590,8 @@ class StudyConfig:
             zips.append(tuple(flat.items()))
         return cls(name=data.get("name", default_name), base=bases, grid=tuple(grid.items()), zips=tuple(zips),
                    seed=data.get("seed", 0), replicates=data.get("replicates", 1),
-                   description=data.get("description", ""))
+                   description=data.get("description", ""), report=data.get("report", ""),
+                   skip_missing_scenarios=data.get("skip_missing_scenarios", False))
 
     @classmethod
     def from_toml(cls, path: str | Path) -> StudyConfig:
@@ -599,14 +616,41 @@ class StudyConfig:
             "base": [b.to_dict() for b in self.base],
             "grid": {p: thaw(v) for p, v in self.grid},
             "zip": [{p: thaw(v) for p, v in group} for group in self.zips],
+            "report": self.report,
+            "skip_missing_scenarios": self.skip_missing_scenarios,
         }
+
+    def scenarios(self) -> list[str]:
+        """Names of the scenarios the study runs, in order of first appearance."""
+        return list(dict.fromkeys(spec.config.scenario for spec in self.expand()))
+
+    def without_scenarios(self, names: Iterable[str]) -> StudyConfig:
+        """A copy without the runs of the scenarios ``names``: bases, grid values and zip points.
+
+        Raises
+        ------
+        ParameterError
+            If no run would be left.
+        """
+        drop = set(names)
+        bases = tuple(b for b in self.base if b.scenario not in drop)
+        grid = tuple((p, tuple(v for v in values if not (p == "scenario" and v in drop))) for p, values in self.grid)
+        zips = []
+        for group in self.zips:
+            keep = [i for i in range(len(group[0][1]))
+                    if not any(p == "scenario" and values[i] in drop for p, values in group)]
+            zips.append(tuple((p, tuple(values[i] for i in keep)) for p, values in group))
+        if not bases or any(not v for _, v in grid) or any(not g[0][1] for g in zips):
+            raise ParameterError("study", self.name, f"runs left after leaving out the scenarios {sorted(drop)}")
+        return dataclasses.replace(self, base=bases, grid=grid, zips=tuple(zips))
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> StudyConfig:
         """A copy with ``--set``-style overrides applied (see :func:`parse_set`).
 
-        ``study.seed``, ``study.replicates``, ``study.name``, ``study.description`` set the study's
-        fields; ``grid.<path>`` (a list) adds or replaces a grid axis; any other dotted path sets
-        the value in every base configuration and removes any variation of that path.
+        ``study.seed``, ``study.replicates``, ``study.name``, ``study.description``, ``study.report``,
+        ``study.skip_missing_scenarios`` set the study's fields; ``grid.<path>`` (a list) adds or
+        replaces a grid axis; any other dotted path sets the value in every base configuration and
+        removes any variation of that path.
         """
         fields_: dict[str, Any] = {}
         bases = list(self.base)
@@ -615,9 +659,9 @@ class StudyConfig:
         for key, value in overrides.items():
             if key.startswith("study."):
                 attr = key[len("study."):]
-                if attr not in ("seed", "replicates", "name", "description"):
+                if attr not in ("seed", "replicates", "name", "description", "report", "skip_missing_scenarios"):
                     raise ParameterError(key, value, "one of study.seed, study.replicates, study.name, "
-                                                     "study.description")
+                                                     "study.description, study.report, study.skip_missing_scenarios")
                 fields_[attr] = value
             elif key.startswith("grid."):
                 path = key[len("grid."):]
