@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["SimulationResult", "SENSOR_KEYS", "INPUT_KEYS"]
+__all__ = ["SimulationResult", "SENSOR_KEYS", "INPUT_KEYS", "jsonable"]
 
 #: what the controller saw
 SENSOR_KEYS = ("sensor_s", "sensor_s_dot", "sensor_strain", "sensor_force")
@@ -69,7 +70,7 @@ class SimulationResult:
         np.savez_compressed(d / "timeseries.npz", **{k: np.asarray(v) for k, v in self.data.items()})
         if csv:
             self.to_dataframe().to_csv(d / "timeseries.csv", index=False)
-        (d / "meta.json").write_text(json.dumps(_jsonable(self.meta), indent=2))
+        (d / "meta.json").write_text(json.dumps(jsonable(self.meta), indent=2))
         return d
 
     @classmethod
@@ -83,13 +84,16 @@ class SimulationResult:
         return cls(data=data, meta=meta)
 
 
-def _jsonable(obj: Any) -> Any:
+def jsonable(obj: Any) -> Any:
+    """Plain JSON-able python objects from nested dicts/lists with numpy values; non-finite floats become None."""
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return obj.tolist()
+        return jsonable(obj.tolist())
     if isinstance(obj, np.generic):
-        return obj.item()
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
     return obj

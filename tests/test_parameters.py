@@ -48,3 +48,23 @@ def test_parameters_are_hashable_and_frozen():
     assert hash(r) == hash(default_robot())
     with pytest.raises(AttributeError):
         r.sample_time = 2e-3  # type: ignore[misc]
+
+
+def test_shipped_default_robot_file_is_the_default():
+    from pathlib import Path
+
+    import fem_data
+
+    path = Path(fem_data.__file__).parent / "default_robot.toml"
+    assert load_robot(path) == default_robot()
+    # and it spells out every parameter (a file missing one would still load)
+    import tomllib
+
+    from fem_data.parameters import robot_to_dict
+
+    def keys(d, prefix=""):
+        return {prefix + k for k, v in d.items() if not isinstance(v, dict)} | {
+            x for k, v in d.items() if isinstance(v, dict) for x in keys(v, prefix + k + ".")}
+
+    with path.open("rb") as fh:
+        assert keys(tomllib.load(fh)) == keys(robot_to_dict(default_robot()))
