@@ -496,8 +496,9 @@ class StudyConfig:
         Free text.
     report : str
         ``"module:function"`` of the study's report step (figures, tables), ``""`` for none. The
-        ``study`` command calls it after the runs as ``function(study, out_dir) -> Mapping`` (what
-        it wrote); it reads the results from ``out_dir`` (``results.csv``, ``runs/*.npz``).
+        ``study`` command calls it after the runs as ``function(study, out_dir, run_info) -> Mapping``
+        (what it wrote; ``run_info``: ``wall_time_s``, ``backend``, ``workers``); it reads the results
+        from ``out_dir`` (``results.csv``, ``runs/*.npz``).
     skip_missing_scenarios : bool
         If true, bases whose scenario is not registered are left out of the run (see
         :meth:`without_scenarios`) instead of being an error; the report says which are missing.

@@ -19,7 +19,10 @@ DESCRIPTION = (
     "study again on the same DIR resumes it: runs already recorded as ok are skipped. A failed run is "
     "recorded and the study goes on; the exit code is 1 if any run failed. Under MPI start it as "
     "`mpiexec -n N python -m mpi4py.futures -m lambda_exu study NAME --out DIR --backend mpi` "
-    "(rank 0 runs the study, the other N-1 ranks the runs)."
+    "(rank 0 runs the study, the other N-1 ranks the runs). A study with a report step (`report = "
+    "\"module:function\"` in its TOML, e.g. the paper's figures and tables) runs it after the runs, from the "
+    "saved results; a study with `skip_missing_scenarios = true` leaves out scenarios that are not "
+    "registered and says so."
 )
 
 
@@ -40,6 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run function called with each configuration (default: the registered scenarios)")
     p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true", help="skip the study's report step (figures, tables)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object (out dir, csv path, counts ok/failed/skipped/total) on stdout")
 
@@ -62,6 +66,14 @@ def run(args: argparse.Namespace) -> int:
 
     study = load_study(study_path(args.study), parse_set(args.overrides))
     run_function = args.run_function or DEFAULT_RUN_FUNCTION
+    missing: list[str] = []
+    if run_function == DEFAULT_RUN_FUNCTION and study.skip_missing_scenarios:
+        from studies.scenarios import available
+
+        missing = [name for name in study.scenarios() if name not in available()]
+        if missing:
+            study = study.without_scenarios(missing)
+            print(f"study {study.name}: left out {', '.join(missing)} (not registered)", file=sys.stderr)
     if args.dry_run:
         runs = study.expand()
         if args.json:
@@ -85,9 +97,19 @@ def run(args: argparse.Namespace) -> int:
     table = run_study(study, run_function, args.out, backend=args.backend, workers=args.workers,
                       progress=not args.no_progress)
     counts = table.attrs["counts"]
+    report, report_error = None, ""
+    if study.report and not args.no_report:
+        from studies.runner import resolve_function
+
+        try:
+            report = dict(resolve_function(study.report)(study, args.out, {
+                "wall_time_s": table.attrs["wall_time_s"], "backend": args.backend, "workers": args.workers}))
+        except Exception as err:  # noqa: BLE001 - the runs are saved; the report can be made again
+            report_error = f"{type(err).__name__}: {err}"
     if args.json:
         emit_json({"study": study.name, "out_dir": table.attrs["out_dir"], "csv": table.attrs["csv"],
-                   "counts": counts, "backend": args.backend, "wall_time_s": table.attrs["wall_time_s"]})
+                   "counts": counts, "backend": args.backend, "wall_time_s": table.attrs["wall_time_s"],
+                   "missing_scenarios": missing, "report": report, "report_error": report_error})
     else:
         import pandas as pd
 
@@ -99,4 +121,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"results: {table.attrs['csv']}")
         for _, row in table[table["status"] != "ok"].iterrows():
             print(f"  failed {row['run_id']}: {row['error']}", file=sys.stderr)
-    return 1 if counts["failed"] else 0
+        if report is not None:
+            print(f"report ({study.report}): {len(report.get('files', []))} files in {args.out}"
+                  + (f", summary {report['summary']}" if report.get("summary") else ""))
+    if report_error:
+        print(f"report step {study.report} failed: {report_error}", file=sys.stderr)
+    return 1 if counts["failed"] or report_error else 0
