@@ -35,8 +35,11 @@ Flexible model (q_i = [s1, s2, q_e])
       (output redefinition, a standard remedy for non-minimum-phase flexible arms):
       ``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]`` (:meth:`ControllerModel.with_output_weight`) with
       μ = ``DEFAULT_OUTPUT_WEIGHT`` = 0.7, whose zero dynamics are a stable, lightly damped oscillation
-      (≈ 5 Hz) that the K_E feedback damps. The tip then deviates from x_μ by ``(1 − μ)`` times the elastic
-      deflection, which is transient (q_e → 0 at rest).
+      (≈ 5 Hz) that the K_E feedback damps. The tip deviates from x_μ by ``(1 − μ)`` times the elastic
+      deflection; the quasi-static elastic feed-forward (:mod:`control.feedforward`, option
+      ``elastic_feedforward``, default on) supplies ``q_e,d(t)`` and the shifted target
+      ``x_μ,d = x_d − (1 − μ) Δ(q_e,d)``, and the feedback acts on ``q_e − q_e,d``, so that the tip follows
+      x_d while the link deflects as the motion requires.
     * ``inverse="moore-penrose"`` (the paper, literally): ``B̄⁺ = (B̄ᵀB̄)⁻¹B̄ᵀ`` and ``q̈_i* = J⁺ (v − J̇ q̇_i)``
       (minimum-norm). Since ``B̄ = [I₂; 0]`` it just drops the q_e row: the s-rows of eq. (5) get
       ``M̄_ss q̈_s + M̄_se q̈_e = M̄_ss q̈_s* + M̄_se q̈_e*`` while q̈_e follows its own row, so ẍ ≠ v in general
@@ -57,6 +60,7 @@ import numpy as np
 import scipy.linalg
 
 from control.estimation import EstimatorOptions, SensorEstimator
+from control.feedforward import ElasticFeedforward
 from control.models import ControllerModel, inv_small
 from control.trajectory import LineTrajectory
 from fem_data.errors import ParameterError
@@ -100,7 +104,8 @@ class PositionGains:
         Velocity gain in 1/s.
     K_E : ndarray, shape (2, 2)
         Elastic-coordinate gains (flexible model only): columns for ``q_e`` (1/s²) and ``q̇_e`` (1/s), acting
-        on ``[q_e − q_e,d, q̇_e − q̇_e,d]`` with ``q_e,d = 0``; zeros for the rigid model.
+        on ``[q_e − q_e,d, q̇_e − q̇_e,d]`` (``q_e,d`` from the elastic feed-forward, else 0); zeros for the
+        rigid model.
     """
 
     K_P: np.ndarray
@@ -149,12 +154,16 @@ class PositionOptions:
         ``DEFAULT_OUTPUT_WEIGHT`` for the flexible model.
     feedforward : bool
         Use ``ẍ_d`` in ``v`` (default True).
+    elastic_feedforward : bool
+        Flexible model: follow the quasi-static elastic feed-forward of :mod:`control.feedforward`
+        (``x_μ,d`` and ``q_e,d`` along the trajectory) instead of ``x_d`` with ``q_e,d = 0`` (default True).
     """
 
     sign: str = "stable"
     inverse: str = "dynamic"
     output_weight: float | None = None
     feedforward: bool = True
+    elastic_feedforward: bool = True
 
     def __post_init__(self) -> None:
         if self.sign not in ("stable", "paper"):
@@ -318,6 +327,10 @@ class PositionController:
         self.sample_time = float(model.robot.sample_time if sample_time is None else sample_time)
         if not self.sample_time > 0:
             raise ParameterError("sample_time", self.sample_time, "> 0 s")
+        self.feedforward = None
+        if (self.model.flexible and self.options.elastic_feedforward and self.options.sign == "stable"
+                and hasattr(trajectory, "t_start") and hasattr(trajectory, "t_end")):
+            self.feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time)
         self.estimator = estimator or SensorEstimator(self.model, self.sample_time, estimator_options)
         self.last_state = None
         self.last_terms = None
@@ -355,16 +368,23 @@ class PositionController:
         """Drive forces ``u = [F1, F2]`` in N for this sample (unsaturated; the plant saturates)."""
         state = self.estimator.update(reading)
         terms = self.model.evaluate(state.q_i, state.q_i_dot)
-        x_d, xd_dot, xd_ddot = self.trajectory.sample(state.t)
+        if self.feedforward is not None:
+            x_d, xd_dot, xd_ddot, qe_d, qed_d = self.feedforward.sample(state.t)
+        else:
+            x_d, xd_dot, xd_ddot = self.trajectory.sample(state.t)
+            qe_d = qed_d = 0.0
         self.last_state = state
         self.last_terms = terms
         if self._fast:
-            return self._law_floats(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot)
-        return self.input_for(terms, self.desired_acceleration(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot))
+            return self._law_floats(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
+        return self.input_for(terms, self.desired_acceleration(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot,
+                                                               qe_d, qed_d))
 
     def desired_acceleration(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
-                             xd_dot: np.ndarray, xd_ddot: np.ndarray) -> np.ndarray:
-        """The workspace acceleration ``v`` (m/s²) the law imposes (see the module docstring)."""
+                             xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
+                             qed_d: float = 0.0) -> np.ndarray:
+        """The workspace acceleration ``v`` (m/s²) the law imposes (see the module docstring); ``qe_d, qed_d``
+        the desired elastic coordinate and rate (m, m/s) of the flexible model."""
         g = self.gains
         e = terms.x - x_d
         e_dot = terms.J @ q_i_dot - xd_dot
@@ -374,11 +394,11 @@ class PositionController:
         if self.options.feedforward:
             v = v + xd_ddot
         if self.model.flexible:
-            v = v - g.K_E @ np.array([q_i[2], q_i_dot[2]])
+            v = v - g.K_E @ np.array([q_i[2] - qe_d, q_i_dot[2] - qed_d])
         return v
 
     def _law_floats(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray, xd_dot: np.ndarray,
-                    xd_ddot: np.ndarray) -> np.ndarray:
+                    xd_ddot: np.ndarray, qe_d: float = 0.0, qed_d: float = 0.0) -> np.ndarray:
         """Same as ``input_for(terms, desired_acceleration(...))`` for the default options (stable sign,
         feed-forward, dynamic inverse), on plain floats: the 2×2/3×3 algebra costs less than numpy's call
         overhead. ``test_fast_law_equals_reference`` checks the two agree."""
@@ -413,7 +433,7 @@ class PositionController:
             a1 = (-J[2] * r0 + J[0] * r1) / det
             return np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]])
         (k00, k01), (k10, k11) = self._KE
-        qe, qed = float(q_i[2]), qd[2]
+        qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
         r0 = v0 - k00 * qe - k01 * qed - jd0
         r1 = v1 - k10 * qe - k11 * qed - jd1
         # u = (J M_bar^-1 B_bar)^-1 (r - J M_bar^-1 f_bar), B_bar = [I_2; 0]

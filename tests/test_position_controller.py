@@ -134,7 +134,28 @@ def test_flexible_controller_tracks_line_better_than_rigid_on_flexible_model():
         sim = simulate_on_model(PositionController(model, traj), FLEX, FLEX.initial_state(ROBOT.s_nominal), 0.8)
         assert sim.t[-1] == pytest.approx(0.8)
         rms[name] = float(np.sqrt(np.mean(np.sum((sim.x - traj.sample(sim.t)[0]) ** 2, axis=1))))
-    assert rms["flexible"] < 0.6 * rms["rigid"]
+    assert rms["flexible"] < 0.2 * rms["rigid"]
+    # without the elastic feed-forward the flexible controller is still better, but much less so
+    sim = simulate_on_model(PositionController(FLEX, traj, options=PositionOptions(elastic_feedforward=False)),
+                            FLEX, FLEX.initial_state(ROBOT.s_nominal), 0.8)
+    rms_noff = float(np.sqrt(np.mean(np.sum((sim.x - traj.sample(sim.t)[0]) ** 2, axis=1))))
+    assert rms["flexible"] < rms_noff < 0.6 * rms["rigid"]
+
+
+def test_elastic_feedforward_matches_model_response_on_slow_motion():
+    """Quasi-static q_e,d vs the flexible model's own q_e under the controller on a slow line (2 s)."""
+    traj = line_trajectory(ROBOT, E0, E0 + [0.14, -0.14], 2.0)
+    c = PositionController(FLEX, traj)
+    ff = c.feedforward
+    assert ff is not None
+    np.testing.assert_allclose(ff.sample(-1.0)[3:], 0.0, atol=1e-12)  # at rest: no deflection
+    np.testing.assert_allclose(ff.sample(5.0)[3:], 0.0, atol=1e-12)
+    sim = simulate_on_model(c, FLEX, FLEX.initial_state(ROBOT.s_nominal), 2.0)
+    qe_d = np.array([ff.sample(t)[3] for t in sim.t])
+    assert np.abs(qe_d).max() > 1e-5
+    assert np.abs(sim.q_i[:, 2] - qe_d).max() < 0.05 * np.abs(qe_d).max()
+    err = np.linalg.norm(sim.x - traj.sample(sim.t)[0], axis=1)
+    assert err.max() < 1e-4
 
 
 def test_bad_options_and_gains_raise():
