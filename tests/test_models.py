@@ -159,7 +159,9 @@ def test_locked_slider_frequency_matches_fe_of_locked_mechanism():
 
     The model is a one-mode Ritz approximation with a rigid short link, so its frequency is an upper
     bound; the FE mechanism differs only by the short link's flexibility (axial, and its own bending
-    which is far above, ~40 Hz) and by C's freedom along the link. Tolerance 1 %.
+    which is far above, ~40 Hz) and by C's freedom along the link, both tiny for this mode (measured
+    2.62355 vs 2.62354 Hz). Tolerance 1e-3: loose enough for other meshes/robots, tight enough that a
+    wrong modal mass, coupling or loop closure (each worth percents) fails.
     """
     flex = MODELS["flexible"]
     s = np.array(ROBOT.s_nominal)
@@ -187,7 +189,7 @@ def test_locked_slider_frequency_matches_fe_of_locked_mechanism():
     w2 = scipy.linalg.eigh(T.T @ K @ T, T.T @ M @ T, eigvals_only=True, subset_by_index=[0, 0])[0]
     f_fe = math.sqrt(w2) / (2 * math.pi)
     assert f_model >= f_fe * (1 - 1e-9)
-    assert f_model == pytest.approx(f_fe, rel=1e-2)
+    assert f_model == pytest.approx(f_fe, rel=1e-3)
     # the locked mechanism's frequency is close to the constrained link's own mode
     assert f_model == pytest.approx(long_link_mode(ROBOT).frequency_hz, rel=0.05)
 
