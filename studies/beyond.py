@@ -1,0 +1,486 @@
+"""Studies beyond the paper, each a TOML under ``studies/`` with a report step here.
+
+=================  ===========================================================================
+``speed``          line duration 0.3 s .. 3 s: NRMSE and osc vs speed, rigid vs flexible
+                   (:func:`speed_report`)
+``robustness``     plant vs controller-model mismatch in E, end-effector mass and link
+                   thickness (±10 %, ±20 %), measurement noise off and on
+                   (:func:`robustness_report`)
+``convergence``    the metrics as the plant's mode count grows: 11 DOF (default) vs more
+                   (:func:`convergence_report`)
+``environment``    wall stiffness, wall tilt and tool stiffness for the contact scenarios
+                   (:func:`environment_report`)
+=================  ===========================================================================
+
+Every report works from the study directory only (``results.csv`` and, where drawn, the time
+series), writes ``figures/<study>.{png,pdf}``, a table ``<study>_table.{csv,md}`` and
+``report.json``, and returns what it wrote. Failed runs are shown as failed (a cross on the
+figure's lower edge, a row with the error in the table), never dropped silently.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from studies.config import StudyConfig
+from studies.report import save_figure, study_results, write_table
+
+__all__ = [
+    "Parameter",
+    "ROBUSTNESS_PARAMETERS",
+    "ENVIRONMENT_PARAMETERS",
+    "nominal_value",
+    "classify_one_at_a_time",
+    "plant_dof",
+    "speed_report",
+    "robustness_report",
+    "convergence_report",
+    "environment_report",
+]
+
+_CONTROLLER_COLORS = {"rigid": "tab:red", "flexible": "tab:blue"}
+_METRIC_LABELS = {  # column: (axis label, scale)
+    "nrmse": ("position NRMSE in %", 100.0),
+    "osc_m": ("osc (hold) in mm", 1e3),
+    "rms_m": ("rms error in mm", 1e3),
+    "max_m": ("max error in mm", 1e3),
+    "force_nrmse": ("force NRMSE in %", 100.0),
+    "force_accuracy": ("force accuracy in %", 100.0),
+    "velocity_accuracy": ("velocity accuracy in %", 100.0),
+    "position_nrmse": ("position NRMSE in %", 100.0),
+    "contact_losses": ("contact losses (count)", 1.0),
+    "peak_force_n": ("peak tool force in N", 1.0),
+}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A parameter varied one at a time in a study.
+
+    Attributes
+    ----------
+    label : str
+        Name on the figure (``"E"``).
+    path : str
+        Dotted path of the configuration (``"robot.long_link.material.E"``); paths varied with it
+        (the short link's E) follow it and need not be listed.
+    unit : str
+        Unit of the value on the figure's x axis when ``relative`` is False.
+    scale : float
+        Display factor of the value (``1e-3`` for N/m shown as kN/m, ...).
+    relative : bool
+        Show ``value / nominal − 1`` in % instead of the value.
+    log : bool
+        Logarithmic x axis.
+    """
+
+    label: str
+    path: str
+    unit: str = ""
+    scale: float = 1.0
+    relative: bool = False
+    log: bool = False
+
+
+#: what the robustness study varies in the plant (the controller's model stays nominal)
+ROBUSTNESS_PARAMETERS: tuple[Parameter, ...] = (
+    Parameter("Young's modulus E (both links)", "robot.long_link.material.E", relative=True),
+    Parameter("end-effector mass", "robot.end_effector.mass", relative=True),
+    Parameter("link thickness (both links)", "robot.long_link.section.thickness", relative=True),
+)
+
+#: what the environment study varies (scenario options of the contact scenarios and the tool)
+ENVIRONMENT_PARAMETERS: tuple[Parameter, ...] = (
+    Parameter("wall stiffness", "scenario.wall_stiffness", "N/m", log=True),
+    Parameter("wall tilt", "scenario.wall_tilt_deg", "°"),
+    Parameter("tool stiffness k", "robot.tool.stiffness", "N/m", log=True),
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------------
+def _num(table: pd.DataFrame, column: str) -> pd.Series:
+    name = column if column in table.columns else f"metric.{column}"
+    if name not in table.columns:
+        return pd.Series(np.nan, index=table.index, dtype=float)
+    return pd.to_numeric(table[name], errors="coerce")
+
+
+def nominal_value(study: StudyConfig, path: str, base_index: int = 0) -> Any:
+    """The value of ``path`` in the study's base configuration, else the default robot's, else None."""
+    base = study.base[base_index]
+    try:
+        return base.get_value(path)
+    except KeyError:
+        pass
+    if path.startswith("robot."):
+        from fem_data.parameters import robot_to_dict
+
+        node: Any = robot_to_dict(base.robot_parameters())
+        for key in path.split(".")[1:]:
+            if not isinstance(node, Mapping) or key not in node:
+                return None
+            node = node[key]
+        return node
+    return None
+
+
+def _differs(value: Any, nominal: Any) -> bool:
+    try:
+        v, n = float(value), float(nominal)
+    except (TypeError, ValueError):
+        return value != nominal
+    if math.isnan(v):
+        return False
+    return abs(v - n) > 1e-9 * max(abs(n), 1e-300)
+
+
+def classify_one_at_a_time(table: pd.DataFrame, study: StudyConfig,
+                           parameters: Sequence[Parameter]) -> pd.DataFrame:
+    """Which parameter each run varies from its nominal value, and by how much.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Results rows (parameter columns by dotted path).
+    study : StudyConfig
+        Gives the nominal values (:func:`nominal_value`).
+    parameters : sequence of Parameter
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``table`` with ``parameter`` (the label, ``"nominal"`` if none differs, ``"several"`` if
+        more than one does), ``value`` (of that parameter) and ``deviation`` (``value/nominal − 1``).
+    """
+    nominal = {p.label: nominal_value(study, p.path) for p in parameters}
+    labels, values, deviations = [], [], []
+    for _, row in table.iterrows():
+        off = [p for p in parameters if p.path in row.index and _differs(row[p.path], nominal[p.label])]
+        if not off:
+            labels.append("nominal")
+            values.append(math.nan)
+            deviations.append(0.0)
+        elif len(off) > 1:
+            labels.append("several")
+            values.append(math.nan)
+            deviations.append(math.nan)
+        else:
+            p = off[0]
+            v, n = float(row[p.path]), nominal[p.label]
+            labels.append(p.label)
+            values.append(v)
+            deviations.append(v / float(n) - 1.0 if n not in (None, 0) else math.nan)
+    return table.assign(parameter=labels, value=values, deviation=deviations)
+
+
+def plant_dof(table: pd.DataFrame, study: StudyConfig) -> pd.Series:
+    """The plant's degrees of freedom per run: 2 (mechanism) + long-link + short-link elastic coordinates."""
+    long_default = nominal_value(study, "robot.reduction.long_modes")
+    short_default = nominal_value(study, "robot.reduction.short_modes")
+    long_ = _num(table, "robot.reduction.long_modes").fillna(long_default)
+    short = _num(table, "robot.reduction.short_modes").fillna(short_default)
+    return (2 + long_ + short).astype(int)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _mark_failed(ax, x: Sequence[float], color: str, label: str | None) -> None:
+    """Failed runs: crosses on the lower edge of the axes at their x."""
+    if len(x):
+        ax.plot(x, np.zeros(len(x)), "x", color=color, ms=8, mew=2, clip_on=False, label=label,
+                transform=ax.get_xaxis_transform())
+
+
+def _finish(study: StudyConfig, out_dir: Path, fig, table: pd.DataFrame, title: str,
+            extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    files = [str(p) for p in save_figure(fig, out_dir / "figures" / study.name)]
+    files += [str(p) for p in write_table(table, out_dir / f"{study.name}_table", title=title)]
+    counts = {"ok": int((table["status"] == "ok").sum()) if "status" in table else 0, "total": len(table)}
+    result = {"files": files, "figure": files[0], "counts": counts, **dict(extra or {})}
+    (out_dir / "report.json").write_text(json.dumps(result, indent=2, default=str) + "\n", encoding="utf-8")
+    result["files"].append(str(out_dir / "report.json"))
+    return result
+
+
+def _empty_result(out_dir: Path, why: str) -> dict[str, Any]:
+    result = {"files": [], "figure": None, "counts": {"ok": 0, "total": 0}, "reason": why}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# speed
+# ---------------------------------------------------------------------------------------------
+def _line_length(table: pd.DataFrame) -> pd.Series:
+    from studies.line import LINE_SCENARIOS
+
+    default = table["scenario"].map(lambda s: LINE_SCENARIOS[s].length if s in LINE_SCENARIOS else math.nan)
+    return _num(table, "scenario.length").fillna(default)
+
+
+def _line_duration(table: pd.DataFrame) -> pd.Series:
+    from studies.line import LINE_SCENARIOS
+
+    default = table["scenario"].map(lambda s: LINE_SCENARIOS[s].duration if s in LINE_SCENARIOS else math.nan)
+    return _num(table, "scenario.duration").fillna(default)
+
+
+def speed_report(study: StudyConfig, out_dir: str | Path, run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Speed sweep: position NRMSE and osc vs the line's mean speed, rigid vs flexible.
+
+    Writes ``figures/<study>.{png,pdf}`` (two panels, log scales, the paper's 1 % NRMSE and our
+    1 mm osc bounds as dashed lines) and ``<study>_table.{csv,md}`` (duration, mean speed,
+    controller, status, rms, max, osc, NRMSE, peak drive force, error).
+    """
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    duration = _line_duration(table)
+    speed = _line_length(table) / duration
+    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"],
+                         "duration_s": duration, "mean_speed_m_s": speed, "status": table["status"],
+                         "rms_mm": _num(table, "rms_m") * 1e3, "max_mm": _num(table, "max_m") * 1e3,
+                         "osc_mm": _num(table, "osc_m") * 1e3, "nrmse_pct": _num(table, "nrmse") * 100,
+                         "peak_drive_force_n": _num(table, "peak_drive_force_n"),
+                         "error": table.get("error", "")}).sort_values(["controller", "duration_s"])
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, column, label, bound, bound_label in (
+            (axes[0], "nrmse_pct", "position NRMSE in %", 1.0, "paper: flexible < 1 %"),
+            (axes[1], "osc_mm", "residual oscillation osc in mm", 1.0, "ours: flexible osc ≤ 1 mm")):
+        for controller, group in data.groupby("controller", sort=False):
+            color = _CONTROLLER_COLORS.get(controller, "k")
+            ok = group[(group["status"] == "ok") & np.isfinite(group[column])]
+            ax.plot(ok["mean_speed_m_s"], ok[column], "o-", color=color, label=controller)
+            _mark_failed(ax, list(group.loc[group["status"] != "ok", "mean_speed_m_s"]), color,
+                         f"{controller}: failed" if (group["status"] != "ok").any() else None)
+        ax.axhline(bound, color="0.4", ls="--", lw=1, label=bound_label)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("mean speed L/T of the line in m/s")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_title("tracking error vs speed")
+    axes[1].set_title("oscillation in the 1 s hold vs speed")
+    fig.suptitle(f"{study.name}: line of {data['mean_speed_m_s'].mul(data['duration_s']).median():.2f} m, "
+                 f"durations {data['duration_s'].min():g}–{data['duration_s'].max():g} s")
+    fig.tight_layout()
+    return _finish(study, out_dir, fig, data.reset_index(drop=True), "Speed sweep: metrics vs line duration")
+
+
+# ---------------------------------------------------------------------------------------------
+# robustness
+# ---------------------------------------------------------------------------------------------
+def _noise_on(table: pd.DataFrame) -> pd.Series:
+    cols = [c for c in ("robot.sensors.encoder_noise", "robot.sensors.encoder_velocity_noise",
+                        "robot.sensors.strain_noise", "robot.sensors.force_noise") if c in table.columns]
+    if not cols:
+        return pd.Series(False, index=table.index)
+    return (table[cols].apply(pd.to_numeric, errors="coerce").fillna(0.0) > 0).any(axis=1)
+
+
+def _expand_nominal(data: pd.DataFrame, parameters: Sequence[Parameter], study: StudyConfig) -> pd.DataFrame:
+    """The rows of each parameter's panel: its own runs plus the nominal runs at the nominal value."""
+    frames = []
+    for p in parameters:
+        own = data[data["parameter"] == p.label]
+        nominal = data[data["parameter"] == "nominal"].assign(parameter=p.label, deviation=0.0,
+                                                              value=nominal_value(study, p.path))
+        frames.append(pd.concat([own, nominal]))
+    return pd.concat(frames, ignore_index=True) if frames else data.iloc[0:0]
+
+
+def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], metrics_: Sequence[str],
+                          series: Sequence[str], title: str):
+    """Rows: metrics; columns: parameters; one line per combination of the ``series`` columns.
+
+    ``data`` as :func:`_expand_nominal` gives it (``parameter``, ``value``, ``deviation``, ``status``,
+    the metric columns in SI and the ``series`` columns).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(len(metrics_), len(parameters), figsize=(4.2 * len(parameters), 3.3 * len(metrics_)),
+                             squeeze=False)
+    for j, p in enumerate(parameters):
+        sub = data[data["parameter"] == p.label]
+        if p.relative:
+            sub = sub.assign(x=pd.to_numeric(sub["deviation"], errors="coerce") * 100.0)
+            x_label = f"{p.label}: plant / model − 1 in %"
+        else:
+            sub = sub.assign(x=pd.to_numeric(sub["value"], errors="coerce") * p.scale)
+            x_label = f"{p.label} in {p.unit}" if p.unit else p.label
+        for i, metric in enumerate(metrics_):
+            ax = axes[i][j]
+            label, scale = _METRIC_LABELS.get(metric, (metric, 1.0))
+            for key, group in sub.groupby(list(series), sort=False):
+                key = key if isinstance(key, tuple) else (key,)
+                attrs = dict(zip(series, key, strict=True))
+                color = _CONTROLLER_COLORS.get(attrs.get("controller"), None)
+                style = "--" if attrs.get("noise") == "on" else "-"
+                name = ", ".join(f"{v}" if k == "controller" else f"{k} {v}" for k, v in attrs.items())
+                group = group.sort_values("x")
+                ok = group[(group["status"] == "ok")]
+                y = pd.to_numeric(ok[metric], errors="coerce") * scale
+                ax.plot(ok["x"], y, marker="o", ls=style, color=color, ms=4, label=name)
+                failed = group[group["status"] != "ok"]
+                _mark_failed(ax, list(failed["x"]), color or "k", f"{name}: failed" if len(failed) else None)
+            if p.log:
+                ax.set_xscale("log")
+            ax.set_xlabel(x_label)
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def robustness_report(study: StudyConfig, out_dir: str | Path,
+                      run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Model mismatch: NRMSE and osc vs the plant's deviation from the controller's model.
+
+    Each run changes one plant parameter (:data:`ROBUSTNESS_PARAMETERS`) while the controller's
+    model stays the nominal robot; noise off (solid) and on (dashed), rigid and flexible
+    controller. Writes ``figures/<study>.{png,pdf}`` and ``<study>_table.{csv,md}``.
+    """
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    classified = classify_one_at_a_time(table, study, ROBUSTNESS_PARAMETERS)
+    data = pd.DataFrame({"parameter": classified["parameter"], "deviation": classified["deviation"],
+                         "value": classified["value"], "controller": table["controller"],
+                         "noise": np.where(_noise_on(table), "on", "off"), "status": table["status"],
+                         "nrmse": _num(table, "nrmse"), "osc_m": _num(table, "osc_m"), "rms_m": _num(table, "rms_m"),
+                         "max_m": _num(table, "max_m"), "error": table.get("error", "")})
+    fig = _one_at_a_time_figure(_expand_nominal(data, ROBUSTNESS_PARAMETERS, study), ROBUSTNESS_PARAMETERS,
+                                ("nrmse", "osc_m"), ("controller", "noise"),
+                                f"{study.name}: plant vs controller-model mismatch ({study.base[0].scenario}), "
+                                "noise off (solid) / on (dashed)")
+    shown = data.assign(deviation_pct=data["deviation"] * 100, nrmse_pct=data["nrmse"] * 100,
+                        osc_mm=data["osc_m"] * 1e3, rms_mm=data["rms_m"] * 1e3)[
+        ["parameter", "deviation_pct", "controller", "noise", "status", "nrmse_pct", "rms_mm", "osc_mm", "error"]]
+    worst = {}
+    for controller in ("rigid", "flexible"):
+        sel = data[(data["controller"] == controller) & (data["status"] == "ok")
+                   & (data["deviation"].abs() <= 0.1 + 1e-12)]
+        worst[f"{controller}_worst_nrmse_within_10pct"] = float(sel["nrmse"].max()) if len(sel) else None
+    return _finish(study, out_dir, fig, shown, "Robustness: plant vs controller-model mismatch", worst)
+
+
+# ---------------------------------------------------------------------------------------------
+# convergence
+# ---------------------------------------------------------------------------------------------
+def convergence_report(study: StudyConfig, out_dir: str | Path,
+                       run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Plant convergence: the metrics vs the plant's DOF count, and their change against the finest plant.
+
+    Writes ``figures/<study>.{png,pdf}`` (rms and osc vs DOF, one line per scenario and controller,
+    the default 11 DOF marked) and ``<study>_table.{csv,md}`` with ``rel_change_*`` = ``|m −
+    m_finest| / |m_finest|`` per scenario and controller.
+    """
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"],
+                         "dof": plant_dof(table, study), "status": table["status"],
+                         "rms_m": _num(table, "rms_m"), "max_m": _num(table, "max_m"), "osc_m": _num(table, "osc_m"),
+                         "nrmse": _num(table, "nrmse"), "wall_time_s": _num(table, "wall_time_s"),
+                         "error": table.get("error", "")}).sort_values(["scenario", "controller", "dof"])
+    for metric in ("rms_m", "osc_m", "nrmse"):
+        rel = pd.Series(np.nan, index=data.index)
+        for _, group in data.groupby(["scenario", "controller"]):
+            ok = group[(group["status"] == "ok") & np.isfinite(group[metric])]
+            if len(ok):
+                finest = ok.loc[ok["dof"].idxmax(), metric]
+                rel.loc[ok.index] = (ok[metric] - finest).abs() / abs(finest) if finest else np.nan
+        data[f"rel_change_{metric}"] = rel
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    styles = {name: ls for name, ls in zip(sorted(set(data["scenario"])), ("-", "--", ":", "-."), strict=False)}
+    for (scenario, controller), group in data.groupby(["scenario", "controller"], sort=False):
+        color = _CONTROLLER_COLORS.get(controller, "k")
+        ok = group[group["status"] == "ok"]
+        for ax, metric in zip(axes[:2], ("rms_m", "osc_m"), strict=True):
+            ax.plot(ok["dof"], ok[metric] * 1e3, marker="o", ls=styles.get(scenario, "-"), color=color,
+                    label=f"{scenario}, {controller}")
+            failed = group[group["status"] != "ok"]
+            _mark_failed(ax, list(failed["dof"]), color, f"{scenario}, {controller}: failed" if len(failed) else None)
+        rel = ok["rel_change_rms_m"]
+        axes[2].plot(ok["dof"], rel.where(rel > 0) * 100, marker="o", ls=styles.get(scenario, "-"), color=color,
+                     label=f"{scenario}, {controller}")
+    for ax, label in zip(axes, ("rms error in mm", "osc (hold) in mm", "rms change vs the finest plant in %"),
+                         strict=True):
+        ax.axvline(11, color="0.5", lw=1, ls=":")
+        ax.set_xlabel("plant degrees of freedom (2 rigid + elastic)")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[2].set_yscale("log")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("rms tracking error")
+    axes[1].set_title("residual oscillation")
+    axes[2].set_title("convergence (finest plant as reference)")
+    fig.suptitle(f"{study.name}: metrics vs the plant's mode count (dotted: the default 11 DOF)")
+    fig.tight_layout()
+    shown = data.assign(rms_mm=data["rms_m"] * 1e3, osc_mm=data["osc_m"] * 1e3, nrmse_pct=data["nrmse"] * 100)[
+        ["scenario", "controller", "dof", "status", "rms_mm", "osc_mm", "nrmse_pct", "rel_change_rms_m",
+         "rel_change_osc_m", "rel_change_nrmse", "wall_time_s", "error"]]
+    at_default = data[(data["dof"] == 11) & (data["status"] == "ok")]
+    extra = {"rel_change_rms_at_11_dof": {f"{r.scenario}/{r.controller}": r.rel_change_rms_m
+                                          for r in at_default.itertuples()}}
+    return _finish(study, out_dir, fig, shown.reset_index(drop=True), "Plant convergence: metrics vs DOF", extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# environment
+# ---------------------------------------------------------------------------------------------
+def environment_report(study: StudyConfig, out_dir: str | Path,
+                       run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Environment: force and velocity/position metrics of the contact scenarios vs wall and tool parameters.
+
+    Each run changes one of :data:`ENVIRONMENT_PARAMETERS` from the base; one line per scenario
+    and controller. Writes ``figures/<study>.{png,pdf}`` and ``<study>_table.{csv,md}``.
+    """
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    params = [p for p in ENVIRONMENT_PARAMETERS if p.path in table.columns or p.path in _varied(study)]
+    classified = classify_one_at_a_time(table, study, params)
+    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"],
+                         "parameter": classified["parameter"], "value": classified["value"],
+                         "deviation": classified["deviation"],
+                         "status": table["status"], "force_accuracy": _num(table, "force_accuracy"),
+                         "force_nrmse": _num(table, "force_nrmse"),
+                         "velocity_accuracy": _num(table, "velocity_accuracy"),
+                         "position_nrmse": _num(table, "position_nrmse"),
+                         "contact_losses": _num(table, "contact_losses"), "error": table.get("error", "")})
+    fig = _one_at_a_time_figure(_expand_nominal(data, params, study), params,
+                                ("force_accuracy", "velocity_accuracy", "force_nrmse"), ("scenario", "controller"),
+                                f"{study.name}: wall stiffness, wall tilt, tool stiffness")
+    return _finish(study, out_dir, fig, data, "Environment: contact metrics")
+
+
+def _varied(study: StudyConfig) -> set[str]:
+    return {p for p, _ in study.grid} | {p for group in study.zips for p, _ in group}
