@@ -450,8 +450,23 @@ def _spring_polyline(p0: np.ndarray, p1: np.ndarray, width: float, coils: int = 
     return np.vstack(pts)
 
 
-def draw_wall(ax: Axes, wall: Wall, extent: tuple[float, float, float, float], u: float) -> None:
-    """The wall line, hatched on its inside, clipped to ``extent`` = (x0, x1, y0, y1) in m."""
+def draw_wall(ax: Axes, wall: Wall, extent: tuple[float, float, float, float], u: float,
+              avoid: np.ndarray | None = None) -> None:
+    """The wall line, hatched on its inside, with its label and outward normal ``n``.
+
+    Parameters
+    ----------
+    ax : Axes
+        Target axes.
+    wall : Wall
+        The wall (point and outward normal).
+    extent : (float, float, float, float)
+        View (x0, x1, y0, y1) in m; the label goes on the part of the wall inside it.
+    u : float
+        Drawing length unit in m (arrow length ``3 u``).
+    avoid : ndarray, shape (k, 2), optional
+        Points (the robot) the label is kept away from.
+    """
     n = np.asarray(wall.unit_normal)
     t = np.array([-n[1], n[0]])
     w = np.asarray(wall.point)
@@ -462,8 +477,18 @@ def draw_wall(ax: Axes, wall: Wall, extent: tuple[float, float, float, float], u
                          zorder=0.5))
     ax.plot([p0[0], p1[0]], [p0[1], p1[1]], color=COLORS["wall"], lw=2.0, zorder=0.6)
     x0, x1, y0, y1 = extent
-    c = np.clip(w, [x0 + 4 * u, y0 + 4 * u], [x1 - 4 * u, y1 - 4 * u])
-    c = w + float((c - w) @ t) * t  # slide the label point along the wall into the view
+    cand = w[None, :] + np.linspace(-span, span, 801)[:, None] * t[None, :]
+    inside = ((cand[:, 0] > x0 + 4 * u) & (cand[:, 0] < x1 - 4 * u) & (cand[:, 1] > y0 + 4 * u)
+              & (cand[:, 1] < y1 - 4 * u))
+    if not np.any(inside):
+        return
+    cand = cand[inside]
+    if avoid is not None and np.size(avoid):
+        A = np.asarray(avoid, dtype=float).reshape(-1, 2)
+        dist = np.min(np.hypot(cand[:, None, 0] - A[None, :, 0], cand[:, None, 1] - A[None, :, 1]), axis=1)
+        c = cand[int(np.argmax(dist))]
+    else:
+        c = cand[int(np.argmin(np.hypot(*(cand - w).T)))]
     ax.add_patch(FancyArrowPatch(tuple(c), tuple(c + 3.0 * u * n), arrowstyle="-|>", mutation_scale=10,
                                  color=COLORS["wall"], lw=1.2, zorder=6))
     ax.text(*(c + 3.4 * u * n + 0.6 * u * t), "n", color=COLORS["wall"], fontsize=9, ha="left", va="center")
@@ -601,7 +626,7 @@ def draw_configuration(robot: RobotParameters, s1: float, s2: float, wall: Wall 
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     if wall is not None:
-        draw_wall(ax, wall, (x0, x1, y0, y1), u)
+        draw_wall(ax, wall, (x0, x1, y0, y1), u, avoid=np.vstack([snap.long_curve, snap.short_curve, snap.tool_tip]))
     RobotArtist(ax, robot, snap)
     annotate_configuration(ax, robot, snap)
     ax.set_aspect("equal", adjustable="box")
