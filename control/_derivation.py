@@ -148,6 +148,12 @@ PROJECTED_LAYOUT: tuple[tuple[str, str], ...] = (
 )
 
 
+def _constants_folded(placeholders: sp.Matrix, values: list) -> sp.Matrix:
+    """Placeholders whose stage value is a plain number replaced by that number."""
+    flat = [v if getattr(v, "is_Number", False) else p for p, v in zip(list(placeholders), values, strict=True)]
+    return sp.Matrix(placeholders.rows, placeholders.cols, flat)
+
+
 def _code_lines(printer, pairs) -> list[str]:
     return [f"    {sym} = {printer.doprint(expr)}" for sym, expr in pairs]
 
@@ -189,6 +195,8 @@ def projected_function(flexible: bool) -> tuple[Callable, tuple[tuple[str, tuple
     repA, redA = sp.cse(list(Cq), symbols=sp.numbered_symbols("xa"))
     lines += _code_lines(printer, repA)
     lines += _code_lines(printer, zip(list(C_ph), redA, strict=True))
+    # entries that are constants (e.g. dc/ds = [1, 0], [-1, 0]) enter the later stages as numbers
+    C_ph = _constants_folded(C_ph, redA)
     Cd, Ci = C_ph[:, n_i:], C_ph[:, :n_i]
     det = sp.Symbol("Cd_det", real=True)
     lines.append(f"    Cd_det = {printer.doprint(Cd[0, 0] * Cd[1, 1] - Cd[0, 1] * Cd[1, 0])}")
@@ -202,14 +210,21 @@ def projected_function(flexible: bool) -> tuple[Callable, tuple[tuple[str, tuple
     lines += _code_lines(printer, zip(qd, list(qdot), strict=True))
     # stage B: the model terms at (q, q_dot)
     blocks_B = [M, f, cvec, Cdot, x, Xq, Xqdot]
-    phs_B = [ph("Mm", n, n), ph("ff", n, 1), ph("cc", 2, 1), ph("Cdt", 2, n), ph("xx", 2, 1), ph("Xq", 2, n),
+    M_sym = sp.Matrix(n, n, lambda i, j: sp.Symbol(f"Mm_{min(i, j)}_{max(i, j)}", real=True))  # M symmetric
+    phs_B = [M_sym, ph("ff", n, 1), ph("cc", 2, 1), ph("Cdt", 2, n), ph("xx", 2, 1), ph("Xq", 2, n),
              ph("Xqd", 2, n)]
     flatB = [e for blk in blocks_B for e in blk]
     repB, redB = sp.cse(flatB, symbols=sp.numbered_symbols("xb"))
     lines += _code_lines(printer, repB)
     lines += _code_lines(printer, zip([s for m in phs_B for s in m], redB, strict=True))
-    # stage C: projections on placeholders
-    Mm, ff, cc, Cdt, xx, Xqm, Xqdm = phs_B
+    # stage C: projections on placeholders (constant entries folded in)
+    offset = 0
+    folded = []
+    for m in phs_B:
+        size = len(m)
+        folded.append(_constants_folded(m, redB[offset:offset + size]))
+        offset += size
+    Mm, ff, cc, Cdt, xx, Xqm, Xqdm = folded
     qd_vec = sp.Matrix(qd)
     c_dd = Cdt * qd_vec
     b_dd = sp.Matrix.vstack(sp.zeros(n_i, 1), -Cdinv_ph * c_dd)
