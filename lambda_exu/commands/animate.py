@@ -1,0 +1,84 @@
+"""``lambda-exu animate``: the recorded motion of a run as a GIF (or MP4 where ffmpeg exists).
+
+Examples::
+
+    lambda-exu simulate --t-end 1.0 --push 40 -40 --out runs/push
+    lambda-exu animate runs/push --out runs/push/motion.gif
+    lambda-exu animate runs/push --out still.png --frame -1 --amplify 20
+
+RESULT_DIR is a directory written by ``SimulationResult.save`` (``timeseries.npz`` + ``meta.json``).
+The links are drawn with their elastic deformation from the recorded ODE2 coordinates, the desired
+path (``x_desired``) if recorded, the contact force as an arrow while in contact, a time stamp per
+frame. The robot is ``meta.json``'s ``"robot"`` if the run stored it, else ``--robot``, else the
+default robot (``--robot`` wins over the stored one); the wall is ``meta.json``'s ``"wall"`` or
+``--wall-point``/``--wall-normal``. At most ``--max-frames`` frames (evenly subsampled).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from lambda_exu.commands._common import add_robot_argument, emit_json
+from lambda_exu.commands.draw import add_wall_arguments, wall_from_args
+
+__all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
+
+NAME = "animate"
+HELP = "animate a saved run (links deformed, desired path, contact force) as .gif/.mp4, or one frame as .png"
+DESCRIPTION = (
+    "Replay a run saved with SimulationResult.save (RESULT_DIR with timeseries.npz and meta.json): the "
+    "robot with its links drawn deformed from the recorded coordinates, the path of E, the desired path "
+    "if recorded (x_desired), the wall and the contact force arrow while in contact, and a time stamp. "
+    "--out FILE.gif (Pillow), FILE.mp4 (needs ffmpeg) or FILE.png (one still frame, see --frame). "
+    "Headless (Agg)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result_dir", metavar="RESULT_DIR", help="directory of a saved run (timeseries.npz, meta.json)")
+    p.add_argument("--out", required=True, metavar="FILE.gif",
+                   help="output: .gif, .mp4 (where ffmpeg is installed) or .png/.pdf/.svg (one frame)")
+    p.add_argument("--max-frames", type=int, default=150, help="largest number of frames (default 150)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frames per second (default: real time, clipped to [2, 30])")
+    p.add_argument("--frame", type=int, default=-1, help="the frame of a still image (default -1: the last)")
+    p.add_argument("--amplify", type=float, default=1.0,
+                   help="factor on the drawn elastic deformation (default 1: true scale)")
+    p.add_argument("--force-scale", type=float, default=None,
+                   help="contact force arrow length in m per N (default: the largest force is 0.1 m long)")
+    p.add_argument("--dpi", type=int, default=80, help="dots per inch of the 8-inch-wide frames (default 80)")
+    add_wall_arguments(p)
+    add_robot_argument(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from fem_data.errors import ParameterError
+    from fem_data.parameters import load_robot
+    from lambda_exu.animation import animate_result, load_result, render_frame
+
+    if not 10 <= args.dpi <= 600:
+        raise ParameterError("--dpi", args.dpi, "in [10, 600]")
+    if args.max_frames < 1:
+        raise ParameterError("--max-frames", args.max_frames, "an integer >= 1")
+    result = load_result(args.result_dir)
+    robot = load_robot(args.robot) if args.robot else None
+    wall = wall_from_args(args)
+    out = Path(args.out)
+    if out.suffix.lower() in (".png", ".pdf", ".svg"):
+        path = render_frame(result, out, frame=args.frame, robot=robot, wall=wall, dpi=args.dpi,
+                            amplify=args.amplify, max_frames=args.max_frames)
+        res = {"out": str(path), "frames": 1, "frame": args.frame}
+    else:
+        res = animate_result(result, out, robot=robot, wall=wall, max_frames=args.max_frames, fps=args.fps,
+                             dpi=args.dpi, amplify=args.amplify, force_scale=args.force_scale)
+    if args.json:
+        emit_json(res)
+    elif res["frames"] == 1:
+        print(f"wrote {res['out']} (one frame)")
+    else:
+        print(f"wrote {res['out']}: {res['frames']} frames at {res['fps']:.3g} fps, "
+              f"{res['width']} x {res['height']} px, t = {res['t_start']:g} .. {res['t_end']:g} s")
+    return 0
