@@ -30,8 +30,9 @@ Flexible model (q_i = [s1, s2, q_e])
       (non-minimum phase: a real pair ≈ ±87 rad/s at the nominal pose), so the flexible controller adds
       state feedback of the elastic coordinate, ``v = ẍ_d − K_P e − K_D ė − K_E [q_e; q̇_e]``, designed by LQR on
       the linearized error dynamics including the q_e oscillator (:func:`lqr_gains`). With the tip itself
-      (μ = 1) the fast unstable zero dynamics need feedback faster than the 1 ms sampling and the q̇_e filter
-      allow (the closed loop on the model diverged in our runs), so the default output is redefined
+      (μ = 1) the continuous-time loop is stable, but the fast unstable zero dynamics put a closed-loop pole
+      near −1000 rad/s, faster than the 1 ms sampling and the q̇_e filter allow (the sampled loop on the
+      model diverged within 0.1 s in our runs), so the default output is redefined
       (output redefinition, a standard remedy for non-minimum-phase flexible arms):
       ``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]`` (:meth:`ControllerModel.with_output_weight`) with
       μ = ``DEFAULT_OUTPUT_WEIGHT`` = 0.7, whose zero dynamics are a stable, lightly damped oscillation
@@ -43,7 +44,9 @@ Flexible model (q_i = [s1, s2, q_e])
     * ``inverse="moore-penrose"`` (the paper, literally): ``B̄⁺ = (B̄ᵀB̄)⁻¹B̄ᵀ`` and ``q̈_i* = J⁺ (v − J̇ q̇_i)``
       (minimum-norm). Since ``B̄ = [I₂; 0]`` it just drops the q_e row: the s-rows of eq. (5) get
       ``M̄_ss q̈_s + M̄_se q̈_e = M̄_ss q̈_s* + M̄_se q̈_e*`` while q̈_e follows its own row, so ẍ ≠ v in general
-      (the error depends on the elastic motion). Kept for comparison.
+      (the error depends on the elastic motion). Kept for comparison: with the default gains at the nominal
+      pose the linearized loop on the flexible model is stable for μ = 0.7 (slowest pole −5.7 rad/s against
+      −8.7 rad/s with the dynamic inverse) and unstable for μ = 1 (+51 rad/s).
 
 For the rigid model both inverses coincide.
 
