@@ -676,13 +676,11 @@ def plot_link_modes(body: Any, points_per_element: int = 8, dpi: int = 110, pane
     -------
     matplotlib.figure.Figure
     """
-    import scipy.linalg
+    from reduction.body import lowest_eigh
 
     m = int(body.Psi.shape[1])
     Psi = np.asarray(body.Psi)
-    lam, X = scipy.linalg.eigh(np.asarray(body.K_reduced), np.asarray(body.M_reduced))
-    order = np.argsort(lam)
-    X = X[:, order]
+    _, X = lowest_eigh(np.asarray(body.K_reduced), np.asarray(body.M_reduced))  # ascending, as frequencies_hz
     f_eig = np.asarray(body.frequencies_hz)
     fig, axes = new_figure((12.0, panel_height * m + 0.8), dpi, nrows=m, ncols=2)
     axes = np.asarray(axes).reshape(m, 2)

@@ -27,7 +27,7 @@ from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters
 from lambda_exu.commands._common import add_robot_argument, emit_json, robot_from_args
 from reduction import PLANT_INTERFACES, craig_bampton, modal_reduction
-from reduction.body import lowest_eigh
+from reduction.body import ReducedBody, lowest_eigh
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run", "compute_modes"]
 
@@ -57,10 +57,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="leave the section's rotary inertia out of the mass (the classical Euler-Bernoulli beam)")
     add_robot_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="also draw the reduced link's basis (static and fixed-interface modes) and its eigenmodes")
 
 
 def compute_modes(robot: RobotParameters, link: str, bc: str, n: int | None = None, elements: int | None = None,
-                  payload: bool = False, formulation: str = "euler-bernoulli", rotary_inertia: bool = True) -> dict:
+                  payload: bool = False, formulation: str = "euler-bernoulli", rotary_inertia: bool = True,
+                  return_body: bool = False) -> dict | tuple[dict, ReducedBody]:
     """The result of ``lambda-exu modes`` as a dictionary (see the module docstring).
 
     Returns
@@ -70,6 +73,7 @@ def compute_modes(robot: RobotParameters, link: str, bc: str, n: int | None = No
         frequencies_hz`` (ascending, Hz), ``mode_kinds`` (``"bending"``/``"axial"`` per frequency),
         ``mass_kg``, ``key``; for a bare strip and a named condition also ``analytic_eb_hz`` and
         ``rel_error_vs_eb`` (per bending mode, classical Euler-Bernoulli without rotary inertia).
+        With ``return_body`` the pair ``(dict, ReducedBody)``.
     """
     fe = link_fe(robot, link, elements=elements, payload=payload, formulation=formulation,
                  rotary_inertia=rotary_inertia)
@@ -101,13 +105,17 @@ def compute_modes(robot: RobotParameters, link: str, bc: str, n: int | None = No
         fa = analytic_eb_frequencies_hz(bc, fb.size, fe.length, fe.EI, fe.rhoA)
         out["analytic_eb_hz"] = [float(v) for v in fa]
         out["rel_error_vs_eb"] = [float(a / b - 1.0) for a, b in zip(fb, fa, strict=True)]
-    return out
+    return (out, body) if return_body else out
 
 
 def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
-    res = compute_modes(robot, args.link, args.bc, args.n, args.elements, args.payload, args.formulation,
-                        args.rotary_inertia)
+    res, body = compute_modes(robot, args.link, args.bc, args.n, args.elements, args.payload, args.formulation,
+                              args.rotary_inertia, return_body=True)
+    if args.plot:
+        from lambda_exu.drawing import plot_link_modes, save_figure
+
+        res["plot"] = str(save_figure(plot_link_modes(body), args.plot))
     if args.json:
         emit_json(res)
         return 0
@@ -124,4 +132,6 @@ def run(args: argparse.Namespace) -> int:
             a, e = next(eb)
             line += f"  {a:>17.6f}  {e:>10.2e}"
         print(line)
+    if args.plot:
+        print(f"wrote {res['plot']}")
     return 0

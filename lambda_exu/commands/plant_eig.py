@@ -25,6 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lock-sliders", action="store_true", help="fix both carriages to the rail")
     p.add_argument("--n", type=int, default=None, help="print only the first N frequencies")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", default=None,
+                   help="also draw the first N modes (default 4): deformed over undeformed, amplified")
     add_robot_argument(p)
 
 
@@ -43,6 +45,10 @@ def run(args: argparse.Namespace) -> int:
     out = {"s1": s0[0], "s2": s0[1], "lock_sliders": args.lock_sliders, "dof": dof["dof"],
            "redundant_constraints": dof["redundant_constraints"], "elastic_dof": plant.elastic_dof,
            "mechanism_modes": eig["mechanism_modes"], "frequencies_hz": f}
+    if args.plot:
+        from lambda_exu.drawing import plot_plant_modes, save_figure
+
+        out["plot"] = str(save_figure(plot_plant_modes(plant, n_modes=args.n or 4), args.plot))
     if args.json:
         emit_json(out)
     else:
@@ -51,4 +57,6 @@ def run(args: argparse.Namespace) -> int:
               f"{eig['mechanism_modes']} mechanism modes")
         for i, fi in enumerate(f, 1):
             print(f"  mode {i:2d}: {fi:12.4f} Hz")
+        if args.plot:
+            print(f"wrote {out['plot']}")
     return 0
