@@ -46,6 +46,9 @@ from reduction import plant_bodies
 
 __all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController"]
 
+# rows of the per-step linear map (LambdaPlant._linear_state); the gauge strains follow at _N_LIN
+_I_S1, _I_XL, _I_RE, _I_RCL, _I_RZ, _I_XS, _I_RCS, _N_LIN = 0, 2, 5, 7, 9, 10, 13, 15
+
 
 class SimulationError(LambdaExuError, RuntimeError):
     """A simulation failed; ``result`` keeps the time series computed up to ``time``.
@@ -86,6 +89,14 @@ class PlantOptions:
         Spectral radius at infinity of generalized-alpha (numerical damping of the kHz modes).
     newton_contractivity : float
         ``newton.modifiedNewtonContractivity`` (DESIGN_NOTES: 0.02 is ~20 % faster).
+    newton_relative_tolerance : float
+        ``newton.relativeTolerance``: Newton stops when the residual has dropped by this factor from
+        its value at the start of the step (or is below ``newton_absolute_tolerance``).
+    newton_absolute_tolerance : float
+        ``newton.absoluteTolerance`` (residual norm, N and m mixed as Exudyn does).
+    modified_newton : bool
+        ``newton.useModifiedNewton``: keep the factorized Jacobian over iterations and steps while
+        the iteration contracts (full Newton otherwise).
     loop_tolerance : float
         Largest admissible loop-closure residual at C in m before the run is stopped as
         "constraint violated".
@@ -103,6 +114,9 @@ class PlantOptions:
     integrator: str = "generalized-alpha"
     spectral_radius: float = 0.8
     newton_contractivity: float = 0.02
+    newton_relative_tolerance: float = 1e-8
+    newton_absolute_tolerance: float = 1e-10
+    modified_newton: bool = True
     loop_tolerance: float = 1e-5
     structural_damping: bool = True
     friction: bool = True
@@ -118,6 +132,10 @@ class PlantOptions:
             raise ParameterError("spectral_radius", self.spectral_radius, "in [0, 1]")
         if not self.loop_tolerance > 0:
             raise ParameterError("loop_tolerance", self.loop_tolerance, "> 0 m")
+        for name in ("newton_relative_tolerance", "newton_absolute_tolerance"):
+            val = getattr(self, name)
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise ParameterError(name, val, "a finite number > 0")
 
 
 def _rot(phi: float) -> np.ndarray:
@@ -235,8 +253,8 @@ class LambdaPlant:
         # pins
         mA_slider = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=self.slider_nodes[0]))
         mB_slider = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=self.slider_nodes[1]))
-        mA = self.long.position_marker(mbs, "A")
-        mB = self.short.position_marker(mbs, "B")
+        mA = _frame_or_point_marker(mbs, self.long, "A")
+        mB = _frame_or_point_marker(mbs, self.short, "B")
         mC_long = self.long.position_marker(mbs, "C")
         mC_short = self.short.position_marker(mbs, "C")
         self.joints = [
@@ -245,11 +263,15 @@ class LambdaPlant:
             mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mC_long, mC_short])),
         ]
 
-        # contact load at E: a force (global) and a torque
-        mE_pos = self.long.position_marker(mbs, "E")
-        mE_rig = self.long.rigid_marker(mbs, "E")
-        self.contact_force_load = mbs.AddLoad(eii.LoadForceVector(markerNumber=mE_pos, loadVector=[0, 0, 0]))
-        self.contact_torque_load = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=mE_rig, loadVector=[0, 0, 0]))
+        # contact load at E: a force (global) and a torque; only with a wall (without one they are
+        # always zero, and their two markers on E cost ~15 % of every residual evaluation)
+        self.contact_force_load: int | None = None
+        self.contact_torque_load: int | None = None
+        if self.wall is not None:
+            mE_pos = self.long.position_marker(mbs, "E")
+            mE_rig = self.long.rigid_marker(mbs, "E")
+            self.contact_force_load = mbs.AddLoad(eii.LoadForceVector(markerNumber=mE_pos, loadVector=[0, 0, 0]))
+            self.contact_torque_load = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=mE_rig, loadVector=[0, 0, 0]))
 
         mbs.Assemble()
         self._index_state()
@@ -274,6 +296,7 @@ class LambdaPlant:
         self._C_short_ref, self._C_short_rows = _point_rows(sb, "C")
         self._E_rz_row = lb.Psi[3 * lb.node_sets["E"] + 2, :]
         self._gauges = np.asarray(lb.gauge_strain_matrix)
+        self._lin_c, self._lin_W = self._linear_state()
 
     # ------------------------------------------------------------------ info
     @property
@@ -296,30 +319,90 @@ class LambdaPlant:
         Returns a dictionary with ``s``, ``s_dot`` (2,), ``E``, ``E_dot`` (2,) in m and m/s, ``tip_angle``,
         ``tip_rate`` (rad, rad/s), ``q_long``, ``q_short`` (elastic coordinates), ``strain`` (gauges),
         ``loop_residual`` (m, distance of the two C points).
+
+        Notes
+        -----
+        Evaluated with one precomputed linear map (:meth:`_linear_state`) and scalar trigonometry;
+        :func:`_truth_reference` is the straightforward numpy version it is tested against.
         """
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        y = self._lin_c + self._lin_W.dot(q)
+        yd = self._lin_W.dot(v)
+        s1, s2, xl, yl, phl, rEx, rEy, rCx, rCy, rz, xs, ys, phs, rCsx, rCsy = y[:_N_LIN].tolist()
+        s1d, s2d, vxl, vyl, wl, vEx, vEy, _, _, rzd = yd[:_I_XS].tolist()
+        ca, sa = math.cos(phl), math.sin(phl)
+        gx, gy = ca * rEx - sa * rEy, sa * rEx + ca * rEy  # R rE
+        cb, sb = math.cos(phs), math.sin(phs)
+        dx = (xl + ca * rCx - sa * rCy) - (xs + cb * rCsx - sb * rCsy)
+        dy = (yl + sa * rCx + ca * rCy) - (ys + sb * rCsx + cb * rCsy)
         x = self._ref + q
-        s = np.array([x[i] for i in self.i_slider_x])
-        s_dot = np.array([v[i] for i in self.i_slider_x])
         lv, sv = self._long_view, self._short_view
-        pl, phl = x[lv.frame][[0, 1]], x[lv.frame][5]
-        vl, wl = v[lv.frame][[0, 1]], v[lv.frame][5]
-        ql, qld = x[lv.modal], v[lv.modal]
-        R = _rot(phl)
-        rE = self._E_ref + self._E_rows @ ql
-        E = pl + R @ rE
-        vE_local = self._E_rows @ qld
-        E_dot = vl + wl * np.array([-(R @ rE)[1], (R @ rE)[0]]) + R @ vE_local
-        tip_angle = phl + float(self._E_rz_row @ ql)
-        tip_rate = wl + float(self._E_rz_row @ qld)
-        C_long = pl + R @ (self._C_long_ref + self._C_long_rows @ ql)
-        ps, phs = x[sv.frame][[0, 1]], x[sv.frame][5]
-        qs = x[sv.modal]
-        C_short = ps + _rot(phs) @ (self._C_short_ref + self._C_short_rows @ qs)
         return {
-            "s": s, "s_dot": s_dot, "E": E, "E_dot": E_dot, "tip_angle": tip_angle, "tip_rate": tip_rate,
-            "q_long": ql.copy(), "q_short": qs.copy(), "strain": self._gauges @ ql,
-            "loop_residual": float(np.linalg.norm(C_long - C_short)), "alpha1": phl, "alpha2": phs,
-            "q_long_dot": qld.copy(),
+            "s": np.array([s1, s2]), "s_dot": np.array([s1d, s2d]), "E": np.array([xl + gx, yl + gy]),
+            "E_dot": np.array([vxl - wl * gy + ca * vEx - sa * vEy, vyl + wl * gx + sa * vEx + ca * vEy]),
+            "tip_angle": phl + rz, "tip_rate": wl + rzd, "q_long": x[lv.modal], "q_short": x[sv.modal],
+            "strain": y[_N_LIN:], "loop_residual": math.sqrt(dx * dx + dy * dy), "alpha1": phl, "alpha2": phs,
+            "q_long_dot": v[lv.modal].copy(),
+        }
+
+    def _linear_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The linear part of every per-step output: ``y = c + W q`` and ``y_dot = W v``.
+
+        Rows (see the ``_I_*`` constants): s1, s2; long frame x, y, angle; E and C in the long
+        link's frame (reference + modal displacement); tip rotation of E; short frame x, y, angle;
+        C in the short link's frame; then the gauge strains. One matrix-vector product gives all
+        of them, the rest is scalar trigonometry.
+        """
+        n = self.n_ode2
+        lv, sv = self._long_view, self._short_view
+        n_g = self._gauges.shape[0]
+        W = np.zeros((_N_LIN + n_g, n))
+        W[_I_S1, self.i_slider_x[0]] = 1.0
+        W[_I_S1 + 1, self.i_slider_x[1]] = 1.0
+        for row, view in ((_I_XL, lv), (_I_XS, sv)):
+            W[row, view.frame.start + 0] = 1.0
+            W[row + 1, view.frame.start + 1] = 1.0
+            W[row + 2, view.frame.start + 5] = 1.0
+        W[_I_RE:_I_RE + 2, lv.modal] = self._E_rows
+        W[_I_RCL:_I_RCL + 2, lv.modal] = self._C_long_rows
+        W[_I_RZ, lv.modal] = self._E_rz_row
+        W[_I_RCS:_I_RCS + 2, sv.modal] = self._C_short_rows
+        W[_N_LIN:, lv.modal] = self._gauges
+        c = W @ self._ref
+        c[_I_RE:_I_RE + 2] += self._E_ref
+        c[_I_RCL:_I_RCL + 2] += self._C_long_ref
+        c[_I_RCS:_I_RCS + 2] += self._C_short_ref
+        return c, W
+
+    def _truth_arrays(self, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`truth_from_coordinates` for many states at once (rows of ``Q``, ``V``), vectorized.
+
+        Returns the recorded ground-truth series: ``s``, ``s_dot``, ``E``, ``E_dot``, ``tip_angle``,
+        ``tip_rate``, ``q_long``, ``q_short``, ``strain``, ``loop_residual``, ``alpha``.
+        """
+        Q = np.asarray(Q, dtype=float).reshape(-1, self.n_ode2)
+        V = np.asarray(V, dtype=float).reshape(-1, self.n_ode2)
+        Y = self._lin_c + Q @ self._lin_W.T
+        Yd = V @ self._lin_W.T
+        phl, phs = Y[:, _I_XL + 2], Y[:, _I_XS + 2]
+        ca, sa, cb, sb = np.cos(phl), np.sin(phl), np.cos(phs), np.sin(phs)
+        rEx, rEy = Y[:, _I_RE], Y[:, _I_RE + 1]
+        gx, gy = ca * rEx - sa * rEy, sa * rEx + ca * rEy
+        wl, vEx, vEy = Yd[:, _I_XL + 2], Yd[:, _I_RE], Yd[:, _I_RE + 1]
+        rCx, rCy, rCsx, rCsy = Y[:, _I_RCL], Y[:, _I_RCL + 1], Y[:, _I_RCS], Y[:, _I_RCS + 1]
+        dx = (Y[:, _I_XL] + ca * rCx - sa * rCy) - (Y[:, _I_XS] + cb * rCsx - sb * rCsy)
+        dy = (Y[:, _I_XL + 1] + sa * rCx + ca * rCy) - (Y[:, _I_XS + 1] + sb * rCsx + cb * rCsy)
+        X = self._ref + Q
+        return {
+            "s": Y[:, _I_S1:_I_S1 + 2].copy(), "s_dot": Yd[:, _I_S1:_I_S1 + 2].copy(),
+            "E": np.column_stack([Y[:, _I_XL] + gx, Y[:, _I_XL + 1] + gy]),
+            "E_dot": np.column_stack([Yd[:, _I_XL] - wl * gy + ca * vEx - sa * vEy,
+                                      Yd[:, _I_XL + 1] + wl * gx + sa * vEx + ca * vEy]),
+            "tip_angle": phl + Y[:, _I_RZ], "tip_rate": wl + Yd[:, _I_RZ],
+            "q_long": X[:, self._long_view.modal], "q_short": X[:, self._short_view.modal],
+            "strain": Y[:, _N_LIN:].copy(), "loop_residual": np.sqrt(dx * dx + dy * dy),
+            "alpha": np.column_stack([phl, phs]),
         }
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
@@ -367,8 +450,10 @@ class LambdaPlant:
         sims.timeIntegration.verboseMode = 0
         sims.show.computationTime = False
         sims.show.statistics = False
-        sims.timeIntegration.newton.useModifiedNewton = True
+        sims.timeIntegration.newton.useModifiedNewton = bool(opt.modified_newton)
         sims.timeIntegration.newton.modifiedNewtonContractivity = opt.newton_contractivity
+        sims.timeIntegration.newton.relativeTolerance = opt.newton_relative_tolerance
+        sims.timeIntegration.newton.absoluteTolerance = opt.newton_absolute_tolerance
         sims.linearSolver.solverType = exu.LinearSolverType.EXUdense
         if opt.integrator == "generalized-alpha":
             sims.timeIntegration.generalizedAlpha.spectralRadius = opt.spectral_radius
@@ -381,7 +466,8 @@ class LambdaPlant:
         return sims
 
     def simulate(self, controller: Controller | None, t_end: float, record_period: float | None = None,
-                 raise_on_failure: bool = True) -> SimulationResult:
+                 raise_on_failure: bool = True, initial_coordinates: np.ndarray | None = None,
+                 initial_velocities: np.ndarray | None = None) -> SimulationResult:
         """Run the plant with ``controller`` in the loop from the initial state to ``t_end``.
 
         Parameters
@@ -396,10 +482,24 @@ class LambdaPlant:
         raise_on_failure : bool
             Raise :class:`SimulationError` (carrying the partial result) on failure; else return
             the partial result with ``status`` set.
+        initial_coordinates, initial_velocities : ndarray, shape (n_ode2,), optional
+            Start state as ODE2 displacements from the reference and velocities (the layout of the
+            recorded ``coordinates``); default zero (the undeformed rigid pose at rest). A start state
+            must satisfy the joints (e.g. a fixed-interface mode of a link deflected; see
+            :meth:`modal_deflection`).
 
         Returns
         -------
         SimulationResult
+
+        Notes
+        -----
+        The pre-step hook does per step only what the step needs: the two state reads, one
+        matrix-vector product for the carriage positions and the loop closure (plus the
+        end-effector kinematics when there is a wall), the controller at its samples and raw
+        copies of the state at the record instants; the ground truth of the recorded samples
+        (end-effector, tip, strains, ...) is computed afterwards from the recorded coordinates in
+        one vectorized pass (equal to :meth:`truth_from_coordinates`, tested).
         """
         if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
             raise ParameterError("t_end", t_end, "a finite number > 0 s")
@@ -413,156 +513,202 @@ class LambdaPlant:
         rec = Ts if record_period is None else float(record_period)
         if not rec > 0:
             raise ParameterError("record_period", rec, "> 0 s")
+        q_init = self._state_vector("initial_coordinates", initial_coordinates)
+        v_init = self._state_vector("initial_velocities", initial_velocities)
         mbs = self.mbs
         # reset to the initial state
-        mbs.systemData.SetODE2Coordinates(np.zeros(self.n_ode2), configuration=exu.ConfigurationType.Initial)
-        mbs.systemData.SetODE2Coordinates_t(np.zeros(self.n_ode2), configuration=exu.ConfigurationType.Initial)
+        mbs.systemData.SetODE2Coordinates(q_init, configuration=exu.ConfigurationType.Initial)
+        mbs.systemData.SetODE2Coordinates_t(v_init, configuration=exu.ConfigurationType.Initial)
         for ld in self.drive_loads:
             mbs.SetLoadParameter(ld, "load", 0.0)
-        mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
-        mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
+        if self.contact_force_load is not None:
+            mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
+            mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
 
         n_rec = int(math.floor(t_end / rec + 1e-9)) + 1
         n_g = self._gauges.shape[0]
-        ml, ms = self.long_body.K_reduced.shape[0], self.short_body.K_reduced.shape[0]
-        buf = {
-            "t": np.full(n_rec, np.nan),
-            # sensors (what the controller sees)
-            "sensor_s": np.full((n_rec, 2), np.nan), "sensor_s_dot": np.full((n_rec, 2), np.nan),
-            "sensor_strain": np.full((n_rec, n_g), np.nan), "sensor_force": np.full(n_rec, np.nan),
-            # inputs
-            "u_command": np.full((n_rec, 2), np.nan), "u_applied": np.full((n_rec, 2), np.nan),
-            # ground truth
-            "s": np.full((n_rec, 2), np.nan), "s_dot": np.full((n_rec, 2), np.nan),
-            "E": np.full((n_rec, 2), np.nan), "E_dot": np.full((n_rec, 2), np.nan),
-            "tip": np.full((n_rec, 2), np.nan), "tip_angle": np.full(n_rec, np.nan),
-            "contact_force": np.full((n_rec, 2), np.nan), "normal_force": np.full(n_rec, np.nan),
-            "tool_compression": np.full(n_rec, np.nan), "in_contact": np.zeros(n_rec, dtype=bool),
-            "stop_engaged": np.zeros(n_rec, dtype=bool),
-            "q_long": np.full((n_rec, ml), np.nan), "q_short": np.full((n_rec, ms), np.nan),
-            "strain": np.full((n_rec, n_g), np.nan), "loop_residual": np.full(n_rec, np.nan),
-            "alpha": np.full((n_rec, 2), np.nan),
-            # all ODE2 coordinates (displacements from the reference) and velocities, for replay
-            "coordinates": np.full((n_rec, self.n_ode2), np.nan), "velocities": np.full((n_rec, self.n_ode2), np.nan),
-        }
+        n = self.n_ode2
+        tool, wall = robot.tool, self.wall
+        # raw buffers written by the hook; the ground truth is derived after the run
+        b_t = np.full(n_rec, np.nan)
+        b_s, b_sd = np.full((n_rec, 2), np.nan), np.full((n_rec, 2), np.nan)
+        b_strain, b_force = np.full((n_rec, n_g), np.nan), np.full(n_rec, np.nan)
+        b_ucmd, b_u = np.full((n_rec, 2), np.nan), np.full((n_rec, 2), np.nan)
+        b_q, b_v = np.full((n_rec, n), np.nan), np.full((n_rec, n), np.nan)
+        if wall is not None:
+            b_tip, b_cf = np.full((n_rec, 2), np.nan), np.full((n_rec, 2), np.nan)
+            b_fn, b_comp = np.full(n_rec, np.nan), np.full(n_rec, np.nan)
+            b_inc, b_stop = np.zeros(n_rec, dtype=bool), np.zeros(n_rec, dtype=bool)
+
         sensors = robot.sensors
         rng = np.random.default_rng(sensors.seed)
-        limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
-        state = {"next_sample": 0.0, "next_record": 0.0, "k": 0, "u_cmd": np.zeros(2), "u": np.zeros(2),
-                 "error": None, "saturated_samples": 0, "samples": 0, "controller_s": 0.0, "last_t": 0.0}
-        tool, wall = robot.tool, self.wall
-        rail_min = np.array([robot.slider1.x_min, robot.slider2.x_min])
-        rail_max = np.array([robot.slider1.x_max, robot.slider2.x_max])
+        enc_noise, encv_noise = sensors.encoder_noise, sensors.encoder_velocity_noise
+        enc_res, strain_noise, force_noise = sensors.encoder_resolution, sensors.strain_noise, sensors.force_noise
+        lim1, lim2 = float(robot.slider1.force_limit), float(robot.slider2.force_limit)
+        r1min, r1max = robot.slider1.x_min, robot.slider1.x_max
+        r2min, r2max = robot.slider2.x_min, robot.slider2.x_max
         tol = opt.loop_tolerance
-        eps = 1e-9 * h
-        drive_loads = self.drive_loads
+        # sample and record instants k*Ts: Exudyn's time drifts by round-off over many steps, so
+        # an instant counts as reached within a small fraction of a step
+        eps = 1e-3 * h
+        drive1, drive2 = self.drive_loads
         f_load, m_load = self.contact_force_load, self.contact_torque_load
         sd = mbs.systemData
+        get_q, get_v = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t
+        set_load = mbs.SetLoadParameter
+        lin_c, lin_dot = self._lin_c, self._lin_W.dot
+        cos, sin, sqrt, isfinite, perf_counter = math.cos, math.sin, math.sqrt, math.isfinite, time.perf_counter
+        i_xs, i_ng = _I_XS, _N_LIN
+        l0 = tool.free_length
 
-        def read_sensors(t: float, tr: dict[str, Any], contact) -> SensorReading:
-            s = tr["s"].copy()
-            s_dot = tr["s_dot"].copy()
-            strain = tr["strain"].copy()
-            force = contact.sensor_force
-            if sensors.encoder_noise > 0:
-                s = s + rng.normal(0.0, sensors.encoder_noise, 2)
-            if sensors.encoder_velocity_noise > 0:
-                s_dot = s_dot + rng.normal(0.0, sensors.encoder_velocity_noise, 2)
-            if sensors.encoder_resolution > 0:
-                s = np.round(s / sensors.encoder_resolution) * sensors.encoder_resolution
-            if sensors.strain_noise > 0:
-                strain = strain + rng.normal(0.0, sensors.strain_noise, strain.size)
-            if sensors.force_noise > 0:
-                force = force + float(rng.normal(0.0, sensors.force_noise))
+        # hook state (closure variables, no dict on the hot path)
+        k = 0  # records written
+        n_samples = 0
+        next_sample = 0.0
+        next_record = 0.0
+        saturated = 0
+        controller_s = 0.0
+        last_t = 0.0
+        error: tuple[str, float, str] | None = None
+        u_cmd = (0.0, 0.0)
+        u_app = (0.0, 0.0)
+        applied = [0.0, 0.0]  # drive loads as set in Exudyn
+        was_in_contact = True
+
+        def read_sensors(t: float, y: list, yd: list, force: float) -> SensorReading:
+            s = np.array(y[0:2])
+            s_dot = np.array(yd[0:2])
+            strain = np.array(y[i_ng:])
+            if enc_noise > 0:
+                s = s + rng.normal(0.0, enc_noise, 2)
+            if encv_noise > 0:
+                s_dot = s_dot + rng.normal(0.0, encv_noise, 2)
+            if enc_res > 0:
+                s = np.round(s / enc_res) * enc_res
+            if strain_noise > 0:
+                strain = strain + rng.normal(0.0, strain_noise, strain.size)
+            if force_noise > 0:
+                force = force + float(rng.normal(0.0, force_noise))
             return SensorReading(t=t, s=s, s_dot=s_dot, strain=strain, force=float(force))
 
-        def record(t, q, v, tr, contact, reading) -> None:
-            if reading is None:
-                reading = read_sensors(t, tr, contact)
-            k = state["k"]
-            buf["t"][k] = t
-            buf["sensor_s"][k] = reading.s
-            buf["sensor_s_dot"][k] = reading.s_dot
-            buf["sensor_strain"][k] = reading.strain
-            buf["sensor_force"][k] = reading.force
-            buf["u_command"][k] = state["u_cmd"]
-            buf["u_applied"][k] = state["u"]
-            for key in ("s", "s_dot", "E", "E_dot", "tip_angle", "q_long", "q_short", "strain", "loop_residual"):
-                buf[key][k] = tr[key]
-            buf["alpha"][k] = (tr["alpha1"], tr["alpha2"])
-            buf["coordinates"][k] = q
-            buf["velocities"][k] = v
-            buf["tip"][k] = contact.tip
-            buf["contact_force"][k] = contact.force
-            buf["normal_force"][k] = contact.normal_force
-            buf["tool_compression"][k] = contact.compression
-            buf["in_contact"][k] = contact.in_contact
-            buf["stop_engaged"][k] = contact.stop_engaged
-            state["k"] = k + 1
+        def evaluate_contact(y: list, yd: list):
+            """Tool and wall at the state ``y``, ``yd`` (the linear map's rows)."""
+            xl, yl, phl, rEx, rEy = y[_I_XL:_I_RE + 2]
+            vxl, vyl, wl, vEx, vEy = yd[_I_XL:_I_RE + 2]
+            ca, sa = cos(phl), sin(phl)
+            gx, gy = ca * rEx - sa * rEy, sa * rEx + ca * rEy
+            E = np.array([xl + gx, yl + gy])
+            E_dot = np.array([vxl - wl * gy + ca * vEx - sa * vEy, vyl + wl * gx + sa * vEx + ca * vEy])
+            phi = phl + y[_I_RZ]
+            d = np.array([cos(phi), sin(phi)])
+            d_dot = (wl + yd[_I_RZ]) * np.array([-d[1], d[0]])
+            return contact_force(tool, wall, E, E_dot, d, d_dot)
 
-        def evaluate_contact(tr):
-            phi = tr["tip_angle"]
-            d = np.array([math.cos(phi), math.sin(phi)])
-            d_dot = tr["tip_rate"] * np.array([-d[1], d[0]])
-            return contact_force(tool, wall, tr["E"], tr["E_dot"], d, d_dot)
+        def store(t: float, q: np.ndarray, v: np.ndarray, reading: SensorReading, contact) -> None:
+            b_t[k] = t
+            b_s[k] = reading.s
+            b_sd[k] = reading.s_dot
+            b_strain[k] = reading.strain
+            b_force[k] = reading.force
+            b_ucmd[k] = u_cmd
+            b_u[k] = u_app
+            b_q[k] = q
+            b_v[k] = v
+            if contact is not None:
+                b_tip[k] = contact.tip
+                b_cf[k] = contact.force
+                b_fn[k] = contact.normal_force
+                b_comp[k] = contact.compression
+                b_inc[k] = contact.in_contact
+                b_stop[k] = contact.stop_engaged
 
         def prestep(mbs_, t_exu):
+            nonlocal k, n_samples, next_sample, next_record, saturated, controller_s, last_t, error
+            nonlocal u_cmd, u_app, was_in_contact
             # Exudyn passes the time at the END of the step about to be computed; the state read
             # here is the one at its start
             t = t_exu - h
             try:
-                q = np.asarray(sd.GetODE2Coordinates())
-                v = np.asarray(sd.GetODE2Coordinates_t())
-                state["last_t"] = t
-                if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                    state["error"] = ("not finite", t, "coordinates contain NaN or inf")
+                q = get_q()
+                v = get_v()
+                last_t = t
+                if not isfinite(q.dot(q) + v.dot(v)) and not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+                    error = ("not finite", t, "coordinates contain NaN or inf")
                     return False
-                tr = self.truth_from_coordinates(q, v)
-                s_now = tr["s"]
-                if np.any(s_now < rail_min) or np.any(s_now > rail_max):
-                    i = int(np.argmax((s_now < rail_min) | (s_now > rail_max)))
-                    state["error"] = ("limit hit", t, f"carriage {i + 1} at s{i + 1} = {s_now[i]:.4g} m left the rail "
-                                      f"[{rail_min[i]:g}, {rail_max[i]:g}] m")
+                y = (lin_c + lin_dot(q)).tolist()
+                s1, s2 = y[0], y[1]
+                if s1 < r1min or s1 > r1max or s2 < r2min or s2 > r2max:
+                    if s1 < r1min or s1 > r1max:
+                        i, s_i, lo, hi = 0, s1, r1min, r1max
+                    else:
+                        i, s_i, lo, hi = 1, s2, r2min, r2max
+                    error = ("limit hit", t, f"carriage {i + 1} at s{i + 1} = {s_i:.4g} m left the rail "
+                             f"[{lo:g}, {hi:g}] m")
                     return False
-                if tr["loop_residual"] > tol:
-                    state["error"] = ("constraint violated", t,
-                                      f"loop closure at C off by {tr['loop_residual']:.3g} m (> {tol:g} m)")
+                xl, yl, phl = y[_I_XL], y[_I_XL + 1], y[_I_XL + 2]
+                rCx, rCy = y[_I_RCL], y[_I_RCL + 1]
+                xs, ys, phs, rCsx, rCsy = y[i_xs:i_ng]
+                ca, sa, cb, sb = cos(phl), sin(phl), cos(phs), sin(phs)
+                dx = (xl + ca * rCx - sa * rCy) - (xs + cb * rCsx - sb * rCsy)
+                dy = (yl + sa * rCx + ca * rCy) - (ys + sb * rCsx + cb * rCsy)
+                loop = sqrt(dx * dx + dy * dy)
+                if loop > tol:
+                    error = ("constraint violated", t, f"loop closure at C off by {loop:.3g} m (> {tol:g} m)")
                     return False
-                contact = evaluate_contact(tr)
-                if contact.in_contact:
-                    mbs_.SetLoadParameter(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
-                    mbs_.SetLoadParameter(m_load, "loadVector", [0.0, 0.0, contact.moment])
-                elif state.get("was_in_contact", True):
-                    mbs_.SetLoadParameter(f_load, "loadVector", [0.0, 0.0, 0.0])
-                    mbs_.SetLoadParameter(m_load, "loadVector", [0.0, 0.0, 0.0])
-                state["was_in_contact"] = contact.in_contact
+                yd = None
+                contact = None
+                force = 0.0
+                if wall is not None:
+                    yd = lin_dot(v).tolist()
+                    contact = evaluate_contact(y, yd)
+                    force = contact.sensor_force
+                    if contact.in_contact:
+                        set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
+                        set_load(m_load, "loadVector", [0.0, 0.0, contact.moment])
+                    elif was_in_contact:
+                        set_load(f_load, "loadVector", [0.0, 0.0, 0.0])
+                        set_load(m_load, "loadVector", [0.0, 0.0, 0.0])
+                    was_in_contact = contact.in_contact
                 reading = None
-                if t >= state["next_sample"] - eps:
-                    reading = read_sensors(t, tr, contact)
+                if t >= next_sample - eps:
+                    if yd is None:
+                        yd = lin_dot(v).tolist()
+                    reading = read_sensors(t, y, yd, force)
                     if controller is not None:
-                        t0 = time.perf_counter()
-                        u_cmd = np.asarray(controller(reading), dtype=float).reshape(2)
-                        state["controller_s"] += time.perf_counter() - t0
-                        if not np.all(np.isfinite(u_cmd)):
-                            state["error"] = ("controller error", t, f"controller returned {u_cmd}")
+                        t0 = perf_counter()
+                        u_arr = np.asarray(controller(reading), dtype=float).reshape(2)
+                        controller_s += perf_counter() - t0
+                        c1, c2 = u_arr.tolist()
+                        if not (isfinite(c1) and isfinite(c2)):
+                            error = ("controller error", t, f"controller returned {u_arr}")
                             return False
                     else:
-                        u_cmd = np.zeros(2)
-                    u = np.clip(u_cmd, -limits, limits)
-                    state["samples"] += 1
-                    if np.any(u != u_cmd):
-                        state["saturated_samples"] += 1
-                    state["u_cmd"], state["u"] = u_cmd, u
-                    mbs_.SetLoadParameter(drive_loads[0], "load", float(u[0]))
-                    mbs_.SetLoadParameter(drive_loads[1], "load", float(u[1]))
-                    state["next_sample"] += Ts
-                if t >= state["next_record"] - eps and state["k"] < n_rec:
-                    record(t, q, v, tr, contact, reading)
-                    state["next_record"] += rec
+                        c1 = c2 = 0.0
+                    a1 = min(max(c1, -lim1), lim1)
+                    a2 = min(max(c2, -lim2), lim2)
+                    n_samples += 1
+                    if a1 != c1 or a2 != c2:
+                        saturated += 1
+                    u_cmd, u_app = (c1, c2), (a1, a2)
+                    if a1 != applied[0]:
+                        set_load(drive1, "load", a1)
+                        applied[0] = a1
+                    if a2 != applied[1]:
+                        set_load(drive2, "load", a2)
+                        applied[1] = a2
+                    next_sample = n_samples * Ts
+                if t >= next_record - eps and k < n_rec:
+                    if reading is None:
+                        if yd is None:
+                            yd = lin_dot(v).tolist()
+                        reading = read_sensors(t, y, yd, force)
+                    store(t, q, v, reading, contact)
+                    k += 1
+                    next_record = k * rec
                 return True
             except Exception as err:  # keep what was computed; report where it failed
-                state["error"] = ("controller error" if "controller" in repr(err) else "hook error", t,
-                                  f"{type(err).__name__}: {err}")
+                error = ("controller error" if "controller" in repr(err) else "hook error", t,
+                         f"{type(err).__name__}: {err}")
                 return False
 
         mbs.SetPreStepUserFunction(prestep)
@@ -574,44 +720,121 @@ class LambdaPlant:
             solver_type = (exu.DynamicSolverType.GeneralizedAlpha if opt.integrator == "generalized-alpha"
                            else exu.DynamicSolverType.TrapezoidalIndex2)
             success = bool(exu.SolveDynamic(mbs, sims, solverType=solver_type, showHints=False,
-                                            showCausingItems=False))
+                                            showCausingItems=False, storeSolver=True))
         except Exception as err:  # Exudyn raises on a singular Jacobian / Newton failure
             success = False
             solver_message = f"{type(err).__name__}: {err}"
         wall_s = time.perf_counter() - wall_t0
         mbs.SetPreStepUserFunction(0)
+        newton = self._solver_statistics()
         # record the final state if the run completed
-        if state["error"] is None and success and state["k"] < n_rec:
-            q_fin = np.asarray(mbs.systemData.GetODE2Coordinates())
-            v_fin = np.asarray(mbs.systemData.GetODE2Coordinates_t())
-            t_fin = float(mbs.systemData.GetTime())
-            if t_fin >= state["next_record"] - eps:
-                tr = self.truth_from_coordinates(q_fin, v_fin)
-                record(t_fin, q_fin, v_fin, tr, evaluate_contact(tr), None)
-        k = state["k"]
-        data = {key: val[:k] for key, val in buf.items()}
+        if error is None and success and k < n_rec:
+            q_fin = np.asarray(sd.GetODE2Coordinates())
+            v_fin = np.asarray(sd.GetODE2Coordinates_t())
+            t_fin = float(sd.GetTime())
+            if t_fin >= next_record - eps:
+                y = (lin_c + lin_dot(q_fin)).tolist()
+                yd = lin_dot(v_fin).tolist()
+                contact = evaluate_contact(y, yd) if wall is not None else None
+                store(t_fin, q_fin, v_fin, read_sensors(t_fin, y, yd, contact.sensor_force if contact else 0.0),
+                      contact)
+                k += 1
+        tr = self._truth_arrays(b_q[:k], b_v[:k])
+        if wall is None:  # no contact: the tool tip is at its free length along the tip direction
+            phi = tr["tip_angle"]
+            tip = tr["E"] + l0 * np.column_stack([np.cos(phi), np.sin(phi)])
+            cf, fn, comp = np.zeros((k, 2)), np.zeros(k), np.zeros(k)
+            inc, stop = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
+        else:
+            tip, cf, fn, comp, inc, stop = b_tip[:k], b_cf[:k], b_fn[:k], b_comp[:k], b_inc[:k], b_stop[:k]
+        data = {
+            "t": b_t[:k],
+            # sensors (what the controller sees)
+            "sensor_s": b_s[:k], "sensor_s_dot": b_sd[:k], "sensor_strain": b_strain[:k], "sensor_force": b_force[:k],
+            # inputs
+            "u_command": b_ucmd[:k], "u_applied": b_u[:k],
+            # ground truth
+            "s": tr["s"], "s_dot": tr["s_dot"], "E": tr["E"], "E_dot": tr["E_dot"], "tip": tip,
+            "tip_angle": tr["tip_angle"], "contact_force": cf, "normal_force": fn, "tool_compression": comp,
+            "in_contact": inc, "stop_engaged": stop, "q_long": tr["q_long"], "q_short": tr["q_short"],
+            "strain": tr["strain"], "loop_residual": tr["loop_residual"], "alpha": tr["alpha"],
+            # all ODE2 coordinates (displacements from the reference) and velocities, for replay
+            "coordinates": b_q[:k], "velocities": b_v[:k],
+        }
         status = "ok"
-        error: SimulationError | None = None
-        if state["error"] is not None:
-            reason, t_fail, detail = state["error"]
+        failure: SimulationError | None = None
+        if error is not None:
+            reason, t_fail, detail = error
             status = reason
-            error = SimulationError(reason, t_fail, detail)
+            failure = SimulationError(reason, t_fail, detail)
         elif not success:
             status = "diverged"
-            error = SimulationError("diverged", state["last_t"],
-                                    solver_message or "Newton iteration did not converge")
+            failure = SimulationError("diverged", last_t, solver_message or "Newton iteration did not converge")
         meta = {
-            "status": status, "error": str(error) if error else "", "wall_s": wall_s, "sim_s": float(t_end),
-            "step_size": h, "sample_time": Ts, "controller_s": state["controller_s"],
-            "saturated_samples": state["saturated_samples"], "samples": state["samples"],
-            "dof": 2 + self.elastic_dof, "exudyn": exu.__version__,
+            "status": status, "error": str(failure) if failure else "", "wall_s": wall_s, "sim_s": float(t_end),
+            "step_size": h, "sample_time": Ts, "controller_s": controller_s,
+            "saturated_samples": saturated, "samples": n_samples,
+            "dof": 2 + self.elastic_dof, "exudyn": exu.__version__, **newton,
         }
         result = SimulationResult(data=data, meta=meta)
-        if error is not None:
-            error.result = result
+        if failure is not None:
+            failure.result = result
             if raise_on_failure:
-                raise error
+                raise failure
         return result
+
+    def _solver_statistics(self) -> dict[str, Any]:
+        """Newton statistics of the last solve: ``steps``, ``newton_iterations`` and ``jacobians`` (totals)."""
+        try:
+            it = self.mbs.sys["dynamicSolver"].it
+            # Exudyn counts the initial step in currentStepIndex
+            return {"steps": max(0, int(it.currentStepIndex) - 1), "newton_iterations": int(it.newtonStepsCount),
+                    "jacobians": int(it.newtonJacobiCount)}
+        except Exception:  # statistics are informative only
+            return {}
+
+    def _state_vector(self, name: str, value: np.ndarray | None) -> np.ndarray:
+        """A start state vector (n_ode2,), zero if ``value`` is None; validated."""
+        if value is None:
+            return np.zeros(self.n_ode2)
+        x = np.array(value, dtype=float).reshape(-1)
+        if x.size != self.n_ode2 or not np.all(np.isfinite(x)):
+            raise ParameterError(name, np.shape(value), f"{self.n_ode2} finite ODE2 values")
+        return x
+
+    def modal_deflection(self, amplitude: float, mode: int | str = "fixed 1", link: str = "long") -> np.ndarray:
+        """ODE2 start coordinates with one elastic coordinate of a link deflected, all else at rest.
+
+        Parameters
+        ----------
+        amplitude : float
+            Value of the modal coordinate (the basis' unit).
+        mode : int or str
+            Column of the link's basis, by index or label (``body.mode_labels``, e.g. ``"fixed 1"``).
+            A fixed-interface mode keeps the joints where they are, so the start state is consistent.
+        link : str
+            ``"long"`` or ``"short"``.
+
+        Returns
+        -------
+        ndarray, shape (n_ode2,)
+            For ``simulate(..., initial_coordinates=...)``.
+        """
+        if link not in ("long", "short"):
+            raise ParameterError("link", link, "'long' or 'short'")
+        body, view = (self.long_body, self._long_view) if link == "long" else (self.short_body, self._short_view)
+        labels = list(body.mode_labels)
+        if isinstance(mode, str):
+            if mode not in labels:
+                raise ParameterError("mode", mode, f"one of {labels}")
+            j = labels.index(mode)
+        else:
+            j = int(mode)
+            if not 0 <= j < len(labels):
+                raise ParameterError("mode", mode, f"an index in [0, {len(labels) - 1}]")
+        q0 = np.zeros(self.n_ode2)
+        q0[view.modal.start + j] = float(amplitude)
+        return q0
 
     # ------------------------------------------------------------------ linear analysis
     def _linearized(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -688,6 +911,55 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
+
+
+def _truth_reference(self: LambdaPlant, q: np.ndarray, v: np.ndarray) -> dict[str, Any]:
+    """The straightforward numpy version of :meth:`LambdaPlant.truth_from_coordinates` (the test oracle).
+
+    Returns a dictionary with ``s``, ``s_dot`` (2,), ``E``, ``E_dot`` (2,) in m and m/s, ``tip_angle``,
+    ``tip_rate`` (rad, rad/s), ``q_long``, ``q_short`` (elastic coordinates), ``strain`` (gauges),
+    ``loop_residual`` (m, distance of the two C points).
+    """
+    x = self._ref + q
+    s = np.array([x[i] for i in self.i_slider_x])
+    s_dot = np.array([v[i] for i in self.i_slider_x])
+    lv, sv = self._long_view, self._short_view
+    pl, phl = x[lv.frame][[0, 1]], x[lv.frame][5]
+    vl, wl = v[lv.frame][[0, 1]], v[lv.frame][5]
+    ql, qld = x[lv.modal], v[lv.modal]
+    R = _rot(phl)
+    rE = self._E_ref + self._E_rows @ ql
+    E = pl + R @ rE
+    vE_local = self._E_rows @ qld
+    E_dot = vl + wl * np.array([-(R @ rE)[1], (R @ rE)[0]]) + R @ vE_local
+    tip_angle = phl + float(self._E_rz_row @ ql)
+    tip_rate = wl + float(self._E_rz_row @ qld)
+    C_long = pl + R @ (self._C_long_ref + self._C_long_rows @ ql)
+    ps, phs = x[sv.frame][[0, 1]], x[sv.frame][5]
+    qs = x[sv.modal]
+    C_short = ps + _rot(phs) @ (self._C_short_ref + self._C_short_rows @ qs)
+    return {
+        "s": s, "s_dot": s_dot, "E": E, "E_dot": E_dot, "tip_angle": tip_angle, "tip_rate": tip_rate,
+        "q_long": ql.copy(), "q_short": qs.copy(), "strain": self._gauges @ ql,
+        "loop_residual": float(np.linalg.norm(C_long - C_short)), "alpha1": phl, "alpha2": phs,
+        "q_long_dot": qld.copy(),
+    }
+
+
+def _frame_or_point_marker(mbs: exu.MainSystem, handles: Any, node_name: str) -> int:
+    """Position marker of a link's joint node: on the frame node if the node is the frame origin.
+
+    With a Craig-Bampton basis the frame node (A, B) is clamped in every mode and its mesh point
+    sits at the frame origin, so its position *is* the frame node's position and a
+    ``MarkerNodePosition`` on the frame node gives the same constraint as a
+    ``MarkerSuperElementPosition`` on the mesh point, but is much cheaper to evaluate. Otherwise
+    (a free-free modal basis moves the point) the super-element marker is used.
+    """
+    body = handles.body
+    p = int(body.node_points[body.node_sets[node_name], 0])
+    if not np.any(body.points[p]) and not np.any(body.point_mode_basis[3 * p:3 * p + 3, :]):
+        return int(mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=handles.rigid_node)))
+    return handles.position_marker(mbs, node_name)
 
 
 def _point_rows(body: Any, node_name: str) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,158 @@
+"""The plant's fast paths equal the straightforward ones: the per-step truth, the vectorized
+post-run truth, the cheap pin markers, the start-state option and the sample instants.
+
+No timing here: speed is checked by ``lambda-exu bench --only plant``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lambda_exu.plant as plant_module
+from fem_data.errors import ParameterError
+from fem_data.parameters import Wall, default_robot
+from lambda_exu.plant import HoldController, LambdaPlant, PDController, PlantOptions, _truth_reference
+
+ROBOT = default_robot()
+TOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def plant() -> LambdaPlant:
+    return LambdaPlant(ROBOT)
+
+
+@pytest.fixture(scope="module")
+def moving_run(plant):
+    return plant.simulate(HoldController((10.0, -5.0), until=0.1), 0.3)
+
+
+def _random_states(plant, n, seed=0):
+    rng = np.random.default_rng(seed)
+    Q = rng.normal(0.0, 0.05, (n, plant.n_ode2))
+    V = rng.normal(0.0, 0.5, (n, plant.n_ode2))
+    return Q, V
+
+
+def _assert_truth_equal(fast, ref):
+    assert set(fast) == set(ref)
+    for key in ref:
+        np.testing.assert_allclose(np.asarray(fast[key], dtype=float), np.asarray(ref[key], dtype=float),
+                                   rtol=0, atol=TOL, err_msg=key)
+        assert np.shape(fast[key]) == np.shape(ref[key]), key
+
+
+def test_truth_from_coordinates_equals_reference(plant, moving_run):
+    Q, V = _random_states(plant, 20)
+    Q = np.vstack([Q, moving_run["coordinates"][::30]])
+    V = np.vstack([V, moving_run["velocities"][::30]])
+    for q, v in zip(Q, V, strict=True):
+        _assert_truth_equal(plant.truth_from_coordinates(q, v), _truth_reference(plant, q, v))
+
+
+def test_truth_arrays_equal_reference(plant):
+    Q, V = _random_states(plant, 15, seed=1)
+    arrays = plant._truth_arrays(Q, V)
+    for j, (q, v) in enumerate(zip(Q, V, strict=True)):
+        ref = _truth_reference(plant, q, v)
+        for key in ("s", "s_dot", "E", "E_dot", "tip_angle", "tip_rate", "q_long", "q_short", "strain",
+                    "loop_residual"):
+            np.testing.assert_allclose(arrays[key][j], ref[key], rtol=0, atol=TOL, err_msg=key)
+        np.testing.assert_allclose(arrays["alpha"][j], (ref["alpha1"], ref["alpha2"]), rtol=0, atol=TOL)
+
+
+def test_recorded_truth_equals_reference_of_recorded_state(plant, moving_run):
+    res = moving_run
+    assert res.ok and np.ptp(res["s"][:, 0]) > 1e-3
+    l0 = ROBOT.tool.free_length
+    for j in range(0, res.t.size, 7):
+        ref = _truth_reference(plant, res["coordinates"][j], res["velocities"][j])
+        for key in ("s", "s_dot", "E", "E_dot", "tip_angle", "q_long", "q_short", "strain", "loop_residual"):
+            np.testing.assert_allclose(res[key][j], ref[key], rtol=0, atol=TOL, err_msg=key)
+        np.testing.assert_allclose(res["alpha"][j], (ref["alpha1"], ref["alpha2"]), rtol=0, atol=TOL)
+        d = np.array([np.cos(ref["tip_angle"]), np.sin(ref["tip_angle"])])
+        np.testing.assert_allclose(res["tip"][j], ref["E"] + l0 * d, rtol=0, atol=TOL)
+        # noise-free sensors are the truth
+        np.testing.assert_allclose(res["sensor_s"][j], ref["s"], rtol=0, atol=TOL)
+        np.testing.assert_allclose(res["sensor_strain"][j], ref["strain"], rtol=0, atol=TOL)
+    assert not res["in_contact"].any() and np.all(res["contact_force"] == 0.0)
+
+
+def test_with_a_wall_the_recorded_contact_is_the_contact_model(plant):
+    from lambda_exu.contact import contact_force
+
+    pose = plant.pose
+    d = (pose.E - pose.A) / np.linalg.norm(pose.E - pose.A)
+    wall = Wall(point=tuple(pose.E + (ROBOT.tool.free_length - 0.01) * d), normal=tuple(-d), stiffness=1e5,
+                friction=0.1)
+    p = LambdaPlant(ROBOT, wall=wall, options=PlantOptions(lock_sliders=True), bodies=(plant.long_body,
+                                                                                       plant.short_body))
+    res = p.simulate(None, 0.05)
+    assert res["in_contact"].all()
+    for j in range(0, res.t.size, 10):
+        tr = _truth_reference(p, res["coordinates"][j], res["velocities"][j])
+        dj = np.array([np.cos(tr["tip_angle"]), np.sin(tr["tip_angle"])])
+        c = contact_force(ROBOT.tool, wall, tr["E"], tr["E_dot"], dj, tr["tip_rate"] * np.array([-dj[1], dj[0]]))
+        np.testing.assert_allclose(res["contact_force"][j], c.force, rtol=1e-9, atol=TOL)
+        np.testing.assert_allclose(res["tip"][j], c.tip, rtol=0, atol=TOL)
+        assert res["sensor_force"][j] == pytest.approx(c.sensor_force, rel=1e-9, abs=TOL)
+
+
+def test_frame_node_pin_markers_equal_mesh_point_markers(plant, monkeypatch):
+    """Pins A and B on the frame nodes (cheap) give the same motion as on the mesh points."""
+    ctrl = HoldController((10.0, -5.0), until=0.05)
+    fast = plant.simulate(ctrl, 0.1)
+    monkeypatch.setattr(plant_module, "_frame_or_point_marker", lambda mbs, h, name: h.position_marker(mbs, name))
+    slow_plant = LambdaPlant(ROBOT, bodies=(plant.long_body, plant.short_body))
+    slow = slow_plant.simulate(ctrl, 0.1)
+    np.testing.assert_allclose(fast["coordinates"], slow["coordinates"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast["E"], slow["E"], rtol=0, atol=1e-12)
+
+
+def test_initial_modal_deflection(plant):
+    q0 = plant.modal_deflection(0.005, "fixed 1")
+    tr0 = plant.truth_from_coordinates(q0, np.zeros(plant.n_ode2))
+    assert tr0["loop_residual"] < 1e-12  # a fixed-interface mode keeps the joints
+    res = plant.simulate(PDController(plant.s0), 0.2, initial_coordinates=q0)
+    assert res.ok
+    np.testing.assert_array_equal(res["coordinates"][0], q0)
+    assert np.ptp(res["E"][:, 1]) > 1e-4  # it vibrates
+    # the next run starts from rest again unless told otherwise
+    rest = plant.simulate(None, 0.01)
+    np.testing.assert_array_equal(rest["coordinates"][0], np.zeros(plant.n_ode2))
+    with pytest.raises(ParameterError, match="initial_coordinates"):
+        plant.simulate(None, 0.01, initial_coordinates=np.zeros(3))
+    with pytest.raises(ParameterError, match="mode"):
+        plant.modal_deflection(0.01, "fixed 99")
+
+
+def test_sample_instants_are_robust_to_time_round_off():
+    """With small steps Exudyn's accumulated time drifts by round-off; samples still come every Ts."""
+    p = LambdaPlant(ROBOT, options=PlantOptions(step_size=5e-5))
+    seen = []
+
+    class Spy:
+        sample_time = 1e-3
+
+        def __call__(self, reading):
+            seen.append(reading.t)
+            return np.zeros(2)
+
+    res = p.simulate(Spy(), 0.03)
+    t = np.asarray(seen)
+    assert t.size == 30
+    np.testing.assert_allclose(t, np.arange(30) * 1e-3, rtol=0, atol=1e-9)
+    assert res.t.size == 31
+
+
+def test_solver_statistics_in_meta(moving_run):
+    meta = moving_run.meta
+    assert meta["steps"] == 300
+    assert meta["newton_iterations"] >= meta["steps"] and meta["jacobians"] >= 1
+
+
+def test_newton_options_validated():
+    with pytest.raises(ParameterError, match="newton_relative_tolerance"):
+        PlantOptions(newton_relative_tolerance=0.0)
+    with pytest.raises(ParameterError, match="newton_absolute_tolerance"):
+        PlantOptions(newton_absolute_tolerance=float("nan"))
