@@ -688,10 +688,18 @@ def plot_link_modes(body: Any, points_per_element: int = 8, dpi: int = 110, pane
     straight = beam_curve(body, np.zeros(Psi.shape[0]), points_per_element)
     nodes = curve_node_indices(body, points_per_element)
     target = 0.15 * L
+    x_lo, x_hi = 0.0, L
     titles = (f"{body.name} link basis ({body.method}; {body.boundary})", "eigenmodes of the reduced body")
     for j in range(m):
         shapes = (Psi[:, j], Psi @ X[:, j])
-        labels = (f"{body.mode_labels[j]}: ψᵀKψ/ψᵀMψ → {_rayleigh_hz(body, j):.4g} Hz",
+        name_j = body.mode_labels[j]
+        if name_j.startswith("fixed"):  # an eigenmode with the interfaces held: its Rayleigh quotient is exact
+            basis_label = f"{name_j}: f = {_rayleigh_hz(body, j):.4g} Hz (interfaces fixed)"
+        elif name_j.startswith("static"):
+            basis_label = f"{name_j} (unit interface DOF; Rayleigh quotient {_rayleigh_hz(body, j):.4g} Hz)"
+        else:
+            basis_label = f"{name_j}: Rayleigh quotient {_rayleigh_hz(body, j):.4g} Hz"
+        labels = (basis_label,
                   f"mode {j + 1}: f = {f_eig[j]:.4g} Hz")
         for col in range(2):
             ax = axes[j, col]
@@ -704,9 +712,9 @@ def plot_link_modes(body: Any, points_per_element: int = 8, dpi: int = 110, pane
                 p = curve[nodes[i]]
                 joint = name in ("A", "B", "C", "E")
                 ax.plot(*p, "o" if joint else "|", mfc="white", mec="black", color="black", ms=5 if joint else 7)
-                if joint:
-                    ax.annotate(name, p, xytext=(0, 5), textcoords="offset points", ha="center", fontsize=8)
-            ax.set_xlim(-0.05 * L, 1.05 * L + 0.2 * target)
+                ax.annotate(name, p, xytext=(0, 5) if joint else (0, -11), textcoords="offset points", ha="center",
+                            fontsize=8 if joint else 6, color="black" if joint else "#666666")
+            x_lo, x_hi = min(x_lo, curve[:, 0].min()), max(x_hi, curve[:, 0].max())
             ax.set_ylim(-1.35 * target, 1.35 * target)
             ax.text(0.01, 0.92, labels[col], transform=ax.transAxes, fontsize=8, va="top")
             ax.tick_params(labelsize=7)
@@ -716,8 +724,11 @@ def plot_link_modes(body: Any, points_per_element: int = 8, dpi: int = 110, pane
                 ax.set_xticklabels([])
             else:
                 ax.set_xlabel("x / m along the link (shapes normalised to 15 % of the length)", fontsize=8)
-    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.6 / (panel_height * m + 0.8) + 0.02, top=0.96,
-                        hspace=0.15, wspace=0.08)
+    for ax in axes.reshape(-1):  # one x range for all panels (axial shapes stretch the link)
+        ax.set_xlim(x_lo - 0.04 * L, x_hi + 0.04 * L)
+    height = panel_height * m + 0.8
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.45 / height, top=1.0 - 0.3 / height, hspace=0.15,
+                        wspace=0.08)
     return fig
 
 
