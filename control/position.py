@@ -78,6 +78,7 @@ __all__ = [
     "lqr_gains",
     "default_gains",
     "DEFAULT_OUTPUT_WEIGHT",
+    "line_position_controller",
 ]
 
 #: default output weight μ of the flexible controller (see the module docstring)
@@ -369,13 +370,35 @@ class PositionController:
 
     def __call__(self, reading: SensorReading) -> np.ndarray:
         """Drive forces ``u = [F1, F2]`` in N for this sample (unsaturated; the plant saturates)."""
+        t = float(reading.t)
+        if self.feedforward is not None:
+            x_d, xd_dot, xd_ddot, qe_d, qed_d = self.feedforward.sample(t)
+        else:
+            x_d, xd_dot, xd_ddot = self.trajectory.sample(t)
+            qe_d = qed_d = 0.0
+        return self.control_input(reading, x_d, xd_dot, xd_ddot, qe_d, qed_d)
+
+    def control_input(self, reading: SensorReading, x_d: np.ndarray, xd_dot: np.ndarray, xd_ddot: np.ndarray,
+                      qe_d: float = 0.0, qed_d: float = 0.0) -> np.ndarray:
+        """Drive forces for given desired values (for callers that modify the target online, e.g. an
+        impedance part producing ``x'_d, ẋ'_d``).
+
+        Parameters
+        ----------
+        reading : SensorReading
+            This sample's sensors (updates the estimator: call once per sample).
+        x_d, xd_dot, xd_ddot : ndarray, shape (2,)
+            Desired (controlled-output) position, velocity and acceleration in m, m/s, m/s².
+        qe_d, qed_d : float
+            Desired elastic coordinate and rate (flexible model) in m, m/s.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            ``[F1, F2]`` in N.
+        """
         state = self.estimator.update(reading)
         terms = self.model.evaluate(state.q_i, state.q_i_dot)
-        if self.feedforward is not None:
-            x_d, xd_dot, xd_ddot, qe_d, qed_d = self.feedforward.sample(state.t)
-        else:
-            x_d, xd_dot, xd_ddot = self.trajectory.sample(state.t)
-            qe_d = qed_d = 0.0
         self.last_state = state
         self.last_terms = terms
         if self._fast:
@@ -473,3 +496,32 @@ class PositionController:
         J = terms.J
         q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
         return np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - terms.f_bar, rcond=None)[0]
+
+
+def line_position_controller(robot, kind: str, start: np.ndarray, end: np.ndarray, duration: float,
+                             t_start: float = 0.0, gains: PositionGains | None = None,
+                             options: PositionOptions | None = None) -> PositionController:
+    """The position controller for a rest-to-rest line of E (feasibility-checked), on the ``kind`` model.
+
+    Parameters
+    ----------
+    robot : RobotParameters
+    kind : {"rigid", "flexible"}
+    start, end : array_like, shape (2,)
+        End points of the line in m.
+    duration : float
+        Motion time in s.
+    t_start : float
+        Start of the motion in s.
+    gains, options
+        See :class:`PositionController`.
+
+    Returns
+    -------
+    PositionController
+    """
+    from control.models import controller_model
+    from control.trajectory import line_trajectory
+
+    traj = line_trajectory(robot, start, end, duration, t_start=t_start)
+    return PositionController(controller_model(robot, kind), traj, gains=gains, options=options)

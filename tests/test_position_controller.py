@@ -194,3 +194,20 @@ def test_assigning_gains_reaches_the_fast_path():
     u2 = c._law_floats(*args)
     np.testing.assert_allclose(u2, c.input_for(terms, c.desired_acceleration(*args)), rtol=1e-10)
     assert np.linalg.norm(u2 - u1) > 1e-3
+
+
+def test_line_position_controller_factory_and_online_targets():
+    from control.position import line_position_controller
+
+    c = line_position_controller(ROBOT, "flexible", E0, E0 + [0.1, 0.0], 0.5)
+    assert c.model.flexible and c.feedforward is not None
+    g = FLEX.inertia.mode.gauge_strain
+    rd = SensorReading(t=0.0, s=np.array(ROBOT.s_nominal), s_dot=np.zeros(2), strain=0 * g, force=0.0)
+    # at rest on target: (almost) no force; an online target 1 cm ahead pulls toward it
+    u0 = c.control_input(rd, E0, np.zeros(2), np.zeros(2))
+    assert np.linalg.norm(u0) < 1e-6
+    c.reset()
+    u1 = c.control_input(rd, E0 + [0.01, 0.0], np.zeros(2), np.zeros(2))
+    assert np.linalg.norm(u1) > 1.0
+    with pytest.raises(ParameterError):
+        line_position_controller(ROBOT, "stiff", E0, E0 + [0.1, 0.0], 0.5)
