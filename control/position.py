@@ -406,6 +406,23 @@ class PositionController:
         return self.input_for(terms, self.desired_acceleration(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot,
                                                                qe_d, qed_d))
 
+    def output_target(self, x_d: np.ndarray, qe_d: float) -> np.ndarray:
+        """The controlled-output target ``x_μ,d = x_d − (1 − μ) R(α1) u_E q_e,d`` for a desired tip position
+        ``x_d`` (m) and elastic coordinate ``q_e,d`` (m), with α1 from the last estimate (for online targets
+        passed to :meth:`control_input`; e.g. ``q_e,d ≈ F_n / k_e`` under a static tip force F_n normal to the
+        link). Returns ``x_d`` unchanged for the rigid model or μ = 1."""
+        x_d = np.asarray(x_d, dtype=float)
+        mu = self.model.output_weight
+        if not self.model.flexible or mu == 1.0:
+            return x_d
+        if self.last_terms is not None:
+            alpha1 = float(self.last_terms.q[3])
+        else:
+            alpha1 = float(self.model.q_dependent(self._rest_state()[0])[0])
+        uE = self.model.inertia.mode.u_E
+        c, s = math.cos(alpha1), math.sin(alpha1)
+        return x_d - (1.0 - mu) * qe_d * np.array([c * uE[0] - s * uE[1], s * uE[0] + c * uE[1]])
+
     def desired_acceleration(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
                              xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
                              qed_d: float = 0.0) -> np.ndarray:

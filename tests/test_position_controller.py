@@ -211,3 +211,17 @@ def test_line_position_controller_factory_and_online_targets():
     assert np.linalg.norm(u1) > 1.0
     with pytest.raises(ParameterError):
         line_position_controller(ROBOT, "stiff", E0, E0 + [0.1, 0.0], 0.5)
+
+
+def test_output_target_shifts_by_the_unweighted_deflection():
+    c = PositionController(FLEX, HOLD)
+    mu = c.model.output_weight
+    qe_d = 0.01
+    x_mu_d = c.output_target(E0, qe_d)
+    # x_mu at (s, qe_d) with the tip at E0 would be E0 - (1 - mu) * deflection; check with the models' own output
+    q_i = FLEX.initial_state(ROBOT.s_nominal, qe_d)
+    tip = FLEX.forward_kinematics(q_i)
+    out = c.model.forward_kinematics(q_i)
+    np.testing.assert_allclose(tip - out, E0 - x_mu_d, atol=2e-5)  # alpha1 differs slightly (loop at qe_d)
+    assert np.linalg.norm(E0 - x_mu_d) == pytest.approx((1 - mu) * qe_d, rel=1e-9)
+    np.testing.assert_allclose(PositionController(RIGID, HOLD).output_target(E0, qe_d), E0)
