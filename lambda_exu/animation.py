@@ -329,9 +329,11 @@ class RunAnimation:
         show = bool(self.in_contact[k]) and F is not None and np.all(np.isfinite(F)) and self.force_scale > 0
         if show:
             p0 = snap.tool_tip
-            self.arrow.set_positions(tuple(p0), tuple(p0 + self.force_scale * F))
+            self.arrow_segment = (p0.copy(), p0 + self.force_scale * F)
+            self.arrow.set_positions(*(tuple(v) for v in self.arrow_segment))
             self.force_text.set_text(f"contact force |F| = {float(np.hypot(*F)):.3f} N")
         else:
+            self.arrow_segment = None
             self.force_text.set_text("")
         self.arrow.set_visible(show)
         changed += [self.arrow, self.force_text]
