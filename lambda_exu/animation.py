@@ -225,7 +225,9 @@ class RunAnimation:
         self.indices = frame_indices(self.t.size, max_frames)
         self.snaps = result_snapshots(result, self.layout, self.indices, points_per_element, amplify)
         self.amplify = float(amplify)
-        self.E_path = np.vstack([s.E for s in self.snaps])
+        # the path of E: the recorded truth (with amplify != 1 the drawn E leaves it), else the drawn E
+        E_rec = np.asarray(data["E"], dtype=float)[self.indices] if "E" in data else None
+        self.E_path = E_rec if E_rec is not None else np.vstack([s.E for s in self.snaps])
         self.x_desired = np.asarray(data["x_desired"], dtype=float) if "x_desired" in data else None
         F = np.asarray(data["contact_force"], dtype=float) if "contact_force" in data else None
         self.force = F
@@ -234,7 +236,7 @@ class RunAnimation:
         fmax = float(np.nanmax(np.hypot(*F.T))) if F is not None and F.size and np.any(np.isfinite(F)) else 0.0
         self.force_scale = (0.1 / fmax if fmax > 0 else 0.0) if force_scale is None else float(force_scale)
         u = _scale(self.robot)
-        extra = [self.x_desired] if self.x_desired is not None else []
+        extra = [self.E_path] + ([self.x_desired] if self.x_desired is not None else [])
         x0, x1, y0, y1 = robot_extent(self.robot, self.snaps, extra)
         if self.force_scale > 0 and F is not None:
             tips = np.vstack([s.tool_tip for s in self.snaps])
@@ -275,7 +277,8 @@ class RunAnimation:
         ax.grid(True, lw=0.3, alpha=0.5)
         meta = result.meta
         if title is None:
-            parts = [str(meta[k]) for k in ("scenario", "controller") if meta.get(k)]
+            parts = [str(meta[k]) for k in ("scenario", "controller") if meta.get(k)] or \
+                [str(meta[k]) for k in ("name",) if meta.get(k)]
             parts.append(f"status {meta.get('status', 'ok')}")
             if self.amplify != 1.0:
                 parts.append(f"deformation × {self.amplify:g}")
@@ -400,7 +403,7 @@ def writer_available(name: str) -> bool:
 def animate_result(result: SimulationResult | str | Path, out: str | Path, robot: RobotParameters | None = None,
                    wall: Wall | None = None, max_frames: int = 150, fps: float | None = None,
                    figsize: tuple[float, float] | None = None, dpi: int = 80, amplify: float = 1.0,
-                   force_scale: float | None = None) -> dict[str, Any]:
+                   force_scale: float | None = None, title: str | None = None) -> dict[str, Any]:
     """Write the animation of a run to ``out`` (``.gif`` with Pillow, ``.mp4`` with ffmpeg).
 
     Parameters
@@ -409,7 +412,7 @@ def animate_result(result: SimulationResult | str | Path, out: str | Path, robot
         The run, or the directory it was saved to.
     out : str or Path
         Output file; the suffix picks the writer.
-    robot, wall, max_frames, figsize, dpi, amplify, force_scale
+    robot, wall, max_frames, figsize, dpi, amplify, force_scale, title
         See :class:`RunAnimation`.
     fps : float, optional
         Frames per second; default real time (frames / recorded duration), clipped to [2, 30].
@@ -439,7 +442,7 @@ def animate_result(result: SimulationResult | str | Path, out: str | Path, robot
     else:
         raise ParameterError("--out", str(out), "a file ending in .gif (or .mp4 where ffmpeg is installed)")
     anim = RunAnimation(result, robot=robot, wall=wall, max_frames=max_frames, figsize=figsize, dpi=dpi,
-                        amplify=amplify, force_scale=force_scale)
+                        amplify=amplify, force_scale=force_scale, title=title)
     t = anim.t[anim.indices]
     span = float(t[-1] - t[0]) if t.size > 1 else 0.0
     if fps is None:
@@ -468,15 +471,16 @@ def animate_result(result: SimulationResult | str | Path, out: str | Path, robot
 def render_frame(result: SimulationResult | str | Path, out: str | Path, frame: int = -1,
                  robot: RobotParameters | None = None, wall: Wall | None = None,
                  figsize: tuple[float, float] | None = None, dpi: int = 80, amplify: float = 1.0,
-                 max_frames: int = 150) -> Path:
+                 max_frames: int = 150, force_scale: float | None = None, title: str | None = None) -> Path:
     """Write one frame of a run's animation as a still image (PNG, PDF or SVG by the suffix).
 
-    ``frame`` indexes the animation's frames (negative from the end, default the last).
+    ``frame`` indexes the animation's frames (negative from the end, default the last); the other
+    parameters are those of :class:`RunAnimation`. Returns the written path.
     """
     if not isinstance(result, SimulationResult):
         result = load_result(result)
     anim = RunAnimation(result, robot=robot, wall=wall, max_frames=max_frames, figsize=figsize, dpi=dpi,
-                        amplify=amplify)
+                        amplify=amplify, force_scale=force_scale, title=title)
     j = int(frame) % anim.n_frames
     anim.draw_frame(j)
     return save_figure(anim.fig, out)
@@ -487,4 +491,6 @@ def load_result(directory: str | Path) -> SimulationResult:
     d = Path(directory)
     if not (d / "timeseries.npz").is_file():
         raise ParameterError("RESULT_DIR", str(d), "a directory with timeseries.npz (from SimulationResult.save)")
-    return SimulationResult.load(d)
+    result = SimulationResult.load(d)
+    result.meta.setdefault("name", d.resolve().name)  # for the default title
+    return result

@@ -47,6 +47,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force-scale", type=float, default=None,
                    help="contact force arrow length in m per N (default: the largest force is 0.1 m long)")
     p.add_argument("--dpi", type=int, default=80, help="dots per inch of the 8-inch-wide frames (default 80)")
+    p.add_argument("--title", default=None,
+                   help="figure title (default: scenario and controller from meta.json, else the directory name)")
     add_wall_arguments(p)
     add_robot_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -69,11 +71,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() in (".png", ".pdf", ".svg"):
         path = render_frame(result, out, frame=args.frame, robot=robot, wall=wall, dpi=args.dpi,
-                            amplify=args.amplify, max_frames=args.max_frames)
+                            amplify=args.amplify, max_frames=args.max_frames, force_scale=args.force_scale,
+                            title=args.title)
         res = {"out": str(path), "frames": 1, "frame": args.frame}
     else:
         res = animate_result(result, out, robot=robot, wall=wall, max_frames=args.max_frames, fps=args.fps,
-                             dpi=args.dpi, amplify=args.amplify, force_scale=args.force_scale)
+                             dpi=args.dpi, amplify=args.amplify, force_scale=args.force_scale, title=args.title)
     if args.json:
         emit_json(res)
     elif res["frames"] == 1:
