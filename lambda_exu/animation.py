@@ -13,8 +13,11 @@ Per frame: the rail and carriages, both links deformed (:func:`lambda_exu.drawin
 the end-effector and the tool, the path of E so far, the desired path ``"x_desired"`` (n, 2) if the data
 has it, the wall (``meta["wall"]`` or the ``wall`` argument) and, while in contact, the contact force on
 the tool tip as an arrow; a time stamp. At most ``max_frames`` frames (the samples are subsampled
-evenly, first and last kept), written with matplotlib's ``PillowWriter`` (GIF) or ``FFMpegWriter`` (MP4,
-where ffmpeg is installed).
+evenly, first and last kept), written with a matplotlib movie writer (GIF: Pillow, each frame blitted and
+quantized at once; MP4: ``FFMpegWriter`` where ffmpeg is installed).
+
+On a machine with a display, :func:`replay_in_exudyn` shows the same run in Exudyn's own renderer
+(``exudyn.interactive.SolutionViewer`` on the rebuilt plant, rows from :func:`exudyn_solution`).
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ from lambda_exu.drawing import (
 )
 from lambda_exu.result import SimulationResult
 
-__all__ = ["attach_robot", "robot_for_result", "wall_for_result", "layout_for_result", "frame_indices",
+__all__ = ["attach_robot", "robot_for_result", "wall_for_result", "plant_for_result", "layout_for_result",
+           "exudyn_solution", "replay_in_exudyn", "frame_indices",
            "result_snapshots", "RunAnimation", "animate_result", "render_frame", "writer_available", "load_result",
            "quantizing_gif_writer", "auto_figsize"]
 
@@ -83,9 +87,8 @@ def wall_for_result(result: SimulationResult, wall: Wall | None = None) -> Wall 
     return None
 
 
-def layout_for_result(result: SimulationResult, robot: RobotParameters | None = None,
-                      tol: float = 1e-9) -> PlantLayout:
-    """The plant layout that reproduces a recorded run (builds the Exudyn plant once, ~0.2 s).
+def plant_for_result(result: SimulationResult, robot: RobotParameters | None = None, tol: float = 1e-9) -> Any:
+    """A :class:`~lambda_exu.plant.LambdaPlant` whose ODE2 layout and reference reproduce a recorded run.
 
     Parameters
     ----------
@@ -95,6 +98,11 @@ def layout_for_result(result: SimulationResult, robot: RobotParameters | None = 
         Overrides ``meta["robot"]``.
     tol : float
         Largest admissible difference in rad between the recorded and the replayed frame angles.
+
+    Returns
+    -------
+    LambdaPlant
+        Built at the run's start ``meta["s0"]`` (or the one recovered from the first sample), without wall.
 
     Raises
     ------
@@ -121,7 +129,8 @@ def layout_for_result(result: SimulationResult, robot: RobotParameters | None = 
     if s0 is None:
         s_start = s_rec[0] - Q[0, list(layout.i_slider_x)]
         if np.max(np.abs(s_start - np.asarray(plant.s0))) > 1e-12:
-            layout = PlantLayout.from_plant(LambdaPlant(robot, s0=(float(s_start[0]), float(s_start[1]))))
+            plant = LambdaPlant(robot, s0=(float(s_start[0]), float(s_start[1])))
+            layout = PlantLayout.from_plant(plant)
     if "alpha" in data and np.asarray(data["alpha"]).shape[0]:
         st = layout.state(Q[0])
         err = max(abs(st.long.frame_angle - float(data["alpha"][0, 0])),
@@ -130,7 +139,49 @@ def layout_for_result(result: SimulationResult, robot: RobotParameters | None = 
             raise ParameterError("--robot", "robot parameters",
                                  f"the robot of the run (its frame angles differ by {err:.3g} rad from the "
                                  f"recording; give the run's --robot file)")
-    return layout
+    return plant
+
+
+def layout_for_result(result: SimulationResult, robot: RobotParameters | None = None,
+                      tol: float = 1e-9) -> PlantLayout:
+    """The :class:`~lambda_exu.drawing.PlantLayout` of :func:`plant_for_result` (builds the plant once, ~0.2 s)."""
+    return PlantLayout.from_plant(plant_for_result(result, robot, tol))
+
+
+def exudyn_solution(result: SimulationResult) -> dict[str, Any]:
+    """The recorded run as an Exudyn solution dictionary (the format of ``exudyn.utilities.LoadSolutionFile``).
+
+    Rows ``[t, ODE2 coordinates, ODE2 velocities]``; for ``exudyn.interactive.SolutionViewer`` or
+    ``exudyn.utilities.SetSolutionState`` on the plant of :func:`plant_for_result`.
+    """
+    data = result.data
+    Q = np.asarray(data["coordinates"], dtype=float)
+    V = np.asarray(data["velocities"], dtype=float) if "velocities" in data else np.zeros((Q.shape[0], 0))
+    n = Q.shape[1]
+    rows = np.column_stack([np.asarray(data["t"], dtype=float), Q, V])
+    return {"data": rows, "columnsExported": [n, V.shape[1], 0, 0, 0, 0, 0], "nColumns": n + V.shape[1],
+            "nRows": rows.shape[0]}
+
+
+def replay_in_exudyn(result: SimulationResult | str | Path, robot: RobotParameters | None = None,
+                     row_increment: int = 1, timeout: float = 0.04) -> None:  # pragma: no cover (needs a display)
+    """Replay a saved run in Exudyn's own renderer (OpenGL window and an interactive dialog; needs a display).
+
+    Rebuilds the run's plant (:func:`plant_for_result`), loads the recorded coordinates
+    (:func:`exudyn_solution`) and opens ``exudyn.interactive.SolutionViewer``.
+    """
+    from exudyn.interactive import SolutionViewer
+
+    if not isinstance(result, SimulationResult):
+        result = load_result(result)
+    plant = plant_for_result(result, robot)
+    SC = plant.SC
+    SC.visualizationSettings.general.autoFitScene = False
+    SC.renderer.Start()
+    try:
+        SolutionViewer(plant.mbs, exudyn_solution(result), rowIncrement=int(row_increment), timeout=float(timeout))
+    finally:
+        SC.renderer.Stop()
 
 
 def frame_indices(n_samples: int, max_frames: int = 150) -> np.ndarray:

@@ -18,8 +18,10 @@ from lambda_exu.animation import (
     RunAnimation,
     animate_result,
     attach_robot,
+    exudyn_solution,
     frame_indices,
     layout_for_result,
+    plant_for_result,
     render_frame,
     writer_available,
 )
@@ -245,3 +247,26 @@ def test_animation_refuses_another_robot(contact_run):
     bare = SimulationResult(data={k: v for k, v in res.data.items() if k != "coordinates"}, meta={})
     with pytest.raises(ParameterError, match="coordinates"):
         layout_for_result(bare)
+
+
+def test_exudyn_solution_replays_the_run(contact_run):
+    """The run without its stored start pose: the rebuilt plant (start recovered from the first sample), loaded
+    with a row of the Exudyn solution dictionary, has the recorded end-effector position (SolutionViewer input)."""
+    _, res, _ = contact_run
+    meta = {k: v for k, v in res.meta.items() if k != "s0"}
+    bare = SimulationResult(data=res.data, meta=meta)
+    plant = plant_for_result(bare)
+    np.testing.assert_allclose(plant.s0, res["s"][0], atol=1e-12)
+    sol = exudyn_solution(bare)
+    assert sol["nRows"] == res.t.size and sol["columnsExported"][:2] == [plant.n_ode2, plant.n_ode2]
+    from exudyn.utilities import SetSolutionState
+
+    for k in (0, res.t.size // 2, res.t.size - 1):
+        SetSolutionState(plant.mbs, sol, k, exu.ConfigurationType.Current)
+        np.testing.assert_allclose(plant.current_truth()["E"], res["E"][k], rtol=0, atol=1e-12)
+
+
+def test_cli_animate_needs_out_or_viewer(contact_run, capsys):
+    _, _, d = contact_run
+    assert main(["animate", str(d)]) == 2
+    assert "--viewer" in capsys.readouterr().err

@@ -5,6 +5,7 @@ Examples::
     lambda-exu simulate --t-end 1.0 --push 40 -40 --out runs/push
     lambda-exu animate runs/push --out runs/push/motion.gif
     lambda-exu animate runs/push --out still.png --frame -1 --amplify 20
+    lambda-exu animate runs/push --viewer        # Exudyn's renderer, on a machine with a display
 
 RESULT_DIR is a directory written by ``SimulationResult.save`` (``timeseries.npz`` + ``meta.json``).
 The links are drawn with their elastic deformation from the recorded ODE2 coordinates, the desired
@@ -12,6 +13,9 @@ path (``x_desired``) if recorded, the contact force as an arrow while in contact
 frame. The robot is ``meta.json``'s ``"robot"`` if the run stored it, else ``--robot``, else the
 default robot (``--robot`` wins over the stored one); the wall is ``meta.json``'s ``"wall"`` or
 ``--wall-point``/``--wall-normal``. At most ``--max-frames`` frames (evenly subsampled).
+
+``--viewer`` instead opens the run in Exudyn's own renderer (``exudyn.interactive.SolutionViewer`` on
+the rebuilt plant; needs a display).
 """
 
 from __future__ import annotations
@@ -36,8 +40,10 @@ DESCRIPTION = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("result_dir", metavar="RESULT_DIR", help="directory of a saved run (timeseries.npz, meta.json)")
-    p.add_argument("--out", required=True, metavar="FILE.gif",
+    p.add_argument("--out", default=None, metavar="FILE.gif",
                    help="output: .gif, .mp4 (where ffmpeg is installed) or .png/.pdf/.svg (one frame)")
+    p.add_argument("--viewer", action="store_true",
+                   help="replay the run in Exudyn's renderer (SolutionViewer; needs a display) instead of --out")
     p.add_argument("--max-frames", type=int, default=150, help="largest number of frames (default 150)")
     p.add_argument("--fps", type=float, default=None,
                    help="frames per second (default: real time, clipped to [2, 30])")
@@ -65,8 +71,15 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--dpi", args.dpi, "in [10, 600]")
     if args.max_frames < 1:
         raise ParameterError("--max-frames", args.max_frames, "an integer >= 1")
+    if (args.out is None) == (not args.viewer):
+        raise ParameterError("--out", args.out, "given (FILE.gif/.mp4/.png), or --viewer instead, not both")
     result = load_result(args.result_dir)
     robot = load_robot(args.robot) if args.robot else None
+    if args.viewer:  # pragma: no cover (needs a display)
+        from lambda_exu.animation import replay_in_exudyn
+
+        replay_in_exudyn(result, robot=robot)
+        return 0
     wall = wall_from_args(args)
     out = Path(args.out)
     if out.suffix.lower() in (".png", ".pdf", ".svg"):
