@@ -106,6 +106,11 @@ class PlantOptions:
         Carriage friction on.
     lock_sliders : bool
         Carriages fixed to the rail (for identification and tests).
+    carriage_pd : (float, float) or None
+        ``(k_p, k_d)`` in N/m and N s/m: a PD on each carriage computed inside Exudyn
+        (``CoordinateSpringDamper`` to its start position), in addition to the drives; for
+        benchmarks (the same plant with its controller in C++, see :meth:`LambdaPlant.run_compiled`)
+        and as a continuous-time reference. ``None``: off.
     solution_file : str or None
         Write an Exudyn solution file there (replay with ``exudyn.interactive.SolutionViewer``).
     """
@@ -121,6 +126,7 @@ class PlantOptions:
     structural_damping: bool = True
     friction: bool = True
     lock_sliders: bool = False
+    carriage_pd: tuple[float, float] | None = None
     solution_file: str | None = None
 
     def __post_init__(self) -> None:
@@ -132,6 +138,10 @@ class PlantOptions:
             raise ParameterError("spectral_radius", self.spectral_radius, "in [0, 1]")
         if not self.loop_tolerance > 0:
             raise ParameterError("loop_tolerance", self.loop_tolerance, "> 0 m")
+        if self.carriage_pd is not None:
+            gains = tuple(self.carriage_pd)
+            if len(gains) != 2 or not all(isinstance(g, (int, float)) and math.isfinite(g) and g >= 0 for g in gains):
+                raise ParameterError("carriage_pd", self.carriage_pd, "None or (k_p, k_d), finite numbers >= 0")
         for name in ("newton_relative_tolerance", "newton_absolute_tolerance"):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
@@ -236,6 +246,10 @@ class LambdaPlant:
             elif opt.friction and slider.viscous > 0:
                 mbs.AddObject(eii.CoordinateSpringDamper(markerNumbers=[mGroundCoord, mx], stiffness=0.0,
                                                          damping=slider.viscous))
+            if opt.carriage_pd is not None:
+                kp, kd = opt.carriage_pd
+                mbs.AddObject(eii.CoordinateSpringDamper(markerNumbers=[mGroundCoord, mx], stiffness=float(kp),
+                                                         damping=float(kd)))
             self.drive_loads.append(mbs.AddLoad(eii.LoadCoordinate(markerNumber=mx, load=0.0)))
             self.slider_nodes.append(n)
             self.slider_x_markers.append(mx)
@@ -529,16 +543,14 @@ class LambdaPlant:
         n_g = self._gauges.shape[0]
         n = self.n_ode2
         tool, wall = robot.tool, self.wall
-        # raw buffers written by the hook; the ground truth is derived after the run
-        b_t = np.full(n_rec, np.nan)
-        b_s, b_sd = np.full((n_rec, 2), np.nan), np.full((n_rec, 2), np.nan)
-        b_strain, b_force = np.full((n_rec, n_g), np.nan), np.full(n_rec, np.nan)
-        b_ucmd, b_u = np.full((n_rec, 2), np.nan), np.full((n_rec, 2), np.nan)
-        b_q, b_v = np.full((n_rec, n), np.nan), np.full((n_rec, n), np.nan)
-        if wall is not None:
-            b_tip, b_cf = np.full((n_rec, 2), np.nan), np.full((n_rec, 2), np.nan)
-            b_fn, b_comp = np.full(n_rec, np.nan), np.full(n_rec, np.nan)
-            b_inc, b_stop = np.zeros(n_rec, dtype=bool), np.zeros(n_rec, dtype=bool)
+        # raw records appended by the hook (lists: cheapest per step); arrays and the ground truth are
+        # derived after the run
+        r_t: list[float] = []
+        r_sensor: list[tuple] = []
+        r_u: list[tuple] = []
+        r_q: list[np.ndarray] = []
+        r_v: list[np.ndarray] = []
+        r_contact: list[Any] = []
 
         sensors = robot.sensors
         rng = np.random.default_rng(sensors.seed)
@@ -560,6 +572,7 @@ class LambdaPlant:
         cos, sin, sqrt, isfinite, perf_counter = math.cos, math.sin, math.sqrt, math.isfinite, time.perf_counter
         i_xs, i_ng = _I_XS, _N_LIN
         l0 = tool.free_length
+        new_reading = _reading_factory()
 
         # hook state (closure variables, no dict on the hot path)
         k = 0  # records written
@@ -575,10 +588,11 @@ class LambdaPlant:
         applied = [0.0, 0.0]  # drive loads as set in Exudyn
         was_in_contact = True
 
-        def read_sensors(t: float, y: list, yd: list, force: float) -> SensorReading:
-            s = np.array(y[0:2])
-            s_dot = np.array(yd[0:2])
-            strain = np.array(y[i_ng:])
+        def read_sensors(t: float, y: np.ndarray, yd: np.ndarray, force: float) -> SensorReading:
+            # slices of this step's fresh output vectors (nothing else refers to them)
+            s = y[0:2]
+            s_dot = yd[0:2]
+            strain = y[i_ng:]
             if enc_noise > 0:
                 s = s + rng.normal(0.0, enc_noise, 2)
             if encv_noise > 0:
@@ -589,7 +603,7 @@ class LambdaPlant:
                 strain = strain + rng.normal(0.0, strain_noise, strain.size)
             if force_noise > 0:
                 force = force + float(rng.normal(0.0, force_noise))
-            return SensorReading(t=t, s=s, s_dot=s_dot, strain=strain, force=float(force))
+            return new_reading(t, s, s_dot, strain, float(force))
 
         def evaluate_contact(y: list, yd: list):
             """Tool and wall at the state ``y``, ``yd`` (the linear map's rows)."""
@@ -605,22 +619,12 @@ class LambdaPlant:
             return contact_force(tool, wall, E, E_dot, d, d_dot)
 
         def store(t: float, q: np.ndarray, v: np.ndarray, reading: SensorReading, contact) -> None:
-            b_t[k] = t
-            b_s[k] = reading.s
-            b_sd[k] = reading.s_dot
-            b_strain[k] = reading.strain
-            b_force[k] = reading.force
-            b_ucmd[k] = u_cmd
-            b_u[k] = u_app
-            b_q[k] = q
-            b_v[k] = v
-            if contact is not None:
-                b_tip[k] = contact.tip
-                b_cf[k] = contact.force
-                b_fn[k] = contact.normal_force
-                b_comp[k] = contact.compression
-                b_inc[k] = contact.in_contact
-                b_stop[k] = contact.stop_engaged
+            r_t.append(t)
+            r_sensor.append((reading.s, reading.s_dot, reading.strain, reading.force))
+            r_u.append(u_cmd + u_app)
+            r_q.append(q)  # Exudyn returns fresh copies
+            r_v.append(v)
+            r_contact.append(contact)
 
         def prestep(mbs_, t_exu):
             nonlocal k, n_samples, next_sample, next_record, saturated, controller_s, last_t, error
@@ -635,7 +639,8 @@ class LambdaPlant:
                 if not isfinite(q.dot(q) + v.dot(v)) and not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
                     error = ("not finite", t, "coordinates contain NaN or inf")
                     return False
-                y = (lin_c + lin_dot(q)).tolist()
+                y_arr = lin_c + lin_dot(q)
+                y = y_arr.tolist()
                 s1, s2 = y[0], y[1]
                 if s1 < r1min or s1 > r1max or s2 < r2min or s2 > r2max:
                     if s1 < r1min or s1 > r1max:
@@ -655,12 +660,12 @@ class LambdaPlant:
                 if loop > tol:
                     error = ("constraint violated", t, f"loop closure at C off by {loop:.3g} m (> {tol:g} m)")
                     return False
-                yd = None
+                yd_arr = None
                 contact = None
                 force = 0.0
                 if wall is not None:
-                    yd = lin_dot(v).tolist()
-                    contact = evaluate_contact(y, yd)
+                    yd_arr = lin_dot(v)
+                    contact = evaluate_contact(y, yd_arr.tolist())
                     force = contact.sensor_force
                     if contact.in_contact:
                         set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
@@ -671,16 +676,20 @@ class LambdaPlant:
                     was_in_contact = contact.in_contact
                 reading = None
                 if t >= next_sample - eps:
-                    if yd is None:
-                        yd = lin_dot(v).tolist()
-                    reading = read_sensors(t, y, yd, force)
+                    if yd_arr is None:
+                        yd_arr = lin_dot(v)
+                    reading = read_sensors(t, y_arr, yd_arr, force)
                     if controller is not None:
                         t0 = perf_counter()
-                        u_arr = np.asarray(controller(reading), dtype=float).reshape(2)
+                        out = controller(reading)
                         controller_s += perf_counter() - t0
-                        c1, c2 = u_arr.tolist()
+                        if type(out) is np.ndarray and out.shape == (2,):
+                            c1, c2 = out.tolist()
+                            c1, c2 = float(c1), float(c2)
+                        else:
+                            c1, c2 = np.asarray(out, dtype=float).reshape(2).tolist()
                         if not (isfinite(c1) and isfinite(c2)):
-                            error = ("controller error", t, f"controller returned {u_arr}")
+                            error = ("controller error", t, f"controller returned {np.array([c1, c2])}")
                             return False
                     else:
                         c1 = c2 = 0.0
@@ -699,9 +708,9 @@ class LambdaPlant:
                     next_sample = n_samples * Ts
                 if t >= next_record - eps and k < n_rec:
                     if reading is None:
-                        if yd is None:
-                            yd = lin_dot(v).tolist()
-                        reading = read_sensors(t, y, yd, force)
+                        if yd_arr is None:
+                            yd_arr = lin_dot(v)
+                        reading = read_sensors(t, y_arr, yd_arr, force)
                     store(t, q, v, reading, contact)
                     k += 1
                     next_record = k * rec
@@ -713,7 +722,7 @@ class LambdaPlant:
 
         mbs.SetPreStepUserFunction(prestep)
         sims = self._settings(t_end)
-        wall_t0 = time.perf_counter()
+        wall_t0, cpu_t0 = time.perf_counter(), time.thread_time()
         success = True
         solver_message = ""
         try:
@@ -724,7 +733,7 @@ class LambdaPlant:
         except Exception as err:  # Exudyn raises on a singular Jacobian / Newton failure
             success = False
             solver_message = f"{type(err).__name__}: {err}"
-        wall_s = time.perf_counter() - wall_t0
+        wall_s, cpu_s = time.perf_counter() - wall_t0, time.thread_time() - cpu_t0
         mbs.SetPreStepUserFunction(0)
         newton = self._solver_statistics()
         # record the final state if the run completed
@@ -733,33 +742,44 @@ class LambdaPlant:
             v_fin = np.asarray(sd.GetODE2Coordinates_t())
             t_fin = float(sd.GetTime())
             if t_fin >= next_record - eps:
-                y = (lin_c + lin_dot(q_fin)).tolist()
-                yd = lin_dot(v_fin).tolist()
-                contact = evaluate_contact(y, yd) if wall is not None else None
-                store(t_fin, q_fin, v_fin, read_sensors(t_fin, y, yd, contact.sensor_force if contact else 0.0),
-                      contact)
+                y_arr = lin_c + lin_dot(q_fin)
+                yd_arr = lin_dot(v_fin)
+                contact = evaluate_contact(y_arr.tolist(), yd_arr.tolist()) if wall is not None else None
+                store(t_fin, q_fin, v_fin,
+                      read_sensors(t_fin, y_arr, yd_arr, contact.sensor_force if contact else 0.0), contact)
                 k += 1
-        tr = self._truth_arrays(b_q[:k], b_v[:k])
+        Q = np.array(r_q, dtype=float).reshape(k, n)
+        V = np.array(r_v, dtype=float).reshape(k, n)
+        U = np.array(r_u, dtype=float).reshape(k, 4)
+        tr = self._truth_arrays(Q, V)
         if wall is None:  # no contact: the tool tip is at its free length along the tip direction
             phi = tr["tip_angle"]
             tip = tr["E"] + l0 * np.column_stack([np.cos(phi), np.sin(phi)])
             cf, fn, comp = np.zeros((k, 2)), np.zeros(k), np.zeros(k)
             inc, stop = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
         else:
-            tip, cf, fn, comp, inc, stop = b_tip[:k], b_cf[:k], b_fn[:k], b_comp[:k], b_inc[:k], b_stop[:k]
+            tip = np.array([c.tip for c in r_contact], dtype=float).reshape(k, 2)
+            cf = np.array([c.force for c in r_contact], dtype=float).reshape(k, 2)
+            fn = np.array([c.normal_force for c in r_contact], dtype=float)
+            comp = np.array([c.compression for c in r_contact], dtype=float)
+            inc = np.array([c.in_contact for c in r_contact], dtype=bool)
+            stop = np.array([c.stop_engaged for c in r_contact], dtype=bool)
         data = {
-            "t": b_t[:k],
+            "t": np.array(r_t, dtype=float),
             # sensors (what the controller sees)
-            "sensor_s": b_s[:k], "sensor_s_dot": b_sd[:k], "sensor_strain": b_strain[:k], "sensor_force": b_force[:k],
+            "sensor_s": np.array([r[0] for r in r_sensor], dtype=float).reshape(k, 2),
+            "sensor_s_dot": np.array([r[1] for r in r_sensor], dtype=float).reshape(k, 2),
+            "sensor_strain": np.array([r[2] for r in r_sensor], dtype=float).reshape(k, n_g),
+            "sensor_force": np.array([r[3] for r in r_sensor], dtype=float),
             # inputs
-            "u_command": b_ucmd[:k], "u_applied": b_u[:k],
+            "u_command": U[:, :2].copy(), "u_applied": U[:, 2:].copy(),
             # ground truth
             "s": tr["s"], "s_dot": tr["s_dot"], "E": tr["E"], "E_dot": tr["E_dot"], "tip": tip,
             "tip_angle": tr["tip_angle"], "contact_force": cf, "normal_force": fn, "tool_compression": comp,
             "in_contact": inc, "stop_engaged": stop, "q_long": tr["q_long"], "q_short": tr["q_short"],
             "strain": tr["strain"], "loop_residual": tr["loop_residual"], "alpha": tr["alpha"],
             # all ODE2 coordinates (displacements from the reference) and velocities, for replay
-            "coordinates": b_q[:k], "velocities": b_v[:k],
+            "coordinates": Q, "velocities": V,
         }
         status = "ok"
         failure: SimulationError | None = None
@@ -771,7 +791,8 @@ class LambdaPlant:
             status = "diverged"
             failure = SimulationError("diverged", last_t, solver_message or "Newton iteration did not converge")
         meta = {
-            "status": status, "error": str(failure) if failure else "", "wall_s": wall_s, "sim_s": float(t_end),
+            "status": status, "error": str(failure) if failure else "", "wall_s": wall_s, "cpu_s": cpu_s,
+            "sim_s": float(t_end),
             "step_size": h, "sample_time": Ts, "controller_s": controller_s,
             "saturated_samples": saturated, "samples": n_samples,
             "dof": 2 + self.elastic_dof, "exudyn": exu.__version__, **newton,
@@ -782,6 +803,52 @@ class LambdaPlant:
             if raise_on_failure:
                 raise failure
         return result
+
+    def run_compiled(self, t_end: float, initial_coordinates: np.ndarray | None = None,
+                     initial_velocities: np.ndarray | None = None) -> dict[str, Any]:
+        """Integrate without any Python hook: no controller, no sensors, no checks, no recording.
+
+        The drives keep the forces they have (zero after construction); a controller can only be
+        the compiled :attr:`PlantOptions.carriage_pd`. This is the cost of the compiled plant alone
+        (the benchmark's baseline for the hook's share).
+
+        Parameters
+        ----------
+        t_end : float
+            End time in s (> 0).
+        initial_coordinates, initial_velocities : ndarray, shape (n_ode2,), optional
+            Start state, as in :meth:`simulate`.
+
+        Returns
+        -------
+        dict
+            ``ok``, ``wall_s``, ``cpu_s`` (this thread's CPU time), ``steps``, ``newton_iterations``,
+            ``jacobians`` and the final ``coordinates``, ``velocities`` and ``truth``
+            (:meth:`truth_from_coordinates`).
+        """
+        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+            raise ParameterError("t_end", t_end, "a finite number > 0 s")
+        mbs, opt = self.mbs, self.options
+        sd = mbs.systemData
+        sd.SetODE2Coordinates(self._state_vector("initial_coordinates", initial_coordinates),
+                              configuration=exu.ConfigurationType.Initial)
+        sd.SetODE2Coordinates_t(self._state_vector("initial_velocities", initial_velocities),
+                                configuration=exu.ConfigurationType.Initial)
+        mbs.SetPreStepUserFunction(0)
+        sims = self._settings(t_end)
+        solver_type = (exu.DynamicSolverType.GeneralizedAlpha if opt.integrator == "generalized-alpha"
+                       else exu.DynamicSolverType.TrapezoidalIndex2)
+        wall_t0, cpu_t0 = time.perf_counter(), time.thread_time()
+        try:
+            ok = bool(exu.SolveDynamic(mbs, sims, solverType=solver_type, showHints=False, showCausingItems=False,
+                                       storeSolver=True))
+        except Exception:  # a failed solve is reported, not raised (benchmarks)
+            ok = False
+        wall_s, cpu_s = time.perf_counter() - wall_t0, time.thread_time() - cpu_t0
+        q = np.array(sd.GetODE2Coordinates())
+        v = np.array(sd.GetODE2Coordinates_t())
+        return {"ok": ok, "wall_s": wall_s, "cpu_s": cpu_s, **self._solver_statistics(), "coordinates": q,
+                "velocities": v, "truth": self.truth_from_coordinates(q, v)}
 
     def _solver_statistics(self) -> dict[str, Any]:
         """Newton statistics of the last solve: ``steps``, ``newton_iterations`` and ``jacobians`` (totals)."""
@@ -946,6 +1013,31 @@ def _truth_reference(self: LambdaPlant, q: np.ndarray, v: np.ndarray) -> dict[st
     }
 
 
+def _reading_factory():
+    """A fast constructor ``(t, s, s_dot, strain, force) -> SensorReading``.
+
+    ``SensorReading`` is a frozen dataclass, whose generated ``__init__`` sets each field through
+    ``object.__setattr__`` (~1.7 us); filling the instance dictionary directly gives the same
+    object (same type, fields and equality) in ~0.5 us. Falls back to the regular constructor if
+    the class ever gets slots or a ``__post_init__``.
+    """
+    if hasattr(SensorReading, "__slots__") or hasattr(SensorReading, "__post_init__"):
+        return lambda t, s, s_dot, strain, force: SensorReading(t=t, s=s, s_dot=s_dot, strain=strain, force=force)
+    new = object.__new__
+
+    def make(t, s, s_dot, strain, force):
+        r = new(SensorReading)
+        d = r.__dict__
+        d["t"] = t
+        d["s"] = s
+        d["s_dot"] = s_dot
+        d["strain"] = strain
+        d["force"] = force
+        return r
+
+    return make
+
+
 def _frame_or_point_marker(mbs: exu.MainSystem, handles: Any, node_name: str) -> int:
     """Position marker of a link's joint node: on the frame node if the node is the frame origin.
 
@@ -997,4 +1089,12 @@ class PDController:
         self.kp, self.kd, self.sample_time = kp, kd, sample_time
 
     def __call__(self, reading: SensorReading) -> np.ndarray:
-        return self.kp * (self.s_ref - reading.s) - self.kd * reading.s_dot
+        kp, kd = self.kp, self.kd
+        if not (isinstance(kp, (int, float)) and isinstance(kd, (int, float)) and self.s_ref.shape == (2,)):
+            return kp * (self.s_ref - reading.s) - kd * reading.s_dot
+        # scalar gains: the same IEEE operations per carriage as the array expression, faster
+        kp, kd = float(kp), float(kd)
+        r1, r2 = self.s_ref.tolist()
+        s1, s2 = reading.s.tolist()
+        v1, v2 = reading.s_dot.tolist()
+        return np.array([kp * (r1 - s1) - kd * v1, kp * (r2 - s2) - kd * v2])
