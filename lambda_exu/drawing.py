@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,7 @@ from matplotlib.patches import Arc, FancyArrowPatch, Polygon, Rectangle
 from fem_data.beam import element_shape_functions
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall
+from lambda_exu.contact import contact_force
 from lambda_exu.kinematics import rigid_pose
 
 __all__ = [
@@ -598,7 +599,9 @@ def draw_configuration(robot: RobotParameters, s1: float, s2: float, wall: Wall 
     s1, s2 : float
         Carriage positions in m (assembly branch: C above the rail).
     wall : Wall or None
-        The environment, drawn as a hatched line with its outward normal.
+        The environment, drawn as a hatched line with its outward normal; if the unloaded tool would reach
+        into it, the tool is drawn compressed (:func:`~lambda_exu.contact.contact_force`, static) with the
+        contact force on its tip.
     figsize : (float, float)
         Size in inches.
     dpi : int
@@ -614,8 +617,14 @@ def draw_configuration(robot: RobotParameters, s1: float, s2: float, wall: Wall 
         An unreachable pose or a carriage off the rail (from :func:`~lambda_exu.kinematics.rigid_pose`).
     """
     snap = rigid_snapshot(robot, s1, s2)
-    fig, ax = new_figure(figsize, dpi)
     u = _scale(robot)
+    contact = None
+    if wall is not None:  # the tool against the wall at this pose (static: rigid links, no velocity)
+        d = np.array([math.cos(snap.tip_angle), math.sin(snap.tip_angle)])
+        contact = contact_force(robot.tool, wall, snap.E, np.zeros(2), d)
+        if contact.in_contact:
+            snap = replace(snap, tool_tip=np.asarray(contact.tip, dtype=float))
+    fig, ax = new_figure(figsize, dpi)
     x0, x1, y0, y1 = robot_extent(robot, [snap])
     y1 += 3 * u
     if wall is not None:
@@ -629,6 +638,18 @@ def draw_configuration(robot: RobotParameters, s1: float, s2: float, wall: Wall 
         draw_wall(ax, wall, (x0, x1, y0, y1), u, avoid=np.vstack([snap.long_curve, snap.short_curve, snap.tool_tip]))
     RobotArtist(ax, robot, snap)
     annotate_configuration(ax, robot, snap)
+    if contact is not None and contact.in_contact:
+        F = np.asarray(contact.force, dtype=float)
+        tip = snap.tool_tip
+        e_F = F / max(float(np.hypot(*F)), 1e-300)
+        end = tip + 3.0 * u * e_F
+        ax.add_patch(FancyArrowPatch(tuple(tip), tuple(end), arrowstyle="-|>", mutation_scale=12, lw=1.6,
+                                     color=COLORS["force"], zorder=9))
+        ax.text(*(end + 0.8 * u * e_F), "F", fontsize=9, color=COLORS["force"], ha="center", va="center", zorder=9)
+        ax.text(0.99, 0.3, f"tool on the wall (static, rigid links):\n|F| = {float(np.hypot(*F)):.3f} N, "
+                f"tool compressed {1e3 * contact.compression:.2f} mm", transform=ax.transAxes, fontsize=8,
+                color=COLORS["force"], ha="right", va="bottom", zorder=9,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x / m (along the rail)")
     ax.set_ylabel("y / m")
