@@ -100,8 +100,8 @@ ROBUSTNESS_PARAMETERS: tuple[Parameter, ...] = (
 #: what the environment study varies (scenario options of the contact scenarios and the tool)
 ENVIRONMENT_PARAMETERS: tuple[Parameter, ...] = (
     Parameter("wall stiffness", "scenario.wall_stiffness", "N/m", log=True),
-    Parameter("wall tilt", "scenario.wall_tilt_deg", "°"),
-    Parameter("tool stiffness k", "robot.tool.stiffness", "N/m", log=True),
+    Parameter("wall tilt", "scenario.tilt_deg", "°"),
+    Parameter("tool stiffness k", "scenario.tool_stiffness", "N/m", log=True),
 )
 
 
@@ -116,12 +116,33 @@ def _num(table: pd.DataFrame, column: str) -> pd.Series:
 
 
 def nominal_value(study: StudyConfig, path: str, base_index: int = 0) -> Any:
-    """The value of ``path`` in the study's base configuration, else the default robot's, else None."""
+    """The nominal value of ``path`` in a one-at-a-time study.
+
+    The value in the study's base configuration if it sets it (and the study does not vary it);
+    else, for a varied path, the value most of the study's runs have (in a one-at-a-time design
+    every other parameter's points keep it nominal); else the default robot's value for a
+    ``robot.`` path; else None.
+    """
     base = study.base[base_index]
-    try:
-        return base.get_value(path)
-    except KeyError:
-        pass
+    varied = {p for p, _ in study.grid} | {p for group in study.zips for p, _ in group}
+    if path not in varied:
+        try:
+            return base.get_value(path)
+        except KeyError:
+            pass
+    else:
+        values = []
+        for spec in study.expand():
+            try:
+                values.append(spec.config.get_value(path))
+            except KeyError:
+                continue
+        if values:
+            counts: dict[str, tuple[int, Any]] = {}
+            for v in values:
+                n, _ = counts.get(repr(v), (0, v))
+                counts[repr(v)] = (n + 1, v)
+            return max(counts.values(), key=lambda item: item[0])[1]
     if path.startswith("robot."):
         from fem_data.parameters import robot_to_dict
 
@@ -340,7 +361,8 @@ def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], m
                 group = group.sort_values("x")
                 ok = group[(group["status"] == "ok")]
                 y = pd.to_numeric(ok[metric], errors="coerce") * scale
-                ax.plot(ok["x"], y, marker="o", ls=style, color=color, ms=4, label=name)
+                open_marker = {"mfc": "none", "ms": 7} if attrs.get("noise") == "on" else {"ms": 4}
+                ax.plot(ok["x"], y, marker="o", ls=style, color=color, label=name, **open_marker)
                 failed = group[group["status"] != "ok"]
                 _mark_failed(ax, list(failed["x"]), color or "k", f"{name}: failed" if len(failed) else None)
             if p.log:
@@ -376,7 +398,7 @@ def robustness_report(study: StudyConfig, out_dir: str | Path,
     fig = _one_at_a_time_figure(_expand_nominal(data, ROBUSTNESS_PARAMETERS, study), ROBUSTNESS_PARAMETERS,
                                 ("nrmse", "osc_m"), ("controller", "noise"),
                                 f"{study.name}: plant vs controller-model mismatch ({study.base[0].scenario}), "
-                                "noise off (solid) / on (dashed)")
+                                "noise off (solid) / on (dashed, open markers)")
     shown = data.assign(deviation_pct=data["deviation"] * 100, nrmse_pct=data["nrmse"] * 100,
                         osc_mm=data["osc_m"] * 1e3, rms_mm=data["rms_m"] * 1e3)[
         ["parameter", "deviation_pct", "controller", "noise", "status", "nrmse_pct", "rms_mm", "osc_mm", "error"]]
@@ -436,7 +458,8 @@ def convergence_report(study: StudyConfig, out_dir: str | Path,
         ax.set_xlabel("plant degrees of freedom (2 rigid + elastic)")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-    axes[2].set_yscale("log")
+    for ax in axes:
+        ax.set_yscale("log")
     axes[0].legend(fontsize=7)
     axes[0].set_title("rms tracking error")
     axes[1].set_title("residual oscillation")

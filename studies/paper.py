@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from studies.config import StudyConfig
-from studies.report import markdown_table, outcomes_for, save_figure, study_results, write_table
+from studies.report import markdown_table, outcomes_for, save_figure, save_panel, study_results, write_table
 
 __all__ = [
     "PAPER_SCENARIOS",
@@ -321,14 +321,18 @@ class PaperFigure:
     scenario : str
         The scenario whose rigid and flexible runs it shows.
     plot : str
-        ``"module:function"`` of the scenario's plot function, called with the outcomes
-        (:func:`studies.report.outcomes_for`) and ``title=``; it returns a matplotlib Figure.
+        ``"module:function"`` of the scenario's plot function (the one the ``run`` command uses),
+        called as ``function(outcomes, title=...)`` with the outcomes rebuilt from the saved runs
+        (:func:`studies.report.outcomes_for`); it returns a matplotlib Figure.
     stem : str
         File name without suffix, under ``figures/``.
     caption : str
         What it shows.
-    options : tuple of (str, object)
-        Extra keyword arguments of the plot function (e.g. which panel).
+    panel : int or None
+        None: the whole figure; an index: only that axes of the figure (the paper's sub-figure),
+        cut out with its labels. The whole figure is then saved too, as ``combined``.
+    combined : str
+        File stem of the whole figure when ``panel`` is given.
     """
 
     figure: str
@@ -336,7 +340,8 @@ class PaperFigure:
     plot: str
     stem: str
     caption: str
-    options: tuple[tuple[str, Any], ...] = ()
+    panel: int | None = None
+    combined: str = ""
 
 
 PAPER_FIGURES: tuple[PaperFigure, ...] = (
@@ -344,14 +349,14 @@ PAPER_FIGURES: tuple[PaperFigure, ...] = (
                 "Fig. 7a: tracking the line with low speed (0.20 m in 2.0 s), rigid (r) vs flexible (f)"),
     PaperFigure("7b", "line-fast", "studies.line:plot_lines", "fig7b_line_fast",
                 "Fig. 7b: tracking the line with high speed (0.20 m in 0.4 s), rigid (r) vs flexible (f)"),
-    PaperFigure("8a", "known-surface", "studies.contact:plot_known_surface", "fig8a_known_surface_force",
-                "Fig. 8a: acting force on a known surface in fast movement", (("panel", "force"),)),
-    PaperFigure("8b", "known-surface", "studies.contact:plot_known_surface", "fig8b_known_surface_position",
-                "Fig. 8b: contact part position on a known surface in fast movement", (("panel", "position"),)),
-    PaperFigure("9a", "unknown-surface", "studies.contact:plot_unknown_surface", "fig9a_unknown_surface_force",
-                "Fig. 9a: acting force on an unknown surface in fast movement", (("panel", "force"),)),
-    PaperFigure("9b", "unknown-surface", "studies.contact:plot_unknown_surface", "fig9b_unknown_surface_velocity",
-                "Fig. 9b: end-effector tracking velocity on an unknown surface", (("panel", "velocity"),)),
+    PaperFigure("8a", "known-surface", "studies.contact:plot_known", "fig8a_known_surface_force",
+                "Fig. 8: interaction with a known surface, rigid (r) vs flexible (f)", 0, "fig8_known_surface"),
+    PaperFigure("8b", "known-surface", "studies.contact:plot_known", "fig8b_known_surface_position",
+                "Fig. 8: interaction with a known surface, rigid (r) vs flexible (f)", 1, "fig8_known_surface"),
+    PaperFigure("9a", "unknown-surface", "studies.contact:plot_unknown", "fig9a_unknown_surface_force",
+                "Fig. 9: interaction with an unknown surface, rigid (r) vs flexible (f)", 0, "fig9_unknown_surface"),
+    PaperFigure("9b", "unknown-surface", "studies.contact:plot_unknown", "fig9b_unknown_surface_velocity",
+                "Fig. 9: interaction with an unknown surface, rigid (r) vs flexible (f)", 1, "fig9_unknown_surface"),
 )
 
 
@@ -389,39 +394,67 @@ def draw_figures(out_dir: str | Path, table: pd.DataFrame, figures: Sequence[Pap
                  missing: Mapping[str, str] | None = None) -> list[dict[str, Any]]:
     """Draw each figure from the saved runs; returns one record per figure.
 
+    The plot function of a scenario is called once; sub-figures (``panel``) are cut out of that
+    one figure, so every file shows the same numbers.
+
     Returns
     -------
     list of dict
-        ``figure``, ``caption``, ``files`` (paths written, empty if not drawn), ``controllers``
-        (those drawn), ``reason`` (why not drawn, or which controller's run is missing).
+        ``figure``, ``caption``, ``scenario``, ``files`` (paths written, empty if not drawn),
+        ``combined`` (the whole figure's files, for a panel), ``controllers`` (those drawn),
+        ``reason`` (why not drawn, or which controller's run is missing).
     """
     from fem_data.errors import ParameterError
 
     out_dir = Path(out_dir)
     missing = dict(missing or {})
+    drawn: dict[tuple[str, str], Any] = {}  # (scenario, plot) -> (Figure, controllers) or the reason
     records = []
-    for fig_spec in figures:
-        record: dict[str, Any] = {"figure": fig_spec.figure, "caption": fig_spec.caption, "scenario": fig_spec.scenario,
-                                  "files": [], "controllers": [], "reason": ""}
+    for spec in figures:
+        record: dict[str, Any] = {"figure": spec.figure, "caption": spec.caption, "scenario": spec.scenario,
+                                  "files": [], "combined": [], "controllers": [], "reason": ""}
         records.append(record)
-        if fig_spec.scenario in missing:
-            record["reason"] = missing[fig_spec.scenario]
+        key = (spec.scenario, spec.plot)
+        if key not in drawn:
+            if spec.scenario in missing:
+                drawn[key] = missing[spec.scenario]
+            else:
+                outcomes = outcomes_for(out_dir, table, spec.scenario)
+                if not outcomes:
+                    drawn[key] = f"no successful run of {spec.scenario!r} with a time series"
+                else:
+                    try:
+                        plot = _resolve_plot(spec.plot)
+                    except ParameterError as err:
+                        drawn[key] = f"plot function {spec.plot} not available ({err})"
+                    else:
+                        drawn[key] = (plot(outcomes, title=spec.caption), [oc.controller for oc in outcomes], {})
+        entry = drawn[key]
+        if isinstance(entry, str):
+            record["reason"] = entry
             continue
-        outcomes = outcomes_for(out_dir, table, fig_spec.scenario)
-        if not outcomes:
-            record["reason"] = f"no successful run of {fig_spec.scenario!r} with a time series"
-            continue
-        try:
-            plot = _resolve_plot(fig_spec.plot)
-        except ParameterError as err:
-            record["reason"] = f"plot function {fig_spec.plot} not available ({err})"
-            continue
-        fig = plot(outcomes, title=fig_spec.caption, **dict(fig_spec.options))
-        record["files"] = [str(p) for p in save_figure(fig, out_dir / "figures" / fig_spec.stem)]
-        record["controllers"] = [oc.controller for oc in outcomes]
-        absent = [c for c in ("rigid", "flexible") if c not in record["controllers"]]
+        fig, controllers, saved = entry
+        if spec.panel is None:
+            record["files"] = [str(p) for p in save_figure(fig, out_dir / "figures" / spec.stem, close=False)]
+        else:
+            ax = fig.axes[spec.panel]
+            title = ax.get_title()
+            ax.set_title(f"Fig. {spec.figure}: {title}" if title else f"Fig. {spec.figure}")
+            record["files"] = [str(p) for p in save_panel(fig, ax, out_dir / "figures" / spec.stem)]
+            ax.set_title(title)
+            if spec.combined and spec.combined not in saved:
+                saved[spec.combined] = [str(p) for p in save_figure(fig, out_dir / "figures" / spec.combined,
+                                                                    close=False)]
+            record["combined"] = saved.get(spec.combined, [])
+        record["controllers"] = controllers
+        absent = [c for c in ("rigid", "flexible") if c not in controllers]
         if absent:
             record["reason"] = f"drawn without the {', '.join(absent)} run (failed or not in the study)"
+    import matplotlib.pyplot as plt
+
+    for entry in drawn.values():
+        if not isinstance(entry, str):
+            plt.close(entry[0])
     return records
 
 
@@ -548,7 +581,7 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     missing = scenario_status(study, table)
     figures = draw_figures(out_dir, table, missing=missing)
     bench = evaluate_benchmarks(table, missing=missing)
-    files = [f for rec in figures for f in rec["files"]]
+    files = list(dict.fromkeys(f for rec in figures for f in (*rec["files"], *rec["combined"])))
     note = ("paper / target: bounds on the flexible-model controller's value (advantage rows: > 0 means flexible "
             "better than rigid; gap rows: advantage on line-fast minus advantage on line-slow). "
             "Values from ground truth of the 11-DOF plant.")

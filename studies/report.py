@@ -15,12 +15,13 @@ Functions
 :func:`load_series`, :func:`outcome_from_row`
     A run's time series, and a :class:`studies.line.ScenarioOutcome`-like record built from them,
     the input of the scenarios' plot functions.
-:func:`save_figure`, :func:`write_table`, :func:`markdown_table`
-    PNG + PDF files of a figure; CSV + Markdown files of a table.
+:func:`save_figure`, :func:`save_panel`, :func:`write_table`, :func:`markdown_table`
+    PNG + PDF files of a figure or of one of its axes; CSV + Markdown files of a table.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -40,6 +41,7 @@ __all__ = [
     "outcome_from_row",
     "outcomes_for",
     "save_figure",
+    "save_panel",
     "markdown_table",
     "write_table",
     "format_value",
@@ -131,17 +133,27 @@ def outcome_from_row(out_dir: str | Path, row: Mapping[str, Any] | pd.Series):
 
     ``metrics`` are the row's metric columns, ``result`` a
     :class:`lambda_exu.result.SimulationResult` with the saved arrays as its data, ``info`` the
-    run's identity (``run_id``, ``seed``, ``wall_time_s``). This is what the scenarios' plot
-    functions (:func:`studies.line.plot_lines`, ...) take, so the ``run`` command and the studies
-    draw the same figures from the same kind of record.
+    row's metrics, the run's scenario options (from its configuration) and its identity
+    (``run_id``, ``seed``, ``wall_time_s``); a scenario option ``speed`` is also given as ``v_d``
+    (the contact scenarios' desired sliding speed, as their outcomes carry it). This is what the
+    scenarios' plot functions (:func:`studies.line.plot_lines`, :func:`studies.contact.plot_known`,
+    ...) take, so the ``run`` command and the studies draw the same figures from the same record.
     """
     from lambda_exu.result import SimulationResult
     from studies.line import ScenarioOutcome
 
     data = load_series(out_dir, row)
     result = SimulationResult(data=data, meta={"status": row["status"], "run_id": row["run_id"]})
-    info = {"run_id": row["run_id"], "seed": _plain(row["seed"]), "wall_time_s": _plain(row.get("wall_time_s"))}
-    return ScenarioOutcome(str(row["scenario"]), str(row["controller"]), row_metrics(row), result, info)
+    metrics = row_metrics(row)
+    options: dict[str, Any] = {}
+    config_text = row.get("config", "")
+    if isinstance(config_text, str) and config_text:
+        options = dict(json.loads(config_text).get("scenario_options", {}))
+    if "speed" in options:
+        options.setdefault("v_d", options["speed"])
+    info = {**metrics, **options, "run_id": row["run_id"], "seed": _plain(row["seed"]),
+            "wall_time_s": _plain(row.get("wall_time_s"))}
+    return ScenarioOutcome(str(row["scenario"]), str(row["controller"]), metrics, result, info)
 
 
 def outcomes_for(out_dir: str | Path, table: pd.DataFrame, scenario: str,
@@ -159,8 +171,8 @@ def outcomes_for(out_dir: str | Path, table: pd.DataFrame, scenario: str,
     return out
 
 
-def save_figure(fig, stem: str | Path, dpi: int = 150) -> list[Path]:
-    """Save a matplotlib figure as ``stem.png`` and ``stem.pdf`` and close it; returns the paths."""
+def save_figure(fig, stem: str | Path, dpi: int = 150, close: bool = True) -> list[Path]:
+    """Save a matplotlib figure as ``stem.png`` and ``stem.pdf`` (and close it); returns the paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -171,7 +183,32 @@ def save_figure(fig, stem: str | Path, dpi: int = 150) -> list[Path]:
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
     fig.savefig(paths[0], dpi=dpi)
     fig.savefig(paths[1])
-    plt.close(fig)
+    if close:
+        plt.close(fig)
+    return paths
+
+
+def save_panel(fig, ax, stem: str | Path, dpi: int = 150, pad: float = 0.08) -> list[Path]:
+    """Save one axes of a figure, with its title, labels and legend, as ``stem.png`` and ``stem.pdf``.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    ax : matplotlib.axes.Axes
+        An axes of ``fig``.
+    stem : str or Path
+        File name without suffix.
+    pad : float
+        Margin around the axes' tight bounding box in inches.
+    """
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    fig.canvas.draw()
+    bbox = ax.get_tightbbox(fig.canvas.get_renderer()).transformed(fig.dpi_scale_trans.inverted())
+    bbox = bbox.padded(pad)
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    fig.savefig(paths[0], dpi=dpi, bbox_inches=bbox)
+    fig.savefig(paths[1], bbox_inches=bbox)
     return paths
 
 

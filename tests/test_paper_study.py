@@ -146,6 +146,8 @@ def test_contact_benchmarks_directions_failures_and_missing():
 _SHORT_OPTIONS = {  # scenario: options that make it test-sized
     "line-slow": {"duration": 0.5, "hold": 0.15},
     "line-fast": {"duration": 0.3, "hold": 0.15},
+    "known-surface": {"slide_length": 0.09, "settle": 0.1, "hold": 0.05, "approach_time": 0.2},
+    "unknown-surface": {"slide_length": 0.09, "settle": 0.1, "hold": 0.05},
 }
 
 

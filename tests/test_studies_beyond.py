@@ -1,0 +1,152 @@
+"""Studies beyond the paper: their TOMLs, the one-at-a-time bookkeeping, and the speed study end to end."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fem_data.parameters import default_robot, load_robot
+from studies.beyond import (
+    ENVIRONMENT_PARAMETERS,
+    ROBUSTNESS_PARAMETERS,
+    classify_one_at_a_time,
+    nominal_value,
+    plant_dof,
+)
+from studies.config import available_studies, load_study, study_path
+from studies.line import _model_robot
+from studies.scenarios import available
+
+
+def _expected_runs(name: str) -> int:
+    """Run count from the raw TOML (independent of StudyConfig): bases x grid lists x zip lengths."""
+    data = tomllib.loads(study_path(name).read_text())
+    bases = data["base"] if isinstance(data["base"], list) else [data["base"]]
+    n = len(bases) * data.get("replicates", 1)
+    for values in data.get("grid", {}).values():
+        n *= len(values)
+    for group in data.get("zip", []):
+        lengths = {len(v) for v in group.values()}
+        assert len(lengths) == 1, f"{name}: a zip group with unequal lengths"
+        n *= lengths.pop()
+    return n
+
+
+@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 52), ("convergence", 20), ("environment", 32)])
+def test_beyond_tomls_load_and_expand(name, runs):
+    assert name in available_studies()
+    study = load_study(study_path(name))
+    assert len(study.expand()) == runs == _expected_runs(name)
+    assert len({r.config_hash for r in study.expand()}) == runs  # no two runs alike
+    assert study.report.startswith("studies.beyond:")
+    assert {r.config.controller for r in study.expand()} == {"rigid", "flexible"}
+
+
+def test_speed_study_spans_0p3_to_3_s():
+    durations = {r.config.scenario_options["duration"] for r in load_study(study_path("speed")).expand()}
+    assert min(durations) == pytest.approx(0.3) and max(durations) == pytest.approx(3.0)
+
+
+def test_robustness_varies_one_plant_parameter_at_a_time_with_a_nominal_model():
+    study = load_study(study_path("robustness"))
+    robot0 = default_robot()
+    rows = []
+    for run in study.expand():
+        config = run.config
+        plant = config.robot_parameters()
+        model = _model_robot(plant, dict(config.controller_options))
+        # the controller's model is the default robot whatever the plant is
+        assert model.to_dict() == robot0.to_dict()
+        rows.append({"controller": config.controller, "status": "ok", **config.flat()})
+        # the short link follows the long link
+        assert plant.short_link.material.E == plant.long_link.material.E
+        assert plant.short_link.section.thickness == plant.long_link.section.thickness
+    table = classify_one_at_a_time(pd.DataFrame(rows), study, ROBUSTNESS_PARAMETERS)
+    assert "several" not in set(table["parameter"])
+    for p in ROBUSTNESS_PARAMETERS:
+        dev = sorted(set(np.round(table.loc[table["parameter"] == p.label, "deviation"], 12)))
+        assert dev == [-0.2, -0.1, 0.1, 0.2], p.label
+    # nominal points: 2 controllers x noise off/on
+    assert (table["parameter"] == "nominal").sum() == 4
+    noise = {(r["robot.sensors.encoder_noise"] > 0) for r in rows}
+    assert noise == {False, True}
+    assert nominal_value(study, "robot.end_effector.mass") == pytest.approx(robot0.end_effector.mass)
+
+
+def test_classify_one_at_a_time_on_synthetic_rows():
+    study = load_study(study_path("robustness"))
+    E0, m0 = 2.06e11, 0.25
+    table = pd.DataFrame({"robot.long_link.material.E": [E0, 0.8 * E0, E0, 1.1 * E0],
+                          "robot.end_effector.mass": [m0, m0, 1.2 * m0, 1.2 * m0],
+                          "robot.long_link.section.thickness": [1.5e-3] * 4})
+    out = classify_one_at_a_time(table, study, ROBUSTNESS_PARAMETERS)
+    assert list(out["parameter"]) == ["nominal", ROBUSTNESS_PARAMETERS[0].label, ROBUSTNESS_PARAMETERS[1].label,
+                                      "several"]
+    assert out["deviation"].iloc[1] == pytest.approx(-0.2) and out["deviation"].iloc[2] == pytest.approx(0.2)
+    assert math.isnan(out["deviation"].iloc[3])
+
+
+def test_convergence_spans_fewer_and_more_modes_than_the_default():
+    study = load_study(study_path("convergence"))
+    rows = [{**r.config.flat()} for r in study.expand()]
+    dof = plant_dof(pd.DataFrame(rows), study)
+    # independent count: 2 rigid + the reduction's elastic coordinates of each configuration
+    expected = [2 + r.config.robot_parameters().reduction.elastic_dof for r in study.expand()]
+    assert list(dof) == expected
+    assert sorted(set(dof)) == [8, 11, 14, 17, 20]
+    assert 2 + default_robot().reduction.elastic_dof == 11
+    # the controller's model stays the default robot while the plant's reduction changes
+    for run in study.expand():
+        assert _model_robot(run.config.robot_parameters(), dict(run.config.controller_options)).reduction == \
+            load_robot().reduction
+
+
+def test_environment_varies_wall_and_tool_one_at_a_time_around_the_spec_defaults():
+    study = load_study(study_path("environment"))
+    rows = [{"status": "ok", **r.config.flat()} for r in study.expand()]
+    table = classify_one_at_a_time(pd.DataFrame(rows), study, ENVIRONMENT_PARAMETERS)
+    assert "several" not in set(table["parameter"])
+    # nominal: SPEC section 2 (wall 1e5 N/m, untilted; tool k = the default robot's 100 N/m)
+    nominal = [nominal_value(study, p.path) for p in ENVIRONMENT_PARAMETERS]
+    assert nominal == [1e5, 0.0, default_robot().tool.stiffness] and nominal[2] == 100.0
+    values = {p.label: sorted(table.loc[table["parameter"] == p.label, "value"].unique())
+              for p in ENVIRONMENT_PARAMETERS}
+    assert values == {"wall stiffness": [1e3, 1e4, 1e6], "wall tilt": [5.0, 10.0], "tool stiffness k": [50.0, 200.0]}
+    assert set(study.scenarios()) == {"known-surface", "unknown-surface"}
+
+
+def test_environment_study_needs_the_contact_scenarios():
+    study = load_study(study_path("environment"))
+    missing = [s for s in study.scenarios() if s not in available()]
+    if missing:
+        pytest.skip(f"studies/contact.py has not landed: {', '.join(missing)} not registered")
+    assert set(study.scenarios()) <= set(available())
+
+
+# ---------------------------------------------------------------------------------------------
+# the speed study, test-sized, end to end through the command (serial, in this process)
+# ---------------------------------------------------------------------------------------------
+def test_speed_study_end_to_end_with_its_figure(tmp_path, capsys):
+    from lambda_exu.cli import main
+
+    out = tmp_path / "speed"
+    code = main(["study", "speed", "--out", str(out), "--backend", "serial", "--no-progress",
+                 "--set", "grid.scenario.duration=[0.4, 1.0]", "--set", "scenario.hold=0.15"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    assert "report (studies.beyond:speed_report)" in printed
+    png, pdf = out / "figures" / "speed.png", out / "figures" / "speed.pdf"
+    assert png.is_file() and png.stat().st_size > 10_000
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    table = pd.read_csv(out / "speed_table.csv")
+    assert len(table) == 4 and set(table["controller"]) == {"rigid", "flexible"}
+    # independent truth: mean speed = 0.20 m / duration; the table's metrics are the CSV's
+    assert np.allclose(table["mean_speed_m_s"], 0.20 / table["duration_s"])
+    results = pd.read_csv(out / "results.csv")
+    merged = table.merge(results, left_on=["controller", "duration_s"], right_on=["controller", "scenario.duration"])
+    assert np.allclose(merged["nrmse_pct"], merged["nrmse"] * 100, rtol=1e-12)
+    assert (out / "speed_table.md").read_text().startswith("# Speed sweep")
