@@ -678,7 +678,8 @@ class LambdaPlant:
                 if t >= next_sample - eps:
                     if yd_arr is None:
                         yd_arr = lin_dot(v)
-                    reading = read_sensors(t, y_arr, yd_arr, force)
+                    # the nominal instant k Ts, not Exudyn's time with its accumulated round-off
+                    reading = read_sensors(next_sample if t - next_sample <= eps else t, y_arr, yd_arr, force)
                     if controller is not None:
                         t0 = perf_counter()
                         out = controller(reading)
@@ -707,11 +708,12 @@ class LambdaPlant:
                         applied[1] = a2
                     next_sample = n_samples * Ts
                 if t >= next_record - eps and k < n_rec:
+                    t_rec = next_record if t - next_record <= eps else t
                     if reading is None:
                         if yd_arr is None:
                             yd_arr = lin_dot(v)
-                        reading = read_sensors(t, y_arr, yd_arr, force)
-                    store(t, q, v, reading, contact)
+                        reading = read_sensors(t_rec, y_arr, yd_arr, force)
+                    store(t_rec, q, v, reading, contact)
                     k += 1
                     next_record = k * rec
                 return True
@@ -742,6 +744,7 @@ class LambdaPlant:
             v_fin = np.asarray(sd.GetODE2Coordinates_t())
             t_fin = float(sd.GetTime())
             if t_fin >= next_record - eps:
+                t_fin = next_record if t_fin - next_record <= eps else t_fin
                 y_arr = lin_c + lin_dot(q_fin)
                 yd_arr = lin_dot(v_fin)
                 contact = evaluate_contact(y_arr.tolist(), yd_arr.tolist()) if wall is not None else None

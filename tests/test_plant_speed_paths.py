@@ -141,8 +141,17 @@ def test_sample_instants_are_robust_to_time_round_off():
     res = p.simulate(Spy(), 0.03)
     t = np.asarray(seen)
     assert t.size == 30
-    np.testing.assert_allclose(t, np.arange(30) * 1e-3, rtol=0, atol=1e-9)
-    assert res.t.size == 31
+    np.testing.assert_array_equal(t, np.arange(30) * 1e-3)  # the nominal instants k Ts
+    np.testing.assert_array_equal(res.t, np.arange(31) * 1e-3)
+
+
+def test_a_push_until_a_sample_instant_ends_there_at_any_step_size():
+    """HoldController(until=0.1) stops at the sample t = 0.1 s also with small steps (Exudyn's time is
+    then a little below 0.1)."""
+    for h in (1e-4, 5e-5):
+        p = LambdaPlant(ROBOT, options=PlantOptions(step_size=h))
+        res = p.simulate(HoldController((10.0, -5.0), until=0.01), 0.012)
+        np.testing.assert_array_equal(res["u_applied"][:, 0], [10.0] * 10 + [0.0] * 3)
 
 
 def test_solver_statistics_in_meta(moving_run):
