@@ -25,6 +25,9 @@ force accuracy
 velocity accuracy
     ``1 − rms(v − v_d) / rms(v_d)`` over the sliding phase, with ``v`` the speed ‖ẋ‖ (or a given scalar
     speed along the surface) in m/s.
+contact events
+    After the first sample in contact: the number of losses (contact → apart transitions) and the total time
+    apart (:func:`contact_events`).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ __all__ = [
     "force_accuracy",
     "velocity_accuracy",
     "position_metrics",
+    "contact_events",
 ]
 
 
@@ -236,3 +240,33 @@ def position_metrics(t: np.ndarray, x: np.ndarray, x_d: np.ndarray, t_hold: floa
         "osc": residual_oscillation(t, x, t_hold),
         "nrmse": rms / float(path_length) if path_length > 0 else float("nan"),
     }
+
+
+def contact_events(t: np.ndarray, in_contact: np.ndarray) -> dict[str, float]:
+    """First contact and the contact losses after it.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sample times in s (equally spaced).
+    in_contact : ndarray of bool, shape (n,)
+        Whether the tool touches the surface at each sample (ground truth).
+
+    Returns
+    -------
+    dict
+        ``first_contact`` (s; nan if never), ``losses`` (number of contact → apart transitions after the first
+        contact) and ``time_apart`` (s, total time apart after the first contact: samples apart times the
+        sample spacing; 0 if never in contact).
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    c = np.asarray(in_contact, dtype=bool).reshape(-1)
+    if c.shape != t.shape:
+        raise ValueError(f"in_contact must have shape {t.shape}, got {c.shape}")
+    if not c.any():
+        return {"first_contact": float("nan"), "losses": 0, "time_apart": 0.0}
+    i0 = int(np.argmax(c))
+    after = c[i0:]
+    losses = int(np.sum(after[:-1] & ~after[1:]))
+    dt = float(np.mean(np.diff(t))) if t.size > 1 else 0.0
+    return {"first_contact": float(t[i0]), "losses": losses, "time_apart": float(np.sum(~after)) * dt}

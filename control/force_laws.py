@@ -1,0 +1,404 @@
+"""Force laws of the impedance part (paper Section 4, eqs. 12–19) and a standard baseline.
+
+Angles and frames (paper Fig. 6)
+--------------------------------
+All angles are measured **from the +y axis toward +x**, the paper's convention, so a unit vector at angle γ
+is ``(sin γ, cos γ)``:
+
+* β, eq. (12): ``β = π/2 − (α1 + r q_e)`` is the angle of the tool axis ``d = (sin β, cos β)``; ``α1 + r q_e``
+  is the tool axis against +x (``α1`` the long link's chord angle, ``r`` the elastic mode's tip slope per
+  unit ``q_e`` in rad/m, :attr:`control.models.LongLinkMode.tip_slope`; ``r q_e = 0`` for the rigid model).
+* θ, eq. (13): the direction of motion of the contact point, ``(sin θ, cos θ) ∥ x_t − x_{t−Δt}``, i.e.
+  ``θ = atan2(x_x,t − x_x,t−Δt, x_y,t − x_y,t−Δt)`` (:func:`motion_angle`). **Decision:** the paper prints
+  ``arctan(x_x,t / x_y,t) − arctan(x_x,t−Δt / x_y,t−Δt)``, the change of the polar angle of the position seen
+  from the origin, which is ≈ 0 for any motion over one sample and is no direction at all; eqs. (18)–(19)
+  use ``v_d (sin θ, cos θ)`` as the desired velocity along the surface, so θ must be the direction of the
+  motion, the arctan of the *differences* of the coordinates (measured from +y like β).
+* The matrix of eqs. (16)/(18), :func:`path_rotation`. **Decision:** the printed ``[[cos θ, sin θ],
+  [sin θ, cos θ]]`` has determinant ``cos 2θ`` and is no rotation (it scales lengths, and is singular at
+  θ = 45°). We use the rotation from the path frame (tangent, normal) to the world frame whose first column
+  is the direction of motion: ``R(θ) = [t̂ n̂] = [[sin θ, −cos θ], [cos θ, sin θ]]`` with ``t̂ = (sin θ, cos θ)``
+  and ``n̂`` = t̂ turned by +90°; this is the standard rotation by ``ψ = π/2 − θ`` (the direction against +x),
+  i.e. the printed matrix with θ measured from +y and the lost minus sign restored. The gain matrix ``A_n``
+  is diagonal in the path frame, ``A_n = diag(a_t, a_n)``, and acts as ``R A_n Rᵀ`` on a world-frame velocity
+  error (with ``a_t = a_n`` the rotation drops out, so the rotation only matters because the gain differs
+  along and across the motion).
+
+The paper's law (:class:`PaperLaw`)
+-----------------------------------
+Known surface, eq. (15): ``x'_d = x_d − l0 d + (P_j/k) f_e d``. **Decision: incremental.** Taken as an absolute
+law, a rigid wall at ``x_d`` gives the tool compression ``P f_e / k``, i.e. ``f = P (f_d − f)`` and the steady
+force ``f = P f_d / (1 + P)`` (an error of ``f_d/(1+P)`` for any finite gain). We read the last term as the
+per-sample increment of the press depth ``δ`` along the tool axis,
+
+    x'_d(t+Δt) = x_d(t+Δt) − l0 d + δ(t+Δt) d,      δ(t+Δt) = δ(t) + (P_j / k) f_e(t),
+
+started at the feed-forward ``δ = f_d / k`` (the compression that gives ``f_d`` on a rigid wall at the known
+place): a discrete integrator of the force error, whose static press converges to ``f_d`` exactly.
+
+Unknown surface, eq. (17): ``x'_d = x + (P_j/k) f_e d`` with ``x`` the *measured* position. This is already an
+integrator through the position controller (the desired point is re-anchored on the measured one every
+sample, so along d the PD of eq. (10) gives ``ẍ = K_P (P_j/k) f_e − K_D ẋ``: the press velocity is
+proportional to f_e, and the static press converges). It is implemented as printed, with ``x`` advanced by
+the commanded velocity over the sample (``x + ẋ'_d Δt``) so that re-anchoring does not brake the slide.
+
+Gain scheduling: ``P_j`` by the sign and the size of f_e (:class:`ForceGainSchedule`), ``A_n`` by ‖e_v‖
+(:class:`VelocityGainSchedule`).
+
+The baseline (:class:`JungLaw`)
+-------------------------------
+Jung, Hsia & Bonitz (2004), "Force tracking impedance control of robot manipulators under unknown
+environment", IEEE TCST 12(3): a target impedance with zero stiffness in the force direction and an adaptive
+term for the unknown environment position,
+
+    m ë + b (ė + Φ(t)) = f_e,       Φ(t) = Φ(t − λ) + η f_e(t − λ) / b,
+
+with ``λ`` the sample time and ``η`` the adaptation rate. Here it is written in admittance form on the press
+depth ``δ`` along the tool axis (``e`` is the press depth beyond the reference, so ``ë, ė`` are ``δ̈, δ̇``):
+``m δ̈ = f_e − b δ̇ + b Φ``; ``Φ`` (in m/s) estimates the rate at which the environment moves along the
+tool axis (a tilted or receding surface while sliding), so the force error of a moving environment is
+driven to zero as well. The structure (zero target stiffness, the one-step adaptive offset) is as
+published; the parameter values are ours (:class:`JungParameters`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fem_data.errors import ParameterError
+
+__all__ = [
+    "tool_angle_beta",
+    "tool_axis",
+    "motion_angle",
+    "direction",
+    "path_rotation",
+    "wrap_angle",
+    "ForceGainSchedule",
+    "VelocityGainSchedule",
+    "JungParameters",
+    "PaperLaw",
+    "JungLaw",
+    "FORCE_LAWS",
+    "make_force_law",
+]
+
+
+# ---------------------------------------------------------------------------------------------- geometry
+def tool_angle_beta(alpha1: float, q_e: float = 0.0, r: float = 0.0) -> float:
+    """β of eq. (12): ``π/2 − (α1 + r q_e)``, the tool axis' angle from +y toward +x, in rad.
+
+    Parameters
+    ----------
+    alpha1 : float
+        Angle of the long link (its chord A→C) against +x in rad.
+    q_e : float
+        Elastic coordinate of the long link in m (0 for the rigid model).
+    r : float
+        Tip slope of the elastic mode per unit ``q_e`` in rad/m.
+    """
+    return 0.5 * math.pi - (float(alpha1) + float(r) * float(q_e))
+
+
+def direction(angle: float) -> np.ndarray:
+    """Unit vector ``(sin γ, cos γ)`` of an angle γ measured from +y toward +x (the paper's convention)."""
+    return np.array([math.sin(angle), math.cos(angle)])
+
+
+def tool_axis(beta: float) -> np.ndarray:
+    """Unit vector of the tool axis ``d = (sin β, cos β)`` (eq. 15)."""
+    return direction(beta)
+
+
+def motion_angle(x_t: np.ndarray, x_prev: np.ndarray) -> float:
+    """θ of eq. (13): the direction of the motion from ``x_prev`` to ``x_t``, from +y toward +x, in rad.
+
+    ``θ = atan2(x_t[0] − x_prev[0], x_t[1] − x_prev[1])`` (see the module docstring for why not the printed
+    difference of polar angles). Moving along +x gives π/2, along +y gives 0, along −x gives −π/2.
+
+    Raises
+    ------
+    ValueError
+        If the two points coincide (no direction).
+    """
+    dx = float(x_t[0]) - float(x_prev[0])
+    dy = float(x_t[1]) - float(x_prev[1])
+    if dx == 0.0 and dy == 0.0:
+        raise ValueError("motion_angle: the two positions coincide, the direction of motion is undefined")
+    return math.atan2(dx, dy)
+
+
+def path_rotation(theta: float) -> np.ndarray:
+    """The rotation of eqs. (16)/(18): path frame (tangent, normal) → world frame, shape (2, 2).
+
+    ``R(θ) = [[sin θ, −cos θ], [cos θ, sin θ]]``: first column the direction of motion ``(sin θ, cos θ)``,
+    second column that direction turned by +90°. Orthogonal with determinant +1 (a rotation by π/2 − θ).
+    """
+    s, c = math.sin(theta), math.cos(theta)
+    return np.array([[s, -c], [c, s]])
+
+
+def wrap_angle(a: float) -> float:
+    """The angle ``a`` wrapped to (−π, π]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+# ---------------------------------------------------------------------------------------------- gains
+@dataclass(frozen=True)
+class ForceGainSchedule:
+    """The gain ``P_j`` of eqs. (15)/(17), scheduled on the sign and size of ``f_e = f_d − f`` (paper Fig. 6).
+
+    Four situations ``j``: pressing (``f_e > 0``, the tool presses too little or is apart) or releasing
+    (``f_e < 0``, too much force), each with a fine gain for ``|f_e| ≤ band`` and a coarse one beyond.
+
+    Attributes
+    ----------
+    press_fine, press_coarse : float
+        ``P_j`` for ``0 < f_e ≤ band`` and ``f_e > band`` (-).
+    release_fine, release_coarse : float
+        ``P_j`` for ``−band ≤ f_e < 0`` and ``f_e < −band`` (-); the coarse release is the largest, to back
+        off quickly before the tool's safety stop.
+    band : float
+        Size of the error in N separating fine from coarse.
+    """
+
+    press_fine: float
+    press_coarse: float
+    release_fine: float
+    release_coarse: float
+    band: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name in ("press_fine", "press_coarse", "release_fine", "release_coarse"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"force_gains.{name}", v, "a finite number >= 0")
+        if not self.band > 0:
+            raise ParameterError("force_gains.band", self.band, "> 0 N")
+
+    def gain(self, f_e: float) -> float:
+        """``P_j`` for the force error ``f_e`` in N."""
+        if f_e >= 0.0:
+            return self.press_fine if f_e <= self.band else self.press_coarse
+        return self.release_fine if -f_e <= self.band else self.release_coarse
+
+    @classmethod
+    def known_default(cls) -> ForceGainSchedule:
+        """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.05`` (an integrator of time
+        constant ``T_s/P`` = 20 ms on a rigid wall), 0.03 for large press errors (the approach), 0.05 / 0.08
+        releasing."""
+        return cls(press_fine=0.05, press_coarse=0.03, release_fine=0.05, release_coarse=0.08, band=0.2)
+
+    @classmethod
+    def unknown_default(cls) -> ForceGainSchedule:
+        """Defaults of eq. (17): along the tool axis the closed loop is ``s² + K_D s + K_P P`` (K_P ≈ 1000/s²,
+        K_D ≈ 60–80/s), so ``P ≈ 1–1.6`` is about critically damped: 1.5 fine, 1.0 for large press errors
+        (the force is still building up), 1.5 / 2.0 releasing."""
+        return cls(press_fine=1.5, press_coarse=1.0, release_fine=1.5, release_coarse=2.0, band=0.2)
+
+
+@dataclass(frozen=True)
+class VelocityGainSchedule:
+    """The gain ``A_n = diag(a_t, a_n)`` of eqs. (16)/(18) in the path frame, scheduled on ‖e_v‖.
+
+    Attributes
+    ----------
+    tangential : tuple of float
+        ``a_t`` (-) for ‖e_v‖ below each threshold of ``thresholds`` and, last, beyond them; one more entry
+        than ``thresholds``.
+    normal : float
+        ``a_n`` (-), across the motion (0: leave the normal direction to the force law).
+    thresholds : tuple of float
+        Increasing ‖e_v‖ thresholds in m/s.
+    """
+
+    tangential: tuple[float, ...] = (1.0, 0.5)
+    normal: float = 0.0
+    thresholds: tuple[float, ...] = (0.03,)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tangential", tuple(float(v) for v in self.tangential))
+        object.__setattr__(self, "thresholds", tuple(float(v) for v in self.thresholds))
+        if len(self.tangential) != len(self.thresholds) + 1:
+            raise ParameterError("velocity_gains.tangential", self.tangential,
+                                 f"{len(self.thresholds) + 1} gains (one more than thresholds)")
+        steps = np.diff(self.thresholds) if len(self.thresholds) > 1 else np.ones(1)
+        if np.any(steps <= 0) or any(t <= 0 for t in self.thresholds):
+            raise ParameterError("velocity_gains.thresholds", self.thresholds, "increasing values > 0 m/s")
+        if any(v < 0 for v in self.tangential) or self.normal < 0:
+            raise ParameterError("velocity_gains", (self.tangential, self.normal), "gains >= 0")
+
+    def matrix(self, e_v_norm: float) -> np.ndarray:
+        """``A_n`` (path frame, 2×2) for the velocity-error size ‖e_v‖ in m/s."""
+        n = 0
+        while n < len(self.thresholds) and e_v_norm > self.thresholds[n]:
+            n += 1
+        return np.diag([self.tangential[n], self.normal])
+
+
+@dataclass(frozen=True)
+class JungParameters:
+    """Parameters of the baseline (Jung, Hsia & Bonitz 2004) in admittance form on the press depth.
+
+    Attributes
+    ----------
+    mass : float
+        Target mass ``m`` in kg.
+    damping : float
+        Target damping ``b`` in N s/m (with the tool stiffness k the force settles with ``b/k``).
+    eta : float
+        Adaptation rate ``η`` per sample (-).
+    max_rate : float
+        Largest press rate ``|δ̇|`` in m/s (limits the approach speed).
+    """
+
+    mass: float = 0.01
+    damping: float = 2.0
+    eta: float = 0.002
+    max_rate: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "damping", "max_rate"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"jung.{name}", getattr(self, name), "> 0")
+        if not self.eta >= 0:
+            raise ParameterError("jung.eta", self.eta, ">= 0")
+
+
+# ---------------------------------------------------------------------------------------------- laws
+class PaperLaw:
+    """The paper's force law: eq. (15) incremental (known surface) and eq. (17) (unknown surface).
+
+    Parameters
+    ----------
+    k : float
+        Tool spring stiffness in N/m.
+    f_d : float
+        Desired force in N.
+    known : ForceGainSchedule, optional
+        ``P_j`` of eq. (15); default :meth:`ForceGainSchedule.known_default`.
+    unknown : ForceGainSchedule, optional
+        ``P_j`` of eq. (17); default :meth:`ForceGainSchedule.unknown_default`.
+    depth_limits : tuple of float
+        Bounds of the press depth δ in m (anti-windup; the upper one keeps the tool off its stop).
+    """
+
+    name = "paper"
+
+    def __init__(self, k: float, f_d: float, known: ForceGainSchedule | None = None,
+                 unknown: ForceGainSchedule | None = None, depth_limits: tuple[float, float] = (-0.02, 0.02)):
+        if not k > 0:
+            raise ParameterError("k", k, "> 0 N/m")
+        self.k = float(k)
+        self.f_d = float(f_d)
+        self.known_gains = known or ForceGainSchedule.known_default()
+        self.unknown_gains = unknown or ForceGainSchedule.unknown_default()
+        self.depth_limits = (float(depth_limits[0]), float(depth_limits[1]))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start again: the press depth at the feed-forward ``f_d / k``."""
+        self.depth = self.f_d / self.k
+
+    def known_depth(self, f: float) -> float:
+        """One sample of the incremental eq. (15): ``δ ← δ + (P_j/k) f_e``; returns δ in m."""
+        f_e = self.f_d - f
+        d = self.depth + self.known_gains.gain(f_e) * f_e / self.k
+        self.depth = min(max(d, self.depth_limits[0]), self.depth_limits[1])
+        return self.depth
+
+    def unknown_step(self, f: float, dt: float) -> tuple[float, float]:
+        """Eq. (17): the displacement ``(P_j/k) f_e`` along the tool axis from the measured position (m), and
+        the press rate along it (0 m/s: eq. 18 has no velocity along the tool axis)."""
+        f_e = self.f_d - f
+        return self.unknown_gains.gain(f_e) * f_e / self.k, 0.0
+
+    def on_contact(self, approach_speed: float) -> None:
+        """Called once when contact is first detected (nothing to do for the paper's law)."""
+
+
+class JungLaw:
+    """Baseline: Jung, Hsia & Bonitz (2004) adaptive force-tracking impedance, on the press depth.
+
+    ``m δ̈ = f_e − b δ̇ + b Φ``, ``Φ ← Φ + η f_e / b`` each sample in contact (see the module docstring).
+
+    Parameters
+    ----------
+    k : float
+        Tool spring stiffness in N/m (only for the feed-forward depth ``f_d/k`` of the known surface).
+    f_d : float
+        Desired force in N.
+    parameters : JungParameters, optional
+    depth_limits : tuple of float
+        Bounds of the press depth in m (known surface).
+    """
+
+    name = "jung"
+
+    def __init__(self, k: float, f_d: float, parameters: JungParameters | None = None,
+                 depth_limits: tuple[float, float] = (-0.02, 0.02)):
+        if not k > 0:
+            raise ParameterError("k", k, "> 0 N/m")
+        self.k = float(k)
+        self.f_d = float(f_d)
+        self.parameters = parameters or JungParameters()
+        self.depth_limits = (float(depth_limits[0]), float(depth_limits[1]))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start again: depth ``f_d/k``, at rest, ``Φ = 0``."""
+        self.depth = self.f_d / self.k
+        self.rate = 0.0
+        self.phi = 0.0
+        self.adapting = True
+
+    def _advance(self, f: float, dt: float) -> float:
+        p = self.parameters
+        f_e = self.f_d - f
+        # semi-implicit Euler on the damping term (unconditionally stable for any b dt / m)
+        rate = (self.rate + dt * (f_e + p.damping * self.phi) / p.mass) / (1.0 + dt * p.damping / p.mass)
+        self.rate = min(max(rate, -p.max_rate), p.max_rate)
+        if self.adapting:
+            self.phi += p.eta * f_e / p.damping
+            self.phi = min(max(self.phi, -p.max_rate), p.max_rate)
+        return self.rate * dt
+
+    def known_depth(self, f: float, dt: float = 1e-3) -> float:
+        """One sample of the admittance on the known surface; returns the press depth δ in m."""
+        d = self.depth + self._advance(f, dt)
+        self.depth = min(max(d, self.depth_limits[0]), self.depth_limits[1])
+        if self.depth in self.depth_limits:
+            self.rate = 0.0
+        return self.depth
+
+    def unknown_step(self, f: float, dt: float) -> tuple[float, float]:
+        """One admittance sample on the unknown surface: no displacement from the measured position (0 m) and
+        the press rate ``δ̇`` (m/s) along the tool axis, which the position controller tracks; the force loop
+        closes through the tool's real compression."""
+        self.depth += self._advance(f, dt)
+        return 0.0, self.rate
+
+    def on_contact(self, approach_speed: float) -> None:
+        """At first contact: commanded depth 0 (the measured depth's origin), continue from the approach speed
+        (no jump of the commanded rate), ``Φ = 0``."""
+        self.depth = 0.0
+        self.rate = float(approach_speed)
+        self.phi = 0.0
+
+
+FORCE_LAWS = ("paper", "jung")
+
+
+def make_force_law(name: str, k: float, f_d: float, **options) -> PaperLaw | JungLaw:
+    """The force law by name: ``"paper"`` (:class:`PaperLaw`) or ``"jung"`` (:class:`JungLaw`).
+
+    ``options`` go to the law's constructor (``known``/``unknown`` schedules, ``parameters``, ``depth_limits``).
+    """
+    if name == "paper":
+        return PaperLaw(k, f_d, **options)
+    if name == "jung":
+        return JungLaw(k, f_d, **options)
+    raise ParameterError("force_law", name, "one of 'paper', 'jung'")

@@ -1,0 +1,736 @@
+"""The impedance part of the hybrid force/position controller (paper Fig. 4, eqs. 11–19).
+
+It sits between the feedforward and the position controller of eq. (10): from the desired values ``y_d``
+(known surface: the contact-point path ``x_d, ẋ_d`` and ``f_d``; unknown surface: only ``v_d`` and ``f_d``),
+the sensor readings (encoders, strain gauges → ``q_i, q̇_i``; the tool force sensor → ``f``) and the forward
+kinematics, it computes the new desired end-effector position and velocity ``x'_d, ẋ'_d`` for the **next**
+sample (eq. 14: ``x'_d(t + Δt)``), which the position controller then tracks. The force laws and the
+decisions on eqs. (13), (15), (16), (18) are documented in :mod:`control.force_laws`.
+
+Per sample (:meth:`ImpedanceController.__call__`):
+
+1. estimate ``q_i, q̇_i`` (:class:`~control.estimation.SensorEstimator`), evaluate the model (eqs. 1–9);
+2. ``u`` from eq. (10) for the set point computed at the previous sample;
+3. filter the force, update the contact detector (:class:`ContactDetector`);
+4. β (eq. 12) from the estimated ``α1`` and ``q_e``, the tool axis ``d = (sin β, cos β)``; the end-effector
+   E and the contact point (``E + (l0 − f/k) d``) from the forward kinematics; θ (eq. 13) from the motion of
+   the contact point;
+5. the set point for ``t + Δt``: known surface eqs. (15)/(16), unknown surface eqs. (17)–(19).
+
+The flexible controller's output is ``x_μ = E − (1 − μ) Δ(α1, q_e)`` (``Δ = R(α1) u_E q_e`` the mode's tip
+deflection, :mod:`control.position`). A desired E is converted to ``x_μ,d`` with the quasi-static deflection
+``q_e,d`` = the measured ``q_e`` low-passed (:attr:`ImpedanceOptions.qe_filter_hz`), and ``q_e,d`` is also the
+elastic set point of the ``K_E`` feedback: the link may stay bent by the contact force and the motion's
+inertial load, the feedback only damps the oscillation about that deflection (pulling ``q_e`` to 0 would
+fight the contact force and leave a position error).
+
+Nothing here reads plant state: only :class:`lambda_exu.sensors.SensorReading`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from control.force_laws import (
+    ForceGainSchedule,
+    JungParameters,
+    VelocityGainSchedule,
+    direction,
+    make_force_law,
+    motion_angle,
+    path_rotation,
+    tool_angle_beta,
+    wrap_angle,
+)
+from control.models import ControllerModel, flexible_model
+from control.position import PositionController, PositionGains, PositionOptions
+from control.trajectory import blend7
+from fem_data.errors import ParameterError
+from lambda_exu.sensors import SensorReading
+
+__all__ = [
+    "SpeedProfile",
+    "KnownSurfacePath",
+    "ContactDetector",
+    "ImpedanceOptions",
+    "ImpedanceController",
+    "PHASES",
+]
+
+#: phase codes of the controller's log
+PHASES = {"approach": 0, "press": 1, "slide": 2, "hold": 3}
+
+
+def _blend_integral(u: float) -> float:
+    """∫₀ᵘ σ(w) dw of the 7th-order blend σ (:func:`control.trajectory.blend7`)."""
+    u = min(max(u, 0.0), 1.0)
+    return u**5 * (7.0 - 14.0 * u + 10.0 * u * u - 2.5 * u**3)
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """A rest-to-rest motion along a path: smooth ramp up, constant speed, smooth ramp down.
+
+    The speed ramps follow the 7th-order blend σ (C³ position), so the distance covered by each ramp is
+    ``speed · ramp / 2``.
+
+    Attributes
+    ----------
+    speed : float
+        Cruise speed in m/s.
+    length : float
+        Distance in m (>= speed · ramp).
+    ramp : float
+        Duration of each speed ramp in s.
+    """
+
+    speed: float
+    length: float
+    ramp: float = 0.15
+
+    def __post_init__(self) -> None:
+        if not self.speed > 0:
+            raise ParameterError("speed", self.speed, "> 0 m/s")
+        if not self.ramp > 0:
+            raise ParameterError("ramp", self.ramp, "> 0 s")
+        if not self.length >= self.speed * self.ramp:
+            raise ParameterError("length", self.length, f">= speed * ramp = {self.speed * self.ramp:g} m")
+
+    @property
+    def cruise_time(self) -> float:
+        """Time at constant speed in s."""
+        return (self.length - self.speed * self.ramp) / self.speed
+
+    @property
+    def duration(self) -> float:
+        """Total time in s."""
+        return 2.0 * self.ramp + self.cruise_time
+
+    def sample(self, tau: float) -> tuple[float, float, float]:
+        """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
+        v, T, Tc = self.speed, self.ramp, self.cruise_time
+        if tau <= 0.0:
+            return 0.0, 0.0, 0.0
+        if tau < T:
+            s0, s1, _, _ = blend7(tau / T)
+            return v * T * _blend_integral(tau / T), v * float(s0), v * float(s1) / T
+        if tau < T + Tc:
+            return v * T / 2 + v * (tau - T), v, 0.0
+        if tau < 2 * T + Tc:
+            u = (tau - T - Tc) / T
+            s0, s1, _, _ = blend7(1.0 - u)
+            dist = v * T / 2 + v * Tc + v * T * (0.5 - _blend_integral(1.0 - u))
+            return dist, v * float(s0), -v * float(s1) / T
+        return self.length, 0.0, 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class KnownSurfacePath:
+    """The desired contact-point path on a known flat surface (the known-surface ``y_d`` of Fig. 4).
+
+    Rest at ``tip_start`` until ``t_start``; approach along a straight line to ``contact_start`` on the surface in
+    ``approach_time`` (7th-order blend, the press depth's feed-forward ramps with it); press for ``settle``;
+    slide along ``tangent`` with ``profile``; then hold.
+
+    Attributes
+    ----------
+    tip_start : ndarray, shape (2,)
+        Contact point (unloaded tool tip) at the start, m.
+    contact_start : ndarray, shape (2,)
+        Where the tip meets the surface, m.
+    tangent : ndarray, shape (2,)
+        Unit direction of the slide along the surface.
+    profile : SpeedProfile
+        The slide.
+    t_start, approach_time, settle : float
+        In s.
+    """
+
+    tip_start: np.ndarray
+    contact_start: np.ndarray
+    tangent: np.ndarray
+    profile: SpeedProfile
+    t_start: float = 0.05
+    approach_time: float = 0.4
+    settle: float = 0.3
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tip_start", np.asarray(self.tip_start, dtype=float).reshape(2))
+        object.__setattr__(self, "contact_start", np.asarray(self.contact_start, dtype=float).reshape(2))
+        t = np.asarray(self.tangent, dtype=float).reshape(2)
+        object.__setattr__(self, "tangent", t / np.linalg.norm(t))
+
+    @property
+    def t_press(self) -> float:
+        """End of the approach in s."""
+        return self.t_start + self.approach_time
+
+    @property
+    def t_slide(self) -> float:
+        """Start of the slide in s."""
+        return self.t_press + self.settle
+
+    @property
+    def t_slide_end(self) -> float:
+        """End of the slide in s."""
+        return self.t_slide + self.profile.duration
+
+    def approach_fraction(self, t: float) -> float:
+        """σ of the approach at ``t`` (0 before, 1 after)."""
+        return float(blend7((t - self.t_start) / self.approach_time)[0])
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired contact point, its velocity and acceleration at ``t`` (m, m/s, m/s²)."""
+        if t < self.t_press:
+            T = self.approach_time
+            s0, s1, s2, _ = blend7((t - self.t_start) / T)
+            d = self.contact_start - self.tip_start
+            inside = 0.0 < (t - self.t_start) / T < 1.0
+            return (self.tip_start + float(s0) * d, (float(s1) / T * d) if inside else np.zeros(2),
+                    (float(s2) / T**2 * d) if inside else np.zeros(2))
+        dist, v, a = self.profile.sample(t - self.t_slide)
+        return self.contact_start + dist * self.tangent, v * self.tangent, a * self.tangent
+
+    def phase(self, t: float) -> str:
+        """``"approach"``, ``"press"``, ``"slide"`` or ``"hold"`` at ``t``."""
+        if t < self.t_press:
+            return "approach"
+        if t < self.t_slide:
+            return "press"
+        if t < self.t_slide_end:
+            return "slide"
+        return "hold"
+
+
+class ContactDetector:
+    """Contact from the measured tool force, with hysteresis and a persistence count (robust to noise).
+
+    Contact is declared when the (low-passed) force exceeds ``on`` for ``samples`` consecutive samples and
+    released when it stays below ``off`` for as many.
+
+    Parameters
+    ----------
+    on, off : float
+        Thresholds in N (``off < on``). Choose ``on`` several standard deviations of the filtered sensor noise
+        above zero (defaults 0.1 N / 0.05 N: for a 1 N task and up to ~0.03 N sensor noise).
+    samples : int
+        Persistence in samples.
+    """
+
+    def __init__(self, on: float = 0.1, off: float = 0.05, samples: int = 5):
+        if not 0.0 < off < on:
+            raise ParameterError("contact.off", off, f"in (0, on = {on:g}) N")
+        if not (isinstance(samples, int) and samples >= 1):
+            raise ParameterError("contact.samples", samples, "an integer >= 1")
+        self.on, self.off, self.samples = float(on), float(off), samples
+        self.reset()
+
+    def reset(self) -> None:
+        self.in_contact = False
+        self._count = 0
+
+    def update(self, f: float) -> bool:
+        """Feed one filtered force sample (N); returns whether the tool is in contact."""
+        crossing = (f < self.off) if self.in_contact else (f > self.on)
+        self._count = self._count + 1 if crossing else 0
+        if self._count >= self.samples:
+            self.in_contact = not self.in_contact
+            self._count = 0
+        return self.in_contact
+
+
+@dataclass(frozen=True)
+class ImpedanceOptions:
+    """Options of :class:`ImpedanceController` (SI units).
+
+    Attributes
+    ----------
+    force_filter_hz : float
+        First-order low-pass of the force sensor in Hz (for the laws and the detector).
+    qe_filter_hz : float
+        First-order low-pass in Hz of the part of ``q_e`` the quasi-static model misses, added to ``q_e,d``
+        (flexible model, :meth:`ImpedanceController._elastic_setpoint`).
+    theta_samples : int
+        Samples between the two contact-point positions of eq. (13).
+    theta_time_constant : float
+        Time constant in s of the low-pass on θ (unknown surface).
+    theta_min_speed : float
+        θ is updated only while the commanded speed exceeds this fraction of ``v_d`` (-).
+    approach_speed : float
+        Unknown surface: speed along the tool axis toward the surface until contact, m/s.
+    approach_ramp : float
+        Time in s of the smooth ramp of the approach speed.
+    settle : float
+        Unknown surface: press time after the first contact before sliding, s.
+    velocity_gains : VelocityGainSchedule
+        ``A_n`` of eqs. (16)/(18).
+    known_gains, unknown_gains : ForceGainSchedule or None
+        ``P_j`` of eqs. (15)/(17) (paper's law); None: the defaults.
+    jung : JungParameters
+        The baseline's parameters.
+    contact_on, contact_off : float
+        Detector thresholds in N.
+    contact_samples : int
+        Detector persistence in samples.
+    max_depth : float
+        Largest commanded press depth δ in m (keeps the tool off its safety stop, stroke 0.03 m).
+    compensate_contact_force : bool
+        Add the estimated contact force to the model of eq. (6) in the position law
+        (:meth:`ImpedanceController._contact_compensation`); False: eq. (10) as is.
+    """
+
+    force_filter_hz: float = 30.0
+    qe_filter_hz: float = 0.5
+    theta_samples: int = 10
+    theta_time_constant: float = 0.05
+    theta_min_speed: float = 0.5
+    approach_speed: float = 0.05
+    approach_ramp: float = 0.2
+    settle: float = 0.3
+    velocity_gains: VelocityGainSchedule = field(default_factory=VelocityGainSchedule)
+    known_gains: ForceGainSchedule | None = None
+    unknown_gains: ForceGainSchedule | None = None
+    jung: JungParameters = field(default_factory=JungParameters)
+    contact_on: float = 0.1
+    contact_off: float = 0.05
+    contact_samples: int = 5
+    max_depth: float = 0.02
+    compensate_contact_force: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("force_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed", "approach_ramp",
+                     "max_depth"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0")
+        if not (isinstance(self.theta_samples, int) and self.theta_samples >= 1):
+            raise ParameterError("impedance.theta_samples", self.theta_samples, "an integer >= 1")
+        if not self.settle >= 0:
+            raise ParameterError("impedance.settle", self.settle, ">= 0 s")
+
+
+def _lowpass_coefficient(hz: float, dt: float) -> float:
+    """Exact discretization of a first-order low-pass: ``y ← y + a (u − y)``, ``a = 1 − exp(−2π f dt)``."""
+    return 1.0 - math.exp(-2.0 * math.pi * hz * dt)
+
+
+class ImpedanceController:
+    """Hybrid force/position controller: the impedance part in front of the position controller (Fig. 4).
+
+    A :class:`lambda_exu.sensors.Controller` (``sample_time`` + ``__call__(reading) -> [F1, F2]``).
+
+    Parameters
+    ----------
+    model : ControllerModel
+        Rigid or flexible controller model (:func:`control.models.controller_model`).
+    f_d : float
+        Desired tool force in N (along the tool axis, what the force sensor measures).
+    known_path : KnownSurfacePath, optional
+        Known surface (eqs. 14–16): the desired contact-point path. Exactly one of ``known_path`` and ``v_d``.
+    known_normal : ndarray, shape (2,), optional
+        Known surface: its outward unit normal (toward the robot); default: the normal of the path's
+        tangent (the normal of the tangent pointing against the tool axis).
+    v_d : float, optional
+        Unknown surface (eqs. 17–19): the sliding speed in m/s.
+    slide_length : float
+        Unknown surface: distance to slide in m.
+    slide_ramp : float
+        Unknown surface: duration of the speed ramps in s (:class:`SpeedProfile`).
+    slide_direction : float
+        Unknown surface: initial guess of the sliding direction, angle against +x in rad (θ is then measured).
+    force_law : {"paper", "jung"}
+        The force law (:mod:`control.force_laws`).
+    options : ImpedanceOptions, optional
+    position_gains : PositionGains, optional
+        Gains of eq. (10); default those of :class:`~control.position.PositionController`.
+    position_options : PositionOptions, optional
+    start : ndarray, shape (2,), optional
+        End-effector position at rest at the start (for the position controller's gains), m; default the
+        rigid pose of ``model.robot.s_nominal``.
+    sample_time : float, optional
+        Default ``model.robot.sample_time``.
+
+    Attributes
+    ----------
+    position : PositionController
+        The position controller of eq. (10) (its ``trajectory`` is unused: the set point comes from here).
+    log : dict of list
+        Per sample: ``t``, ``phase``, ``contact`` (detected), ``force`` (filtered, N), ``beta``, ``theta`` (rad),
+        ``depth`` (m, press depth δ, known surface), ``E_desired`` (m), ``x_contact_desired`` (m, known) ...
+    """
+
+    def __init__(self, model: ControllerModel, f_d: float, known_path: KnownSurfacePath | None = None,
+                 known_normal: np.ndarray | None = None,
+                 v_d: float | None = None, slide_length: float = 0.2, slide_ramp: float = 0.15,
+                 slide_direction: float = 0.0,
+                 force_law: str = "paper", options: ImpedanceOptions | None = None,
+                 position_gains: PositionGains | None = None, position_options: PositionOptions | None = None,
+                 start: np.ndarray | None = None, sample_time: float | None = None):
+        if (known_path is None) == (v_d is None):
+            raise ParameterError("known_path/v_d", (known_path, v_d), "exactly one of them (known or unknown surface)")
+        if not f_d > 0:
+            raise ParameterError("f_d", f_d, "> 0 N")
+        self.options = opt = options or ImpedanceOptions()
+        robot = model.robot
+        self.robot = robot
+        self.sample_time = float(robot.sample_time if sample_time is None else sample_time)
+        self.f_d = float(f_d)
+        self.k = robot.tool.stiffness
+        self.l0 = robot.tool.free_length
+        self.known_path = known_path
+        self.known = known_path is not None
+        self.known_normal = None
+        if self.known:
+            if known_normal is None:
+                tng = known_path.tangent
+                tool = known_path.contact_start - known_path.tip_start
+                known_normal = np.array([-tng[1], tng[0]])
+                if float(known_normal @ tool) > 0:
+                    known_normal = -known_normal
+            known_normal = np.asarray(known_normal, dtype=float).reshape(2)
+            self.known_normal = known_normal / np.linalg.norm(known_normal)
+        if v_d is not None and not v_d > 0:
+            raise ParameterError("v_d", v_d, "> 0 m/s")
+        self.v_d = None if v_d is None else float(v_d)
+        self.profile = None if v_d is None else SpeedProfile(float(v_d), float(slide_length), float(slide_ramp))
+        self.slide_direction = float(slide_direction)
+        laws = {"paper": {"known": opt.known_gains, "unknown": opt.unknown_gains}, "jung": {"parameters": opt.jung}}
+        if force_law not in laws:
+            raise ParameterError("force_law", force_law, "one of 'paper', 'jung'")
+        law_opts = {k: v for k, v in laws[force_law].items() if v is not None}
+        self.force_law = make_force_law(force_law, self.k, self.f_d, depth_limits=(-opt.max_depth, opt.max_depth),
+                                        **law_opts)
+        if start is None:
+            from lambda_exu.kinematics import rigid_pose
+
+            start = rigid_pose(robot, *robot.s_nominal).E
+        self._start = np.asarray(start, dtype=float).reshape(2)
+        self.position = PositionController(model, _FixedPoint(self._start), gains=position_gains,
+                                           options=position_options, sample_time=self.sample_time)
+        self.model = self.position.model  # with the output weight μ
+        self.flexible = self.model.flexible
+        self.mu = float(self.model.output_weight) if self.flexible else 1.0
+        mode = flexible_model(robot).inertia.mode
+        self.r = float(mode.tip_slope) if self.flexible else 0.0
+        self.u_E = np.asarray(mode.u_E, dtype=float)
+        self._mode = mode
+        params = inspect.signature(self.position.desired_acceleration).parameters
+        self._law_has_qe_d = "qe_d" in params
+        dt = self.sample_time
+        self._a_force = _lowpass_coefficient(opt.force_filter_hz, dt)
+        self._a_qe = _lowpass_coefficient(opt.qe_filter_hz, dt)
+        self._a_static = _lowpass_coefficient(20.0, dt)
+        self._a_theta = 1.0 - math.exp(-dt / opt.theta_time_constant)
+        self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Start again (filters, detector, force law, set point, log)."""
+        self.position.reset()
+        self.detector.reset()
+        self.force_law.reset()
+        self._f = 0.0
+        self._qe_bar = 0.0  # q_e,d, the elastic set point (m)
+        self._qe_static = None  # low-passed quasi-static q_e of the contact force and the commanded motion
+        self._qe_residual = 0.0  # low-passed q_e - quasi-static q_e
+        self._qe_prev = None
+        self._qe_rate = 0.0  # its rate, m/s
+        self._Q_contact = None
+        self._setpoint = None
+        self._tips: list[np.ndarray] = []
+        self._theta = math.pi / 2 - self.slide_direction
+        if self.known:
+            t = self.known_path.tangent
+            self._theta = math.atan2(t[0], t[1])
+        self._t_contact = None
+        self._depth_prev = None
+        keys = ("t", "phase", "contact", "force", "beta", "theta", "depth", "E_desired", "x_contact_desired",
+                "v_command", "E_estimate", "q_e", "q_e_desired")
+        self.log: dict[str, list] = {k: [] for k in keys}
+
+    @property
+    def t_first_contact(self) -> float | None:
+        """Time of the first detected contact in s (None: none yet)."""
+        return self._t_contact
+
+    def slide_window(self) -> tuple[float, float] | None:
+        """Start and end of the slide (the commanded motion along the surface) in s; None before contact
+        (unknown surface)."""
+        if self.known:
+            return self.known_path.t_slide, self.known_path.t_slide_end
+        if self._t_contact is None:
+            return None
+        t0 = self._t_contact + self.options.settle
+        return t0, t0 + self.profile.duration
+
+    def cruise_window(self) -> tuple[float, float] | None:
+        """The constant-speed part of the slide in s (None as :meth:`slide_window`)."""
+        w = self.slide_window()
+        if w is None:
+            return None
+        prof = self.known_path.profile if self.known else self.profile
+        return w[0] + prof.ramp, w[0] + prof.ramp + prof.cruise_time
+
+    def log_arrays(self) -> dict[str, np.ndarray]:
+        """The log as arrays (one row per controller sample)."""
+        return {k: np.asarray(v) for k, v in self.log.items()}
+
+    # ------------------------------------------------------------------ the sample
+    def __call__(self, reading: SensorReading) -> np.ndarray:
+        """Drive forces ``u = [F1, F2]`` in N (unsaturated; the plant saturates and reports)."""
+        pc = self.position
+        state = pc.estimator.update(reading)
+        terms = pc.model.evaluate(state.q_i, state.q_i_dot)
+        pc.last_state, pc.last_terms = state, terms
+        t = float(state.t)
+        q_i, q_i_dot = state.q_i, state.q_i_dot
+        n_i = self.model.n_i
+        alpha1 = float(terms.q[n_i])
+        alpha1_dot = float(terms.q_dot[n_i])
+        q_e = float(q_i[2]) if self.flexible else 0.0
+        q_e_dot = float(q_i_dot[2]) if self.flexible else 0.0
+        self._q_e, self._q_e_dot = q_e, q_e_dot
+        x_out = terms.x
+        x_out_dot = terms.J @ q_i_dot
+        # E from the controlled output: E = x_mu + (1 - mu) R(alpha1) u_E q_e  (mu = 1: E itself)
+        c1, s1 = math.cos(alpha1), math.sin(alpha1)
+        R1 = np.array([[c1, -s1], [s1, c1]])
+        dR1 = np.array([[-s1, -c1], [c1, -s1]])
+        E = x_out + (1.0 - self.mu) * (R1 @ self.u_E) * q_e
+        E_dot = x_out_dot + (1.0 - self.mu) * (R1 @ self.u_E * q_e_dot + alpha1_dot * (dR1 @ self.u_E) * q_e)
+        # force, contact, angles
+        self._f += self._a_force * (float(reading.force) - self._f)
+        f = self._f
+        was = self.detector.in_contact
+        contact = self.detector.update(f)
+        if contact and not was and self._t_contact is None:
+            self._t_contact = t
+            self.force_law.on_contact(self._approach_speed(t))
+        beta = tool_angle_beta(alpha1, q_e, self.r)
+        d = direction(beta)
+        self._d = d
+        # u for the set point computed at the previous sample (x'_d(t) = g(..., t - dt))
+        if self._setpoint is None:
+            self._setpoint = (x_out.copy(), np.zeros(2), np.zeros(2), q_e, 0.0)
+        u = self._law(terms, q_i, q_i_dot, *self._setpoint)
+        self._J_E = self._end_effector_jacobian(terms, alpha1, q_e)
+        self._Q_contact = self._J_E.T @ self._contact_force_estimate() if f > 0.0 else np.zeros(self.model.n_i)
+        if self.options.compensate_contact_force and f > 0.0:
+            u = u - self._contact_compensation(terms, self._Q_contact)
+        compression = min(max(f / self.k, 0.0), self.l0)
+        tip = E + (self.l0 - compression) * d
+        self._tips.append(tip)
+        if len(self._tips) > self.options.theta_samples + 1:
+            self._tips.pop(0)
+        t_next = t + self.sample_time
+        if self.known:
+            sp, phase, depth, x_c = self._known_setpoint(terms, t_next, f, d, E, E_dot, alpha1, tip)
+        else:
+            sp, phase, depth, x_c = self._unknown_setpoint(terms, t, t_next, f, d, x_out, E_dot, alpha1)
+        self._setpoint = sp
+        log = self.log
+        log["t"].append(t)
+        log["phase"].append(PHASES[phase])
+        log["contact"].append(contact)
+        log["force"].append(f)
+        log["beta"].append(beta)
+        log["theta"].append(self._theta)
+        log["depth"].append(depth)
+        log["E_desired"].append(self._E_desired)
+        log["x_contact_desired"].append(x_c)
+        log["v_command"].append(sp[1])
+        log["E_estimate"].append(E)
+        log["q_e"].append(q_e)
+        log["q_e_desired"].append(self._qe_bar)
+        return u
+
+    def _law(self, terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d) -> np.ndarray:
+        """Eq. (10) of the position controller for the given set point (desired output, its rates, q_e,d)."""
+        pc = self.position
+        if self._law_has_qe_d:
+            v = pc.desired_acceleration(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
+        else:  # a position controller without an elastic set point: K_E acts on q_e - q_e,d anyway
+            v = pc.desired_acceleration(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot)
+            if self.flexible:
+                v = v + pc.gains.K_E @ np.array([qe_d, qed_d])
+        return pc.input_for(terms, v)
+
+    def _contact_force_estimate(self) -> np.ndarray:
+        """Force of the surface on the tool from the measured (filtered) tool force, N, shape (2,).
+
+        ``F_c = (f / cos a) n̂`` with ``n̂`` the surface normal (the known one, or the normal of the estimated
+        direction of motion θ) and ``cos a = −d · n̂`` (friction is not estimated).
+        """
+        n_hat = self._normal_estimate()
+        cos_a = max(float(-(self._d @ n_hat)), 0.2)
+        return (self._f / cos_a) * n_hat
+
+    def _end_effector_jacobian(self, terms, alpha1: float, q_e: float) -> np.ndarray:
+        """``J_E = ∂E/∂q_i`` (2 × n_i): the output's J plus, for the flexible model, the (1 − μ) Δ part."""
+        J = terms.J
+        if not self.flexible:
+            return J
+        n_i = self.model.n_i
+        dalpha = terms.J_c[n_i]
+        c1, s1 = math.cos(alpha1), math.sin(alpha1)
+        ux, uy = self.u_E
+        dR_u = np.array([-s1 * ux - c1 * uy, c1 * ux - s1 * uy])
+        R_u = np.array([c1 * ux - s1 * uy, s1 * ux + c1 * uy])
+        return J + (1.0 - self.mu) * (np.outer(dR_u * q_e, dalpha) + np.outer(R_u, [0.0, 0.0, 1.0]))
+
+    def _contact_compensation(self, terms, Q: np.ndarray) -> np.ndarray:
+        """Drive forces (N) that cancel the estimated contact force in the model's eq. (6).
+
+        The model of eqs. (5)–(9) has no contact force; with it, ``M̄ q̈_i = f̄ + B̄ u + Q``, ``Q = J_Eᵀ F_c``
+        (:meth:`_contact_force_estimate`). Feedback linearization with the same left inverse as eq. (10) then
+        needs ``u − (J M̄⁻¹ B̄)⁻¹ J M̄⁻¹ Q``; this returns the subtracted term.
+        """
+        JM = terms.J @ np.linalg.inv(terms.M_bar)
+        return np.linalg.solve(JM @ terms.B_bar, JM @ Q)
+
+    def _elastic_setpoint(self, terms, xd_ddot: np.ndarray) -> float:
+        """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one).
+
+        Quasi-static: the q_e row of eq. (5) with ``q̈_e = q̇_e = 0`` under the estimated contact force and the
+        commanded acceleration (``q̈_s`` from ``J_s q̈_s = ẍ'_d − J̇ q̇_i``),
+        ``q_e* = q_e + (f̄_e + d_e q̇_e + Q_e − M̄_es q̈_s) / k_e``, low-passed at 20 Hz, plus the slowly
+        (``qe_filter_hz``) low-passed rest ``q_e − q_e*`` (what the one-mode model misses).
+        """
+        if not self.flexible:
+            return 0.0
+        mode = self._mode
+        k_e = mode.modal_stiffness
+        d_e = self.robot.long_link.damping_beta * k_e
+        J = terms.J
+        try:
+            qdd_s = np.linalg.solve(J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
+        except np.linalg.LinAlgError:
+            qdd_s = np.zeros(2)
+        M_bar, f_bar = terms.M_bar, terms.f_bar
+        Q_e = float(self._Q_contact[2]) if self._Q_contact is not None else 0.0
+        q_star = self._q_e + (float(f_bar[2]) + d_e * self._q_e_dot + Q_e - float(M_bar[2, :2] @ qdd_s)) / k_e
+        if self._qe_static is None:
+            self._qe_static = q_star
+        self._qe_static += self._a_static * (q_star - self._qe_static)
+        self._qe_residual += self._a_qe * ((self._q_e - self._qe_static) - self._qe_residual)
+        q_d = self._qe_static + self._qe_residual
+        self._qe_rate = 0.0 if self._qe_prev is None else (q_d - self._qe_prev) / self.sample_time
+        self._qe_prev = q_d
+        return q_d
+
+    def _normal_estimate(self) -> np.ndarray:
+        """Unit surface normal toward the robot: the known one, or ⊥ to the direction of motion θ."""
+        if self.known:
+            return self.known_normal
+        t_hat = direction(self._theta)
+        n_hat = np.array([-t_hat[1], t_hat[0]])
+        return n_hat if float(n_hat @ self._d) < 0 else -n_hat
+
+    def _theta_update(self) -> None:
+        """θ of eq. (13) from the contact point's motion over ``theta_samples``, low-passed."""
+        if len(self._tips) <= self.options.theta_samples:
+            return
+        a, b = self._tips[0], self._tips[-1]
+        if np.hypot(*(b - a)) < 1e-9:
+            return
+        theta_m = motion_angle(b, a)
+        self._theta = wrap_angle(self._theta + self._a_theta * wrap_angle(theta_m - self._theta))
+
+    def _output_setpoint(self, E_d: np.ndarray, alpha1: float) -> np.ndarray:
+        """Desired controlled output ``x_μ,d`` for a desired end-effector position (flexible: minus the
+        quasi-static deflection (1 − μ) Δ(α1, q_e,d))."""
+        if not self.flexible:
+            return E_d
+        c1, s1 = math.cos(alpha1), math.sin(alpha1)
+        return E_d - (1.0 - self.mu) * np.array([c1 * self.u_E[0] - s1 * self.u_E[1],
+                                                  s1 * self.u_E[0] + c1 * self.u_E[1]]) * self._qe_bar
+
+    def _velocity_correction(self, e_v: np.ndarray) -> np.ndarray:
+        """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s)."""
+        R = path_rotation(self._theta)
+        A = self.options.velocity_gains.matrix(float(np.hypot(*e_v)))
+        return R @ (A @ (R.T @ e_v))
+
+    # ------------------------------------------------------------------ known surface, eqs. (14)-(16)
+    def _known_setpoint(self, terms, t_next, f, d, E, E_dot, alpha1, tip):
+        path = self.known_path
+        x_c, v_c, a_c = path.sample(t_next)
+        phase = path.phase(t_next)
+        law = self.force_law
+        if phase == "approach":
+            depth = law.f_d / law.k * path.approach_fraction(t_next)
+        elif law.name == "jung":
+            depth = law.known_depth(f, self.sample_time)
+        else:
+            depth = law.known_depth(f)
+        depth_rate = 0.0 if self._depth_prev is None else (depth - self._depth_prev) / self.sample_time
+        self._depth_prev = depth
+        if phase == "slide" and np.hypot(*E_dot) > 0.05:
+            self._theta_update()
+        # eq. (15), incremental: x'_d = x_d - l0 d + delta d
+        E_d = x_c - (self.l0 - depth) * d
+        E_d_dot = v_c + depth_rate * d
+        # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
+        e_v = E_d_dot - E_dot
+        xd_dot = E_d_dot + self._velocity_correction(e_v)
+        self._E_desired = E_d
+        self._qe_bar = self._elastic_setpoint(terms, a_c)
+        sp = (self._output_setpoint(E_d, alpha1), xd_dot, a_c, self._qe_bar, self._qe_rate)
+        return sp, phase, depth, x_c
+
+    # ------------------------------------------------------------------ unknown surface, eqs. (17)-(19)
+    def _approach_speed(self, t: float) -> float:
+        opt = self.options
+        return opt.approach_speed * float(blend7(t / opt.approach_ramp)[0])
+
+    def _unknown_setpoint(self, terms, t, t_next, f, d, x_out, E_dot, alpha1):
+        opt = self.options
+        dt = self.sample_time
+        nan2 = np.full(2, np.nan)
+        if self._t_contact is None:
+            # approach along the tool axis at a (ramped) speed until contact is detected
+            v_app = self._approach_speed(t_next)
+            a_app = (v_app - self._approach_speed(t)) / dt
+            xd_dot = v_app * d
+            x_next = x_out + xd_dot * dt
+            self._E_desired = x_next
+            self._qe_bar = self._elastic_setpoint(terms, a_app * d)
+            return (x_next, xd_dot, a_app * d, self._qe_bar, self._qe_rate), "approach", math.nan, nan2
+        tau = t_next - self._t_contact - opt.settle
+        _, v, a = self.profile.sample(tau)
+        if tau <= 0:
+            phase = "press"
+        elif tau < self.profile.duration:
+            phase = "slide"
+        else:
+            phase = "hold"
+        if phase == "slide" and v > opt.theta_min_speed * self.v_d:
+            self._theta_update()
+        t_hat = direction(self._theta)
+        # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
+        v_cmd = v * t_hat
+        xd_dot = v_cmd
+        if v > 0:
+            xd_dot = v_cmd + self._velocity_correction(v_cmd - E_dot)
+        # eq. (17): x'_d = x + (P_j / k) f_e d, x advanced by the commanded velocity over the sample
+        offset, rate = self.force_law.unknown_step(f, dt)
+        xd_dot = xd_dot + rate * d
+        x_next = x_out + xd_dot * dt + offset * d
+        self._E_desired = x_next
+        self._qe_bar = self._elastic_setpoint(terms, a * t_hat)
+        return (x_next, xd_dot, a * t_hat, self._qe_bar, self._qe_rate), phase, math.nan, nan2
+
+
+class _FixedPoint:
+    """A stand-in trajectory (rest at one point) for the position controller's construction (its gains at
+    the start pose); the impedance part provides the set point."""
+
+    def __init__(self, x: np.ndarray):
+        self.x = np.asarray(x, dtype=float)
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.x.copy(), np.zeros(2), np.zeros(2)

@@ -1,0 +1,449 @@
+"""Scenarios known-surface and unknown-surface (paper Figs. 8 and 9): the tool pressing on a flat wall while
+sliding along it.
+
+Default wall (both scenarios). The robot starts at rest in its nominal pose ``robot.s_nominal`` (tool axis
+= the long link's tip direction, ``α1 ≈ 46.5°`` against +x). The wall is the horizontal line ``gap`` = 10 mm
+beyond the unloaded tool tip, with its outward normal ``(0, −1)`` toward the robot (SPEC section 2 wall:
+penalty 1e5 N/m, 50 N s/m, μ = 0.1). The tool meets it at a moderate angle (≈ 43.5° from the normal, cos ≈
+0.73) and the slide runs along +x, 0.20 m, which the mechanism does mainly by moving both carriages (E stays
+at about the same height). ``tilt_deg`` rotates the wall about the point where the start tool axis meets it
+(positive: the wall rises along the slide); ``wall_stiffness`` and ``tool_stiffness`` change the wall's
+penalty and the tool spring k (the controller uses the tool's k, which it knows).
+
+* known-surface (Fig. 8): the controller is given the wall (the contact-point path): it approaches along the
+  tool axis in 0.4 s, presses with ``f_d`` for 0.3 s, slides 0.20 m at 0.3 m/s (smooth 0.4 s speed ramps,
+  about one period of the first mode, 2.6 Hz), holds 0.2 s. Metrics: ``position_nrmse`` = rms ‖tip − x_d‖ /
+  0.20 m over the slide (ground-truth contact point against the desired one), ``force_nrmse`` over the slide.
+* unknown-surface (Fig. 9): the controller is given only ``v_d`` = 0.3 m/s and ``f_d``; it approaches along the
+  tool axis at 0.05 m/s until the force sensor shows contact, presses 0.3 s, then slides 0.20 m (initial guess
+  of the direction +x, then θ from the measured motion, eq. 13), holds 0.2 s. Metrics: ``force_accuracy`` over
+  the slide, ``velocity_accuracy`` = 1 − rms(v − v_d)/v_d with v the ground-truth contact-point speed along
+  the wall over the constant-speed part of the slide.
+
+The force is the tool's spring force along its axis, what the force sensor measures (``k`` × true
+compression: ground truth without the sensor noise); f_d = 1.0 N. Both scenarios also give the contact
+losses after the first contact (count and time apart), the peak force, the time of the first contact, the
+safety-stop samples and the saturated drive samples.
+
+``run_contact(scenario, kind, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw the
+figures from several outcomes (rigid vs flexible).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from control.force_laws import FORCE_LAWS, ForceGainSchedule, JungParameters, VelocityGainSchedule
+from control.impedance import ImpedanceController, ImpedanceOptions, KnownSurfacePath, SpeedProfile
+from control.models import controller_model
+from fem_data.errors import ParameterError
+from fem_data.parameters import RobotParameters, Wall, load_robot
+from lambda_exu.kinematics import rigid_pose
+from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
+from studies import metrics
+from studies.line import ScenarioOutcome, _model_robot, _plant_options
+from studies.scenarios import register
+
+__all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "run_contact", "known_surface", "unknown_surface",
+           "plot_known", "plot_unknown", "plot_contact"]
+
+
+@dataclass(frozen=True)
+class ContactScenario:
+    """A press-and-slide task on a flat wall.
+
+    Attributes
+    ----------
+    name : str
+        ``"known-surface"`` or ``"unknown-surface"``.
+    known : bool
+        Whether the controller is given the wall.
+    f_d : float
+        Desired tool force in N.
+    speed : float
+        Sliding speed in m/s (``v_d``).
+    slide_length : float
+        Distance slid along the wall in m.
+    ramp : float
+        Duration of each speed ramp in s.
+    gap : float
+        Distance of the unloaded tool tip from the wall at the start, along the wall's normal, m.
+    tilt_deg : float
+        Wall rotation in degrees (positive: rising along the slide).
+    wall_stiffness, wall_damping, wall_friction : float or None
+        Wall penalty (N/m), damping (N s/m), Coulomb coefficient; None: SPEC section 2 (1e5, 50, 0.1).
+    tool_stiffness : float or None
+        Tool spring k in N/m; None: the robot's (100 N/m).
+    approach_time : float
+        Known surface: duration of the approach in s.
+    settle : float
+        Press time before the slide in s.
+    hold : float
+        Time after the slide in s.
+    t_start : float
+        Known surface: rest before the approach in s.
+    force_law : str
+        ``"paper"`` or ``"jung"``.
+    """
+
+    name: str
+    known: bool
+    f_d: float = 1.0
+    speed: float = 0.3
+    slide_length: float = 0.20
+    ramp: float = 0.4
+    gap: float = 0.01
+    tilt_deg: float = 0.0
+    wall_stiffness: float | None = None
+    wall_damping: float | None = None
+    wall_friction: float | None = None
+    tool_stiffness: float | None = None
+    approach_time: float = 0.4
+    settle: float = 0.3
+    hold: float = 0.2
+    t_start: float = 0.05
+    force_law: str = "paper"
+
+    def __post_init__(self) -> None:
+        for key in ("f_d", "speed", "slide_length", "ramp", "gap", "approach_time"):
+            if not getattr(self, key) > 0:
+                raise ParameterError(f"scenario.{key}", getattr(self, key), "> 0")
+        for key in ("settle", "hold", "t_start"):
+            if not getattr(self, key) >= 0:
+                raise ParameterError(f"scenario.{key}", getattr(self, key), ">= 0 s")
+        if not abs(self.tilt_deg) <= 30.0:
+            raise ParameterError("scenario.tilt_deg", self.tilt_deg, "within [-30, 30] degrees")
+        if self.force_law not in FORCE_LAWS:
+            raise ParameterError("scenario.force_law", self.force_law, f"one of {list(FORCE_LAWS)}")
+        for key in ("wall_stiffness", "tool_stiffness"):
+            v = getattr(self, key)
+            if v is not None and not v > 0:
+                raise ParameterError(f"scenario.{key}", v, "> 0 N/m")
+
+    def robot_for(self, robot: RobotParameters) -> RobotParameters:
+        """The robot with this scenario's tool stiffness."""
+        if self.tool_stiffness is None:
+            return robot
+        return robot.replace(tool={"stiffness": float(self.tool_stiffness)})
+
+
+CONTACT_SCENARIOS = {
+    "known-surface": ContactScenario("known-surface", known=True),
+    "unknown-surface": ContactScenario("unknown-surface", known=False),
+}
+
+
+def wall_for(scenario: ContactScenario, robot: RobotParameters) -> tuple[Wall, dict[str, np.ndarray]]:
+    """The scenario's wall and its geometry.
+
+    Returns
+    -------
+    wall : Wall
+    geometry : dict
+        ``tip_start`` (unloaded tool tip at the start), ``contact_start`` (where the start tool axis meets the
+        wall), ``normal`` (outward, unit), ``tangent`` (slide direction, unit), ``tool_axis`` (at the start), m.
+    """
+    pose = rigid_pose(robot, *robot.s_nominal)
+    d0 = np.array([math.cos(pose.alpha1), math.sin(pose.alpha1)])
+    tip0 = pose.E + robot.tool.free_length * d0
+    n0 = np.array([0.0, -1.0])
+    contact = tip0 + scenario.gap / float(-(d0 @ n0)) * d0
+    a = math.radians(scenario.tilt_deg)
+    n = np.array([math.cos(a) * n0[0] - math.sin(a) * n0[1], math.sin(a) * n0[0] + math.cos(a) * n0[1]])
+    tangent = np.array([-n[1], n[0]])
+    if tangent[0] < 0:
+        tangent = -tangent
+    kw: dict[str, Any] = {"point": tuple(contact), "normal": tuple(n)}
+    for key, attr in (("stiffness", "wall_stiffness"), ("damping", "wall_damping"), ("friction", "wall_friction")):
+        v = getattr(scenario, attr)
+        if v is not None:
+            kw[key] = float(v)
+    geometry = {"tip_start": tip0, "contact_start": contact, "normal": n, "tangent": tangent, "tool_axis": d0}
+    return Wall(**kw), geometry
+
+
+def _t_end(scenario: ContactScenario, geometry: dict[str, np.ndarray], options: ImpedanceOptions) -> float:
+    prof = SpeedProfile(scenario.speed, scenario.slide_length, scenario.ramp)
+    if scenario.known:
+        return scenario.t_start + scenario.approach_time + scenario.settle + prof.duration + scenario.hold
+    dist = float(np.linalg.norm(geometry["contact_start"] - geometry["tip_start"]))
+    t_contact = options.approach_ramp / 2 + dist / options.approach_speed + 0.05
+    return t_contact + scenario.settle + prof.duration + scenario.hold + 0.1
+
+
+def _impedance_options(scenario: ContactScenario, controller_options: Mapping[str, Any]) -> ImpedanceOptions:
+    names = {f.name for f in fields(ImpedanceOptions)}
+    given = dict(controller_options.get("impedance", {}))
+    unknown = set(given) - names
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ParameterError(f"controller.impedance.{key}", given[key], f"one of {sorted(names)}")
+    nested = {"known_gains": ForceGainSchedule, "unknown_gains": ForceGainSchedule,
+              "velocity_gains": VelocityGainSchedule, "jung": JungParameters}
+    for key, cls in nested.items():
+        if isinstance(given.get(key), Mapping):
+            given[key] = cls(**given[key])
+    return ImpedanceOptions(**{"settle": scenario.settle, **given})
+
+
+def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | None = None,
+                controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
+                raise_on_failure: bool = False) -> ScenarioOutcome:
+    """Run one contact scenario with the ``kind`` ('rigid' | 'flexible') controller on the 11-DOF plant.
+
+    Parameters
+    ----------
+    scenario : ContactScenario
+    kind : str
+        The controller's model.
+    robot : RobotParameters, optional
+        The plant's robot (default :func:`fem_data.parameters.load_robot`).
+    controller_options : mapping, optional
+        ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``model_robot``: overrides
+        for the controller's model (model-error studies).
+    plant_options : PlantOptions, optional
+    raise_on_failure : bool
+        Raise a failed simulation instead of returning its partial result.
+
+    Returns
+    -------
+    ScenarioOutcome
+        ``metrics`` (see the module docstring) and ``result`` with the controller's log added
+        (``x_contact_desired``, ``E_desired``, ``phase``, ``detected_contact``, ``force_filtered``, ``theta``,
+        ``beta``, ``tool_force``, ``tangential_speed``).
+    """
+    if kind not in ("rigid", "flexible"):
+        raise ParameterError("controller", kind, "'rigid' or 'flexible'")
+    robot = scenario.robot_for(robot or load_robot())
+    controller_options = dict(controller_options or {})
+    wall, geo = wall_for(scenario, robot)
+    options = _impedance_options(scenario, controller_options)
+    model = controller_model(scenario.robot_for(_model_robot(robot, controller_options)), kind)
+    profile = SpeedProfile(scenario.speed, scenario.slide_length, scenario.ramp)
+    start = rigid_pose(robot, *robot.s_nominal).E
+    if scenario.known:
+        path = KnownSurfacePath(geo["tip_start"], geo["contact_start"], geo["tangent"], profile,
+                                t_start=scenario.t_start, approach_time=scenario.approach_time,
+                                settle=scenario.settle)
+        ctrl = ImpedanceController(model, scenario.f_d, known_path=path, force_law=scenario.force_law,
+                                   options=options, start=start)
+    else:
+        # the controller's only hint on the direction: slide toward +x (then theta from the motion, eq. 13)
+        ctrl = ImpedanceController(model, scenario.f_d, v_d=scenario.speed, slide_length=scenario.slide_length,
+                                   slide_ramp=scenario.ramp, slide_direction=0.0, force_law=scenario.force_law,
+                                   options=options, start=start)
+    plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
+    t_end = _t_end(scenario, geo, options)
+    t0 = time.perf_counter()
+    try:
+        res = plant.simulate(ctrl, t_end, raise_on_failure=True)
+    except SimulationError as err:
+        if raise_on_failure or err.result is None:
+            raise
+        res = err.result
+    wall_s = time.perf_counter() - t0
+    _attach_log(res, ctrl, robot, geo)
+    m = contact_metrics(res, ctrl, scenario, robot, geo)
+    info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall_s, "sim_s": t_end,
+            "controller_s": res.meta.get("controller_s", math.nan), "force_law": scenario.force_law,
+            "known": scenario.known, "tilt_deg": scenario.tilt_deg, "wall_stiffness": wall.stiffness,
+            "tool_stiffness": robot.tool.stiffness, "f_d": scenario.f_d, "v_d": scenario.speed}
+    return ScenarioOutcome(scenario.name, kind, m, res, info)
+
+
+def _attach_log(res, ctrl: ImpedanceController, robot: RobotParameters, geo: dict[str, np.ndarray]) -> None:
+    """Add the controller's log (aligned on the recorded times) and derived ground truth to ``res.data``."""
+    log = ctrl.log_arrays()
+    t = res.t
+    n = t.size
+    if n and log["t"].size:
+        idx = np.clip(np.searchsorted(log["t"], t - 1e-9), 0, log["t"].size - 1)
+        for key, name in (("x_contact_desired", "x_contact_desired"), ("E_desired", "E_desired"),
+                          ("phase", "phase"), ("contact", "detected_contact"), ("force", "force_filtered"),
+                          ("theta", "theta"), ("beta", "beta"), ("depth", "press_depth"),
+                          ("E_estimate", "E_estimate"), ("q_e", "q_e_estimate"), ("q_e_desired", "q_e_desired")):
+            res.data[name] = log[key][idx]
+    tool = robot.tool
+    comp = np.asarray(res["tool_compression"], dtype=float) if n else np.zeros(0)
+    res.data["tool_force"] = tool.stiffness * np.clip(comp, 0.0, tool.stroke)
+    if n > 2:
+        v_tip = np.gradient(res["tip"], t, axis=0)
+        res.data["tangential_speed"] = v_tip @ geo["tangent"]
+    else:
+        res.data["tangential_speed"] = np.zeros(n)
+
+
+def contact_metrics(res, ctrl: ImpedanceController, scenario: ContactScenario, robot: RobotParameters,
+                    geo: dict[str, np.ndarray]) -> dict[str, float]:
+    """The contact-scenario metrics from ground truth (``math.nan`` where a window is empty)."""
+    t = res.t
+    nan = math.nan
+    out: dict[str, float] = {"force_nrmse": nan, "force_accuracy": nan, "position_nrmse": nan,
+                             "velocity_accuracy": nan, "velocity_accuracy_slide": nan, "force_nrmse_contact": nan}
+    if t.size == 0:
+        out.update(contact_losses=0, time_apart_s=nan, first_contact_s=nan, peak_force_n=nan, stop_samples=0,
+                   saturated_samples=int(res.meta.get("saturated_samples", 0)))
+        return out
+    f = res["tool_force"]
+    in_contact = np.asarray(res["in_contact"], dtype=bool)
+    ev = metrics.contact_events(t, in_contact)
+    out.update(contact_losses=ev["losses"], time_apart_s=ev["time_apart"], first_contact_s=ev["first_contact"])
+    out["peak_force_n"] = float(np.max(f))
+    out["peak_normal_force_n"] = float(np.nanmax(res["normal_force"]))
+    out["stop_samples"] = int(np.sum(res["stop_engaged"]))
+    out["saturated_samples"] = int(res.meta.get("saturated_samples", 0))
+    out["peak_drive_force_n"] = float(np.nanmax(np.abs(res["u_applied"])))
+    window = ctrl.slide_window()
+    if window is not None:
+        slide = (t >= window[0]) & (t <= window[1])
+        if slide.any():
+            out["force_nrmse"] = metrics.force_nrmse(f, scenario.f_d, slide)
+            out["force_accuracy"] = 1.0 - out["force_nrmse"]
+            if scenario.known:
+                out["position_nrmse"] = metrics.position_nrmse(res["tip"], res["x_contact_desired"],
+                                                               scenario.slide_length, slide)
+            else:
+                prof = ctrl.profile
+                v_prof = np.array([prof.sample(tt - window[0])[1] for tt in t[slide]])
+                out["velocity_accuracy_slide"] = metrics.velocity_accuracy(res["tangential_speed"][slide], v_prof)
+        cruise = ctrl.cruise_window()
+        sel = (t >= cruise[0]) & (t <= cruise[1])
+        if not scenario.known and sel.any():
+            out["velocity_accuracy"] = metrics.velocity_accuracy(res["tangential_speed"], scenario.speed, sel)
+        if math.isfinite(ev["first_contact"]):
+            after = t >= ev["first_contact"] + scenario.settle
+            if after.any():
+                out["force_nrmse_contact"] = metrics.force_nrmse(f, scenario.f_d, after)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- registry
+def _scenario_from_config(name: str, options: Mapping[str, Any]) -> ContactScenario:
+    base = CONTACT_SCENARIOS[name]
+    known = {f.name for f in fields(ContactScenario)} - {"name", "known"}
+    unknown = set(options) - known
+    if unknown:
+        key = sorted(unknown)[0]
+        raise ParameterError(f"scenario.{key}", options[key], f"a known option of {name} (one of {sorted(known)})")
+    kw = {k: (v if k == "force_law" or v is None else float(v)) for k, v in options.items()}
+    return replace(base, **kw)
+
+
+def _run_config(config) -> dict[str, Any]:
+    scenario = _scenario_from_config(config.scenario, dict(config.scenario_options))
+    robot = config.robot_parameters()
+    if config.seed and robot.sensors.seed == 0:
+        robot = robot.replace(sensors={"seed": int(config.seed)})
+    outcome = run_contact(scenario, config.controller, robot, dict(config.controller_options),
+                          _plant_options(config.plant))
+    row: dict[str, Any] = dict(outcome.metrics)
+    row.update({k: outcome.info[k] for k in ("status", "controller_s", "force_law")})
+    if outcome.info["status"] != "ok":
+        raise SimulationError(outcome.info["status"], float(outcome.result.t[-1]) if outcome.result.t.size else 0.0,
+                              outcome.info["error"], outcome.result)
+    for key in ("t", "tip", "x_contact_desired", "tool_force", "tangential_speed", "in_contact", "E", "u_applied"):
+        row[key] = outcome.result[key]
+    return row
+
+
+@register("known-surface")
+def known_surface(config) -> dict[str, Any]:
+    """Registered scenario ``known-surface`` (paper Fig. 8)."""
+    return _run_config(config)
+
+
+@register("unknown-surface")
+def unknown_surface(config) -> dict[str, Any]:
+    """Registered scenario ``unknown-surface`` (paper Fig. 9)."""
+    return _run_config(config)
+
+
+# ---------------------------------------------------------------------------------------------- figures
+_STYLES = {"rigid": ("tab:red", "r"), "flexible": ("tab:blue", "f")}
+
+
+def _force_axis(ax, outcomes: Sequence[ScenarioOutcome], f_d: float) -> None:
+    for oc in outcomes:
+        color, tag = _STYLES.get(oc.controller, ("k", oc.controller))
+        res = oc.result
+        m = oc.metrics
+        ax.plot(res.t, res["tool_force"], color=color, lw=1.0,
+                label=f"{tag} ({oc.info.get('force_law', '')}): NRMSE {100 * m['force_nrmse']:.2f} %")
+    ax.axhline(f_d, color="k", ls="--", lw=1.0, label="desired")
+    ax.set_xlabel("t in s")
+    ax.set_ylabel("tool force in N")
+    ax.legend(loc="best", fontsize=8)
+
+
+def plot_known(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
+    """Paper Fig. 8: (a) the force on the known surface, (b) the contact-point position along it, desired vs
+    actual, rigid (r) vs flexible (f). Returns a matplotlib Figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_f, ax_p) = plt.subplots(1, 2, figsize=(11, 4.2))
+    f_d = float(outcomes[0].info.get("f_d", 1.0)) if outcomes else 1.0
+    _force_axis(ax_f, outcomes, f_d)
+    ax_f.set_title("(a) acting force on a known surface")
+    drawn = False
+    for oc in outcomes:
+        color, tag = _STYLES.get(oc.controller, ("k", oc.controller))
+        res = oc.result
+        xd = res["x_contact_desired"]
+        ok = np.all(np.isfinite(xd), axis=1)
+        if not drawn:
+            ax_p.plot(res.t[ok], xd[ok, 0], "k--", lw=1.2, label="desired x")
+            drawn = True
+        ax_p.plot(res.t, res["tip"][:, 0], color=color, lw=1.0,
+                  label=f"{tag}: NRMSE {100 * oc.metrics['position_nrmse']:.2f} %")
+    ax_p.set_xlabel("t in s")
+    ax_p.set_ylabel("contact point x in m")
+    ax_p.legend(loc="best", fontsize=8)
+    ax_p.set_title("(b) contact part position on the surface")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_unknown(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
+    """Paper Fig. 9: (a) the force on the unknown surface, (b) the tracking velocity along it, rigid (r) vs
+    flexible (f). Returns a matplotlib Figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_f, ax_v) = plt.subplots(1, 2, figsize=(11, 4.2))
+    _force_axis(ax_f, outcomes, 1.0 if not outcomes else float(outcomes[0].info.get("f_d", 1.0)))
+    ax_f.set_title("(a) acting force on an unknown surface")
+    for oc in outcomes:
+        color, tag = _STYLES.get(oc.controller, ("k", oc.controller))
+        res = oc.result
+        ax_v.plot(res.t, res["tangential_speed"], color=color, lw=1.0,
+                  label=f"{tag}: accuracy {100 * oc.metrics['velocity_accuracy']:.1f} %")
+    if outcomes:
+        ax_v.axhline(float(outcomes[0].info.get("v_d", 0.3)), color="k", ls="--", lw=1.0, label="desired")
+    ax_v.set_xlabel("t in s")
+    ax_v.set_ylabel("contact point speed along the surface in m/s")
+    ax_v.legend(loc="best", fontsize=8)
+    ax_v.set_title("(b) tracking velocity on the surface")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_contact(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
+    """:func:`plot_known` or :func:`plot_unknown` by the outcomes' scenario."""
+    if outcomes and outcomes[0].scenario == "unknown-surface":
+        return plot_unknown(outcomes, title)
+    return plot_known(outcomes, title)
