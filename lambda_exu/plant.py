@@ -91,7 +91,11 @@ class PlantOptions:
         ``newton.modifiedNewtonContractivity`` (DESIGN_NOTES: 0.02 is ~20 % faster).
     newton_relative_tolerance : float
         ``newton.relativeTolerance``: Newton stops when the residual has dropped by this factor from
-        its value at the start of the step (or is below ``newton_absolute_tolerance``).
+        its value at the start of the step (or is below ``newton_absolute_tolerance``). The default
+        1e-5 (Exudyn's 1e-8 before) saves ~1 of ~4 iterations per step and most Jacobian updates;
+        measured against a converged reference (h = 1e-4, tight full Newton) its own effect on the
+        end-effector is <= 4e-8 m, against 8e-6 to 1.3e-4 m of time-discretization error at h = 1e-3
+        (``lambda-exu bench --only plant`` times it).
     newton_absolute_tolerance : float
         ``newton.absoluteTolerance`` (residual norm, N and m mixed as Exudyn does).
     modified_newton : bool
@@ -119,7 +123,7 @@ class PlantOptions:
     integrator: str = "generalized-alpha"
     spectral_radius: float = 0.8
     newton_contractivity: float = 0.02
-    newton_relative_tolerance: float = 1e-8
+    newton_relative_tolerance: float = 1e-5
     newton_absolute_tolerance: float = 1e-10
     modified_newton: bool = True
     loop_tolerance: float = 1e-5
