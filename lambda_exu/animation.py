@@ -10,9 +10,10 @@ The start configuration is ``meta["s0"]`` or, failing that, recovered from the f
 ``"alpha"`` is refused (wrong robot file).
 
 Per frame: the rail and carriages, both links deformed (:func:`lambda_exu.drawing.link_shape`), joints,
-the end-effector and the tool, the path of E so far, the desired path ``"x_desired"`` (n, 2) if the data
-has it, the wall (``meta["wall"]`` or the ``wall`` argument) and, while in contact, the contact force on
-the tool tip as an arrow; a time stamp. At most ``max_frames`` frames (the samples are subsampled
+the end-effector and the tool, the path of E so far, the desired path ``"x_desired"`` or ``"E_desired"``
+(n, 2) and the desired contact point ``"x_contact_desired"`` (n, 2) if the data has them, the wall
+(``meta["wall"]`` or the ``wall`` argument) and, while in contact, the contact force on the tool tip as
+an arrow; a time stamp. At most ``max_frames`` frames (the samples are subsampled
 evenly, first and last kept), written with a matplotlib movie writer (GIF: Pillow, each frame blitted and
 quantized at once; MP4: ``FFMpegWriter`` where ffmpeg is installed).
 
@@ -219,6 +220,9 @@ def result_snapshots(result: SimulationResult, layout: PlantLayout, indices: Seq
     return out
 
 
+#: data keys of the desired end-effector path (n, 2), first found is drawn: position scenarios, contact scenarios
+DESIRED_KEYS = ("x_desired", "E_desired")
+
 _MARGINS = {"left": 0.09, "right": 0.98, "bottom": 0.1, "top": 0.93}
 
 
@@ -279,7 +283,11 @@ class RunAnimation:
         # the path of E: the recorded truth (with amplify != 1 the drawn E leaves it), else the drawn E
         E_rec = np.asarray(data["E"], dtype=float)[self.indices] if "E" in data else None
         self.E_path = E_rec if E_rec is not None else np.vstack([s.E for s in self.snaps])
-        self.x_desired = np.asarray(data["x_desired"], dtype=float) if "x_desired" in data else None
+        key = next((k for k in DESIRED_KEYS if k in data and np.asarray(data[k]).ndim == 2), None)
+        self.x_desired = np.asarray(data[key], dtype=float) if key is not None else None
+        self.contact_desired = (np.asarray(data["x_contact_desired"], dtype=float)
+                                if "x_contact_desired" in data and np.asarray(data["x_contact_desired"]).ndim == 2
+                                else None)
         F = np.asarray(data["contact_force"], dtype=float) if "contact_force" in data else None
         self.force = F
         self.in_contact = (np.asarray(data["in_contact"], dtype=bool) if "in_contact" in data
@@ -287,7 +295,7 @@ class RunAnimation:
         fmax = float(np.nanmax(np.hypot(*F.T))) if F is not None and F.size and np.any(np.isfinite(F)) else 0.0
         self.force_scale = (0.1 / fmax if fmax > 0 else 0.0) if force_scale is None else float(force_scale)
         u = _scale(self.robot)
-        extra = [self.E_path] + ([self.x_desired] if self.x_desired is not None else [])
+        extra = [self.E_path] + [a for a in (self.x_desired, self.contact_desired) if a is not None]
         x0, x1, y0, y1 = robot_extent(self.robot, self.snaps, extra)
         if self.force_scale > 0 and F is not None:
             tips = np.vstack([s.tool_tip for s in self.snaps])
@@ -308,8 +316,11 @@ class RunAnimation:
         if self.wall is not None:
             avoid = np.vstack([np.vstack([sn.long_curve, sn.short_curve, sn.tool_tip]) for sn in self.snaps[::10]])
             draw_wall(ax, self.wall, (x0, x1, y0, y1), u, avoid=avoid)
+        if self.contact_desired is not None:
+            ax.plot(*self.contact_desired.T, ls=":", lw=1.2, color=COLORS["tool"], label="desired contact point",
+                    zorder=2)
         if self.x_desired is not None:
-            ax.plot(*self.x_desired.T, ls="--", lw=1.0, color=COLORS["desired"], label="desired path", zorder=2)
+            ax.plot(*self.x_desired.T, ls="--", lw=1.0, color=COLORS["desired"], label="desired path of E", zorder=2)
             (self.desired_dot,) = ax.plot([], [], "x", color=COLORS["desired"], ms=7, mew=1.6, zorder=8)
         else:
             self.desired_dot = None
