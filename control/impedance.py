@@ -83,7 +83,7 @@ class SpeedProfile:
     speed : float
         Cruise speed in m/s.
     length : float
-        Distance in m (>= speed · ramp).
+        Distance in m (>= speed · ramp, or 0: no motion, a pure press).
     ramp : float
         Duration of each speed ramp in s.
     """
@@ -97,23 +97,27 @@ class SpeedProfile:
             raise ParameterError("speed", self.speed, "> 0 m/s")
         if not self.ramp > 0:
             raise ParameterError("ramp", self.ramp, "> 0 s")
-        if not self.length >= self.speed * self.ramp:
+        if self.length != 0 and not self.length >= self.speed * self.ramp:
             raise ParameterError("length", self.length, f">= speed * ramp = {self.speed * self.ramp:g} m")
 
     @property
     def cruise_time(self) -> float:
         """Time at constant speed in s."""
+        if self.length == 0:
+            return 0.0
         return (self.length - self.speed * self.ramp) / self.speed
 
     @property
     def duration(self) -> float:
-        """Total time in s."""
+        """Total time in s (0 for no motion)."""
+        if self.length == 0:
+            return 0.0
         return 2.0 * self.ramp + self.cruise_time
 
     def sample(self, tau: float) -> tuple[float, float, float]:
         """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
         v, T, Tc = self.speed, self.ramp, self.cruise_time
-        if tau <= 0.0:
+        if tau <= 0.0 or self.length == 0:
             return 0.0, 0.0, 0.0
         if tau < T:
             s0, s1, _, _ = blend7(tau / T)

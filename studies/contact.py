@@ -69,7 +69,7 @@ class ContactScenario:
     speed : float
         Sliding speed in m/s (``v_d``).
     slide_length : float
-        Distance slid along the wall in m.
+        Distance slid along the wall in m (0: a static press, no slide).
     ramp : float
         Duration of each speed ramp in s.
     gap : float
@@ -111,12 +111,12 @@ class ContactScenario:
     force_law: str = "paper"
 
     def __post_init__(self) -> None:
-        for key in ("f_d", "speed", "slide_length", "ramp", "gap", "approach_time"):
+        for key in ("f_d", "speed", "ramp", "gap", "approach_time"):
             if not getattr(self, key) > 0:
                 raise ParameterError(f"scenario.{key}", getattr(self, key), "> 0")
-        for key in ("settle", "hold", "t_start"):
+        for key in ("settle", "hold", "t_start", "slide_length"):
             if not getattr(self, key) >= 0:
-                raise ParameterError(f"scenario.{key}", getattr(self, key), ">= 0 s")
+                raise ParameterError(f"scenario.{key}", getattr(self, key), ">= 0")
         if not abs(self.tilt_deg) <= 30.0:
             raise ParameterError("scenario.tilt_deg", self.tilt_deg, "within [-30, 30] degrees")
         if self.force_law not in FORCE_LAWS:
@@ -302,7 +302,7 @@ def contact_metrics(res, ctrl: ImpedanceController, scenario: ContactScenario, r
     window = ctrl.slide_window()
     if window is not None:
         slide = (t >= window[0]) & (t <= window[1])
-        if slide.any():
+        if slide.any() and scenario.slide_length > 0:
             out["force_nrmse"] = metrics.force_nrmse(f, scenario.f_d, slide)
             out["force_accuracy"] = 1.0 - out["force_nrmse"]
             if scenario.known:
@@ -314,7 +314,7 @@ def contact_metrics(res, ctrl: ImpedanceController, scenario: ContactScenario, r
                 out["velocity_accuracy_slide"] = metrics.velocity_accuracy(res["tangential_speed"][slide], v_prof)
         cruise = ctrl.cruise_window()
         sel = (t >= cruise[0]) & (t <= cruise[1])
-        if not scenario.known and sel.any():
+        if not scenario.known and sel.any() and scenario.slide_length > 0:
             out["velocity_accuracy"] = metrics.velocity_accuracy(res["tangential_speed"], scenario.speed, sel)
         if math.isfinite(ev["first_contact"]):
             after = t >= ev["first_contact"] + scenario.settle

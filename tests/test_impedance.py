@@ -1,0 +1,215 @@
+"""The impedance part without the plant: geometry of eqs. (12), (13), (16)/(18), the force laws on ideal
+environments (analytic fixed points), the contact detector under noise, the speed profile and the path."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from control.force_laws import (
+    ForceGainSchedule,
+    JungLaw,
+    JungParameters,
+    PaperLaw,
+    VelocityGainSchedule,
+    direction,
+    make_force_law,
+    motion_angle,
+    path_rotation,
+    tool_angle_beta,
+)
+from control.impedance import ContactDetector, KnownSurfacePath, SpeedProfile
+from fem_data.errors import ParameterError
+
+# ---------------------------------------------------------------------------------------- eqs. (16)/(18)
+
+
+def test_path_rotation_preserves_length_and_is_a_rotation():
+    rng = np.random.default_rng(1)
+    for theta in rng.uniform(-2 * math.pi, 2 * math.pi, 50):
+        R = path_rotation(theta)
+        np.testing.assert_allclose(R.T @ R, np.eye(2), atol=1e-14)
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-14)
+        v = rng.normal(size=2)
+        assert np.linalg.norm(R @ v) == pytest.approx(np.linalg.norm(v), rel=1e-13)
+        # the first column is the direction of motion (sin th, cos th) of eq. (18)
+        np.testing.assert_allclose(R @ [1.0, 0.0], [math.sin(theta), math.cos(theta)], atol=1e-14)
+        # it is the standard rotation by pi/2 - theta
+        psi = 0.5 * math.pi - theta
+        np.testing.assert_allclose(R, [[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]], atol=1e-14)
+
+
+def test_printed_matrix_is_no_rotation():
+    # the matrix printed in eqs. (16)/(18) changes lengths (det = cos 2 theta): why we do not use it
+    theta = 0.3
+    P = np.array([[math.cos(theta), math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    v = np.array([1.0, 1.0]) / math.sqrt(2)
+    assert np.linalg.norm(P @ v) == pytest.approx(math.cos(theta) + math.sin(theta))
+    assert np.linalg.norm(P @ v) > 1.2
+
+
+def test_gain_in_path_frame_acts_along_the_motion_only():
+    gains = VelocityGainSchedule(tangential=(0.8, 0.4), normal=0.0, thresholds=(0.05,))
+    theta = math.radians(70.0)
+    R = path_rotation(theta)
+    t_hat = direction(theta)
+    n_hat = np.array([-t_hat[1], t_hat[0]])
+    A = R @ gains.matrix(0.01) @ R.T
+    np.testing.assert_allclose(A @ t_hat, 0.8 * t_hat, atol=1e-14)
+    np.testing.assert_allclose(A @ n_hat, 0.0, atol=1e-14)
+    assert gains.matrix(0.2)[0, 0] == 0.4  # scheduled on |e_v|
+
+
+# ---------------------------------------------------------------------------------------- eqs. (12), (13)
+
+
+@pytest.mark.parametrize("step, expected", [((1.0, 0.0), 0.5 * math.pi), ((0.0, 1.0), 0.0),
+                                            ((-1.0, 0.0), -0.5 * math.pi), ((1.0, 1.0), 0.25 * math.pi),
+                                            ((0.0, -2.0), math.pi)])
+def test_theta_is_the_direction_of_motion(step, expected):
+    x_prev = np.array([0.8, 0.55])
+    x_t = x_prev + 1e-4 * np.asarray(step)
+    th = motion_angle(x_t, x_prev)
+    assert math.atan2(math.sin(th - expected), math.cos(th - expected)) == pytest.approx(0.0, abs=1e-12)
+    # the unit vector of eq. (18) points along the motion
+    np.testing.assert_allclose(direction(th), np.asarray(step) / np.linalg.norm(step), atol=1e-12)
+
+
+def test_theta_on_a_circle_is_the_tangent():
+    # a point moving counter-clockwise on a circle: direction of motion = tangent (independent truth)
+    c, r, w, dt = np.array([0.7, 0.4]), 0.1, 2.0, 1e-3
+    for t in np.linspace(0, 3, 7):
+        x = lambda s: c + r * np.array([math.cos(w * s), math.sin(w * s)])  # noqa: E731
+        th = motion_angle(x(t), x(t - dt))
+        tangent = np.array([-math.sin(w * (t - dt / 2)), math.cos(w * (t - dt / 2))])
+        np.testing.assert_allclose(direction(th), tangent, atol=1e-9)
+
+
+def test_theta_undefined_without_motion():
+    with pytest.raises(ValueError, match="undefined"):
+        motion_angle(np.ones(2), np.ones(2))
+
+
+def test_beta_gives_the_tool_axis():
+    alpha1 = math.radians(46.5)
+    d = direction(tool_angle_beta(alpha1))
+    np.testing.assert_allclose(d, [math.cos(alpha1), math.sin(alpha1)], atol=1e-15)
+    # with the elastic rotation r q_e the axis turns by r q_e
+    d2 = direction(tool_angle_beta(alpha1, q_e=-0.01, r=3.5))
+    assert math.atan2(d2[1], d2[0]) == pytest.approx(alpha1 - 0.035, abs=1e-14)
+
+
+# ---------------------------------------------------------------------------------------- force laws
+
+
+def _press(law, k_env: float, wall: float, k: float = 100.0, n: int = 3000, dt: float = 1e-3):
+    """Ideal press: the tool tip is where the law puts it (depth delta beyond the point where contact starts,
+    ``wall``); the force is k_series * (delta - wall) (tool in series with the wall)."""
+    k_series = k * k_env / (k + k_env)
+    f = 0.0
+    for _ in range(n):
+        depth = law.known_depth(f) if isinstance(law, PaperLaw) else law.known_depth(f, dt)
+        f = max(0.0, k_series * (depth - wall))
+    return f
+
+
+@pytest.mark.parametrize("name", ["paper", "jung"])
+@pytest.mark.parametrize("k_env, wall", [(1e5, 0.0), (1e3, 0.004), (1e6, -0.003)])
+def test_static_press_converges_on_an_ideal_environment(name, k_env, wall):
+    law = make_force_law(name, 100.0, 1.0)
+    assert _press(law, k_env, wall, n=6000) == pytest.approx(1.0, rel=1e-3)
+
+
+def test_literal_absolute_eq15_leaves_the_predicted_error():
+    # eq. (15) taken absolutely on a rigid wall at x_d: f = P f_e  =>  f = P f_d / (1 + P); ours converges to f_d
+    P, k, f_d = 0.5, 100.0, 1.0
+    f = 0.0
+    for _ in range(200):
+        f = k * (P / k) * (f_d - f)  # compression (P/k) f_e, force k * compression (contraction for P < 1)
+    assert f == pytest.approx(P * f_d / (1 + P), rel=1e-9)
+    law = PaperLaw(k, f_d, known=ForceGainSchedule(P, P, P, P))
+    assert _press(law, 1e9, 0.0) == pytest.approx(f_d, rel=1e-9)
+
+
+def test_gain_schedule_by_sign_and_size():
+    g = ForceGainSchedule(press_fine=1.0, press_coarse=2.0, release_fine=3.0, release_coarse=4.0, band=0.2)
+    assert [g.gain(0.1), g.gain(0.5), g.gain(-0.1), g.gain(-0.5)] == [1.0, 2.0, 3.0, 4.0]
+    with pytest.raises(ParameterError, match="force_gains.press_fine"):
+        ForceGainSchedule(-1.0, 1.0, 1.0, 1.0)
+
+
+def test_jung_adaptive_term_removes_the_error_on_a_receding_environment():
+    # environment moving away along the tool axis at v_e: the zero-stiffness impedance alone lags with the
+    # force error b v_e; the adaptive offset Phi of Jung et al. (2004) drives it to zero
+    k, f_d, v_e, dt = 100.0, 1.0, 0.01, 1e-3
+    errors = {}
+    for eta in (0.0, 0.002):
+        law = JungLaw(k, f_d, JungParameters(eta=eta), depth_limits=(-1.0, 1.0))
+        f, wall = 0.0, 0.0
+        for _ in range(20000):
+            depth = law.known_depth(f, dt)
+            wall += v_e * dt
+            f = max(0.0, k * (depth - wall))
+        errors[eta] = f_d - f
+    b = JungParameters().damping
+    assert errors[0.0] == pytest.approx(b * v_e, rel=0.02)
+    assert abs(errors[0.002]) < 1e-3 * b * v_e
+
+
+def test_depth_is_limited():
+    law = PaperLaw(100.0, 1.0, depth_limits=(-0.01, 0.015))
+    for _ in range(10000):
+        law.known_depth(0.0)  # no force at all: the integrator would run away
+    assert law.depth == 0.015
+
+
+# ---------------------------------------------------------------------------------------- detector
+
+
+def test_no_false_contact_from_noise():
+    rng = np.random.default_rng(7)
+    det = ContactDetector()
+    a = 1.0 - math.exp(-2 * math.pi * 30.0 * 1e-3)  # the controller's 30 Hz force filter
+    f = 0.0
+    hits = 0
+    for z in rng.normal(0.0, 0.03, 20000):  # 20 s of 0.03 N sensor noise, no force
+        f += a * (z - f)
+        hits += det.update(f)
+    assert hits == 0
+
+
+def test_contact_found_and_released_with_hysteresis():
+    det = ContactDetector(on=0.1, off=0.05, samples=5)
+    states = [det.update(v) for v in [0.0] * 10 + [0.2] * 4]
+    assert not any(states)
+    assert det.update(0.2) is True  # 5th sample above `on`
+    assert all(det.update(0.07) for _ in range(20))  # between off and on: stays in contact
+    assert [det.update(0.0) for _ in range(5)][-1] is False
+
+
+# ---------------------------------------------------------------------------------------- profile, path
+
+
+def test_speed_profile_distance_is_the_integral_of_speed():
+    prof = SpeedProfile(0.3, 0.2, 0.4)
+    t = np.linspace(0.0, prof.duration + 0.1, 20001)
+    s, v, a = np.array([prof.sample(x) for x in t]).T
+    assert s[-1] == pytest.approx(0.2, rel=1e-12)
+    assert v.max() == pytest.approx(0.3, rel=1e-12)
+    np.testing.assert_allclose(np.gradient(s, t), v, atol=2e-4)
+    np.testing.assert_allclose(np.gradient(v, t), a, atol=5e-3)
+    assert SpeedProfile(0.3, 0.0).duration == 0.0
+    with pytest.raises(ParameterError, match="length"):
+        SpeedProfile(0.3, 0.05, 0.4)
+
+
+def test_known_path_approaches_then_slides_along_the_tangent():
+    prof = SpeedProfile(0.3, 0.2, 0.4)
+    path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.0], prof, t_start=0.05, approach_time=0.4,
+                            settle=0.3)
+    np.testing.assert_allclose(path.sample(0.0)[0], [0.8, 0.54])
+    np.testing.assert_allclose(path.sample(path.t_press)[0], [0.81, 0.555], atol=1e-12)
+    np.testing.assert_allclose(path.sample(path.t_slide_end + 1)[0], [1.01, 0.555], atol=1e-12)
+    assert path.phase(0.2) == "approach" and path.phase(path.t_slide + 0.1) == "slide"
