@@ -47,6 +47,7 @@ __all__ = [
 ]
 
 _CONTROLLER_COLORS = {"rigid": "tab:red", "flexible": "tab:blue"}
+_LINESTYLES = ("-", "--", ":", "-.")
 _METRIC_LABELS = {  # column: (axis label, scale)
     "nrmse": ("position NRMSE in %", 100.0),
     "osc_m": ("osc (hold) in mm", 1e3),
@@ -341,6 +342,7 @@ def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], m
     plt = _plt()
     fig, axes = plt.subplots(len(metrics_), len(parameters), figsize=(4.2 * len(parameters), 3.3 * len(metrics_)),
                              squeeze=False)
+    levels = {k: sorted(set(data[k]), key=str) for k in series}
     for j, p in enumerate(parameters):
         sub = data[data["parameter"] == p.label]
         if p.relative:
@@ -356,13 +358,15 @@ def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], m
                 key = key if isinstance(key, tuple) else (key,)
                 attrs = dict(zip(series, key, strict=True))
                 color = _CONTROLLER_COLORS.get(attrs.get("controller"), None)
-                style = "--" if attrs.get("noise") == "on" else "-"
-                name = ", ".join(f"{v}" if k == "controller" else f"{k} {v}" for k, v in attrs.items())
+                # the other series (noise, scenario): solid for its first value, then dashed with open markers
+                rank = max([levels[k].index(v) for k, v in attrs.items() if k != "controller"], default=0)
+                style = _LINESTYLES[rank % len(_LINESTYLES)]
+                name = ", ".join(f"noise {v}" if k == "noise" else f"{v}" for k, v in attrs.items())
                 group = group.sort_values("x")
                 ok = group[(group["status"] == "ok")]
                 y = pd.to_numeric(ok[metric], errors="coerce") * scale
-                open_marker = {"mfc": "none", "ms": 7} if attrs.get("noise") == "on" else {"ms": 4}
-                ax.plot(ok["x"], y, marker="o", ls=style, color=color, label=name, **open_marker)
+                marker = {"mfc": "none", "ms": 7} if rank else {"ms": 4}
+                ax.plot(ok["x"], y, marker="o", ls=style, color=color, label=name, **marker)
                 failed = group[group["status"] != "ok"]
                 _mark_failed(ax, list(failed["x"]), color or "k", f"{name}: failed" if len(failed) else None)
             if p.log:
@@ -501,7 +505,8 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
                          "contact_losses": _num(table, "contact_losses"), "error": table.get("error", "")})
     fig = _one_at_a_time_figure(_expand_nominal(data, params, study), params,
                                 ("force_accuracy", "velocity_accuracy", "force_nrmse"), ("scenario", "controller"),
-                                f"{study.name}: wall stiffness, wall tilt, tool stiffness")
+                                f"{study.name}: wall stiffness, wall tilt, tool stiffness "
+                                "(solid: known-surface, dashed: unknown-surface)")
     return _finish(study, out_dir, fig, data, "Environment: contact metrics")
 
 

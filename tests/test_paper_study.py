@@ -143,12 +143,19 @@ def test_contact_benchmarks_directions_failures_and_missing():
 # ---------------------------------------------------------------------------------------------
 # a test-sized paper study, end to end through the command (process backend, 2 workers)
 # ---------------------------------------------------------------------------------------------
-_SHORT_OPTIONS = {  # scenario: options that make it test-sized
-    "line-slow": {"duration": 0.5, "hold": 0.15},
-    "line-fast": {"duration": 0.3, "hold": 0.15},
-    "known-surface": {"slide_length": 0.09, "settle": 0.1, "hold": 0.05, "approach_time": 0.2},
-    "unknown-surface": {"slide_length": 0.09, "settle": 0.1, "hold": 0.05},
-}
+def _short_options() -> dict[str, dict]:
+    """Scenario options that make each scenario test-sized."""
+    options = {"line-slow": {"duration": 0.5, "hold": 0.15}, "line-fast": {"duration": 0.3, "hold": 0.15}}
+    if "known-surface" in available():
+        from studies.contact import CONTACT_SCENARIOS
+
+        for name in ("known-surface", "unknown-surface"):
+            default = CONTACT_SCENARIOS[name]
+            # a slide long enough for the speed ramps up and down and a short cruise
+            options[name] = {"slide_length": round(max(0.09, 1.5 * default.speed * default.ramp), 3),
+                             "settle": 0.1, "hold": 0.05}
+        options["known-surface"]["approach_time"] = 0.2
+    return options
 
 
 def _toml_value(value) -> str:
@@ -165,11 +172,12 @@ def _tiny_paper_toml(path: Path) -> list[str]:
     lines = ['name = "paper-test"', f"seed = {paper['seed']}", f'report = "{paper["report"]}"',
              "skip_missing_scenarios = true", ""]
     scenarios = []
+    short = _short_options()
     for base in paper["base"]:
         name = base["scenario"]
         scenarios.append(name)
         lines += ["[[base]]", f'scenario = "{name}"']
-        options = _SHORT_OPTIONS.get(name)
+        options = short.get(name)
         if options:
             lines.append("[base.scenario_options]")
             lines += [f"{k} = {_toml_value(v)}" for k, v in options.items()]

@@ -119,12 +119,39 @@ def test_environment_varies_wall_and_tool_one_at_a_time_around_the_spec_defaults
     assert set(study.scenarios()) == {"known-surface", "unknown-surface"}
 
 
-def test_environment_study_needs_the_contact_scenarios():
+def test_environment_study_end_to_end_when_the_contact_scenarios_exist(tmp_path, capsys):
     study = load_study(study_path("environment"))
     missing = [s for s in study.scenarios() if s not in available()]
     if missing:
         pytest.skip(f"studies/contact.py has not landed: {', '.join(missing)} not registered")
-    assert set(study.scenarios()) <= set(available())
+    from lambda_exu.cli import main
+    from studies.contact import CONTACT_SCENARIOS
+
+    # test-sized: the unknown surface, flexible controller, nominal and a softer wall, a short slide
+    # (long enough for the speed ramps up and down and a cruise in between)
+    default = CONTACT_SCENARIOS["unknown-surface"]
+    slide = round(max(0.09, 1.5 * default.speed * default.ramp), 3)
+    toml = tmp_path / "environment_test.toml"
+    toml.write_text(f"""name = "environment-test"
+report = "{study.report}"
+[base]
+scenario = "unknown-surface"
+controller = "flexible"
+[base.scenario_options]
+slide_length = {slide}
+settle = 0.1
+hold = 0.05
+[[zip]]
+"scenario.wall_stiffness" = [1e5, 1e4]
+""")
+    out = tmp_path / "out"
+    code = main(["study", str(toml), "--out", str(out), "--backend", "serial", "--no-progress"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    assert (out / "figures" / "environment-test.png").stat().st_size > 10_000
+    table = pd.read_csv(out / "environment-test_table.csv")
+    assert sorted(table["parameter"]) == ["nominal", "wall stiffness"]
+    assert table.loc[table["parameter"] == "wall stiffness", "value"].item() == 1e4
 
 
 # ---------------------------------------------------------------------------------------------
