@@ -560,10 +560,18 @@ def annotate_configuration(ax: Axes, robot: RobotParameters, snap: Snapshot) -> 
     _dimension(ax, 0.0, snap.s[0], -3.0 * u, f"$s_1$ = {snap.s[0]:.3f} m", u)
     _dimension(ax, 0.0, snap.s[1], -5.2 * u, f"$s_2$ = {snap.s[1]:.3f} m", u)
     # angles against +x
-    for P, a, r, name, col in ((snap.A, snap.alpha1, 4.0 * u, r"$\alpha_1$", COLORS["long"]),
-                               (snap.B, snap.alpha2, 3.0 * u, r"$\alpha_2$", COLORS["short"])):
+    # (labels with leader lines: α1 to the left of A, α2 to the right of B, so they never overlap; s1 < s2)
+    for P, a, r, name, col, side in ((snap.A, snap.alpha1, 4.0 * u, r"$\alpha_1$", COLORS["long"], -1.0),
+                                     (snap.B, snap.alpha2, 3.0 * u, r"$\alpha_2$", COLORS["short"], 1.0)):
         ax.plot([P[0], P[0] + 1.4 * r], [P[1], P[1]], color=col, lw=0.7, ls="--", zorder=5)
-        _angle_mark(ax, P, r, 0.0, a, f"{name} = {math.degrees(a):.1f}°", col, text_radius=r + 2.2 * u)
+        lo, hi = sorted((0.0, math.degrees(a)))
+        ax.add_patch(Arc(tuple(P), 2 * r, 2 * r, theta1=lo, theta2=hi, color=col, lw=1.1, zorder=6))
+        am = 0.5 * a
+        on_arc = P + r * np.array([math.cos(am), math.sin(am)])
+        label_at = np.array([P[0] + side * 5.0 * u, P[1] + 4.5 * u])
+        ax.annotate(f"{name} = {math.degrees(a):.1f}°", tuple(on_arc), xytext=tuple(label_at), color=col,
+                    fontsize=9, ha="right" if side < 0 else "left", va="center", zorder=8,
+                    arrowprops={"arrowstyle": "-", "color": col, "lw": 0.6, "shrinkA": 1, "shrinkB": 1})
     # tool axis and β between the global y direction and the tool axis
     d = np.array([math.cos(snap.tip_angle), math.sin(snap.tip_angle)])
     far = snap.E + (robot.tool.free_length + 4.0 * u) * d

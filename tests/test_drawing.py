@@ -270,3 +270,15 @@ def test_cli_animate_needs_out_or_viewer(contact_run, capsys):
     _, _, d = contact_run
     assert main(["animate", str(d)]) == 2
     assert "--viewer" in capsys.readouterr().err
+
+
+def test_animation_desired_path_of_contact_scenarios(contact_run):
+    """Contact scenarios record the desired E path as "E_desired" (and the desired contact point)."""
+    _, res, _ = contact_run
+    data = {k: v for k, v in res.data.items() if k != "x_desired"}
+    data["E_desired"] = res["x_desired"]
+    data["x_contact_desired"] = res["x_desired"] + np.array([0.0, 0.05])
+    anim = RunAnimation(SimulationResult(data=data, meta=dict(res.meta)), max_frames=3)
+    np.testing.assert_array_equal(anim.x_desired, res["x_desired"])
+    labels = [t.get_text() for t in anim.ax.get_legend().get_texts()]
+    assert "desired path of E" in labels and "desired contact point" in labels
