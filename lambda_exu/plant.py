@@ -574,7 +574,7 @@ class LambdaPlant:
         set_load = mbs.SetLoadParameter
         lin_c, lin_dot = self._lin_c, self._lin_W.dot
         cos, sin, sqrt, isfinite, perf_counter = math.cos, math.sin, math.sqrt, math.isfinite, time.perf_counter
-        i_xs, i_ng = _I_XS, _N_LIN
+        i_ng = _N_LIN
         l0 = tool.free_length
         new_reading = _reading_factory()
 
@@ -592,11 +592,16 @@ class LambdaPlant:
         applied = [0.0, 0.0]  # drive loads as set in Exudyn
         was_in_contact = True
 
-        def read_sensors(t: float, y: np.ndarray, yd: np.ndarray, force: float) -> SensorReading:
-            # slices of this step's fresh output vectors (nothing else refers to them)
+        noisy = enc_noise > 0 or encv_noise > 0 or enc_res > 0 or strain_noise > 0 or force_noise > 0
+        i_s1, i_s2 = self.i_slider_x
+        sdot_index = slice(i_s1, i_s2 + 1, i_s2 - i_s1) if i_s2 > i_s1 else np.array([i_s1, i_s2])
+
+        def read_sensors(t: float, y: np.ndarray, s_dot: np.ndarray, force: float) -> SensorReading:
+            # slices of this step's fresh state and output vectors (nothing else refers to them)
             s = y[0:2]
-            s_dot = yd[0:2]
             strain = y[i_ng:]
+            if not noisy:
+                return new_reading(t, s, s_dot, strain, float(force))
             if enc_noise > 0:
                 s = s + rng.normal(0.0, enc_noise, 2)
             if encv_noise > 0:
@@ -645,7 +650,7 @@ class LambdaPlant:
                     return False
                 y_arr = lin_c + lin_dot(q)
                 y = y_arr.tolist()
-                s1, s2 = y[0], y[1]
+                s1, s2, xl, yl, phl, _, _, rCx, rCy, _, xs, ys, phs, rCsx, rCsy = y[:i_ng]
                 if s1 < r1min or s1 > r1max or s2 < r2min or s2 > r2max:
                     if s1 < r1min or s1 > r1max:
                         i, s_i, lo, hi = 0, s1, r1min, r1max
@@ -654,9 +659,6 @@ class LambdaPlant:
                     error = ("limit hit", t, f"carriage {i + 1} at s{i + 1} = {s_i:.4g} m left the rail "
                              f"[{lo:g}, {hi:g}] m")
                     return False
-                xl, yl, phl = y[_I_XL], y[_I_XL + 1], y[_I_XL + 2]
-                rCx, rCy = y[_I_RCL], y[_I_RCL + 1]
-                xs, ys, phs, rCsx, rCsy = y[i_xs:i_ng]
                 ca, sa, cb, sb = cos(phl), sin(phl), cos(phs), sin(phs)
                 dx = (xl + ca * rCx - sa * rCy) - (xs + cb * rCsx - sb * rCsy)
                 dy = (yl + sa * rCx + ca * rCy) - (ys + sb * rCsx + cb * rCsy)
@@ -664,12 +666,10 @@ class LambdaPlant:
                 if loop > tol:
                     error = ("constraint violated", t, f"loop closure at C off by {loop:.3g} m (> {tol:g} m)")
                     return False
-                yd_arr = None
                 contact = None
                 force = 0.0
                 if wall is not None:
-                    yd_arr = lin_dot(v)
-                    contact = evaluate_contact(y, yd_arr.tolist())
+                    contact = evaluate_contact(y, lin_dot(v).tolist())
                     force = contact.sensor_force
                     if contact.in_contact:
                         set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
@@ -680,10 +680,9 @@ class LambdaPlant:
                     was_in_contact = contact.in_contact
                 reading = None
                 if t >= next_sample - eps:
-                    if yd_arr is None:
-                        yd_arr = lin_dot(v)
                     # the nominal instant k Ts, not Exudyn's time with its accumulated round-off
-                    reading = read_sensors(next_sample if t - next_sample <= eps else t, y_arr, yd_arr, force)
+                    reading = read_sensors(next_sample if t - next_sample <= eps else t, y_arr, v[sdot_index],
+                                           force)
                     if controller is not None:
                         t0 = perf_counter()
                         out = controller(reading)
@@ -714,9 +713,7 @@ class LambdaPlant:
                 if t >= next_record - eps and k < n_rec:
                     t_rec = next_record if t - next_record <= eps else t
                     if reading is None:
-                        if yd_arr is None:
-                            yd_arr = lin_dot(v)
-                        reading = read_sensors(t_rec, y_arr, yd_arr, force)
+                        reading = read_sensors(t_rec, y_arr, v[sdot_index], force)
                     store(t_rec, q, v, reading, contact)
                     k += 1
                     next_record = k * rec
@@ -753,7 +750,8 @@ class LambdaPlant:
                 yd_arr = lin_dot(v_fin)
                 contact = evaluate_contact(y_arr.tolist(), yd_arr.tolist()) if wall is not None else None
                 store(t_fin, q_fin, v_fin,
-                      read_sensors(t_fin, y_arr, yd_arr, contact.sensor_force if contact else 0.0), contact)
+                      read_sensors(t_fin, y_arr, v_fin[sdot_index], contact.sensor_force if contact else 0.0),
+                      contact)
                 k += 1
         Q = np.array(r_q, dtype=float).reshape(k, n)
         V = np.array(r_v, dtype=float).reshape(k, n)

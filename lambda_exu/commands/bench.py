@@ -9,7 +9,21 @@ median), other entries describe the case. Add one with::
         return {"build_s": best_of(repeat, lambda: ...)[0]}
 
 ``lambda-exu bench`` runs all (or ``--only NAME ...``) and prints a table or, with
-``--json``, one JSON object ``{"benchmarks": {name: result}, "versions": {...}}``.
+``--json``, one JSON object ``{"benchmarks": {name: result}, "versions": {...}}``; when the
+``plant`` benchmark ran, its headline numbers are repeated at the top level
+(``plant_python_pd_s_per_s``, ``plant_cpp_pd_s_per_s``, ``hook_share``,
+``realtime_factor_python_pd``, ``realtime_factor_cpp_pd``).
+
+The ``plant`` benchmark is the speed goal of the toolkit: the 11-DOF plant with a Python
+controller in the loop at 1 ms, one plant step per control period, at >= 10x real time
+(<= 0.1 s wall per simulated second). It times, interleaved and ``repeat`` times each (medians
+reported; this machine is shared and noisy, so the thread CPU time is given alongside the wall
+time), (a) the plant with the minimal Python controller :class:`~lambda_exu.plant.PDController`
+in the pre-step hook, (b) the same plant with the same PD inside Exudyn
+(``PlantOptions(carriage_pd=...)``, :meth:`~lambda_exu.plant.LambdaPlant.run_compiled`, no
+Python at all), both on the same motion (the long link's first fixed-interface mode deflected,
+the carriages held), and (c) the hook's share ``(a - b) / a``. ``EXUDYN_MODULE=fast`` before the
+run selects Exudyn's module without range checks (reported as ``exudyn_module``).
 """
 
 from __future__ import annotations
@@ -33,10 +47,13 @@ __all__ = ["NAME", "HELP", "DESCRIPTION", "Benchmark", "BENCHMARKS", "register",
            "add_arguments", "run"]
 
 NAME = "bench"
-HELP = "time FE assembly, reduction (cold and cached) and Exudyn body creation"
+HELP = "time FE assembly, reduction (cold and cached), Exudyn body creation and the plant (Python vs C++ PD)"
 DESCRIPTION = ("Wall-time benchmarks of the toolkit's building blocks on this machine. Times are the best of "
                "--repeat runs in s (median alongside). The cold reduction uses a fresh temporary cache directory; "
-               "the cached one reads the files the cold run wrote.")
+               "the cached one reads the files the cold run wrote. The plant benchmark reports wall (and CPU) time "
+               "per simulated second, medians of --repeat interleaved runs, of the plant with a Python PD in the "
+               "1 ms pre-step hook and of the same plant with the PD inside Exudyn, the hook's share and the "
+               "real-time factors (goal: <= 0.1 s/s with the Python controller).")
 
 
 @dataclass(frozen=True)
@@ -159,6 +176,71 @@ def _bench_ffrf_add(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     return {"build_s": best, "build_median_s": med}
 
 
+#: the plant benchmark's case: simulated time, deflection of the long link's first fixed-interface mode, PD gains
+PLANT_SECONDS = 1.0
+PLANT_DEFLECTION = 5e-3
+PLANT_PD_GAINS = (4000.0, 300.0)
+#: the speed goal: wall s per simulated s with the Python controller in the loop
+PLANT_GOAL_S_PER_S = 0.1
+
+
+@register("plant", "11-DOF plant at 1 ms with motion: Python PD in the hook vs the same PD inside Exudyn; hook share")
+def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
+    import sys
+
+    import numpy as np
+
+    from lambda_exu.plant import LambdaPlant, PDController, PlantOptions
+    from reduction import plant_bodies
+
+    with _TemporaryCache():
+        bodies = plant_bodies(robot)
+    py = LambdaPlant(robot, bodies=bodies)
+    cpp = LambdaPlant(robot, bodies=bodies, options=PlantOptions(carriage_pd=PLANT_PD_GAINS))
+    q0 = py.modal_deflection(PLANT_DEFLECTION, "fixed 1", link="long")
+    kp, kd = PLANT_PD_GAINS
+    T = PLANT_SECONDS
+
+    def run_py() -> Any:
+        return py.simulate(PDController(py.s0, kp=kp, kd=kd, sample_time=py.options.step_size), T,
+                           initial_coordinates=q0)
+
+    run_py()  # warm-up (first-call effects), untimed
+    cpp.run_compiled(T, initial_coordinates=q0)
+    a, b = [], []
+    for _ in range(max(1, int(repeat))):  # interleaved: the machine's load hits both alike
+        a.append(run_py())
+        b.append(cpp.run_compiled(T, initial_coordinates=q0))
+    if not (all(r.ok for r in a) and all(r["ok"] for r in b)):
+        raise RuntimeError("plant benchmark: a run failed")
+    med = statistics.median
+    a_wall, b_wall = med(r.meta["wall_s"] for r in a) / T, med(r["wall_s"] for r in b) / T
+    a_cpu, b_cpu = med(r.meta["cpu_s"] for r in a) / T, med(r["cpu_s"] for r in b) / T
+    steps = a[0].meta["steps"]
+    res = a[-1]
+    E_ref = b[-1]["truth"]["E"]
+    return {
+        "plant_python_pd_s_per_s": a_wall, "plant_cpp_pd_s_per_s": b_wall,
+        "hook_share": (a_wall - b_wall) / a_wall,
+        "realtime_factor_python_pd": 1.0 / a_wall, "realtime_factor_cpp_pd": 1.0 / b_wall,
+        "plant_python_pd_best_s_per_s": min(r.meta["wall_s"] for r in a) / T,
+        "plant_cpp_pd_best_s_per_s": min(r["wall_s"] for r in b) / T,
+        "plant_python_pd_cpu_s_per_s": a_cpu, "plant_cpp_pd_cpu_s_per_s": b_cpu,
+        "hook_share_cpu": (a_cpu - b_cpu) / a_cpu,
+        "hook_us_per_step_cpu": (a_cpu - b_cpu) * T / steps * 1e6,
+        "goal_s_per_s": PLANT_GOAL_S_PER_S, "meets_goal": bool(a_wall <= PLANT_GOAL_S_PER_S),
+        "newton_iterations_per_step": a[0].meta["newton_iterations"] / steps,
+        "jacobians_per_step": a[0].meta["jacobians"] / steps,
+        "cpp_newton_iterations_per_step": b[0]["newton_iterations"] / b[0]["steps"],
+        "cpp_jacobians_per_step": b[0]["jacobians"] / b[0]["steps"],
+        "steps": steps, "step_size": py.options.step_size, "simulated_seconds": T,
+        "newton_relative_tolerance": py.options.newton_relative_tolerance,
+        "end_effector_motion_m": float(np.ptp(res["E"], axis=0).max()),
+        "final_E_python_vs_cpp_m": float(np.abs(res["E"][-1] - E_ref).max()),
+        "exudyn_module": "exudynCPPfast" if "exudyn.exudynCPPfast" in sys.modules else "exudynCPP",
+    }
+
+
 def run_benchmarks(robot: RobotParameters, names: list[str] | None = None, repeat: int = 3) -> dict[str, dict]:
     """Run the named benchmarks (all if None) and return ``{name: result}``."""
     names = list(BENCHMARKS) if not names else names
@@ -201,10 +283,31 @@ def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
     results = run_benchmarks(robot, args.only, args.repeat)
     if args.json:
-        emit_json({"benchmarks": results, "repeat": args.repeat, "versions": _versions()})
+        out: dict[str, Any] = {"benchmarks": results, "repeat": args.repeat, "versions": _versions()}
+        if "plant" in results:
+            out.update({k: results["plant"][k] for k in PLANT_HEADLINE})
+        emit_json(out)
         return 0
     for name, res in results.items():
         print(f"{name}: {BENCHMARKS[name].help}")
         for k, v in res.items():
-            print(f"    {k:18s} {v * 1e3:10.2f} ms" if k.endswith("_s") else f"    {k:18s} {v}")
+            print(f"    {k:30s} {_format(k, v)}")
     return 0
+
+
+#: keys of the plant benchmark repeated at the top level of ``--json``
+PLANT_HEADLINE = ("plant_python_pd_s_per_s", "plant_cpp_pd_s_per_s", "hook_share", "realtime_factor_python_pd",
+                  "realtime_factor_cpp_pd")
+
+
+def _format(key: str, value: Any) -> str:
+    """A table cell: times per simulated second in s/s, other times in ms, floats to 4 digits."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    if key.endswith("_s_per_s"):
+        return f"{value:10.4f} s/s"
+    if key.endswith("_s"):
+        return f"{value * 1e3:10.2f} ms"
+    if isinstance(value, float):
+        return f"{value:10.4g}"
+    return str(value)
