@@ -165,3 +165,21 @@ def test_newton_options_validated():
         PlantOptions(newton_relative_tolerance=0.0)
     with pytest.raises(ParameterError, match="newton_absolute_tolerance"):
         PlantOptions(newton_absolute_tolerance=float("nan"))
+
+
+def test_plant_benchmark_reports_its_keys():
+    """The benchmark's contract (no speed assertion: the machine is shared; the goal is checked by running it)."""
+    from lambda_exu.commands import bench
+
+    res = bench.run_benchmarks(ROBOT, ["plant"], repeat=1)["plant"]
+    for key in bench.PLANT_HEADLINE + ("plant_python_pd_cpu_s_per_s", "plant_cpp_pd_cpu_s_per_s", "hook_share_cpu",
+                                       "newton_iterations_per_step", "jacobians_per_step", "meets_goal"):
+        assert key in res, key
+    assert res["plant_python_pd_s_per_s"] > 0 and res["plant_cpp_pd_s_per_s"] > 0
+    assert res["realtime_factor_python_pd"] == pytest.approx(1.0 / res["plant_python_pd_s_per_s"])
+    assert res["hook_share"] < 1.0
+    assert res["steps"] == 1000 and res["end_effector_motion_m"] > 1e-3  # it moved
+    # the same motion with the PD in Python (1 ms ZOH) and in C++: close, not equal
+    assert res["final_E_python_vs_cpp_m"] < 1e-3
+    # same Newton work per step: the hook adds Python time only
+    assert res["newton_iterations_per_step"] == pytest.approx(res["cpp_newton_iterations_per_step"], rel=0.05)
