@@ -4,14 +4,31 @@
 * ``q_e`` (flexible model): least-squares fit of the three strain-gauge readings to the mode's surface
   strain, ``ε_g = (t/2) φ''(x_g) q_e = g_g q_e`` ⇒ ``q_e = gᵀ ε / gᵀ g`` (one unknown, three equations; the
   residual ``ε − g q_e`` is what the other, unmodelled modes and the noise leave).
-* ``q̇_e``: a second-order filtered differentiator of the fitted ``q_e``,
+* ``q̇_e`` (``EstimatorOptions.rate``), one of
+
+  ``"observer"`` (default): a model-based observer of the modal oscillator (:class:`ModalRateObserver`).
+  Between samples ``q_e`` moves with the flexible model's acceleration ``q̈_e = [M̄⁻¹ (f̄ + B̄ u)]_e`` under the
+  held input (eq. 6; the position controller reports it with :meth:`SensorEstimator.set_acceleration` after
+  computing ``u``); the prediction ``q̂⁻ = q̂ + T q̂̇ + ½T² q̈_e``, ``q̂̇⁻ = q̂̇ + T q̈_e`` is corrected by the
+  fitted ``q_e``: ``q̂ = q̂⁻ + l₁ (q_e − q̂⁻)``, ``q̂̇ = q̂̇⁻ + l₂ (q_e − q̂⁻)``, with ``l₁ = 1 − p²``,
+  ``l₂ = (1 − p)²/T`` placing both error poles at ``z = p = exp(−ω_o T)`` (critically damped, bandwidth
+  ``ω_o/2π`` = ``observer_hz``, default 60 Hz). Why: the filtered differentiator below delays ``q̇_e`` by
+  5.6 ms, and that lag, not the modelling error, was the largest part of the line-fast error: on the
+  flexible model itself (no model error) the flexible controller's line-fast rms was 0.97 mm with the
+  differentiator and 0.22 mm with the exact ``q̇_e``. With the model's acceleration the observer has no lag
+  for what the model predicts; only the model error (higher modes, parameter errors, contact forces
+  the model does not see) passes through its first-order-like error dynamics. Without a reported
+  acceleration (``q̈_e = 0``) it is a kinematic α-β filter. It is a Luenberger observer with fixed poles
+  rather than a Kalman filter, since the noise levels are a study parameter (noise off by default); the
+  steady-state Kalman gain of this model is of the same form with ``p`` set by the noise ratio.
+  ``"differentiator"``: a second-order filtered differentiator of the fitted ``q_e``,
 
       H(s) = ω_f² s / (s² + 2 ζ ω_f s + ω_f²),
 
   discretized exactly for a zero-order-held input at the controller's sample time. Its group delay at low
   frequency is ``2 ζ / ω_f`` (with the defaults 40 Hz, ζ = 0.7: 5.6 ms, i.e. 5° of phase at 2.6 Hz, the first
   mode), its noise gain rises with ``ω_f``. It is a state filter ``[q̂_e, q̂̇_e]`` initialized at rest on the
-  first sample.
+  first sample. Needs no model; kept for comparison.
 * ``x, ẋ``: forward kinematics of the controller's model, eqs. (7)-(8a), from the estimated ``q_i, q̇_i``.
 
 Nothing here reads plant state: the only input is :class:`lambda_exu.sensors.SensorReading`.
@@ -28,7 +45,8 @@ from control.models import ControllerModel
 from fem_data.errors import ParameterError
 from lambda_exu.sensors import SensorReading
 
-__all__ = ["EstimatorOptions", "EstimatedState", "FilteredDifferentiator", "SensorEstimator", "modal_coordinate"]
+__all__ = ["EstimatorOptions", "EstimatedState", "FilteredDifferentiator", "ModalRateObserver", "SensorEstimator",
+           "modal_coordinate"]
 
 
 @dataclass(frozen=True)
@@ -42,15 +60,25 @@ class EstimatorOptions:
     differentiator_zeta : float
         Damping ratio ``ζ`` of the differentiator (-).
     filter_qe : bool
-        Use the differentiator's filtered ``q̂_e`` instead of the raw least-squares fit (less noise, a delay
-        of ``2ζ/ω_f``). Default False.
+        Use the rate filter's ``q̂_e`` instead of the raw least-squares fit (less noise; for the differentiator
+        a delay of ``2ζ/ω_f``). Default False.
+    rate : {"observer", "differentiator"}
+        How ``q̇_e`` is estimated (module docstring).
+    observer_hz : float
+        Bandwidth ``ω_o/2π`` of the observer's error poles in Hz.
     """
 
     differentiator_hz: float = 40.0
     differentiator_zeta: float = 0.7
     filter_qe: bool = False
+    rate: str = "observer"
+    observer_hz: float = 60.0
 
     def __post_init__(self) -> None:
+        if self.rate not in ("observer", "differentiator"):
+            raise ParameterError("estimator.rate", self.rate, "'observer' or 'differentiator'")
+        if not self.observer_hz > 0:
+            raise ParameterError("estimator.observer_hz", self.observer_hz, "> 0 Hz")
         if not self.differentiator_hz > 0:
             raise ParameterError("estimator.differentiator_hz", self.differentiator_hz, "> 0 Hz")
         if not self.differentiator_zeta > 0:
@@ -146,6 +174,53 @@ class FilteredDifferentiator:
         return self.z
 
 
+class ModalRateObserver:
+    """Observer of ``[q_e, q̇_e]`` from the fitted ``q_e`` and the model's acceleration (see the module docstring).
+
+    Parameters
+    ----------
+    sample_time : float
+        Sample period ``T`` in s.
+    bandwidth_hz : float
+        ``ω_o/2π`` in Hz; both error poles at ``z = exp(−ω_o T)``.
+
+    Notes
+    -----
+    Error dynamics ``ε_k = (I − L H) Φ ε_{k−1} + w`` with ``Φ = [[1, T], [0, 1]]``, ``H = [1, 0]``,
+    ``L = [l₁, l₂]``; its characteristic polynomial ``z² − (2 − l₁ − l₂T) z + 1 − l₁`` equals ``(z − p)²``.
+    ``w`` is the model's acceleration error over the sample.
+    """
+
+    def __init__(self, sample_time: float, bandwidth_hz: float):
+        T = float(sample_time)
+        p = float(np.exp(-2.0 * np.pi * bandwidth_hz * T))
+        self.T = T
+        self.poles = p
+        self.l1 = 1.0 - p * p
+        self.l2 = (1.0 - p) ** 2 / T
+        self.z: tuple[float, float] | None = None
+        self.acceleration = 0.0
+
+    def reset(self) -> None:
+        """Forget the state (the next update initializes at rest on its input)."""
+        self.z = None
+        self.acceleration = 0.0
+
+    def update(self, y: float) -> tuple[float, float]:
+        """Feed the measured ``q_e`` (m) of this sample; return ``(q̂_e, q̂̇_e)`` (m, m/s)."""
+        y = float(y)
+        if self.z is None:
+            self.z = (y, 0.0)
+            return self.z
+        q, qd = self.z
+        T, a = self.T, self.acceleration
+        qp = q + T * qd + 0.5 * T * T * a
+        qdp = qd + T * a
+        r = y - qp
+        self.z = (qp + self.l1 * r, qdp + self.l2 * r)
+        return self.z
+
+
 class SensorEstimator:
     """Builds the controller's ``q_i, q̇_i`` from a :class:`~lambda_exu.sensors.SensorReading`.
 
@@ -165,12 +240,21 @@ class SensorEstimator:
         self.gauge_strain = model.inertia.mode.gauge_strain
         g = np.asarray(self.gauge_strain, dtype=float)
         self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
-        self._diff = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
-                                            self.options.differentiator_zeta)
+        if self.options.rate == "observer":
+            self._diff = ModalRateObserver(sample_time, self.options.observer_hz)
+        else:
+            self._diff = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
+                                                self.options.differentiator_zeta)
 
     def reset(self) -> None:
         """Reset the filter state."""
         self._diff.reset()
+
+    def set_acceleration(self, qe_ddot: float) -> None:
+        """The model's ``q̈_e`` (m/s²) over the coming sample, for the observer's prediction (ignored by the
+        differentiator and the rigid model)."""
+        if self.options.rate == "observer":
+            self._diff.acceleration = float(qe_ddot)
 
     def update(self, reading: SensorReading) -> EstimatedState:
         """Estimate the independent state at this sample (call once per sample, in time order)."""

@@ -37,10 +37,14 @@ Flexible model (q_i = [s1, s2, q_e])
       ``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]`` (:meth:`ControllerModel.with_output_weight`) with
       μ = ``DEFAULT_OUTPUT_WEIGHT`` = 0.7, whose zero dynamics are a stable, lightly damped oscillation
       (≈ 5 Hz) that the K_E feedback damps. The tip deviates from x_μ by ``(1 − μ)`` times the elastic
-      deflection; the quasi-static elastic feed-forward (:mod:`control.feedforward`, option
-      ``elastic_feedforward``, default on) supplies ``q_e,d(t)`` and the shifted target
-      ``x_μ,d = x_d − (1 − μ) Δ(q_e,d)``, and the feedback acts on ``q_e − q_e,d``, so that the tip follows
-      x_d while the link deflects as the motion requires.
+      deflection; the elastic feed-forward (:mod:`control.feedforward`, option ``elastic_feedforward``,
+      default on) supplies ``q_e,d(t)`` and the shifted target ``x_μ,d = x_d − (1 − μ) Δ(q_e,d)``, and the
+      feedback acts on ``q_e − q_e,d``, so that the tip follows x_d while the link deflects as the motion
+      requires. ``q_e,d`` is by default the stable inversion of the *tip* output on the model
+      (``feedforward_method="dynamic"``): the tip's unstable zero dynamics are solved as a boundary-value
+      problem along the whole trajectory in advance, which is possible off-line although not by feedback;
+      the feedback itself only sees the (stable) μ-output. The quasi-static table
+      (``"quasi-static"``) was late and left the link deflected at the end of the motion.
     * ``inverse="moore-penrose"`` (the paper, literally): ``B̄⁺ = (B̄ᵀB̄)⁻¹B̄ᵀ`` and ``q̈_i* = J⁺ (v − J̇ q̇_i)``
       (minimum-norm). Since ``B̄ = [I₂; 0]`` it just drops the q_e row: the s-rows of eq. (5) get
       ``M̄_ss q̈_s + M̄_se q̈_e = M̄_ss q̈_s* + M̄_se q̈_e*`` while q̈_e follows its own row, so ẍ ≠ v in general
@@ -49,6 +53,20 @@ Flexible model (q_i = [s1, s2, q_e])
       −8.7 rad/s with the dynamic inverse) and unstable for μ = 1 (+51 rad/s).
 
 For the rigid model both inverses coincide.
+
+Rate estimate. The K_E feedback needs ``q̇_e``; the controller reports the model's ``q̈_e`` under the input it
+just computed (row 3 of eq. 6, with the input clipped to the drive limits as the plant does) to the
+estimator, whose default model-based observer (:class:`control.estimation.ModalRateObserver`) predicts with
+it. Measured on line-fast on the plant (noise off; :mod:`control.estimation` has the reasons):
+
+=====================================  =========  ==========  ==========
+flexible controller, line-fast         NRMSE      max in mm   osc in mm
+=====================================  =========  ==========  ==========
+quasi-static table, differentiator     0.72 %     3.9         2.4
+dynamic table, differentiator          0.52 %     2.9         1.6
+quasi-static table, observer           0.38 %     1.7         0.69
+dynamic table, observer (default)      0.21 %     1.26        0.28
+=====================================  =========  ==========  ==========
 
 Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
 ``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``).
@@ -159,8 +177,10 @@ class PositionOptions:
     feedforward : bool
         Use ``ẍ_d`` in ``v`` (default True).
     elastic_feedforward : bool
-        Flexible model: follow the quasi-static elastic feed-forward of :mod:`control.feedforward`
-        (``x_μ,d`` and ``q_e,d`` along the trajectory) instead of ``x_d`` with ``q_e,d = 0`` (default True).
+        Flexible model: follow the elastic feed-forward of :mod:`control.feedforward` (``x_μ,d`` and ``q_e,d``
+        along the trajectory) instead of ``x_d`` with ``q_e,d = 0`` (default True).
+    feedforward_method : {"dynamic", "quasi-static"}
+        How the elastic feed-forward gets ``q_e,d`` (:class:`control.feedforward.ElasticFeedforward`).
     """
 
     sign: str = "stable"
@@ -168,6 +188,7 @@ class PositionOptions:
     output_weight: float | None = None
     feedforward: bool = True
     elastic_feedforward: bool = True
+    feedforward_method: str = "dynamic"
 
     def __post_init__(self) -> None:
         if self.sign not in ("stable", "paper"):
@@ -176,6 +197,9 @@ class PositionOptions:
             raise ParameterError("position.inverse", self.inverse, "'dynamic' or 'moore-penrose'")
         if self.output_weight is not None and not 0.0 <= self.output_weight <= 1.0:
             raise ParameterError("position.output_weight", self.output_weight, "in [0, 1]")
+        if self.feedforward_method not in ("dynamic", "quasi-static"):
+            raise ParameterError("position.feedforward_method", self.feedforward_method,
+                                 "'dynamic' or 'quasi-static'")
 
 
 def error_dynamics(model: ControllerModel, q_i: np.ndarray, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -334,8 +358,15 @@ class PositionController:
         self.feedforward = None
         if (self.model.flexible and self.options.elastic_feedforward and self.options.sign == "stable"
                 and hasattr(trajectory, "t_start") and hasattr(trajectory, "t_end")):
-            self.feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time)
+            self.feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time,
+                                                  method=self.options.feedforward_method)
         self.estimator = estimator or SensorEstimator(self.model, self.sample_time, estimator_options)
+        # the rate observer predicts q_e with the model's acceleration under the input just computed
+        report = getattr(self.estimator, "set_acceleration", None) if self.model.flexible else None
+        self._report_acceleration = report
+        robot = self.model.robot
+        self._force_limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
+        self._force_limits_arr = np.array(self._force_limits)
         self.last_state = None
         self.last_terms = None
         opt = self.options
@@ -498,7 +529,13 @@ class PositionController:
         A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
         detA = A00 * A11 - A01 * A10
         s0, s1 = r0 - w0, r1 - w1
-        return np.array([(A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA])
+        u0, u1 = (A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA
+        if self._report_acceleration is not None:
+            # the model's q_e acceleration under the (saturated) input, for the rate observer: row 3 of eq. (6)
+            lim0, lim1 = self._force_limits
+            ua0, ua1 = min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)
+            self._report_acceleration((Mi[6] * (fb[0] + ua0) + Mi[7] * (fb[1] + ua1) + Mi[8] * fb[2]) / det)
+        return np.array([u0, u1])
 
     def input_for(self, terms, v: np.ndarray) -> np.ndarray:
         """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left inverse."""
@@ -509,10 +546,15 @@ class PositionController:
         if self.options.inverse == "dynamic":
             # u = (J M_bar^-1 B_bar)^-1 (v - J_dot q_dot - J M_bar^-1 f_bar)
             JMi = terms.J @ inv_small(terms.M_bar)
-            return inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ terms.f_bar)
-        J = terms.J
-        q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
-        return np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - terms.f_bar, rcond=None)[0]
+            u = inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ terms.f_bar)
+        else:
+            J = terms.J
+            q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
+            u = np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - terms.f_bar, rcond=None)[0]
+        if self._report_acceleration is not None:
+            self._report_acceleration(float(terms.q_i_ddot(np.clip(u, -self._force_limits_arr,
+                                                                    self._force_limits_arr))[2]))
+        return u
 
 
 def line_position_controller(robot, kind: str, start: np.ndarray, end: np.ndarray, duration: float,
