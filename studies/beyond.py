@@ -333,7 +333,7 @@ def _expand_nominal(data: pd.DataFrame, parameters: Sequence[Parameter], study: 
 
 
 def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], metrics_: Sequence[str],
-                          series: Sequence[str], title: str):
+                          series: Sequence[str], title: str, log_y: bool = False):
     """Rows: metrics; columns: parameters; one line per combination of the ``series`` columns.
 
     ``data`` as :func:`_expand_nominal` gives it (``parameter``, ``value``, ``deviation``, ``status``,
@@ -371,6 +371,8 @@ def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], m
                 _mark_failed(ax, list(failed["x"]), color or "k", f"{name}: failed" if len(failed) else None)
             if p.log:
                 ax.set_xscale("log")
+            if log_y:
+                ax.set_yscale("log")
             ax.set_xlabel(x_label)
             ax.set_ylabel(label)
             ax.grid(True, alpha=0.3)
@@ -402,16 +404,28 @@ def robustness_report(study: StudyConfig, out_dir: str | Path,
     fig = _one_at_a_time_figure(_expand_nominal(data, ROBUSTNESS_PARAMETERS, study), ROBUSTNESS_PARAMETERS,
                                 ("nrmse", "osc_m"), ("controller", "noise"),
                                 f"{study.name}: plant vs controller-model mismatch ({study.base[0].scenario}), "
-                                "noise off (solid) / on (dashed, open markers)")
+                                "noise off (solid) / on (dashed, open markers); shaded: ±10 %", log_y=True)
     shown = data.assign(deviation_pct=data["deviation"] * 100, nrmse_pct=data["nrmse"] * 100,
                         osc_mm=data["osc_m"] * 1e3, rms_mm=data["rms_m"] * 1e3)[
         ["parameter", "deviation_pct", "controller", "noise", "status", "nrmse_pct", "rms_mm", "osc_mm", "error"]]
-    worst = {}
+    # issue 4's target: the flexible controller still < 1 % NRMSE with each parameter off by ±10 %
+    for ax in fig.axes[: len(ROBUSTNESS_PARAMETERS)]:
+        ax.axhline(1.0, color="0.4", ls=":", lw=1)
+        ax.axvspan(-10, 10, color="0.9", zorder=0)
+    worst: dict[str, Any] = {}
     for controller in ("rigid", "flexible"):
         sel = data[(data["controller"] == controller) & (data["status"] == "ok")
                    & (data["deviation"].abs() <= 0.1 + 1e-12)]
-        worst[f"{controller}_worst_nrmse_within_10pct"] = float(sel["nrmse"].max()) if len(sel) else None
-    return _finish(study, out_dir, fig, shown, "Robustness: plant vs controller-model mismatch", worst)
+        value = float(sel["nrmse"].max()) if len(sel) else None
+        worst[f"{controller}_worst_nrmse_within_10pct"] = value
+        if controller == "flexible":
+            worst["target_flexible_nrmse_below_1pct_within_10pct"] = (
+                "not measured" if value is None else ("met" if value < 0.01 else "not met"))
+    title = ("Robustness: plant vs controller-model mismatch\n\nTarget (issue 4): the flexible controller's NRMSE "
+             f"< 1 % with each parameter off by up to ±10 %: {worst['target_flexible_nrmse_below_1pct_within_10pct']}"
+             + (f" (worst {100 * worst['flexible_worst_nrmse_within_10pct']:.3g} %)"
+                if worst["flexible_worst_nrmse_within_10pct"] is not None else ""))
+    return _finish(study, out_dir, fig, shown, title, worst)
 
 
 # ---------------------------------------------------------------------------------------------
