@@ -521,7 +521,18 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
                                 ("force_accuracy", "velocity_accuracy", "force_nrmse"), ("scenario", "controller"),
                                 f"{study.name}: wall stiffness, wall tilt, tool stiffness "
                                 "(solid: known-surface, dashed: unknown-surface)")
-    return _finish(study, out_dir, fig, data, "Environment: contact metrics")
+    # issue 5's target: unknown surface, flexible controller, force accuracy >= 98 % for wall stiffness
+    # 1e3..1e6 N/m and tilt up to 10 deg (the nominal point included)
+    sel = data[(data["scenario"] == "unknown-surface") & (data["controller"] == "flexible")
+               & data["parameter"].isin(["nominal", "wall stiffness", "wall tilt"])]
+    ok = sel[sel["status"] == "ok"]
+    worst = float(ok["force_accuracy"].min()) if len(ok) and ok["force_accuracy"].notna().any() else None
+    verdict = ("not measured" if worst is None or len(ok) < len(sel) else ("met" if worst >= 0.98 else "not met"))
+    extra = {"flexible_unknown_worst_force_accuracy": worst, "target_force_accuracy_98pct": verdict}
+    title = ("Environment: contact metrics\n\nTarget (issue 5): unknown surface, flexible controller, force accuracy "
+             f"≥ 98 % over the wall stiffness and tilt points: {verdict}"
+             + (f" (worst {100 * worst:.3g} %)" if worst is not None else ""))
+    return _finish(study, out_dir, fig, data, title, extra)
 
 
 def _varied(study: StudyConfig) -> set[str]:
