@@ -497,7 +497,7 @@ class StudyConfig:
     report : str
         ``"module:function"`` of the study's report step (figures, tables), ``""`` for none. The
         ``study`` command calls it after the runs as ``function(study, out_dir, run_info) -> Mapping``
-        (what it wrote; ``run_info``: ``wall_time_s``, ``backend``, ``workers``); it reads the results
+        (what it wrote; ``run_info``: ``wall_time_s``, ``backend``, ``workers``, ``counts``); it reads the results
         from ``out_dir`` (``results.csv``, ``runs/*.npz``).
     skip_missing_scenarios : bool
         If true, bases whose scenario is not registered are left out of the run (see

@@ -495,10 +495,15 @@ def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame
     wall = run_info.get("wall_time_s")
     backend = run_info.get("backend")
     how = ""
-    if wall is not None:
+    counts = run_info.get("counts") or {}
+    if counts and counts.get("skipped") == counts.get("total"):
+        how = "; all runs were already done, this report was remade from the saved files"
+    elif wall is not None:
         how = f"; study wall time {float(wall):.1f} s"
         if backend:
             how += f" ({backend}{', ' + str(run_info.get('workers')) + ' workers' if run_info.get('workers') else ''})"
+        if counts.get("skipped"):
+            how += f", {counts['skipped']} runs already done before"
     run_wall = pd.to_numeric(table.get("wall_time_s", pd.Series(dtype=float)), errors="coerce").sum()
     lines.append(f"Made {when} with exudyn {versions.get('exudyn', '?')}, "
                  f"lambda-exu {versions.get('lambda-exu', '?')}: {n_ok} of {n_all} runs ok, "
@@ -563,7 +568,8 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     out_dir : str or Path
         The study's output directory.
     run_info : mapping, optional
-        ``wall_time_s``, ``backend``, ``workers`` of the study command, quoted in the summary.
+        ``wall_time_s``, ``backend``, ``workers``, ``counts`` (``total``, ``ok``, ``failed``,
+        ``skipped``) of the study command, quoted in the summary.
 
     Returns
     -------

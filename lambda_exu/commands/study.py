@@ -103,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
 
         try:
             report = dict(resolve_function(study.report)(study, args.out, {
-                "wall_time_s": table.attrs["wall_time_s"], "backend": args.backend, "workers": args.workers}))
+                "wall_time_s": table.attrs["wall_time_s"], "backend": args.backend, "workers": args.workers,
+                "counts": counts}))
         except Exception as err:  # noqa: BLE001 - the runs are saved; the report can be made again
             report_error = f"{type(err).__name__}: {err}"
     if args.json:
