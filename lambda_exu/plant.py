@@ -21,7 +21,16 @@ Assembly (DESIGN_NOTES):
 
 The generalized coordinates are read once per step with two calls
 (``GetODE2Coordinates`` and ``GetODE2Coordinates_t``); everything else
-(end-effector pose, strain gauges, contact) is computed from them with numpy.
+(end-effector pose, strain gauges, contact) is computed from them.
+
+Speed (``lambda-exu bench --only plant``): per step the hook evaluates one precomputed
+linear map of the coordinates (carriages, frames, points C and E in the link frames,
+gauges) with scalar trigonometry for the checks, the contact (only with a wall) and the
+controller's sensors, and appends raw copies of the state at the record instants; the
+recorded ground truth is derived after the run in one vectorized pass. On the compiled
+side the pins A and B sit on the links' frame nodes (cheaper than mesh-point markers,
+identical for a Craig-Bampton basis), the contact loads exist only with a wall, and
+Newton stops at a relative residual of 1e-5 (:class:`PlantOptions`).
 """
 
 from __future__ import annotations
