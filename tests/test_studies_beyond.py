@@ -177,3 +177,58 @@ def test_speed_study_end_to_end_with_its_figure(tmp_path, capsys):
     merged = table.merge(results, left_on=["controller", "duration_s"], right_on=["controller", "scenario.duration"])
     assert np.allclose(merged["nrmse_pct"], merged["nrmse"] * 100, rtol=1e-12)
     assert (out / "speed_table.md").read_text().startswith("# Speed sweep")
+
+
+def _fake_results(out, study, metric_of) -> None:
+    """A results.csv for ``study`` with metrics ``metric_of(config) -> dict`` (no simulation)."""
+    rows = []
+    for spec in study.expand():
+        rows.append({"run_id": spec.run_id, "index": spec.index, "status": "ok", "scenario": spec.config.scenario,
+                     "controller": spec.config.controller, "seed": spec.seed, "replicate": 0, **spec.config.flat(),
+                     **metric_of(spec.config), "error": "", "config_hash": spec.config_hash,
+                     "config": spec.config.canonical_json()})
+    out.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(out / "results.csv", index=False)
+
+
+@pytest.mark.parametrize("tilted_accuracy, tool_accuracy, verdict", [(0.97, 0.99, "not met"), (0.981, 0.5, "met")])
+def test_environment_target_verdict_on_synthetic_results(tmp_path, tilted_accuracy, tool_accuracy, verdict):
+    from studies.beyond import environment_report
+
+    study = load_study(study_path("environment"))
+
+    def metric_of(config):
+        acc = 0.99
+        if config.scenario == "unknown-surface" and config.controller == "flexible":
+            if config.scenario_options["tilt_deg"] == 10.0:
+                acc = tilted_accuracy
+            if config.scenario_options["tool_stiffness"] != 100.0:
+                acc = tool_accuracy  # not part of the target (wall stiffness and tilt only)
+        return {"force_accuracy": acc, "force_nrmse": 1 - acc, "velocity_accuracy": 0.96}
+
+    _fake_results(tmp_path, study, metric_of)
+    result = environment_report(study, tmp_path)
+    assert result["target_force_accuracy_98pct"] == verdict
+    assert result["flexible_unknown_worst_force_accuracy"] == pytest.approx(min(tilted_accuracy, 0.99))
+    assert (tmp_path / "figures" / "environment.png").is_file()
+
+
+def test_robustness_target_verdict_on_synthetic_results(tmp_path):
+    from studies.beyond import robustness_report
+
+    study = load_study(study_path("robustness"))
+    E0 = 2.06e11
+
+    def metric_of(config):
+        # flexible: 0.5 % nominal, 0.9 % at ±10 % E, 3 % at ±20 % (outside the target's range)
+        dev = abs(config.robot["long_link"]["material"]["E"] / E0 - 1) if "long_link" in config.robot else 0.0
+        nrmse = 0.005 if dev < 0.05 else (0.009 if dev < 0.15 else 0.03)
+        if config.controller == "rigid":
+            nrmse *= 10
+        return {"nrmse": nrmse, "osc_m": nrmse / 10, "rms_m": nrmse * 0.2, "max_m": nrmse * 0.4}
+
+    _fake_results(tmp_path, study, metric_of)
+    result = robustness_report(study, tmp_path)
+    assert result["flexible_worst_nrmse_within_10pct"] == pytest.approx(0.009)
+    assert result["target_flexible_nrmse_below_1pct_within_10pct"] == "met"
+    assert result["rigid_worst_nrmse_within_10pct"] == pytest.approx(0.09)
