@@ -183,3 +183,35 @@ def test_plant_benchmark_reports_its_keys():
     assert res["final_E_python_vs_cpp_m"] < 1e-3
     # same Newton work per step: the hook adds Python time only
     assert res["newton_iterations_per_step"] == pytest.approx(res["cpp_newton_iterations_per_step"], rel=0.05)
+
+
+def test_scalar_contact_equals_contact_force():
+    """The hook's scalar contact equals lambda_exu.contact.contact_force in every branch."""
+    from lambda_exu.contact import contact_force
+    from lambda_exu.plant import _contact_scalar
+
+    tool = ROBOT.tool
+    rng = np.random.default_rng(7)
+    branches = set()
+    for wall in (Wall(point=(0.4, 0.8), normal=(0.1, -1.0), stiffness=1e5, damping=50.0, friction=0.1),
+                 Wall(point=(0.4, 0.8), normal=(0.0, -2.0), stiffness=3e3, damping=500.0, friction=0.5)):
+        n = np.asarray(wall.unit_normal)
+        for _ in range(3000):
+            phi = rng.uniform(0.0, 2 * np.pi)
+            d = np.array([np.cos(phi), np.sin(phi)])
+            # put E so that the unloaded tip lies between 5 cm outside and 5 cm inside the wall
+            E = np.asarray(wall.point) + rng.uniform(-0.3, 0.3) * np.array([-n[1], n[0]]) \
+                - tool.free_length * d + rng.uniform(-0.05, 0.05) * n
+            E_dot = rng.normal(0.0, 0.5, 2)
+            rate = rng.normal(0.0, 3.0)
+            d_dot = rate * np.array([-d[1], d[0]])
+            ref = contact_force(tool, wall, E, E_dot, d, d_dot)
+            fast = _contact_scalar(tool, wall, *E, *E_dot, *d, *d_dot)
+            branches.add((ref.in_contact, ref.stop_engaged, ref.normal_force == 0.0))
+            assert fast.in_contact == ref.in_contact and fast.stop_engaged == ref.stop_engaged
+            for key in ("compression", "sensor_force", "normal_force", "moment"):
+                assert getattr(fast, key) == pytest.approx(getattr(ref, key), rel=1e-12, abs=TOL), key
+            np.testing.assert_allclose(fast.force, ref.force, rtol=1e-12, atol=TOL)
+            np.testing.assert_allclose(fast.tip, ref.tip, rtol=0, atol=TOL)
+    # apart, in contact, safety stop, and damping clamped to zero force were all exercised
+    assert {(False, False, True), (True, False, False), (True, True, False), (True, False, True)} <= branches
