@@ -84,3 +84,104 @@ def test_estimator_outputs_sensor_based_state():
     np.testing.assert_allclose(st.q_i, [0.3, 0.7])
     with pytest.raises(ParameterError):
         EstimatorOptions(differentiator_hz=0.0)
+
+
+def test_observer_error_poles_are_the_designed_double_pole():
+    from control.estimation import ModalRateObserver
+
+    dt = 1e-3
+    obs = ModalRateObserver(dt, 60.0)
+    Phi = np.array([[1.0, dt], [0.0, 1.0]])
+    L = np.array([[obs.l1], [obs.l2]])
+    H = np.array([[1.0, 0.0]])
+    eig = np.linalg.eigvals((np.eye(2) - L @ H) @ Phi)
+    np.testing.assert_allclose(eig, [math.exp(-2 * math.pi * 60.0 * dt)] * 2, rtol=1e-6)
+    with pytest.raises(ParameterError):
+        EstimatorOptions(rate="kalman")
+    with pytest.raises(ParameterError):
+        EstimatorOptions(observer_hz=-1.0)
+
+
+def test_observer_rate_of_an_oscillation_with_the_model_acceleration_has_no_lag():
+    """q_e = A sin(ωt) at the first mode's 2.6 Hz with its exact acceleration reported each sample: the
+    observer's rate equals Aω cos(ωt) to O(T³) truncation, while the 40 Hz differentiator lags by its
+    group delay 2ζ/ω_f = 5.6 ms (≈ 9 % of the amplitude at 2.6 Hz)."""
+    dt, A, f = 1e-3, 0.01, 2.6
+    w = 2 * math.pi * f
+    flex = flexible_model(ROBOT)
+    g = flex.inertia.mode.gauge_strain
+    errs = {}
+    for rate in ("observer", "differentiator"):
+        est = SensorEstimator(flex, dt, EstimatorOptions(rate=rate))
+        err = []
+        for k in range(600):
+            t = k * dt
+            rd = SensorReading(t=t, s=np.array([0.3, 0.7]), s_dot=np.zeros(2), strain=g * A * math.sin(w * t),
+                               force=0.0)
+            st = est.update(rd)
+            # the acceleration over the coming sample (its mean, as a ZOH-consistent model would give)
+            est.set_acceleration(A * w * (math.cos(w * (t + dt)) - math.cos(w * t)) / dt)
+            if t > 0.2:
+                err.append(st.q_i_dot[2] - A * w * math.cos(w * t))
+        errs[rate] = np.abs(err).max() / (A * w)
+    assert errs["observer"] < 2e-3
+    assert 0.05 < errs["differentiator"] < 0.15
+    # without any reported acceleration the observer is a kinematic alpha-beta filter: exact on a ramp
+    est = SensorEstimator(flex, dt)
+    for k in range(300):
+        st = est.update(SensorReading(t=k * dt, s=np.zeros(2), s_dot=np.zeros(2), strain=g * 0.2 * k * dt, force=0.0))
+    assert st.q_i_dot[2] == pytest.approx(0.2, rel=1e-9)
+
+
+def test_estimated_end_effector_on_a_quasi_static_move_against_plant_truth():
+    """Noise off, line-slow on the 11-DOF plant with the flexible controller: the controller's estimate of E
+    (forward kinematics of the flexible model, μ = 1, at the estimated ``q_i``: encoders + gauge fit) against
+    the plant's ground-truth E at the same samples.
+
+    Bound, from what the estimate neglects (not from the printed result): the one-mode model represents the
+    link's quasi-static deflection by its first mode, and the gauge fit of a static tip-load deflection is
+    within 5 % of the true tip deflection (``test_gauges_see_a_static_tip_load_as_the_tip_deflection``); the
+    deflection is largest where the estimate can be off most, so ``‖x̂ − E‖ ≤ 0.05 max|q_e|`` for the
+    largest error, with the rms below half of it. The rigid model's kinematics (no deflection at all) must
+    be off by about the deflection itself, which shows that the bound is not trivially met.
+    """
+    from control.position import PositionController
+    from control.trajectory import line_trajectory
+    from lambda_exu.kinematics import carriages_for_tip
+    from lambda_exu.plant import LambdaPlant
+    from studies.line import LINE_SCENARIOS
+
+    sc = LINE_SCENARIOS["line-slow"]
+    start, end = sc.endpoints(ROBOT)
+    traj = line_trajectory(ROBOT, start, end, sc.duration, t_start=sc.t_start)
+    flex = flexible_model(ROBOT)
+    ctrl = PositionController(flex, traj)
+    q_hat = []
+
+    class Recorder:
+        sample_time = ctrl.sample_time
+
+        def __call__(self, reading):
+            u = ctrl(reading)
+            q_hat.append((reading.t, *ctrl.last_state.q_i))
+            return u
+
+    res = LambdaPlant(ROBOT, s0=carriages_for_tip(ROBOT, start)).simulate(Recorder(), sc.t_end)
+    assert res.meta["status"] == "ok"
+    rec = np.array(q_hat)
+    n = len(rec)
+    assert n >= len(res.t) - 1  # every sample but the final record instant
+    np.testing.assert_allclose(rec[:, 0], res.t[:n], atol=1e-9)
+    q_hat = rec[:, 1:]
+    E_true = res["E"][:n]
+    x_hat = np.array([flex.forward_kinematics(q) for q in q_hat])
+    err = np.linalg.norm(x_hat - E_true, axis=1)
+    qe_max = np.abs(q_hat[:, 2]).max()
+    assert qe_max > 5e-4  # the link really deflects on this move (about 1.4 mm)
+    assert err.max() <= 0.05 * qe_max
+    assert np.sqrt(np.mean(err**2)) <= 0.025 * qe_max
+    rigid = rigid_model(ROBOT)
+    err_rigid = np.linalg.norm(np.array([rigid.forward_kinematics(q[:2]) for q in q_hat]) - E_true, axis=1)
+    assert err_rigid.max() > 0.5 * qe_max
+    print(f"x estimate error: max {err.max() * 1e6:.2f} um, rms {np.sqrt(np.mean(err**2)) * 1e6:.2f} um "
+          f"(max |q_e| {qe_max * 1e3:.3f} mm; rigid kinematics max {err_rigid.max() * 1e6:.0f} um)")
