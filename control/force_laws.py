@@ -39,8 +39,12 @@ place): a discrete integrator of the force error, whose static press converges t
 Unknown surface, eq. (17): ``x'_d = x + (P_j/k) f_e d`` with ``x`` the *measured* position. This is already an
 integrator through the position controller (the desired point is re-anchored on the measured one every
 sample, so along d the PD of eq. (10) gives ``ẍ = K_P (P_j/k) f_e − K_D ẋ``: the press velocity is
-proportional to f_e, and the static press converges). It is implemented as printed, with ``x`` advanced by
-the commanded velocity over the sample (``x + ẋ'_d Δt``) so that re-anchoring does not brake the slide.
+proportional to f_e, and the static press converges). It is implemented as printed **along the tool axis**,
+with ``x`` advanced by the commanded velocity over the sample (``x + ẋ'_d Δt``) so that re-anchoring does not
+brake the slide. **Across the tool axis** the set point integrates the commanded slide velocity instead of
+being re-anchored on the measurement: re-anchored there too, any steady disturbance of the position loop
+(e.g. the one-mode model's error in the elastic force under load) becomes a steady drift of the tool along
+the surface (measured: 3.4 cm/s in a static press with the flexible controller).
 
 Gain scheduling: ``P_j`` by the sign and the size of f_e (:class:`ForceGainSchedule`), ``A_n`` by ‖e_v‖
 (:class:`VelocityGainSchedule`).
@@ -54,7 +58,8 @@ term for the unknown environment position,
     m ë + b (ė + Φ(t)) = f_e,       Φ(t) = Φ(t − λ) + η f_e(t − λ) / b,
 
 with ``λ`` the sample time and ``η`` the adaptation rate. Here it is written in admittance form on the press
-depth ``δ`` along the tool axis (``e`` is the press depth beyond the reference, so ``ë, ė`` are ``δ̈, δ̇``):
+depth ``δ`` along the tool axis (``e`` is the press depth beyond the reference, so ``ë, ė`` are ``δ̈, δ̇``; on
+the unknown surface the set point integrates ``δ̇`` along the tool axis, a position-based impedance):
 ``m δ̈ = f_e − b δ̇ + b Φ``; ``Φ`` (in m/s) estimates the rate at which the environment moves along the
 tool axis (a tilted or receding surface while sliding), so the force error of a moving environment is
 driven to zero as well. The structure (zero target stiffness, the one-step adaptive offset) is as
@@ -187,10 +192,10 @@ class ForceGainSchedule:
 
     @classmethod
     def known_default(cls) -> ForceGainSchedule:
-        """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.05`` (an integrator of time
-        constant ``T_s/P`` = 20 ms on a rigid wall), 0.03 for large press errors (the approach), 0.05 / 0.08
-        releasing."""
-        return cls(press_fine=0.05, press_coarse=0.03, release_fine=0.05, release_coarse=0.08, band=0.2)
+        """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.03`` (an integrator of time
+        constant ``T_s/P`` ≈ 33 ms on a rigid wall; 0.05 already rings at ≈ 10 Hz with the position loop on the
+        11-DOF plant), 0.05 releasing from large overshoots (> 0.2 N)."""
+        return cls(press_fine=0.03, press_coarse=0.03, release_fine=0.03, release_coarse=0.05, band=0.2)
 
     @classmethod
     def unknown_default(cls) -> ForceGainSchedule:
@@ -253,12 +258,16 @@ class JungParameters:
         Adaptation rate ``η`` per sample (-).
     max_rate : float
         Largest press rate ``|δ̇|`` in m/s (limits the approach speed).
+    adapt_band : float
+        ``Φ`` adapts only while ``|f_e| ≤ adapt_band`` (N): near the target, where the environment's rate is
+        what is left to estimate; during the force build-up it would wind up and overshoot (ours).
     """
 
-    mass: float = 0.01
-    damping: float = 2.0
-    eta: float = 0.002
+    mass: float = 0.2
+    damping: float = 10.0
+    eta: float = 0.005
     max_rate: float = 0.1
+    adapt_band: float = 0.2
 
     def __post_init__(self) -> None:
         for name in ("mass", "damping", "max_rate"):
@@ -361,7 +370,7 @@ class JungLaw:
         # semi-implicit Euler on the damping term (unconditionally stable for any b dt / m)
         rate = (self.rate + dt * (f_e + p.damping * self.phi) / p.mass) / (1.0 + dt * p.damping / p.mass)
         self.rate = min(max(rate, -p.max_rate), p.max_rate)
-        if self.adapting:
+        if self.adapting and abs(f_e) <= p.adapt_band:
             self.phi += p.eta * f_e / p.damping
             self.phi = min(max(self.phi, -p.max_rate), p.max_rate)
         return self.rate * dt
@@ -375,9 +384,8 @@ class JungLaw:
         return self.depth
 
     def unknown_step(self, f: float, dt: float) -> tuple[float, float]:
-        """One admittance sample on the unknown surface: no displacement from the measured position (0 m) and
-        the press rate ``δ̇`` (m/s) along the tool axis, which the position controller tracks; the force loop
-        closes through the tool's real compression."""
+        """One admittance sample on the unknown surface: no displacement from the set point (0 m) and the press
+        rate ``δ̇`` (m/s) along the tool axis, which the impedance part integrates into its set point."""
         self.depth += self._advance(f, dt)
         return 0.0, self.rate
 

@@ -31,10 +31,11 @@ from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from control.estimation import EstimatorOptions
 from control.force_laws import (
     ForceGainSchedule,
     JungParameters,
@@ -282,6 +283,8 @@ class ImpedanceOptions:
         Detector persistence in samples.
     max_depth : float
         Largest commanded press depth δ in m (keeps the tool off its safety stop, stroke 0.03 m).
+    elastic_rate : bool
+        Pass the rate of ``q_e,d`` (finite differences) to the ``K_E`` feedback (else 0).
     compensate_contact_force : bool
         Add the estimated contact force to the model of eq. (6) in the position law
         (:meth:`ImpedanceController._contact_compensation`); False: eq. (10) as is.
@@ -304,6 +307,7 @@ class ImpedanceOptions:
     contact_samples: int = 5
     max_depth: float = 0.02
     compensate_contact_force: bool = True
+    elastic_rate: bool = True
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed", "approach_ramp",
@@ -356,6 +360,9 @@ class ImpedanceController:
         rigid pose of ``model.robot.s_nominal``.
     sample_time : float, optional
         Default ``model.robot.sample_time``.
+    estimator_options : EstimatorOptions, optional
+        Options of the position controller's state estimator; default the filtered differentiator for
+        ``q̇_e`` (``rate="differentiator"``: the model-based observer rings in contact).
 
     Attributes
     ----------
@@ -372,7 +379,8 @@ class ImpedanceController:
                  slide_direction: float = 0.0,
                  force_law: str = "paper", options: ImpedanceOptions | None = None,
                  position_gains: PositionGains | None = None, position_options: PositionOptions | None = None,
-                 start: np.ndarray | None = None, sample_time: float | None = None):
+                 start: np.ndarray | None = None, sample_time: float | None = None,
+                 estimator_options: EstimatorOptions | None = None):
         if (known_path is None) == (v_d is None):
             raise ParameterError("known_path/v_d", (known_path, v_d), "exactly one of them (known or unknown surface)")
         if not f_d > 0:
@@ -412,8 +420,13 @@ class ImpedanceController:
 
             start = rigid_pose(robot, *robot.s_nominal).E
         self._start = np.asarray(start, dtype=float).reshape(2)
+        if estimator_options is None and "rate" in {f.name for f in fields(EstimatorOptions)}:
+            # the model-based rate observer of q_e_dot rings at ~125 Hz in contact on the 11-DOF plant (the
+            # contact force reported to it or not); the filtered differentiator does not
+            estimator_options = EstimatorOptions(rate="differentiator")
         self.position = PositionController(model, _FixedPoint(self._start), gains=position_gains,
-                                           options=position_options, sample_time=self.sample_time)
+                                           options=position_options, sample_time=self.sample_time,
+                                           estimator_options=estimator_options)
         self.model = self.position.model  # with the output weight μ
         self.flexible = self.model.flexible
         self.mu = float(self.model.output_weight) if self.flexible else 1.0
@@ -421,6 +434,7 @@ class ImpedanceController:
         self.r = float(mode.tip_slope) if self.flexible else 0.0
         self.u_E = np.asarray(mode.u_E, dtype=float)
         self._mode = mode
+        self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         params = inspect.signature(self.position.desired_acceleration).parameters
         self._law_has_qe_d = "qe_d" in params
         dt = self.sample_time
@@ -452,6 +466,7 @@ class ImpedanceController:
             self._theta = math.atan2(t[0], t[1])
         self._t_contact = None
         self._depth_prev = None
+        self._x_ref = None
         keys = ("t", "phase", "contact", "force", "beta", "theta", "depth", "E_desired", "x_contact_desired",
                 "v_command", "E_estimate", "q_e", "q_e_desired")
         self.log: dict[str, list] = {k: [] for k in keys}
@@ -525,6 +540,11 @@ class ImpedanceController:
         self._Q_contact = self._J_E.T @ self._contact_force_estimate() if f > 0.0 else np.zeros(self.model.n_i)
         if self.options.compensate_contact_force and f > 0.0:
             u = u - self._contact_compensation(terms, self._Q_contact)
+        report = getattr(pc.estimator, "set_acceleration", None) if self.flexible else None
+        if report is not None:
+            # the estimator's rate observer predicts q_e with the model's acceleration: include the contact force
+            u_sat = np.clip(u, -self._force_limits, self._force_limits)
+            report(float(np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + self._Q_contact)[2]))
         compression = min(max(f / self.k, 0.0), self.l0)
         tip = E + (self.l0 - compression) * d
         self._tips.append(tip)
@@ -622,7 +642,8 @@ class ImpedanceController:
         self._qe_static += self._a_static * (q_star - self._qe_static)
         self._qe_residual += self._a_qe * ((self._q_e - self._qe_static) - self._qe_residual)
         q_d = self._qe_static + self._qe_residual
-        self._qe_rate = 0.0 if self._qe_prev is None else (q_d - self._qe_prev) / self.sample_time
+        rate = 0.0 if self._qe_prev is None else (q_d - self._qe_prev) / self.sample_time
+        self._qe_rate = rate if self.options.elastic_rate else 0.0
         self._qe_prev = q_d
         return q_d
 
@@ -695,12 +716,15 @@ class ImpedanceController:
         opt = self.options
         dt = self.sample_time
         nan2 = np.full(2, np.nan)
+        if self._x_ref is None:
+            self._x_ref = x_out.copy()
         if self._t_contact is None:
             # approach along the tool axis at a (ramped) speed until contact is detected
             v_app = self._approach_speed(t_next)
             a_app = (v_app - self._approach_speed(t)) / dt
             xd_dot = v_app * d
-            x_next = x_out + xd_dot * dt
+            self._x_ref = self._x_ref + xd_dot * dt
+            x_next = self._x_ref.copy()
             self._E_desired = x_next
             self._qe_bar = self._elastic_setpoint(terms, a_app * d)
             return (x_next, xd_dot, a_app * d, self._qe_bar, self._qe_rate), "approach", math.nan, nan2
@@ -720,10 +744,19 @@ class ImpedanceController:
         xd_dot = v_cmd
         if v > 0:
             xd_dot = v_cmd + self._velocity_correction(v_cmd - E_dot)
-        # eq. (17): x'_d = x + (P_j / k) f_e d, x advanced by the commanded velocity over the sample
         offset, rate = self.force_law.unknown_step(f, dt)
-        xd_dot = xd_dot + rate * d
-        x_next = x_out + xd_dot * dt + offset * d
+        if self.force_law.name == "jung":
+            # position-based impedance: the set point integrates the press rate along d and the slide
+            xd_dot = xd_dot + rate * d
+            self._x_ref = self._x_ref + (v_cmd + rate * d) * dt
+            x_next = self._x_ref.copy()
+        else:
+            # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
+            # across it the set point integrates the commanded slide (no drift from a steady disturbance)
+            self._x_ref = self._x_ref + v_cmd * dt
+            along = float((x_out + xd_dot * dt + offset * d - self._x_ref) @ d)
+            x_next = self._x_ref + along * d
+            self._x_ref = x_next.copy()
         self._E_desired = x_next
         self._qe_bar = self._elastic_setpoint(terms, a * t_hat)
         return (x_next, xd_dot, a * t_hat, self._qe_bar, self._qe_rate), phase, math.nan, nan2

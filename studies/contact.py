@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from control.estimation import EstimatorOptions
 from control.force_laws import FORCE_LAWS, ForceGainSchedule, JungParameters, VelocityGainSchedule
 from control.impedance import ImpedanceController, ImpedanceOptions, KnownSurfacePath, SpeedProfile
 from control.models import controller_model
@@ -205,8 +206,9 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     robot : RobotParameters, optional
         The plant's robot (default :func:`fem_data.parameters.load_robot`).
     controller_options : mapping, optional
-        ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``model_robot``: overrides
-        for the controller's model (model-error studies).
+        ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``estimator``: of
+        :class:`~control.estimation.EstimatorOptions`; ``model_robot``: overrides for the controller's model
+        (model-error studies).
     plant_options : PlantOptions, optional
     raise_on_failure : bool
         Raise a failed simulation instead of returning its partial result.
@@ -227,17 +229,19 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     model = controller_model(scenario.robot_for(_model_robot(robot, controller_options)), kind)
     profile = SpeedProfile(scenario.speed, scenario.slide_length, scenario.ramp)
     start = rigid_pose(robot, *robot.s_nominal).E
+    est = controller_options.get("estimator")
+    est = EstimatorOptions(**dict(est)) if est else None
     if scenario.known:
         path = KnownSurfacePath(geo["tip_start"], geo["contact_start"], geo["tangent"], profile,
                                 t_start=scenario.t_start, approach_time=scenario.approach_time,
                                 settle=scenario.settle)
         ctrl = ImpedanceController(model, scenario.f_d, known_path=path, force_law=scenario.force_law,
-                                   options=options, start=start)
+                                   options=options, start=start, estimator_options=est)
     else:
         # the controller's only hint on the direction: slide toward +x (then theta from the motion, eq. 13)
         ctrl = ImpedanceController(model, scenario.f_d, v_d=scenario.speed, slide_length=scenario.slide_length,
                                    slide_ramp=scenario.ramp, slide_direction=0.0, force_law=scenario.force_law,
-                                   options=options, start=start)
+                                   options=options, start=start, estimator_options=est)
     plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
     t_end = _t_end(scenario, geo, options)
     t0 = time.perf_counter()

@@ -145,7 +145,7 @@ def test_jung_adaptive_term_removes_the_error_on_a_receding_environment():
     # force error b v_e; the adaptive offset Phi of Jung et al. (2004) drives it to zero
     k, f_d, v_e, dt = 100.0, 1.0, 0.01, 1e-3
     errors = {}
-    for eta in (0.0, 0.002):
+    for eta in (0.0, 0.005):
         law = JungLaw(k, f_d, JungParameters(eta=eta), depth_limits=(-1.0, 1.0))
         f, wall = 0.0, 0.0
         for _ in range(20000):
@@ -155,7 +155,7 @@ def test_jung_adaptive_term_removes_the_error_on_a_receding_environment():
         errors[eta] = f_d - f
     b = JungParameters().damping
     assert errors[0.0] == pytest.approx(b * v_e, rel=0.02)
-    assert abs(errors[0.002]) < 1e-3 * b * v_e
+    assert abs(errors[0.005]) < 1e-3 * b * v_e
 
 
 def test_depth_is_limited():

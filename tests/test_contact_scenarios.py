@@ -1,0 +1,147 @@
+"""Contact scenarios on the 11-DOF plant (paper Figs. 8/9): static press, contact detection, safety,
+saturation, the scenarios end to end (registry and command line)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from control.impedance import ImpedanceController
+from control.models import controller_model
+from fem_data.parameters import default_robot
+from lambda_exu.kinematics import rigid_pose
+from lambda_exu.plant import LambdaPlant
+from studies.config import ScenarioConfig
+from studies.contact import CONTACT_SCENARIOS, run_contact, wall_for
+from studies.scenarios import get
+
+KNOWN = CONTACT_SCENARIOS["known-surface"]
+UNKNOWN = CONTACT_SCENARIOS["unknown-surface"]
+
+
+@pytest.fixture(scope="module")
+def default_runs():
+    """The default scenarios with the flexible controller (paper law)."""
+    return {name: run_contact(sc, "flexible") for name, sc in CONTACT_SCENARIOS.items()}
+
+
+@pytest.mark.parametrize("law", ["paper", "jung"])
+@pytest.mark.parametrize("base", [KNOWN, UNKNOWN], ids=["known", "unknown"])
+def test_static_press_converges_to_f_d(base, law):
+    sc = replace(base, slide_length=0.0, hold=0.6, force_law=law)
+    oc = run_contact(sc, "flexible")
+    assert oc.info["status"] == "ok"
+    res = oc.result
+    last = res.t >= res.t[-1] - 0.1
+    f_true = res["tool_force"][last]
+    # ground truth: k times the true tool compression, against f_d = 1 N
+    assert np.mean(f_true) == pytest.approx(sc.f_d, rel=0.02)
+    assert np.ptp(f_true) < 0.02 * sc.f_d
+    assert oc.metrics["contact_losses"] == 0
+
+
+def test_no_false_contact_in_free_motion_with_noise():
+    robot = default_robot().replace(sensors={"force_noise": 0.03, "seed": 3})
+    model = controller_model(robot, "flexible")
+    ctrl = ImpedanceController(model, 1.0, v_d=0.3)
+    res = LambdaPlant(robot).simulate(ctrl, 0.5)  # approaching in free space, no wall at all
+    assert res.meta["status"] == "ok"
+    assert np.std(res["sensor_force"]) > 0.02  # the noise is really on
+    assert ctrl.t_first_contact is None
+    assert not np.any(ctrl.log_arrays()["contact"])
+    # it did move toward where a surface would be, along the tool axis
+    E = res["E"]
+    pose = rigid_pose(robot, *robot.s_nominal)
+    d0 = np.array([math.cos(pose.alpha1), math.sin(pose.alpha1)])
+    assert (E[-1] - E[0]) @ d0 > 0.01
+
+
+def test_contact_found_on_an_unknown_wall_with_noise():
+    robot = default_robot().replace(sensors={"force_noise": 0.03, "seed": 4})
+    sc = replace(UNKNOWN, slide_length=0.0, hold=0.0)
+    oc = run_contact(sc, "rigid", robot)
+    res = oc.result
+    t_true = oc.metrics["first_contact_s"]
+    detected = res.t[np.argmax(res["detected_contact"])]
+    assert res["detected_contact"].any()
+    # detected a few samples after the true first contact (filter + persistence), never before
+    assert t_true <= detected <= t_true + 0.05
+    # the wall the controller found is the real one: the tip is on it
+    wall, _ = wall_for(sc, robot)
+    gap = (res["tip"][-1] - np.asarray(wall.point)) @ np.asarray(wall.unit_normal)
+    assert abs(gap) < 1e-4
+
+
+def test_default_scenarios_never_hit_the_stop_nor_lose_contact(default_runs):
+    for name, oc in default_runs.items():
+        assert oc.info["status"] == "ok", name
+        assert oc.metrics["stop_samples"] == 0, name
+        assert not oc.result["stop_engaged"].any(), name
+        assert np.max(oc.result["tool_compression"]) < default_robot().tool.stroke, name
+        assert oc.metrics["contact_losses"] == 0, name
+
+
+def test_default_scenarios_metrics_from_ground_truth(default_runs):
+    kn = default_runs["known-surface"]
+    res = kn.result
+    t0, t1 = res.t[res["phase"] == 2][[0, -1]]
+    sel = (res.t >= t0) & (res.t <= t1)
+    f = default_robot().tool.stiffness * res["tool_compression"][sel]
+    assert kn.metrics["force_nrmse"] == pytest.approx(np.sqrt(np.mean((f - 1.0) ** 2)) / 1.0, rel=0.05)
+    err = np.linalg.norm(res["tip"][sel] - res["x_contact_desired"][sel], axis=1)
+    assert kn.metrics["position_nrmse"] == pytest.approx(np.sqrt(np.mean(err**2)) / 0.20, rel=0.05)
+    # the contact point really slid 0.20 m along the wall
+    tip = res["tip"]
+    assert tip[-1, 0] - tip[res.t.searchsorted(t0), 0] == pytest.approx(0.20, abs=0.01)
+    un = default_runs["unknown-surface"]
+    assert 0.5 < un.metrics["force_accuracy"] <= 1.0
+    assert 0.5 < un.metrics["velocity_accuracy"] <= 1.0
+    assert un.metrics["first_contact_s"] > 0.1
+
+
+def test_drive_saturation_is_applied_and_reported():
+    robot = default_robot().replace(slider1={"force_limit": 3.0}, slider2={"force_limit": 3.0})
+    sc = replace(KNOWN, slide_length=0.0, hold=0.0, settle=0.1)
+    oc = run_contact(sc, "rigid", robot)
+    res = oc.result
+    assert oc.metrics["saturated_samples"] > 0
+    assert np.max(np.abs(res["u_applied"])) <= 3.0 + 1e-12
+    assert np.max(np.abs(res["u_command"])) > 3.0
+
+
+def test_registered_scenarios_run_from_a_config():
+    cfg = ScenarioConfig(scenario="unknown-surface", controller="rigid",
+                         scenario_options={"slide_length": 0.12, "hold": 0.05, "force_law": "jung"})
+    row = get("unknown-surface")(cfg)
+    assert row["status"] == "ok" and row["force_law"] == "jung"
+    assert 0 < row["force_accuracy"] <= 1 and 0 < row["velocity_accuracy"] <= 1
+    assert row["t"].shape == row["tool_force"].shape
+
+
+def test_bad_contact_option_is_refused():
+    from fem_data.errors import ParameterError
+
+    cfg = ScenarioConfig(scenario="known-surface", controller="rigid", scenario_options={"stiffness": 3.0})
+    with pytest.raises(ParameterError, match="scenario.stiffness"):
+        get("known-surface")(cfg)
+    with pytest.raises(ParameterError, match="scenario.force_law"):
+        replace(KNOWN, force_law="hogan")
+
+
+def test_run_command_json_and_figure(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "lambda_exu", "run", "known-surface", "--controller", "rigid",
+                          "--force-law", "paper", "--json", "--out", str(tmp_path)],
+                         capture_output=True, text=True, check=True)
+    data = json.loads(out.stdout)
+    for key in ("scenario", "controller", "force_law", "force_nrmse", "force_accuracy", "position_nrmse",
+                "contact_losses", "peak_force_n"):
+        assert key in data
+    assert data["scenario"] == "known-surface" and data["controller"] == "rigid" and data["force_law"] == "paper"
+    assert (tmp_path / "known-surface_rigid.png").is_file()
+    assert (tmp_path / "timeseries.npz").is_file()
