@@ -205,6 +205,7 @@ def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
         return py.simulate(PDController(py.s0, kp=kp, kd=kd, sample_time=py.options.step_size), T,
                            initial_coordinates=q0)
 
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     run_py()  # warm-up (first-call effects), untimed
     cpp.run_compiled(T, initial_coordinates=q0)
     a, b = [], []
@@ -238,6 +239,10 @@ def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
         "end_effector_motion_m": float(np.ptp(res["E"], axis=0).max()),
         "final_E_python_vs_cpp_m": float(np.abs(res["E"][-1] - E_ref).max()),
         "exudyn_module": "exudynCPPfast" if "exudyn.exudynCPPfast" in sys.modules else "exudynCPP",
+        # the machine's 1-minute load average before and after (2 cores: above ~1 the wall times
+        # include waiting for a core; the CPU times much less so)
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"),
     }
 
 
