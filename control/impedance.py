@@ -285,6 +285,10 @@ class ImpedanceOptions:
         Largest commanded press depth δ in m (keeps the tool off its safety stop, stroke 0.03 m).
     elastic_rate : bool
         Pass the rate of ``q_e,d`` (finite differences) to the ``K_E`` feedback (else 0).
+    elastic_feedforward : bool
+        Flexible model: the dynamic elastic feed-forward of the planned slide
+        (:meth:`ImpedanceController._plan_slide`). Off by default: the free-motion stable inversion does not
+        hold in contact (measured: known-surface force NRMSE 5.6 % → 7.6 %, unknown 5.5 % → 21 %).
     compensate_contact_force : bool
         Add the estimated contact force to the model of eq. (6) in the position law
         (:meth:`ImpedanceController._contact_compensation`); False: eq. (10) as is.
@@ -308,6 +312,7 @@ class ImpedanceOptions:
     max_depth: float = 0.02
     compensate_contact_force: bool = True
     elastic_rate: bool = True
+    elastic_feedforward: bool = False
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed", "approach_ramp",
@@ -457,6 +462,16 @@ class ImpedanceController:
         self._qe_residual = 0.0  # low-passed q_e - quasi-static q_e
         self._qe_prev = None
         self._qe_rate = 0.0  # its rate, m/s
+        self._ff = None
+        self._ff_path = None
+        if self.known and self.flexible:
+            path = self.known_path
+            from lambda_exu.kinematics import rigid_pose
+
+            pose = rigid_pose(self.robot, *self.robot.s_nominal)
+            d0 = np.array([math.cos(pose.alpha1), math.sin(pose.alpha1)])
+            E0 = path.contact_start - (self.l0 - self.f_d / self.k) * d0
+            self._plan_slide(E0, path.tangent, path.profile, path.t_slide)
         self._Q_contact = None
         self._setpoint = None
         self._tips: list[np.ndarray] = []
@@ -467,6 +482,8 @@ class ImpedanceController:
         self._t_contact = None
         self._depth_prev = None
         self._x_ref = None
+        self._slide_planned = False
+        self._E_now = None
         keys = ("t", "phase", "contact", "force", "beta", "theta", "depth", "E_desired", "x_contact_desired",
                 "v_command", "E_estimate", "q_e", "q_e_desired")
         self.log: dict[str, list] = {k: [] for k in keys}
@@ -521,6 +538,7 @@ class ImpedanceController:
         dR1 = np.array([[-s1, -c1], [c1, -s1]])
         E = x_out + (1.0 - self.mu) * (R1 @ self.u_E) * q_e
         E_dot = x_out_dot + (1.0 - self.mu) * (R1 @ self.u_E * q_e_dot + alpha1_dot * (dR1 @ self.u_E) * q_e)
+        self._E_now = E
         # force, contact, angles
         self._f += self._a_force * (float(reading.force) - self._f)
         f = self._f
@@ -616,36 +634,74 @@ class ImpedanceController:
         JM = terms.J @ np.linalg.inv(terms.M_bar)
         return np.linalg.solve(JM @ terms.B_bar, JM @ Q)
 
-    def _elastic_setpoint(self, terms, xd_ddot: np.ndarray) -> float:
-        """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one).
+    def _elastic_setpoint(self, terms, xd_ddot: np.ndarray, t_next: float | None = None) -> float:
+        """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one); sets its rate too.
 
         Quasi-static: the q_e row of eq. (5) with ``q̈_e = q̇_e = 0`` under the estimated contact force and the
         commanded acceleration (``q̈_s`` from ``J_s q̈_s = ẍ'_d − J̇ q̇_i``),
         ``q_e* = q_e + (f̄_e + d_e q̇_e + Q_e − M̄_es q̈_s) / k_e``, low-passed at 20 Hz, plus the slowly
-        (``qe_filter_hz``) low-passed rest ``q_e − q_e*`` (what the one-mode model misses).
+        (``qe_filter_hz``) low-passed rest ``q_e − q_e*`` (what the one-mode model misses). During a planned
+        slide with the elastic feed-forward (:meth:`_plan_slide`), the inertial part comes from its dynamic
+        table instead (``M̄_es q̈_s`` is dropped here and the table's ``q_e,ff(t)`` added).
         """
         if not self.flexible:
             return 0.0
         mode = self._mode
         k_e = mode.modal_stiffness
         d_e = self.robot.long_link.damping_beta * k_e
-        J = terms.J
-        try:
-            qdd_s = np.linalg.solve(J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
-        except np.linalg.LinAlgError:
-            qdd_s = np.zeros(2)
         M_bar, f_bar = terms.M_bar, terms.f_bar
         Q_e = float(self._Q_contact[2]) if self._Q_contact is not None else 0.0
-        q_star = self._q_e + (float(f_bar[2]) + d_e * self._q_e_dot + Q_e - float(M_bar[2, :2] @ qdd_s)) / k_e
+        q_ff, qd_ff = 0.0, 0.0
+        ff = self._ff_sample(t_next) if t_next is not None else None
+        if ff is not None:
+            q_ff, qd_ff = ff[3], ff[4]
+            inertial = 0.0
+        else:
+            try:
+                qdd_s = np.linalg.solve(terms.J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
+            except np.linalg.LinAlgError:
+                qdd_s = np.zeros(2)
+            inertial = float(M_bar[2, :2] @ qdd_s)
+        q_star = self._q_e + (float(f_bar[2]) + d_e * self._q_e_dot + Q_e - inertial) / k_e - q_ff
         if self._qe_static is None:
             self._qe_static = q_star
         self._qe_static += self._a_static * (q_star - self._qe_static)
-        self._qe_residual += self._a_qe * ((self._q_e - self._qe_static) - self._qe_residual)
-        q_d = self._qe_static + self._qe_residual
-        rate = 0.0 if self._qe_prev is None else (q_d - self._qe_prev) / self.sample_time
-        self._qe_rate = rate if self.options.elastic_rate else 0.0
-        self._qe_prev = q_d
-        return q_d
+        self._qe_residual += self._a_qe * ((self._q_e - q_ff - self._qe_static) - self._qe_residual)
+        q_slow = self._qe_static + self._qe_residual
+        rate = 0.0 if self._qe_prev is None else (q_slow - self._qe_prev) / self.sample_time
+        self._qe_prev = q_slow
+        self._qe_rate = (rate + qd_ff) if self.options.elastic_rate else 0.0
+        return q_slow + q_ff
+
+    def _plan_slide(self, E_start: np.ndarray, t_hat: np.ndarray, profile: SpeedProfile, t0: float) -> None:
+        """Flexible model: the dynamic elastic feed-forward (:class:`control.feedforward.ElasticFeedforward`,
+        stable inversion on the model) of the planned straight slide of E from ``E_start`` along ``t_hat`` with
+        ``profile`` from ``t0`` (s). Without the module, or on failure, the quasi-static set point is used."""
+        self._ff = None
+        if not (self.flexible and self.options.elastic_feedforward and profile.length > 0):
+            return
+        try:
+            from control.feedforward import ElasticFeedforward
+
+            self._ff_path = _StraightPath(E_start, t_hat, profile, t0)
+            self._ff = ElasticFeedforward(self.model, self._ff_path, self.mu, self.sample_time)
+        except Exception:  # noqa: BLE001 - the feed-forward is an improvement, not a requirement
+            self._ff = None
+
+    def _ff_sample(self, t: float):
+        """The feed-forward table at ``t`` or None outside it."""
+        ff = self._ff
+        if ff is None or not (ff.t[0] <= t <= ff.t[-1]):
+            return None
+        return ff.sample(t)
+
+    def _ff_corrections(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity and acceleration of ``−(1 − μ) Δ(q_e,ff)`` from the table (m/s, m/s²), zeros outside it."""
+        ff = self._ff_sample(t)
+        if ff is None:
+            return np.zeros(2), np.zeros(2)
+        _, v, a = self._ff_path.sample(t)
+        return ff[1] - v, ff[2] - a
 
     def _normal_estimate(self) -> np.ndarray:
         """Unit surface normal toward the robot: the known one, or ⊥ to the direction of motion θ."""
@@ -703,8 +759,9 @@ class ImpedanceController:
         e_v = E_d_dot - E_dot
         xd_dot = E_d_dot + self._velocity_correction(e_v)
         self._E_desired = E_d
-        self._qe_bar = self._elastic_setpoint(terms, a_c)
-        sp = (self._output_setpoint(E_d, alpha1), xd_dot, a_c, self._qe_bar, self._qe_rate)
+        self._qe_bar = self._elastic_setpoint(terms, a_c, t_next)
+        dv, da = self._ff_corrections(t_next)
+        sp = (self._output_setpoint(E_d, alpha1), xd_dot + dv, a_c + da, self._qe_bar, self._qe_rate)
         return sp, phase, depth, x_c
 
     # ------------------------------------------------------------------ unknown surface, eqs. (17)-(19)
@@ -739,6 +796,10 @@ class ImpedanceController:
         if phase == "slide" and v > opt.theta_min_speed * self.v_d:
             self._theta_update()
         t_hat = direction(self._theta)
+        if phase == "press" and tau + dt > 0 and not self._slide_planned:
+            # the slide starts next sample: plan it (straight along the current direction estimate)
+            self._slide_planned = True
+            self._plan_slide(self._E_now, t_hat, self.profile, t_next)
         # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
         v_cmd = v * t_hat
         xd_dot = v_cmd
@@ -758,8 +819,28 @@ class ImpedanceController:
             x_next = self._x_ref + along * d
             self._x_ref = x_next.copy()
         self._E_desired = x_next
-        self._qe_bar = self._elastic_setpoint(terms, a * t_hat)
-        return (x_next, xd_dot, a * t_hat, self._qe_bar, self._qe_rate), phase, math.nan, nan2
+        self._qe_bar = self._elastic_setpoint(terms, a * t_hat, t_next)
+        dv, da = self._ff_corrections(t_next)
+        return (x_next, xd_dot + dv, a * t_hat + da, self._qe_bar, self._qe_rate), phase, math.nan, nan2
+
+
+class _StraightPath:
+    """A straight motion of E with a :class:`SpeedProfile` (for the elastic feed-forward)."""
+
+    def __init__(self, start: np.ndarray, direction_: np.ndarray, profile: SpeedProfile, t_start: float):
+        self.start = np.asarray(start, dtype=float)
+        self.direction = np.asarray(direction_, dtype=float) / np.linalg.norm(direction_)
+        self.profile = profile
+        self.t_start = float(t_start)
+        self.t_end = self.t_start + profile.duration
+
+    def sample(self, t):
+        if np.ndim(t) == 0:
+            s, v, a = self.profile.sample(float(t) - self.t_start)
+            return self.start + s * self.direction, v * self.direction, a * self.direction
+        sva = np.array([self.profile.sample(float(x) - self.t_start) for x in np.asarray(t)])
+        d = self.direction
+        return (self.start + np.outer(sva[:, 0], d), np.outer(sva[:, 1], d), np.outer(sva[:, 2], d))
 
 
 class _FixedPoint:

@@ -193,6 +193,30 @@ def _impedance_options(scenario: ContactScenario, controller_options: Mapping[st
     return ImpedanceOptions(**{"settle": scenario.settle, **given})
 
 
+#: Bryson weights of the flexible position controller's LQR on the controlled output (1 mm, 30 mm/s on
+#: x_μ and its rate; 10 mm, 30 mm/s on q_e and its rate): the design the contact scenarios were tuned with
+OUTPUT_COST = (1e-3, 3e-2, 1e-2, 3e-2)
+
+
+def _position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST):
+    """Gains of eq. (10).
+
+    ``"output"`` (default): the LQR with ``cost`` (default :data:`OUTPUT_COST`, the Bryson scales
+    ``e_p, e_v, q_p, q_v`` in m, m/s) on the flexible model at the nominal pose (rigid: the position
+    controller's default); ``"default"``: the position controller's current default.
+    """
+    if choice == "default" or not model.flexible:
+        return None
+    if choice != "output":
+        raise ParameterError("controller.position_gains", choice, "'output' or 'default'")
+    from control.position import DEFAULT_OUTPUT_WEIGHT, lqr_gains
+
+    ep, ev, qp, qv = (float(v) for v in cost)
+    Q = np.diag([1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2])
+    m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
+    return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q)
+
+
 def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | None = None,
                 controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
                 raise_on_failure: bool = False) -> ScenarioOutcome:
@@ -206,7 +230,8 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     robot : RobotParameters, optional
         The plant's robot (default :func:`fem_data.parameters.load_robot`).
     controller_options : mapping, optional
-        ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``estimator``: of
+        ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``position_gains``:
+        ``"output"`` (default) or ``"default"`` (:func:`_position_gains`); ``estimator``: of
         :class:`~control.estimation.EstimatorOptions`; ``model_robot``: overrides for the controller's model
         (model-error studies).
     plant_options : PlantOptions, optional
@@ -231,17 +256,21 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     start = rigid_pose(robot, *robot.s_nominal).E
     est = controller_options.get("estimator")
     est = EstimatorOptions(**dict(est)) if est else None
+    gains = _position_gains(model, robot, controller_options.get("position_gains", "output"),
+                            controller_options.get("position_cost", OUTPUT_COST))
     if scenario.known:
         path = KnownSurfacePath(geo["tip_start"], geo["contact_start"], geo["tangent"], profile,
                                 t_start=scenario.t_start, approach_time=scenario.approach_time,
                                 settle=scenario.settle)
         ctrl = ImpedanceController(model, scenario.f_d, known_path=path, force_law=scenario.force_law,
-                                   options=options, start=start, estimator_options=est)
+                                   options=options, start=start, estimator_options=est,
+                                   position_gains=gains)
     else:
         # the controller's only hint on the direction: slide toward +x (then theta from the motion, eq. 13)
         ctrl = ImpedanceController(model, scenario.f_d, v_d=scenario.speed, slide_length=scenario.slide_length,
                                    slide_ramp=scenario.ramp, slide_direction=0.0, force_law=scenario.force_law,
-                                   options=options, start=start, estimator_options=est)
+                                   options=options, start=start, estimator_options=est,
+                                   position_gains=gains)
     plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
     t_end = _t_end(scenario, geo, options)
     t0 = time.perf_counter()
