@@ -822,9 +822,9 @@ class LambdaPlant:
                      initial_velocities: np.ndarray | None = None) -> dict[str, Any]:
         """Integrate without any Python hook: no controller, no sensors, no checks, no recording.
 
-        The drives keep the forces they have (zero after construction); a controller can only be
-        the compiled :attr:`PlantOptions.carriage_pd`. This is the cost of the compiled plant alone
-        (the benchmark's baseline for the hook's share).
+        The drive and contact forces are zero; a controller can only be the compiled
+        :attr:`PlantOptions.carriage_pd`. This is the cost of the compiled plant alone (the
+        benchmark's baseline for the hook's share).
 
         Parameters
         ----------
@@ -849,6 +849,11 @@ class LambdaPlant:
         sd.SetODE2Coordinates_t(self._state_vector("initial_velocities", initial_velocities),
                                 configuration=exu.ConfigurationType.Initial)
         mbs.SetPreStepUserFunction(0)
+        for ld in self.drive_loads:
+            mbs.SetLoadParameter(ld, "load", 0.0)
+        if self.contact_force_load is not None:
+            mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
+            mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
         sims = self._settings(t_end)
         solver_type = (exu.DynamicSolverType.GeneralizedAlpha if opt.integrator == "generalized-alpha"
                        else exu.DynamicSolverType.TrapezoidalIndex2)

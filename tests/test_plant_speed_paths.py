@@ -215,3 +215,14 @@ def test_scalar_contact_equals_contact_force():
             np.testing.assert_allclose(fast.tip, ref.tip, rtol=0, atol=TOL)
     # apart, in contact, safety stop, and damping clamped to zero force were all exercised
     assert {(False, False, True), (True, False, False), (True, True, False), (True, False, True)} <= branches
+
+
+def test_run_compiled_starts_from_zero_drive_forces(plant):
+    """run_compiled has no controller: a force left in the drives by a previous simulate() is reset."""
+    plant.simulate(HoldController((50.0, -50.0)), 0.01)
+    out = plant.run_compiled(0.05)
+    assert out["ok"] and out["steps"] == 50
+    np.testing.assert_allclose(out["truth"]["s"], plant.s0, rtol=0, atol=1e-12)  # at rest, nothing pushes
+    q0 = plant.modal_deflection(0.005)
+    moved = plant.run_compiled(0.05, initial_coordinates=q0)
+    assert np.abs(moved["truth"]["E"] - plant.pose.E).max() > 1e-4
