@@ -192,17 +192,19 @@ class ForceGainSchedule:
 
     @classmethod
     def known_default(cls) -> ForceGainSchedule:
-        """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.03`` (an integrator of time
-        constant ``T_s/P`` ≈ 33 ms on a rigid wall; 0.05 already rings at ≈ 10 Hz with the position loop on the
-        11-DOF plant), 0.05 releasing from large overshoots (> 0.2 N)."""
-        return cls(press_fine=0.03, press_coarse=0.03, release_fine=0.03, release_coarse=0.05, band=0.2)
+        """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.05`` (an integrator of time
+        constant ``T_s/P`` = 20 ms on a rigid wall; tuned with the contact scenarios' position gains, with the
+        softer former default gains 0.05 rings at ≈ 10 Hz and 0.03 is the limit), 0.08 releasing from large
+        overshoots (> 0.2 N)."""
+        return cls(press_fine=0.05, press_coarse=0.05, release_fine=0.05, release_coarse=0.08, band=0.2)
 
     @classmethod
     def unknown_default(cls) -> ForceGainSchedule:
         """Defaults of eq. (17): along the tool axis the closed loop is ``s² + K_D s + K_P P`` (K_P ≈ 1000/s²,
-        K_D ≈ 60–80/s), so ``P ≈ 1–1.6`` is about critically damped: 1.5 fine, 1.0 for large press errors
-        (the force is still building up), 1.5 / 2.0 releasing."""
-        return cls(press_fine=1.5, press_coarse=1.0, release_fine=1.5, release_coarse=2.0, band=0.2)
+        K_D ≈ 60–80/s), so ``P ≈ 1–2`` is about critically damped; tuned on the 11-DOF plant with the contact
+        scenarios' position gains: 2.5 fine, 1.5 for large press errors (the force is still building up),
+        2.5 / 3.0 releasing."""
+        return cls(press_fine=2.5, press_coarse=1.5, release_fine=2.5, release_coarse=3.0, band=0.2)
 
 
 @dataclass(frozen=True)

@@ -193,9 +193,10 @@ def _impedance_options(scenario: ContactScenario, controller_options: Mapping[st
     return ImpedanceOptions(**{"settle": scenario.settle, **given})
 
 
-#: Bryson weights of the flexible position controller's LQR on the controlled output (1 mm, 30 mm/s on
+#: Bryson weights of the flexible position controller's LQR on the controlled output (0.5 mm, 30 mm/s on
 #: x_μ and its rate; 10 mm, 30 mm/s on q_e and its rate): the design the contact scenarios were tuned with
-OUTPUT_COST = (1e-3, 3e-2, 1e-2, 3e-2)
+#: (the position controller's former default has 1 mm; the stiffer loop halves the force error in the ramps)
+OUTPUT_COST = (0.5e-3, 3e-2, 1e-2, 3e-2)
 
 
 def _position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST):
