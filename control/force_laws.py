@@ -194,9 +194,10 @@ class ForceGainSchedule:
     def known_default(cls) -> ForceGainSchedule:
         """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.05`` (an integrator of time
         constant ``T_s/P`` = 20 ms on a rigid wall; tuned with the contact scenarios' position gains, with the
-        softer former default gains 0.05 rings at ≈ 10 Hz and 0.03 is the limit), 0.08 releasing from large
-        overshoots (> 0.2 N)."""
-        return cls(press_fine=0.05, press_coarse=0.05, release_fine=0.05, release_coarse=0.08, band=0.2)
+        softer former default gains 0.05 rings at ≈ 10 Hz and 0.03 is the limit); 0.01 for large press errors
+        (> 0.2 N: at most 0.1 m/s of press rate, no drive saturation when the contact comes late), 0.08
+        releasing from large overshoots."""
+        return cls(press_fine=0.05, press_coarse=0.01, release_fine=0.05, release_coarse=0.08, band=0.2)
 
     @classmethod
     def unknown_default(cls) -> ForceGainSchedule:
@@ -392,9 +393,8 @@ class JungLaw:
         return 0.0, self.rate
 
     def on_contact(self, approach_speed: float) -> None:
-        """At first contact: commanded depth 0 (the measured depth's origin), continue from the approach speed
-        (no jump of the commanded rate), ``Φ = 0``."""
-        self.depth = 0.0
+        """At first contact on the unknown surface: continue from the approach speed (no jump of the commanded
+        rate), ``Φ = 0``."""
         self.rate = float(approach_speed)
         self.phi = 0.0
 

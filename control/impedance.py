@@ -18,11 +18,22 @@ Per sample (:meth:`ImpedanceController.__call__`):
 5. the set point for ``t + Δt``: known surface eqs. (15)/(16), unknown surface eqs. (17)–(19).
 
 The flexible controller's output is ``x_μ = E − (1 − μ) Δ(α1, q_e)`` (``Δ = R(α1) u_E q_e`` the mode's tip
-deflection, :mod:`control.position`). A desired E is converted to ``x_μ,d`` with the quasi-static deflection
-``q_e,d`` = the measured ``q_e`` low-passed (:attr:`ImpedanceOptions.qe_filter_hz`), and ``q_e,d`` is also the
-elastic set point of the ``K_E`` feedback: the link may stay bent by the contact force and the motion's
-inertial load, the feedback only damps the oscillation about that deflection (pulling ``q_e`` to 0 would
-fight the contact force and leave a position error).
+deflection, :mod:`control.position`). A desired E is converted to ``x_μ,d`` with the elastic set point
+``q_e,d`` (:meth:`ImpedanceController._elastic_setpoint`: the quasi-static deflection under the estimated
+contact force and the commanded acceleration, plus the slowly low-passed rest), which is also the set point
+of the ``K_E`` feedback: the link may stay bent by the contact force and the motion's inertial load, the
+feedback only damps the oscillation about that deflection (pulling ``q_e`` to 0 would fight the contact
+force and leave a position error of several mm).
+
+Additions to the paper (each documented where it is implemented, each switchable or measured):
+
+* the contact force, estimated from the measured tool force and the (known or estimated) surface normal,
+  enters the model of eq. (6) in the position law (the paper's model has no contact force; without it a
+  1.4 N tip force leaves a static error of ≈ 6 mm with the 5 Hz position loop);
+* unknown surface: across the tool axis the set point integrates the commanded slide (eq. 17 is applied as
+  printed along the tool axis), which removes a drift of several cm/s from steady disturbances;
+* the rate of ``q_e`` comes from the filtered differentiator (the position controller's model-based rate
+  observer rings at ≈ 125 Hz in contact).
 
 Nothing here reads plant state: only :class:`lambda_exu.sensors.SensorReading`.
 """
@@ -546,7 +557,8 @@ class ImpedanceController:
         contact = self.detector.update(f)
         if contact and not was and self._t_contact is None:
             self._t_contact = t
-            self.force_law.on_contact(self._approach_speed(t))
+            if not self.known:
+                self.force_law.on_contact(self._approach_speed(t))
         beta = tool_angle_beta(alpha1, q_e, self.r)
         d = direction(beta)
         self._d = d
