@@ -25,11 +25,17 @@ Two ways to get ``q_e,d`` (``method``):
     and interpolated: they vary slowly along the path, and the modified Newton iteration still converges
     to the exact discrete solution (the residual is always the full nonlinear one). The exact (two-sided)
     stable inverse would also act before ``t_start`` (pre-actuation, ``∝ e^{87 (t − t_start)}``); the robot
-    is at rest then, and for the C³ blend whose first three derivatives vanish at the start that part is
-    negligible, so ``q_e(t_start) = 0`` is imposed instead. Measured on line-fast (0.4 s): the motion's
-    peak ``|q_e,d|`` is 34 mm against 36 mm quasi-static, and the quasi-static table is late by ~10 ms and
-    leaves 5 mm of deflection at the end of the motion, which the plant then rings out (the hold-phase
-    oscillation); the dynamic table ends at rest.
+    is at rest then, so ``q_e(t_start) = 0`` is imposed instead. That is not negligible: the blend's
+    acceleration grows like ``t²`` and the two-sided solution has ``q_e(t_start) ≈ c/p²`` (≈ 1.6 mm on
+    line-fast), so the one-sided solution starts with a kink, ``q̇_e,d(t_start)`` ≈ 95 mm/s, whose
+    differentiated target asked for more than the drive limit in the first samples. The table is therefore
+    faded in with the 7th-order blend over ``start_window`` (30 ms, ≈ 3 time constants of the zero
+    dynamics): measured on line-fast, 0 / 15 / 30 / 50 / 80 ms gave rms 0.41 / 0.41 / 0.41 / 0.51 / 1.08 mm with
+    2 / 11 / 0 / 0 / 0 saturated samples. Measured on line-fast (0.4 s): the motion's peak ``|q_e,d|`` is 34 mm
+    against 36 mm quasi-static, and the quasi-static table is late by ~10 ms and leaves 5 mm of deflection at
+    the end of the motion, which the plant then rings out (the hold-phase oscillation); the dynamic table
+    ends at rest. Cost: ~0.3 s (line-fast) to ~1 s (line-slow) of model evaluations when the controller is
+    built, nothing per sample.
 ``"quasi-static"``: neglects ``q̈_e`` and ``q̇_e`` against the modal stiffness and keeps the rigid carriage path:
     1. the carriage motion ``s, ṡ, s̈`` of the desired tip path from the rigid model (inverse kinematics and
        eq. 8, exact derivatives);
@@ -49,6 +55,7 @@ import numpy as np
 import scipy.linalg
 
 from control.models import ControllerModel, flexible_model, rigid_model
+from control.trajectory import blend7
 from fem_data.errors import LambdaExuError, ParameterError
 from lambda_exu.kinematics import carriages_for_tip
 
@@ -244,6 +251,8 @@ class ElasticFeedforward:
         See the module docstring.
     t_post : float
         ``"dynamic"``: length of the grid after ``t_end`` in s (the decaying tail of the stable inverse).
+    start_window : float
+        ``"dynamic"``: the table is faded in over this time from ``t_start`` (s; see the module docstring).
 
     Attributes
     ----------
@@ -256,7 +265,7 @@ class ElasticFeedforward:
     """
 
     def __init__(self, model: ControllerModel, trajectory, output_weight: float, dt: float, newton_steps: int = 2,
-                 method: str = "dynamic", t_post: float = 0.15, start_window: float = 0.015):
+                 method: str = "dynamic", t_post: float = 0.15, start_window: float = 0.03):
         if not model.flexible:
             raise ValueError("ElasticFeedforward needs the flexible model")
         if method not in ("dynamic", "quasi-static"):
@@ -280,7 +289,6 @@ class ElasticFeedforward:
             qe[sl], alpha1[sl], _, info = tip_inverse(model, x_d[sl], xd_dot[sl], xd_ddot[sl], dt, qe[sl], S)
             alpha1[:2] = alpha1[2]
             if start_window > 0:
-                from control.trajectory import blend7
                 qe = qe * blend7((self.t - float(trajectory.t_start)) / start_window)[0]
             self.info.update(info)
         else:

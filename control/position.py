@@ -65,11 +65,23 @@ flexible controller, line-fast         NRMSE      max in mm   osc in mm
 quasi-static table, differentiator     0.72 %     3.9         2.4
 dynamic table, differentiator          0.52 %     2.9         1.6
 quasi-static table, observer           0.38 %     1.7         0.69
-dynamic table, observer (default)      0.21 %     1.26        0.28
+dynamic table, observer                0.21 %     1.26        0.28
++ tip-weighted LQR (the default)       0.20 %     1.18        0.28
 =====================================  =========  ==========  ==========
 
+(rows 1-4 with the former output-weighted LQR cost, ``lqr_gains(..., cost="output")``.)
+
 Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
-``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``).
+``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``). The flexible model's default
+is LQR with the *tip* error in the cost (``cost="tip"``): what the benchmarks measure is the tip, and the
+controlled output ``x_μ`` is only a means to a stable loop, so the cost weights
+``e_tip = e_μ + (1 − μ) R(α1) u_E (q_e − q_e,d)`` (1.5 mm, 10 mm/s) and only lightly ``q_e`` itself (100 mm,
+30 mm/s); the former cost weighted ``e_μ`` (1 mm) and ``q_e`` (10 mm) separately, so that the feedback moved
+the tip to hold the link's deflection at the model's ``q_e,d``. Nominal results are the same (table above);
+with the plant off the model (E, end-effector mass, thickness ±10 %) line-fast NRMSE dropped from
+0.72-3.4 % to 0.68-2.7 % (the robustness table in the test module ``tests/test_line_robustness.py``). The
+cost is a compromise chosen on those runs: more aggressive weights (``R`` smaller, tip weight higher) ran the
+drives into their 150 N limit on line-fast.
 """
 
 from __future__ import annotations
@@ -94,6 +106,7 @@ __all__ = [
     "PositionController",
     "error_dynamics",
     "lqr_gains",
+    "tip_output_map",
     "default_gains",
     "DEFAULT_OUTPUT_WEIGHT",
     "line_position_controller",
@@ -253,8 +266,22 @@ def error_dynamics(model: ControllerModel, q_i: np.ndarray, h: float = 1e-6) -> 
     return A, B
 
 
+def tip_output_map(model: ControllerModel, q_i: np.ndarray) -> np.ndarray:
+    """``C_tip`` (2×3) with ``δx_tip ≈ C_tip [δx_μ; δq_e]`` at ``q_i``: ``[I₂, (1 − μ) R(α1) u_E]``.
+
+    The tip deviates from the controlled output ``x_μ`` by ``(1 − μ) R(α1) u_E q_e`` (see
+    :meth:`ControllerModel.with_output_weight`); linearized at ``q_i`` (α1 from the loop closure there).
+    """
+    mu = model.output_weight
+    alpha1 = float(model.q_dependent(np.asarray(q_i, dtype=float))[0])
+    uE = model.inertia.mode.u_E  # the mode's own tip displacement (not scaled by μ)
+    c, s = math.cos(alpha1), math.sin(alpha1)
+    d = np.array([c * uE[0] - s * uE[1], s * uE[0] + c * uE[1]])
+    return np.column_stack([np.eye(2), (1.0 - mu) * d])
+
+
 def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarray | None = None,
-              R: np.ndarray | None = None) -> PositionGains:
+              R: np.ndarray | None = None, cost: str = "tip") -> PositionGains:
     """LQR gains on the linearized error dynamics (:func:`error_dynamics`), ``scipy.linalg.solve_continuous_are``.
 
     Parameters
@@ -264,26 +291,44 @@ def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarr
     q_i : ndarray, shape (n_i,), optional
         Operating point; default ``robot.s_nominal`` with ``q_e = 0``.
     Q : ndarray, optional
-        State weight (Bryson's rule). Default: rigid ``diag(1/e_p², 1/e_p², 1/e_v², 1/e_v²)`` with
-        ``e_p = 1 mm``, ``e_v = 30 mm/s``; flexible the same on ``e, ė`` and ``1/q_p², 1/q_v²`` on ``q_e, q̇_e``
-        with ``q_p = 10 mm``, ``q_v = 30 mm/s``.
+        State weight (Bryson's rule); overrides ``cost``. Default: rigid ``diag(1/e_p², 1/e_p², 1/e_v², 1/e_v²)``
+        with ``e_p = 1 mm``, ``e_v = 30 mm/s``; flexible see ``cost``.
     R : ndarray, shape (2, 2), optional
         Input weight on ``v`` (m/s²)⁻²; default ``I / a_max²`` with ``a_max = 1 m/s²``.
+    cost : {"tip", "output"}
+        Flexible model, default ``Q``. ``"tip"`` (default): the error that counts is the tip's,
+        ``e_tip = C_tip [e; q_e]`` (:func:`tip_output_map`), so ``Q = C_tipᵀC_tip/e_p² + (same for the rates)/e_v²
+        + diag(0, 0, 1/q_p², 0, 0, 1/q_v²)`` with ``e_p = 1.5 mm``, ``e_v = 10 mm/s`` on the tip and a light
+        ``q_p = 100 mm``, ``q_v = 30 mm/s`` on the elastic coordinate itself. ``"output"``: the former
+        default, ``diag`` with ``e_p = 1 mm``, ``e_v = 30 mm/s`` on the controlled output ``x_μ`` and
+        ``q_p = 10 mm``, ``q_v = 30 mm/s`` on ``q_e, q̇_e`` (see the module docstring for the measured
+        difference).
 
     Returns
     -------
     PositionGains
     """
+    if cost not in ("tip", "output"):
+        raise ParameterError("lqr.cost", cost, "'tip' or 'output'")
     if q_i is None:
         q_i = model.initial_state(model.robot.s_nominal)
     A, B = error_dynamics(model, q_i)
     n = A.shape[0]
     if Q is None:
-        ep, ev, qp, qv = 1e-3, 3e-2, 1e-2, 3e-2
-        diag = [1 / ep**2, 1 / ep**2, 1 / ev**2, 1 / ev**2]
-        if model.flexible:
-            diag = [1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2]
-        Q = np.diag(diag)
+        if not model.flexible:
+            ep, ev = 1e-3, 3e-2
+            Q = np.diag([1 / ep**2, 1 / ep**2, 1 / ev**2, 1 / ev**2])
+        elif cost == "output":
+            ep, ev, qp, qv = 1e-3, 3e-2, 1e-2, 3e-2
+            Q = np.diag([1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2])
+        else:
+            ep, ev, qp, qv = 1.5e-3, 1e-2, 1e-1, 3e-2
+            C = tip_output_map(model, q_i)
+            Q = np.zeros((6, 6))
+            Q[:3, :3] = C.T @ C / ep**2
+            Q[3:, 3:] = C.T @ C / ev**2
+            Q[2, 2] += 1 / qp**2
+            Q[5, 5] += 1 / qv**2
     if R is None:
         R = np.eye(2) / 1.0**2
     Q = np.asarray(Q, dtype=float)

@@ -225,3 +225,106 @@ def test_output_target_shifts_by_the_unweighted_deflection():
     np.testing.assert_allclose(tip - out, E0 - x_mu_d, atol=2e-5)  # alpha1 differs slightly (loop at qe_d)
     assert np.linalg.norm(E0 - x_mu_d) == pytest.approx((1 - mu) * qe_d, rel=1e-9)
     np.testing.assert_allclose(PositionController(RIGID, HOLD).output_target(E0, qe_d), E0)
+
+
+def _q_e_row_residual(traj, ff, times):
+    """Residual of the q_e row of eq. (5) along the tip path with the table's q_e,d, computed independently of
+    the table's own Newton solve: cubic-spline derivatives of the tabulated q_e,d, the tip's inverse kinematics
+    from the forward kinematics alone, relative to k_e max|q_e,d|."""
+    from scipy.interpolate import CubicSpline
+
+    from lambda_exu.kinematics import carriages_for_tip
+
+    sp = CubicSpline(ff.t, ff.q_e)
+    scale = FLEX.inertia.mode.modal_stiffness * np.abs(ff.q_e).max()
+    out = []
+    for t in times:
+        qe, qd, qdd = float(sp(t)), float(sp(t, 1)), float(sp(t, 2))
+        x, v, a = traj.sample(float(t))
+        s = np.array(carriages_for_tip(ROBOT, x))
+        for _ in range(20):  # Newton on the tip position with a finite-difference Jacobian of the kinematics
+            r = FLEX.forward_kinematics(np.r_[s, qe]) - x
+            Jfd = np.column_stack([(FLEX.forward_kinematics(np.r_[s + 1e-7 * e, qe]) - x - r) / 1e-7
+                                   for e in np.eye(2)])
+            s = s - np.linalg.solve(Jfd, r)
+        assert np.linalg.norm(FLEX.forward_kinematics(np.r_[s, qe]) - x) < 1e-12
+        J = FLEX.evaluate(np.r_[s, qe], np.zeros(3)).J
+        sd = np.linalg.solve(J[:, :2], v - J[:, 2] * qd)
+        tm = FLEX.evaluate(np.r_[s, qe], np.r_[sd, qd])
+        sdd = np.linalg.solve(tm.J[:, :2], a - tm.J[:, 2] * qdd - tm.J_dot_q_dot)
+        out.append((tm.M_bar @ np.r_[sdd, qdd] - tm.f_bar)[2] / scale)
+    return np.abs(out)
+
+
+def test_dynamic_feedforward_is_the_stable_tip_inverse_of_the_model():
+    """The dynamic table satisfies the model's q_e row along the tip path (the tip follows x_d exactly on the
+    model) to the central-difference error (~(h p)²/12 ≈ 6e-4 with p ≈ 87 rad/s, h = 1 ms), after the
+    start window; the quasi-static table does not; both are at rest before the motion and after the tail."""
+    traj = line_trajectory(ROBOT, E0, E0 + [0.14, -0.14], 0.4)
+    dyn = PositionController(FLEX, traj).feedforward
+    qs = PositionController(FLEX, traj, options=PositionOptions(feedforward_method="quasi-static")).feedforward
+    assert dyn.method == "dynamic" and qs.method == "quasi-static"
+    assert dyn.info["residual"] < 1e-8  # its own Newton solve converged
+    times = np.linspace(0.05, 0.39, 10)  # inside both tables (the quasi-static one ends with the motion)
+    r_dyn, r_qs = _q_e_row_residual(traj, dyn, times), _q_e_row_residual(traj, qs, times)
+    assert r_dyn.max() < 1e-3
+    assert r_qs.max() > 20 * r_dyn.max()
+    for ff in (dyn, qs):
+        np.testing.assert_allclose(ff.sample(-0.5)[3:], 0.0, atol=1e-12)
+        np.testing.assert_allclose(ff.sample(2.0)[3:], 0.0, atol=1e-9)
+        np.testing.assert_allclose(ff.sample(2.0)[0], traj.end, atol=1e-9)
+    with pytest.raises(ParameterError):
+        PositionOptions(feedforward_method="exact")
+
+
+def test_dynamic_feedforward_and_rate_observer_track_a_fast_line_on_the_model():
+    """On the flexible model itself (0.4 s, 0.2 m at -45°, the line-fast motion): the default controller
+    (dynamic table, rate observer) beats the quasi-static table and the filtered differentiator."""
+    from control.estimation import EstimatorOptions
+    from lambda_exu.kinematics import carriages_for_tip
+
+    end = E0 + 0.2 * np.array([1.0, -1.0]) / math.sqrt(2.0)
+    traj = line_trajectory(ROBOT, E0, end, 0.4)
+    q0 = FLEX.initial_state(carriages_for_tip(ROBOT, E0))
+    rms = {}
+    for name, kw in (("default", {}), ("quasi-static", {"options": PositionOptions(feedforward_method="quasi-static")}),
+                     ("differentiator", {"estimator_options": EstimatorOptions(rate="differentiator")})):
+        sim = simulate_on_model(PositionController(FLEX, traj, **kw), FLEX, q0, 0.6)
+        assert sim.t[-1] == pytest.approx(0.6)
+        rms[name] = float(np.sqrt(np.mean(np.sum((sim.x - traj.sample(sim.t)[0]) ** 2, axis=1))))
+    assert rms["default"] < 5e-4
+    assert rms["default"] < 0.7 * rms["quasi-static"]
+    assert rms["default"] < 0.4 * rms["differentiator"]
+
+
+def test_controller_reports_the_model_acceleration_to_the_observer():
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4)
+    g = FLEX.inertia.mode.gauge_strain
+    for options in (PositionOptions(), PositionOptions(inverse="moore-penrose")):
+        c = PositionController(FLEX, traj, options=options)
+        rd = SensorReading(t=0.2, s=np.array([0.33, 0.71]), s_dot=np.array([0.3, 0.1]), strain=g * 3e-3, force=0.0)
+        u = c(rd)
+        lim = ROBOT.slider1.force_limit
+        expected = c.last_terms.q_i_ddot(np.clip(u, -lim, lim))[2]
+        assert c.estimator._diff.acceleration == pytest.approx(expected, rel=1e-9, abs=1e-9)
+        assert abs(expected) > 1e-3
+
+
+def test_lqr_tip_cost_stabilizes_and_weights_the_tip():
+    from control.position import tip_output_map
+
+    model = FLEX.with_output_weight(0.7)
+    q_i = model.initial_state(ROBOT.s_nominal)
+    A, B = error_dynamics(model, q_i)
+    for cost in ("tip", "output"):
+        g = lqr_gains(model, q_i, cost=cost)
+        assert np.linalg.eigvals(A - B @ g.K).real.max() < -1.0
+    C = tip_output_map(model, q_i)
+    # the tip map adds (1 - mu) times the mode's tip displacement (|u_E| ~ 1 m/m) to the output
+    assert np.linalg.norm(C[:, 2]) == pytest.approx(0.3 * np.linalg.norm(FLEX.inertia.mode.u_E), rel=1e-9)
+    # independent: the tip minus the controlled output, per unit q_e, from the two models' kinematics
+    h = 1e-6
+    q_h = q_i + [0.0, 0.0, h]
+    np.testing.assert_allclose((FLEX.forward_kinematics(q_h) - model.forward_kinematics(q_h)) / h, C[:, 2], atol=1e-6)
+    with pytest.raises(ParameterError):
+        lqr_gains(model, q_i, cost="energy")
