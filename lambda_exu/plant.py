@@ -745,7 +745,6 @@ class LambdaPlant:
         except Exception as err:  # Exudyn raises on a singular Jacobian / Newton failure
             success = False
             solver_message = f"{type(err).__name__}: {err}"
-        wall_s, cpu_s = time.perf_counter() - wall_t0, time.thread_time() - cpu_t0
         mbs.SetPreStepUserFunction(0)
         newton = self._solver_statistics()
         # record the final state if the run completed
@@ -795,6 +794,8 @@ class LambdaPlant:
             # all ODE2 coordinates (displacements from the reference) and velocities, for replay
             "coordinates": Q, "velocities": V,
         }
+        # the run's time includes deriving the recorded series (work the hook no longer does per step)
+        wall_s, cpu_s = time.perf_counter() - wall_t0, time.thread_time() - cpu_t0
         status = "ok"
         failure: SimulationError | None = None
         if error is not None:

@@ -215,6 +215,7 @@ def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     if not (all(r.ok for r in a) and all(r["ok"] for r in b)):
         raise RuntimeError("plant benchmark: a run failed")
     med = statistics.median
+    # meta["wall_s"] spans the solve and the derivation of the recorded series (see LambdaPlant.simulate)
     a_wall, b_wall = med(r.meta["wall_s"] for r in a) / T, med(r["wall_s"] for r in b) / T
     a_cpu, b_cpu = med(r.meta["cpu_s"] for r in a) / T, med(r["cpu_s"] for r in b) / T
     steps = a[0].meta["steps"]
