@@ -145,3 +145,19 @@ def test_run_command_json_and_figure(tmp_path):
     assert data["scenario"] == "known-surface" and data["controller"] == "rigid" and data["force_law"] == "paper"
     assert (tmp_path / "known-surface_rigid.png").is_file()
     assert (tmp_path / "timeseries.npz").is_file()
+
+
+def test_unknown_tilted_wall_is_followed():
+    # the controller's only hint is "slide toward +x"; the wall rises by 10 degrees: theta (eq. 13) must turn
+    # to the wall's tangent and the tool must stay in contact
+    sc = replace(UNKNOWN, tilt_deg=10.0, slide_length=0.15, hold=0.05)
+    oc = run_contact(sc, "flexible")
+    assert oc.info["status"] == "ok"
+    assert oc.metrics["contact_losses"] == 0
+    res = oc.result
+    _, geo = wall_for(sc, default_robot())
+    theta_wall = math.atan2(geo["tangent"][0], geo["tangent"][1])  # from +y toward +x
+    sliding = res["phase"] == 2
+    assert abs(res["theta"][sliding][-1] - theta_wall) < math.radians(1.0)
+    assert abs(res["theta"][sliding][0] - math.pi / 2) < math.radians(1.0)  # started from the +x guess
+    assert oc.metrics["force_accuracy"] > 0.9

@@ -213,3 +213,18 @@ def test_known_path_approaches_then_slides_along_the_tangent():
     np.testing.assert_allclose(path.sample(path.t_press)[0], [0.81, 0.555], atol=1e-12)
     np.testing.assert_allclose(path.sample(path.t_slide_end + 1)[0], [1.01, 0.555], atol=1e-12)
     assert path.phase(0.2) == "approach" and path.phase(path.t_slide + 0.1) == "slide"
+
+
+# ---------------------------------------------------------------------------------------- contact metric
+
+
+def test_contact_events_counts_losses_after_first_contact():
+    from studies.metrics import contact_events
+
+    t = np.arange(12) * 0.01
+    c = np.array([0, 0, 1, 1, 0, 0, 1, 1, 1, 0, 1, 1], dtype=bool)
+    ev = contact_events(t, c)
+    assert ev["first_contact"] == pytest.approx(0.02)
+    assert ev["losses"] == 2
+    assert ev["time_apart"] == pytest.approx(0.03)
+    assert contact_events(t, np.zeros(12, dtype=bool))["losses"] == 0
