@@ -11,9 +11,10 @@ at about the same height). ``tilt_deg`` rotates the wall about the point where t
 penalty and the tool spring k (the controller uses the tool's k, which it knows).
 
 * known-surface (Fig. 8): the controller is given the wall (the contact-point path): it approaches along the
-  tool axis in 0.4 s, presses with ``f_d`` for 0.3 s, slides 0.20 m at 0.3 m/s (smooth 0.4 s speed ramps,
-  about one period of the first mode, 2.6 Hz), holds 0.2 s. Metrics: ``position_nrmse`` = rms ‖tip − x_d‖ /
-  0.20 m over the slide (ground-truth contact point against the desired one), ``force_nrmse`` over the slide.
+  tool axis in 0.4 s, presses with ``f_d`` for 0.3 s, slides 0.20 m at 0.3 m/s (smooth 0.5 s speed ramps,
+  ≈ 1.3 periods of the first mode, 2.6 Hz; 0.17 s at full speed), holds 0.2 s. Metrics: ``position_nrmse``
+  = rms ‖tip − x_d‖ / 0.20 m over the slide (ground-truth contact point against the desired one),
+  ``force_nrmse`` over the slide.
 * unknown-surface (Fig. 9): the controller is given only ``v_d`` = 0.3 m/s and ``f_d``; it approaches along the
   tool axis at 0.05 m/s until the force sensor shows contact, presses 0.3 s, then slides 0.20 m (initial guess
   of the direction +x, then θ from the measured motion, eq. 13), holds 0.2 s. Metrics: ``force_accuracy`` over
@@ -72,7 +73,9 @@ class ContactScenario:
     slide_length : float
         Distance slid along the wall in m (0: a static press, no slide).
     ramp : float
-        Duration of each speed ramp in s.
+        Duration of each speed ramp in s. The ramps excite the first mode (2.6 Hz) and cause most of the force
+        error; measured (flexible, paper law, force NRMSE known / unknown): 0.4 s 3.5 % / 3.4 %, 0.5 s
+        2.2 % / 2.6 %, 0.6 s 1.6 % / 2.1 % (0.07 s left at full speed).
     gap : float
         Distance of the unloaded tool tip from the wall at the start, along the wall's normal, m.
     tilt_deg : float
@@ -98,7 +101,7 @@ class ContactScenario:
     f_d: float = 1.0
     speed: float = 0.3
     slide_length: float = 0.20
-    ramp: float = 0.4
+    ramp: float = 0.5
     gap: float = 0.01
     tilt_deg: float = 0.0
     wall_stiffness: float | None = None
