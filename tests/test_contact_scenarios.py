@@ -117,7 +117,7 @@ def test_drive_saturation_is_applied_and_reported():
 
 def test_registered_scenarios_run_from_a_config():
     cfg = ScenarioConfig(scenario="unknown-surface", controller="rigid",
-                         scenario_options={"slide_length": 0.12, "hold": 0.05, "force_law": "jung"})
+                         scenario_options={"slide_length": 0.16, "hold": 0.05, "force_law": "jung"})
     row = get("unknown-surface")(cfg)
     assert row["status"] == "ok" and row["force_law"] == "jung"
     assert 0 < row["force_accuracy"] <= 1 and 0 < row["velocity_accuracy"] <= 1
