@@ -12,7 +12,15 @@
   computing ``u``); the prediction ``q̂⁻ = q̂ + T q̂̇ + ½T² q̈_e``, ``q̂̇⁻ = q̂̇ + T q̈_e`` is corrected by the
   fitted ``q_e``: ``q̂ = q̂⁻ + l₁ (q_e − q̂⁻)``, ``q̂̇ = q̂̇⁻ + l₂ (q_e − q̂⁻)``, with ``l₁ = 1 − p²``,
   ``l₂ = (1 − p)²/T`` placing both error poles at ``z = p = exp(−ω_o T)`` (critically damped, bandwidth
-  ``ω_o/2π`` = ``observer_hz``, default 60 Hz). Why: the filtered differentiator below delays ``q̇_e`` by
+  ``ω_o/2π`` = ``observer_hz``). By default (``observer_disturbance``) the observer has a third state, a
+  constant error ``d`` of the model's acceleration (``q̈_e = q̈_e,model + d``, ``ḋ = 0``; gains by Ackermann's
+  formula for a triple pole at ``p``), so that a model error does not leave a bias in ``q̂̇_e``, with
+  ``observer_hz`` = 20 Hz. Measured on line-fast with the plant off the model (E, end-effector mass,
+  thickness ±10 %): NRMSE 0.61-2.6 % against 0.65-2.7 % for the two-state observer at 60 Hz, the nominal
+  case unchanged (0.20 %); a 60 Hz triple pole chattered at the drive limit (0.31 % nominal), 10 Hz was
+  slower (1.04 % at E × 0.9 against 0.95 %). With the sensor noise of ``studies/robustness.toml``
+  (strain 2e-6, encoders 10 µm and 1 mm/s) line-fast stays at 0.20 %. Why an observer: the filtered
+  differentiator below delays ``q̇_e`` by
   5.6 ms, and that lag, not the modelling error, was the largest part of the line-fast error: on the
   flexible model itself (no model error) the flexible controller's line-fast rms was 0.97 mm with the
   differentiator and 0.22 mm with the exact ``q̇_e``. With the model's acceleration the observer has no lag
@@ -66,13 +74,16 @@ class EstimatorOptions:
         How ``q̇_e`` is estimated (module docstring).
     observer_hz : float
         Bandwidth ``ω_o/2π`` of the observer's error poles in Hz.
+    observer_disturbance : bool
+        Add a constant acceleration error ``d`` (the model's error in ``q̈_e``) as a third observer state.
     """
 
     differentiator_hz: float = 40.0
     differentiator_zeta: float = 0.7
     filter_qe: bool = False
     rate: str = "observer"
-    observer_hz: float = 60.0
+    observer_hz: float = 20.0
+    observer_disturbance: bool = True
 
     def __post_init__(self) -> None:
         if self.rate not in ("observer", "differentiator"):
@@ -191,19 +202,33 @@ class ModalRateObserver:
     ``w`` is the model's acceleration error over the sample.
     """
 
-    def __init__(self, sample_time: float, bandwidth_hz: float):
+    def __init__(self, sample_time: float, bandwidth_hz: float, disturbance: bool = False):
         T = float(sample_time)
         p = float(np.exp(-2.0 * np.pi * bandwidth_hz * T))
         self.T = T
         self.poles = p
-        self.l1 = 1.0 - p * p
-        self.l2 = (1.0 - p) ** 2 / T
+        self.disturbance = bool(disturbance)
+        if self.disturbance:
+            # triple pole at p for [q, q_dot, d] by Ackermann's formula on (Phi, H Phi): (I - L H) Phi = Phi - L H Phi
+            Phi = np.array([[1.0, T, 0.5 * T * T], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
+            C = Phi[:1]
+            O = np.vstack([C, C @ Phi, C @ Phi @ Phi])
+            I3 = np.eye(3)
+            alpha = (Phi - p * I3) @ (Phi - p * I3) @ (Phi - p * I3)
+            L = alpha @ np.linalg.solve(O, np.array([0.0, 0.0, 1.0]))
+            self.l1, self.l2, self.l3 = (float(v) for v in L)
+        else:
+            self.l1 = 1.0 - p * p
+            self.l2 = (1.0 - p) ** 2 / T
+            self.l3 = 0.0
         self.z: tuple[float, float] | None = None
+        self.d = 0.0
         self.acceleration = 0.0
 
     def reset(self) -> None:
         """Forget the state (the next update initializes at rest on its input)."""
         self.z = None
+        self.d = 0.0
         self.acceleration = 0.0
 
     def update(self, y: float) -> tuple[float, float]:
@@ -213,11 +238,13 @@ class ModalRateObserver:
             self.z = (y, 0.0)
             return self.z
         q, qd = self.z
-        T, a = self.T, self.acceleration
+        T, a = self.T, self.acceleration + self.d
         qp = q + T * qd + 0.5 * T * T * a
         qdp = qd + T * a
         r = y - qp
         self.z = (qp + self.l1 * r, qdp + self.l2 * r)
+        if self.disturbance:
+            self.d += self.l3 * r
         return self.z
 
 
@@ -241,7 +268,7 @@ class SensorEstimator:
         g = np.asarray(self.gauge_strain, dtype=float)
         self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
         if self.options.rate == "observer":
-            self._diff = ModalRateObserver(sample_time, self.options.observer_hz)
+            self._diff = ModalRateObserver(sample_time, self.options.observer_hz, self.options.observer_disturbance)
         else:
             self._diff = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
                                                 self.options.differentiator_zeta)

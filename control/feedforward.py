@@ -11,37 +11,35 @@ so that ``x = x_μ + (1 − μ) Δ(q_e) = x_d`` when ``q_e = q_e,d``, instead of
 Two ways to get ``q_e,d`` (``method``):
 
 ``"dynamic"`` (default): stable inversion of the tip output on the flexible model.
-    The tip path fixes two of the three independent coordinates; the third, ``q_e``, must satisfy the q_e row
-    of eq. (5), ``M̄_es s̈ + M̄_ee q̈_e = f̄_e(q_i, q̇_i)``, with ``s(t)`` from the tip's inverse kinematics *with
-    the deflection*: ``x_tip(s, q_e) = x_d`` (and ``ṡ, s̈`` from eq. 8 with ``q̇_e, q̈_e``). This second-order
-    ODE in ``q_e`` is the zero dynamics of the tip output: non-minimum phase, a real pair ``≈ ±87 rad/s`` at
-    the nominal pose, so integrating it forward diverges. Its bounded solution is found as a boundary-value
-    problem on ``[t_start, t_end + t_post]`` with ``q_e = 0`` at both ends (rest before the motion, the
-    decaying tail after it; ``t_post`` = 0.15 s is 13 time constants of the stable branch): central
-    differences on the controller's sample grid, Newton's method on the nodal values (the residual at node
-    k depends on nodes k−1, k, k+1, so the Jacobian is tridiagonal, ``scipy.linalg.solve_banded``),
-    started from the quasi-static solution. The Jacobian's three partial derivatives (``∂/∂q_e, ∂/∂q̇_e,
-    ∂/∂q̈_e`` of the node residual, finite differences) are computed on every ``jacobian_stride``-th node
-    and interpolated: they vary slowly along the path, and the modified Newton iteration still converges
-    to the exact discrete solution (the residual is always the full nonlinear one). The exact (two-sided)
-    stable inverse would also act before ``t_start`` (pre-actuation, ``∝ e^{87 (t − t_start)}``); the robot
-    is at rest then, so ``q_e(t_start) = 0`` is imposed instead. That is not negligible: the blend's
-    acceleration grows like ``t²`` and the two-sided solution has ``q_e(t_start) ≈ c/p²`` (≈ 1.6 mm on
-    line-fast), so the one-sided solution starts with a kink, ``q̇_e,d(t_start)`` ≈ 95 mm/s, whose
-    differentiated target asked for more than the drive limit in the first samples. The table is therefore
-    faded in with the 7th-order blend over ``start_window`` (30 ms, ≈ 3 time constants of the zero
-    dynamics): measured on line-fast, 0 / 15 / 30 / 50 / 80 ms gave rms 0.41 / 0.41 / 0.41 / 0.51 / 1.08 mm with
-    2 / 11 / 0 / 0 / 0 saturated samples. Measured on line-fast (0.4 s): the motion's peak ``|q_e,d|`` is 34 mm
-    against 36 mm quasi-static, and the quasi-static table is late by ~10 ms and leaves 5 mm of deflection at
-    the end of the motion, which the plant then rings out (the hold-phase oscillation); the dynamic table
-    ends at rest. Cost: ~0.3 s (line-fast) to ~1 s (line-slow) of model evaluations when the controller is
-    built, nothing per sample.
+    The tip path fixes two of the three independent coordinates; the third, ``q_e``, must satisfy the q_e row of eq.
+    (5), ``M̄_es s̈ + M̄_ee q̈_e = f̄_e(q_i, q̇_i)``, with ``s(t)`` from the tip's inverse kinematics *with the
+    deflection*: ``x_tip(s, q_e) = x_d`` (and ``ṡ, s̈`` from eq. 8 with ``q̇_e, q̈_e``). This second-order ODE in
+    ``q_e`` is the zero dynamics of the tip output: non-minimum phase, a real pair ``≈ ±87 rad/s`` at the nominal
+    pose, so integrating it forward diverges. Its bounded solution is found as a boundary-value problem on ``[t_start,
+    t_end + t_post]`` with ``q_e = 0`` at both ends (rest before the motion, the decaying tail after it; ``t_post`` =
+    0.15 s is 13 time constants of the stable branch): central differences on the controller's sample grid, Newton's
+    method on the nodal values (the residual at node k depends on nodes k−1, k, k+1, so the Jacobian is tridiagonal,
+    ``scipy.linalg.solve_banded``), started from q_e = 0 on the rigid carriage path (its first step is the linear
+    inverse). The Jacobian's three partial derivatives (``∂/∂q_e, ∂/∂q̇_e, ∂/∂q̈_e`` of the node residual, finite
+    differences) are computed on every ``jacobian_stride``-th node and interpolated: they vary slowly along the path,
+    and the modified Newton iteration still converges to the exact discrete solution (the residual is always the full
+    nonlinear one). The exact (two-sided) stable inverse would also act before ``t_start`` (pre-actuation, ``∝ e^{87
+    (t − t_start)}``); the robot is at rest then, so ``q_e(t_start) = 0`` is imposed instead. That is not negligible:
+    the blend's acceleration grows like ``t²`` and the two-sided solution has ``q_e(t_start) ≈ c/p²`` (≈ 1.6 mm on
+    line-fast), so the one-sided solution starts with a kink, ``q̇_e,d(t_start)`` ≈ 95 mm/s, whose differentiated
+    target asked for more than the drive limit in the first samples. The table is therefore faded in with the
+    7th-order blend over ``start_window`` (30 ms, ≈ 3 time constants of the zero dynamics): measured on line-fast
+    (two-state observer), 0 / 15 / 30 / 50 / 80 ms gave rms 0.41 / 0.41 / 0.41 / 0.51 / 1.08 mm with 2 / 11 / 0 / 0 /
+    0 saturated samples. Measured on line-fast (0.4 s): the motion's peak ``|q_e,d|`` is 34 mm against 36 mm
+    quasi-static, and the quasi-static table is late by ~10 ms and leaves 5 mm of deflection at the end of the motion,
+    which the plant then rings out (the hold-phase oscillation); the dynamic table ends at rest. Cost: ~0.3 s
+    (line-fast) to ~1 s (line-slow) of model evaluations when the controller is built, nothing per sample.
 ``"quasi-static"``: neglects ``q̈_e`` and ``q̇_e`` against the modal stiffness and keeps the rigid carriage path:
     1. the carriage motion ``s, ṡ, s̈`` of the desired tip path from the rigid model (inverse kinematics and
        eq. 8, exact derivatives);
     2. the q_e row of eq. (5) with ``q̈_e = q̇_e = 0``: ``M̄_es s̈ = f̄_e(s, q_e, ṡ)`` is solved for ``q_e`` by
        Newton steps with the slope ``−k_e``.
-    Good when the motion is slow against the first mode (2.6 Hz); the starting value of the dynamic method.
+    Good when the motion is slow against the first mode (2.6 Hz).
 
 ``ẋ_μ,d, ẍ_μ,d, q̇_e,d`` come from central differences on the grid; values between grid points are
 interpolated linearly; outside the grid the robot is at rest (``q_e,d = 0``, ``x_μ,d = x_d``).

@@ -66,10 +66,17 @@ quasi-static table, differentiator     0.72 %     3.9         2.4
 dynamic table, differentiator          0.52 %     2.9         1.6
 quasi-static table, observer           0.38 %     1.7         0.69
 dynamic table, observer                0.21 %     1.26        0.28
-+ tip-weighted LQR (the default)       0.20 %     1.18        0.28
++ tip-weighted LQR                     0.20 %     1.17        0.27
++ observer disturbance state, 20 Hz    0.20 %     1.16        0.27
 =====================================  =========  ==========  ==========
 
-(rows 1-4 with the former output-weighted LQR cost, ``lqr_gains(..., cost="output")``.)
+(rows 1-4 with the former output-weighted LQR cost, ``lqr_gains(..., cost="output")``, and rows 3-5 with the
+two-state observer at 60 Hz; the last row is the default.) Where the remaining 0.4 mm rms come from: 90 % of
+the squared error is in the motion phase; on the flexible model itself (no model error) the same controller
+leaves 0.33 mm (test ``test_dynamic_feedforward_and_rate_observer_track_a_fast_line_on_the_model``: the
+fade-in of the table at the start, which the unstable tip zero dynamics do not allow to be exact, and the
+sampled loop), the one-mode model's kinematics are off the plant's tip by up to 1.3 mm on line-fast
+(higher modes; 9 µm on line-slow), and the plant's q_e follows q_e,d within ~4 mm.
 
 Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
 ``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``). The flexible model's default
@@ -79,9 +86,11 @@ controlled output ``x_μ`` is only a means to a stable loop, so the cost weights
 30 mm/s); the former cost weighted ``e_μ`` (1 mm) and ``q_e`` (10 mm) separately, so that the feedback moved
 the tip to hold the link's deflection at the model's ``q_e,d``. Nominal results are the same (table above);
 with the plant off the model (E, end-effector mass, thickness ±10 %) line-fast NRMSE dropped from
-0.72-3.4 % to 0.68-2.7 % (the robustness table in the test module ``tests/test_line_robustness.py``). The
-cost is a compromise chosen on those runs: more aggressive weights (``R`` smaller, tip weight higher) ran the
-drives into their 150 N limit on line-fast.
+0.72-3.4 % to 0.65-2.7 % (two-state observer; the robustness table of the final controller is in the test
+module ``tests/test_line_robustness.py``). The weights are a compromise chosen on those runs (e_p = 1, 1.5,
+2 mm gave E × 0.9: 0.96 / 0.99 / 1.04 %, thickness × 0.9: 2.71 / 2.71 / 2.65 %, but 1 mm ran the drives into
+their 150 N limit on line-fast, 72 saturated samples nominal); R smaller (more aggressive) saturated too.
+Line-slow gets slightly worse with the tip cost (NRMSE 0.003 → 0.004 %), far below its target.
 """
 
 from __future__ import annotations

@@ -185,3 +185,28 @@ def test_estimated_end_effector_on_a_quasi_static_move_against_plant_truth():
     assert err_rigid.max() > 0.5 * qe_max
     print(f"x estimate error: max {err.max() * 1e6:.2f} um, rms {np.sqrt(np.mean(err**2)) * 1e6:.2f} um "
           f"(max |q_e| {qe_max * 1e3:.3f} mm; rigid kinematics max {err_rigid.max() * 1e6:.0f} um)")
+
+
+def test_disturbance_state_removes_the_rate_bias_of_a_model_acceleration_error():
+    """A constant error δa of the model's q_e acceleration (here: none reported while q_e = δa t²/2): the two-
+    state observer's rate lags by ~2 δa/ω_o (its steady state: a biased rate), the default three-state
+    observer estimates d = δa and has no bias; both with their poles where designed."""
+    from control.estimation import ModalRateObserver
+
+    dt, da = 1e-3, 2.0
+    w_o = 2 * math.pi * 20.0
+    bias = {}
+    for dist in (False, True):
+        obs = ModalRateObserver(dt, 20.0, disturbance=dist)
+        for k in range(2000):
+            _q, qd = obs.update(0.5 * da * (k * dt) ** 2)
+        bias[dist] = qd - da * (k * dt)
+    assert abs(bias[False]) > 1.0 * da / w_o
+    assert abs(bias[True]) < 1e-9
+    assert obs.d == pytest.approx(da, rel=1e-9)
+    Phi = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    L = np.array([[obs.l1], [obs.l2], [obs.l3]])
+    eig = np.linalg.eigvals((np.eye(3) - L @ np.array([[1.0, 0.0, 0.0]])) @ Phi)
+    np.testing.assert_allclose(np.abs(eig), math.exp(-w_o * dt), rtol=1e-4)  # a triple root (splits ~1e-5)
+    opts = EstimatorOptions()
+    assert opts.rate == "observer" and opts.observer_disturbance

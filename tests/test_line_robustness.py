@@ -4,26 +4,31 @@ The controller's model is always the nominal robot (``controller_options={"model
 Young's modulus (both links), end-effector mass or link thickness (both links) is off by ±10 %, one at a time.
 Target: NRMSE < 1 % on line-slow and line-fast with the same controller.
 
-Measured (noise off; ``studies.line.run_line``, the default flexible controller: dynamic elastic feed-forward,
-rate observer, tip-weighted LQR) — NRMSE in %:
+Measured (noise off; ``studies.line.run_line``): NRMSE in %, the default flexible controller (dynamic elastic
+feed-forward, rate observer with disturbance state, tip-weighted LQR) against the former one (quasi-static
+feed-forward, filtered differentiator, output-weighted LQR; ``feedforward_method="quasi-static"``,
+``EstimatorOptions(rate="differentiator")``, ``lqr_gains(..., cost="output")``):
 
-================  =========  =========  ===============
-plant             line-slow  line-fast  line-fast osc
-================  =========  =========  ===============
-nominal           0.004      0.20       0.27 mm
-E × 0.9           0.11       0.99       2.0 mm
-E × 1.1           0.094      0.72       1.2 mm
-mass × 0.9        0.084      0.65       1.1 mm
-mass × 1.1        0.077      0.76       1.6 mm
-thickness × 0.9   0.26       2.7        5.9 mm
-thickness × 1.1   0.19       1.6        2.8 mm
-================  =========  =========  ===============
+================  ===============  ===============  ======================
+plant             line-slow        line-fast        line-fast osc in mm
+                  now / former     now / former     now / former
+================  ===============  ===============  ======================
+nominal           0.004 / 0.003    0.20 / 0.72      0.27 / 2.4
+E × 0.9           0.10 / 0.058     0.95 / 0.75      1.9 / 1.3
+E × 1.1           0.087 / 0.051    0.67 / 1.37      1.1 / 4.6
+mass × 0.9        0.078 / 0.046    0.61 / 1.33      1.0 / 4.5
+mass × 1.1        0.073 / 0.042    0.73 / 0.59      1.5 / 0.97
+thickness × 0.9   0.25 / 0.17      2.6 / 3.0        5.9 / 10.3
+thickness × 1.1   0.18 / 0.12      1.6 / 2.4        2.6 / 5.7
+================  ===============  ===============  ======================
 
-Line-slow meets the target in every case, line-fast with E and the end-effector mass off (E × 0.9 only just:
-0.99 %); the thickness enters
-the link's stiffness with its cube (−27 % / +33 %) and the gauge sensitivity linearly, and line-fast misses
-the target there (not met; the test below is an expected failure so that it flags when it starts passing).
-The tests run test-sized subsets: the worst line-slow case and the worst line-fast case that meets the target.
+Line-slow meets the target in every case, line-fast with E and the end-effector mass off (E × 0.9 with 5 %
+margin: 0.95 %); the thickness enters the link's stiffness with its cube (−27 % / +33 %) and the gauge
+sensitivity linearly, and line-fast misses the target there (not met; the test below is an expected failure
+so that it flags when it starts passing). The former controller was better at E × 0.9 and mass × 1.1 (it
+relied less on the model: no model acceleration in the rate estimate, a feed-forward that was wrong anyway)
+and worse everywhere else. The tests run test-sized subsets: the worst line-slow case and the worst line-fast
+case that meets the target.
 """
 
 from __future__ import annotations
@@ -69,8 +74,8 @@ def test_plant_really_differs_from_the_controllers_model():
     assert oc.metrics["nrmse"] < 0.01
 
 
-def test_line_fast_with_the_end_effector_mass_off_meets_the_target():
-    oc = _run("line-fast", "mass", 1.1)
+def test_line_fast_with_a_softer_material_meets_the_target():
+    oc = _run("line-fast", "E", 0.9)
     assert oc.metrics["nrmse"] < 0.01
     assert oc.metrics["saturated_samples"] == 0
 
