@@ -71,12 +71,17 @@ dynamic table, observer                0.21 %     1.26        0.28
 =====================================  =========  ==========  ==========
 
 (rows 1-4 with the former output-weighted LQR cost, ``lqr_gains(..., cost="output")``, and rows 3-5 with the
-two-state observer at 60 Hz; the last row is the default.) Where the remaining 0.4 mm rms come from: 90 % of
-the squared error is in the motion phase; on the flexible model itself (no model error) the same controller
-leaves 0.33 mm (test ``test_dynamic_feedforward_and_rate_observer_track_a_fast_line_on_the_model``: the
-fade-in of the table at the start, which the unstable tip zero dynamics do not allow to be exact, and the
-sampled loop), the one-mode model's kinematics are off the plant's tip by up to 1.3 mm on line-fast
-(higher modes; 9 µm on line-slow), and the plant's q_e follows q_e,d within ~4 mm.
+two-state observer at 60 Hz; the last row is the default.) Where the remaining 0.40 mm rms come from (the
+default on line-fast, plant, noise off): 92 % of the squared error is in the motion phase (motion rms 0.73 mm,
+hold rms 0.13 mm). The controller's own estimate of the tip (forward kinematics of its model at the estimated
+``q_i``) is off the plant's true E by rms 0.37 mm, max 1.36 mm: the one-mode model cannot represent the 9-mode
+plant's deflection shape exactly (a kinematic residual up to 1.1 mm at the best-fitting ``q_e``), while its
+tracking of its own output ``x_μ`` is rms 0.19 mm and the fitted ``q_e`` follows ``q_e,d`` within rms 0.34 mm.
+On the flexible model itself (no model error; 1.4 s run) the same controller leaves rms 0.23 mm, osc 0.04 mm
+(0.22 mm with the exact ``q̇_e``, i.e. the observer is no longer a limit), mostly from the fade-in at the start
+(the unstable tip zero dynamics do not allow an exact start from rest) and the sampling. The plant applies
+``u`` computed from the state at the start of a step during that step (zero-order hold, no extra delay); an
+extra one-sample delay would raise that to rms 0.40 mm, osc 0.36 mm (measured on the model).
 
 Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
 ``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``). The flexible model's default
