@@ -156,56 +156,67 @@ def wrap_angle(a: float) -> float:
 class ForceGainSchedule:
     """The gain ``P_j`` of eqs. (15)/(17), scheduled on the sign and size of ``f_e = f_d − f`` (paper Fig. 6).
 
-    Four situations ``j``: pressing (``f_e > 0``, the tool presses too little or is apart) or releasing
-    (``f_e < 0``, too much force), each with a fine gain for ``|f_e| ≤ band`` and a coarse one beyond.
+    The situations ``j``: pressing (``f_e > 0``, the tool presses too little or is apart) or releasing
+    (``f_e < 0``, too much force), each split by the size ``|f_e|`` at the thresholds ``bands``.
 
     Attributes
     ----------
-    press_fine, press_coarse : float
-        ``P_j`` for ``0 < f_e ≤ band`` and ``f_e > band`` (-).
-    release_fine, release_coarse : float
-        ``P_j`` for ``−band ≤ f_e < 0`` and ``f_e < −band`` (-); the coarse release is the largest, to back
-        off quickly before the tool's safety stop.
-    band : float
-        Size of the error in N separating fine from coarse.
+    press : tuple of float
+        ``P_j`` for ``f_e ≥ 0`` with ``|f_e|`` up to each of ``bands`` and, last, beyond them (-).
+    release : tuple of float
+        The same for ``f_e < 0``; the last (largest errors) backs off quickly before the tool's safety stop.
+    bands : tuple of float
+        Increasing thresholds of ``|f_e|`` in N; one fewer than the gains.
     """
 
-    press_fine: float
-    press_coarse: float
-    release_fine: float
-    release_coarse: float
-    band: float = 0.2
+    press: tuple[float, ...]
+    release: tuple[float, ...]
+    bands: tuple[float, ...] = (0.2,)
 
     def __post_init__(self) -> None:
-        for name in ("press_fine", "press_coarse", "release_fine", "release_coarse"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ParameterError(f"force_gains.{name}", v, "a finite number >= 0")
-        if not self.band > 0:
-            raise ParameterError("force_gains.band", self.band, "> 0 N")
+        for name in ("press", "release", "bands"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+        for name in ("press", "release"):
+            gains = getattr(self, name)
+            if len(gains) != len(self.bands) + 1:
+                raise ParameterError(f"force_gains.{name}", gains, f"{len(self.bands) + 1} gains (one more than bands)")
+            if not all(math.isfinite(v) and v >= 0 for v in gains):
+                raise ParameterError(f"force_gains.{name}", gains, "finite numbers >= 0")
+        steps = np.diff(self.bands) if len(self.bands) > 1 else np.ones(1)
+        if not all(b > 0 for b in self.bands) or np.any(steps <= 0):
+            raise ParameterError("force_gains.bands", self.bands, "increasing values > 0 N")
 
     def gain(self, f_e: float) -> float:
         """``P_j`` for the force error ``f_e`` in N."""
-        if f_e >= 0.0:
-            return self.press_fine if f_e <= self.band else self.press_coarse
-        return self.release_fine if -f_e <= self.band else self.release_coarse
+        gains = self.press if f_e >= 0.0 else self.release
+        size = abs(f_e)
+        for n, band in enumerate(self.bands):
+            if size <= band:
+                return gains[n]
+        return gains[-1]
+
+    @classmethod
+    def uniform(cls, P: float) -> ForceGainSchedule:
+        """The same ``P`` in every situation."""
+        return cls(press=(P, P), release=(P, P))
 
     @classmethod
     def known_default(cls) -> ForceGainSchedule:
-        """Defaults of the incremental eq. (15), per sample of 1 ms: ``P = 0.05`` (an integrator of time
-        constant ``T_s/P`` = 20 ms on a rigid wall; tuned with the contact scenarios' position gains, with the
-        softer former default gains 0.05 rings at ≈ 10 Hz and 0.03 is the limit); 0.01 for large press errors
-        (> 0.2 N: at most 0.1 m/s of press rate, no drive saturation when the contact comes late), 0.08
-        releasing from large overshoots."""
-        return cls(press_fine=0.05, press_coarse=0.01, release_fine=0.05, release_coarse=0.08, band=0.2)
+        """Defaults of the incremental eq. (15), per sample of 1 ms (an integrator of time constant ``T_s/P``
+        on a rigid wall), tuned on the 11-DOF plant with the contact scenarios' position gains: 0.04 for
+        ``|f_e| ≤ 0.03 N`` (0.08 keeps a ±0.02 N limit cycle at ≈ 13 Hz in a static press), 0.06 up to
+        0.2 N (rejects the slide's transients; 0.08 is better on the nominal wall, 2.0 % against 2.3 % force
+        NRMSE, but rings on a wall tilted by 10°: 9 % against 4 %), beyond: 0.01 pressing (≤ 0.1 m/s of press
+        rate, no drive saturation when the contact comes late) and 0.1 releasing from large overshoots."""
+        return cls(press=(0.04, 0.06, 0.01), release=(0.04, 0.06, 0.1), bands=(0.03, 0.2))
 
     @classmethod
     def unknown_default(cls) -> ForceGainSchedule:
         """Defaults of eq. (17): along the tool axis the closed loop is ``s² + K_D s + K_P P`` (K_P ≈ 1000/s²,
         K_D ≈ 60–80/s), so ``P ≈ 1–2`` is about critically damped; tuned on the 11-DOF plant with the contact
-        scenarios' position gains: 2.5 fine, 1.5 for large press errors (the force is still building up),
-        2.5 / 3.0 releasing."""
-        return cls(press_fine=2.5, press_coarse=1.5, release_fine=2.5, release_coarse=3.0, band=0.2)
+        scenarios' position gains: 2.5 up to 0.2 N, beyond 1.5 pressing (the force is still building up)
+        and 3.0 releasing."""
+        return cls(press=(2.5, 1.5), release=(2.5, 3.0), bands=(0.2,))
 
 
 @dataclass(frozen=True)

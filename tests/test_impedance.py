@@ -129,15 +129,20 @@ def test_literal_absolute_eq15_leaves_the_predicted_error():
     for _ in range(200):
         f = k * (P / k) * (f_d - f)  # compression (P/k) f_e, force k * compression (contraction for P < 1)
     assert f == pytest.approx(P * f_d / (1 + P), rel=1e-9)
-    law = PaperLaw(k, f_d, known=ForceGainSchedule(P, P, P, P))
+    law = PaperLaw(k, f_d, known=ForceGainSchedule.uniform(P))
     assert _press(law, 1e9, 0.0) == pytest.approx(f_d, rel=1e-9)
 
 
 def test_gain_schedule_by_sign_and_size():
-    g = ForceGainSchedule(press_fine=1.0, press_coarse=2.0, release_fine=3.0, release_coarse=4.0, band=0.2)
+    g = ForceGainSchedule(press=(1.0, 2.0), release=(3.0, 4.0), bands=(0.2,))
     assert [g.gain(0.1), g.gain(0.5), g.gain(-0.1), g.gain(-0.5)] == [1.0, 2.0, 3.0, 4.0]
-    with pytest.raises(ParameterError, match="force_gains.press_fine"):
-        ForceGainSchedule(-1.0, 1.0, 1.0, 1.0)
+    g3 = ForceGainSchedule(press=(1.0, 2.0, 3.0), release=(4.0, 5.0, 6.0), bands=(0.03, 0.2))
+    assert [g3.gain(0.01), g3.gain(0.1), g3.gain(0.9), g3.gain(-0.01), g3.gain(-0.1), g3.gain(-0.9)] == [
+        1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    with pytest.raises(ParameterError, match="force_gains.press"):
+        ForceGainSchedule(press=(-1.0, 1.0), release=(1.0, 1.0))
+    with pytest.raises(ParameterError, match="force_gains.bands"):
+        ForceGainSchedule(press=(1.0, 1.0, 1.0), release=(1.0, 1.0, 1.0), bands=(0.2, 0.1))
 
 
 def test_jung_adaptive_term_removes_the_error_on_a_receding_environment():
