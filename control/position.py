@@ -68,6 +68,7 @@ quasi-static table, observer           0.38 %     1.7         0.69
 dynamic table, observer                0.21 %     1.26        0.28
 + tip-weighted LQR                     0.20 %     1.17        0.27
 + observer disturbance state, 20 Hz    0.20 %     1.16        0.27
++ its compensation in f̄ (default)      0.20 %     1.16        0.26
 =====================================  =========  ==========  ==========
 
 (rows 1-4 with the former output-weighted LQR cost, ``lqr_gains(..., cost="output")``, and rows 3-5 with the
@@ -82,6 +83,15 @@ On the flexible model itself (no model error; 1.4 s run) the same controller lea
 (the unstable tip zero dynamics do not allow an exact start from rest) and the sampling. The plant applies
 ``u`` computed from the state at the start of a step during that step (zero-order hold, no extra delay); an
 extra one-sample delay would raise that to rms 0.40 mm, osc 0.36 mm (measured on the model).
+
+Disturbance compensation (``disturbance_compensation``, default on). The observer's third state ``d`` is the
+error of the model's ``q̈_e``; read as a generalized force in the q_e row (what an error in the link's stiffness,
+damping or mass distribution mostly is), it is ``δf_e = d / [M̄⁻¹]_ee`` and is added to ``f̄_e`` in the law, so
+that the dynamic inverse imposes ``ẍ_μ = v`` on the plant as observed rather than on the model. The
+acceleration reported to the observer stays the model's own (the observer adds ``d`` itself). Nominal
+line-fast is unchanged; with the plant off the model line-fast NRMSE went from 0.61-2.6 % to 0.57-2.6 %
+(E × 0.9: 0.95 → 0.89 %). The impedance part reaches the same law through :meth:`input_for`; set the option
+off there if the contact force, which the observer also sees as a disturbance, should not be compensated.
 
 Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
 ``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``). The flexible model's default
@@ -208,6 +218,9 @@ class PositionOptions:
         along the trajectory) instead of ``x_d`` with ``q_e,d = 0`` (default True).
     feedforward_method : {"dynamic", "quasi-static"}
         How the elastic feed-forward gets ``q_e,d`` (:class:`control.feedforward.ElasticFeedforward`).
+    disturbance_compensation : bool
+        Flexible model with the estimator's disturbance state: add the estimated error of the model's
+        ``q̈_e`` as a generalized force ``d / [M̄⁻¹]_ee`` to the q_e row of ``f̄`` in eq. (10) (module docstring).
     """
 
     sign: str = "stable"
@@ -216,6 +229,7 @@ class PositionOptions:
     feedforward: bool = True
     elastic_feedforward: bool = True
     feedforward_method: str = "dynamic"
+    disturbance_compensation: bool = True
 
     def __post_init__(self) -> None:
         if self.sign not in ("stable", "paper"):
@@ -423,6 +437,9 @@ class PositionController:
         # the rate observer predicts q_e with the model's acceleration under the input just computed
         report = getattr(self.estimator, "set_acceleration", None) if self.model.flexible else None
         self._report_acceleration = report
+        obs = getattr(self.estimator, "_diff", None)
+        self._disturbance = (obs if self.options.disturbance_compensation and report is not None
+                             and getattr(obs, "disturbance", False) else None)
         robot = self.model.robot
         self._force_limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
         self._force_limits_arr = np.array(self._force_limits)
@@ -583,8 +600,12 @@ class PositionController:
         A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
         A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
         A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
-        w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fb[2]) / det
-        w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fb[2]) / det
+        fe = fb[2]
+        if self._disturbance is not None:
+            # the observer's q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
+            fe += self._disturbance.d * det / Mi[8]
+        w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fe) / det
+        w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fe) / det
         A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
         detA = A00 * A11 - A01 * A10
         s0, s1 = r0 - w0, r1 - w1
@@ -602,14 +623,20 @@ class PositionController:
         if not self.model.flexible:
             # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign
             return inv_small(terms.B_bar) @ (terms.M_bar @ (inv_small(terms.J) @ rhs) - terms.f_bar)
+        f_bar = terms.f_bar
+        Mi = inv_small(terms.M_bar)
+        if self._disturbance is not None:
+            # the observer's q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
+            f_bar = f_bar.copy()
+            f_bar[2] += self._disturbance.d / Mi[2, 2]
         if self.options.inverse == "dynamic":
             # u = (J M_bar^-1 B_bar)^-1 (v - J_dot q_dot - J M_bar^-1 f_bar)
-            JMi = terms.J @ inv_small(terms.M_bar)
-            u = inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ terms.f_bar)
+            JMi = terms.J @ Mi
+            u = inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ f_bar)
         else:
             J = terms.J
             q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
-            u = np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - terms.f_bar, rcond=None)[0]
+            u = np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - f_bar, rcond=None)[0]
         if self._report_acceleration is not None:
             self._report_acceleration(float(terms.q_i_ddot(np.clip(u, -self._force_limits_arr,
                                                                     self._force_limits_arr))[2]))

@@ -5,25 +5,26 @@ Young's modulus (both links), end-effector mass or link thickness (both links) i
 Target: NRMSE < 1 % on line-slow and line-fast with the same controller.
 
 Measured (noise off; ``studies.line.run_line``): NRMSE in %, the default flexible controller (dynamic elastic
-feed-forward, rate observer with disturbance state, tip-weighted LQR) against the former one (quasi-static
-feed-forward, filtered differentiator, output-weighted LQR; ``feedforward_method="quasi-static"``,
+feed-forward, rate observer with disturbance state and its compensation, tip-weighted LQR) against the former
+one (quasi-static feed-forward, filtered differentiator, output-weighted LQR;
+``PositionOptions(feedforward_method="quasi-static", disturbance_compensation=False)``,
 ``EstimatorOptions(rate="differentiator")``, ``lqr_gains(..., cost="output")``):
 
 ================  ===============  ===============  ======================
 plant             line-slow        line-fast        line-fast osc in mm
                   now / former     now / former     now / former
 ================  ===============  ===============  ======================
-nominal           0.004 / 0.003    0.20 / 0.72      0.27 / 2.4
-E × 0.9           0.10 / 0.058     0.95 / 0.75      1.9 / 1.3
-E × 1.1           0.087 / 0.051    0.67 / 1.37      1.1 / 4.6
-mass × 0.9        0.078 / 0.046    0.61 / 1.33      1.0 / 4.5
-mass × 1.1        0.073 / 0.042    0.73 / 0.59      1.5 / 0.97
-thickness × 0.9   0.25 / 0.17      2.6 / 3.0        5.9 / 10.3
-thickness × 1.1   0.18 / 0.12      1.6 / 2.4        2.6 / 5.7
+nominal           0.003 / 0.003    0.20 / 0.72      0.26 / 2.4
+E × 0.9           0.091 / 0.058    0.89 / 0.75      1.9 / 1.3
+E × 1.1           0.078 / 0.051    0.62 / 1.37      1.1 / 4.6
+mass × 0.9        0.072 / 0.046    0.57 / 1.33      0.97 / 4.5
+mass × 1.1        0.068 / 0.042    0.70 / 0.59      1.5 / 0.97
+thickness × 0.9   0.23 / 0.17      2.6 / 3.0        6.0 / 10.3
+thickness × 1.1   0.16 / 0.12      1.5 / 2.4        2.4 / 5.7
 ================  ===============  ===============  ======================
 
-Line-slow meets the target in every case, line-fast with E and the end-effector mass off (E × 0.9 with 5 %
-margin: 0.95 %); the thickness enters the link's stiffness with its cube (−27 % / +33 %) and the gauge
+Line-slow meets the target in every case, line-fast with E and the end-effector mass off (E × 0.9 with 11 %
+margin: 0.89 %); the thickness enters the link's stiffness with its cube (−27 % / +33 %) and the gauge
 sensitivity linearly, and line-fast misses the target there (not met; the test below is an expected failure
 so that it flags when it starts passing). The former controller was better at E × 0.9 and mass × 1.1 (it
 relied less on the model: no model acceleration in the rate estimate, a feed-forward that was wrong anyway)

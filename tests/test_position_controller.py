@@ -328,3 +328,29 @@ def test_lqr_tip_cost_stabilizes_and_weights_the_tip():
     np.testing.assert_allclose((FLEX.forward_kinematics(q_h) - model.forward_kinematics(q_h)) / h, C[:, 2], atol=1e-6)
     with pytest.raises(ParameterError):
         lqr_gains(model, q_i, cost="energy")
+
+
+def test_disturbance_compensation_is_a_q_e_row_force_in_both_paths():
+    """With an estimated acceleration error d of the q_e row, both law paths add the generalized force
+    d / [M̄⁻¹]_ee to f̄_e, so that the model's q̈_e under the resulting input is larger by d and the output
+    acceleration is still v (checked with the model's eq. 6 and a modified f̄)."""
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4)
+    c = PositionController(FLEX, traj)
+    assert c._disturbance is not None
+    off = PositionController(FLEX, traj, options=PositionOptions(disturbance_compensation=False))
+    assert off._disturbance is None
+    q_i = c.model.initial_state((0.31, 0.69), 4e-3)
+    q_i_dot = np.array([0.2, -0.1, 0.05])
+    terms = c.model.evaluate(q_i, q_i_dot)
+    x_d, v_d, a_d = traj.sample(0.2)
+    c._disturbance.d = 3.0  # m/s²
+    fast = c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d)
+    v = c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d)
+    ref = c.input_for(terms, v)
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-10)
+    Mi = np.linalg.inv(terms.M_bar)
+    f_true = terms.f_bar + np.array([0.0, 0.0, 3.0 / Mi[2, 2]])
+    q_dd = Mi @ (f_true + terms.B_bar @ ref)
+    np.testing.assert_allclose(terms.J @ q_dd + terms.J_dot_q_dot, v, atol=1e-9)
+    assert q_dd[2] == pytest.approx(terms.q_i_ddot(ref)[2] + 3.0, rel=1e-9)
+    assert np.linalg.norm(ref - off.input_for(terms, v)) > 1e-3
