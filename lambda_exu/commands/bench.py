@@ -247,6 +247,128 @@ def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     }
 
 
+#: the paper's scenarios timed by the ``scenarios`` benchmark
+PAPER_SCENARIOS = ("line-slow", "line-fast", "known-surface", "unknown-surface")
+#: goal: every paper scenario at least this much faster than real time with the flexible controller
+SCENARIO_GOAL_REALTIME = 10.0
+
+
+def _scenario_outcome(name: str, kind: str, robot: RobotParameters):
+    """Run one paper scenario and return (outcome, plant-only baseline wall s per simulated s)."""
+    from lambda_exu.kinematics import carriages_for_tip
+    from lambda_exu.plant import LambdaPlant
+
+    if name.startswith("line"):
+        from studies.line import LINE_SCENARIOS, run_line
+
+        sc = LINE_SCENARIOS[name]
+        outcome = run_line(sc, kind, robot)
+        plant = LambdaPlant(robot, s0=carriages_for_tip(robot, sc.endpoints(robot)[0]))
+    else:
+        from studies.contact import CONTACT_SCENARIOS, run_contact, wall_for
+
+        sc = CONTACT_SCENARIOS[name]
+        outcome = run_contact(sc, kind, robot)
+        plant = LambdaPlant(robot, wall=wall_for(sc, robot)[0])
+    t_end = float(outcome.info["sim_s"])
+    base = plant.simulate(None, t_end)  # the same plant with the hook but no controller work
+    return outcome, base.meta["wall_s"] / t_end
+
+
+@register("scenarios", "the paper's four scenarios with each controller: real-time factor, controller share, "
+                       "plant-only baseline")
+def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    worst = float("inf")
+    for name in PAPER_SCENARIOS:
+        for kind in ("rigid", "flexible"):
+            walls, ctrl, base = [], [], []
+            for _ in range(max(1, int(repeat))):
+                oc, b = _scenario_outcome(name, kind, robot)
+                walls.append(oc.info["wall_s"])
+                ctrl.append(oc.info["controller_s"])
+                base.append(b)
+            sim = float(oc.info["sim_s"])
+            w = statistics.median(walls)
+            key = f"{name}/{kind}"
+            out[f"{key}/status"] = oc.info["status"]
+            out[f"{key}/sim_s"] = sim
+            out[f"{key}/wall_s"] = w
+            out[f"{key}/realtime_factor"] = sim / w
+            out[f"{key}/controller_share"] = statistics.median(ctrl) / w
+            out[f"{key}/plant_only_s_per_s"] = statistics.median(base)
+            if kind == "flexible":
+                worst = min(worst, sim / w)
+    out["worst_flexible_realtime_factor"] = worst
+    out["goal_realtime_factor"] = SCENARIO_GOAL_REALTIME
+    out["meets_goal"] = bool(worst >= SCENARIO_GOAL_REALTIME)
+    return out
+
+
+@register("throughput", "study throughput (runs per second) with 1 and 2 process workers, a 4-run line study")
+def _bench_throughput(robot: RobotParameters, repeat: int) -> dict[str, Any]:
+    from studies.config import ScenarioConfig, StudyConfig
+    from studies.runner import DEFAULT_RUN_FUNCTION, run_study
+
+    study = StudyConfig(name="bench-throughput", base=ScenarioConfig(scenario="line-fast", robot=robot.to_dict()),
+                        grid={"controller": ["rigid", "flexible"], "scenario.duration": [0.4, 0.6]})
+    out: dict[str, Any] = {"runs": len(study)}
+    for workers in (1, 2):
+        times = []
+        for _ in range(max(1, int(repeat))):
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                df = run_study(study, DEFAULT_RUN_FUNCTION, d, backend="process", workers=workers, progress=False)
+                times.append(time.perf_counter() - t0)
+                if df.attrs["counts"]["failed"]:
+                    raise RuntimeError("throughput benchmark: a run failed")
+        t = statistics.median(times)
+        out[f"workers_{workers}/wall_s"] = t
+        out[f"workers_{workers}/throughput_runs_per_s"] = len(study) / t
+    return out
+
+
+@register("controller-models", "build the rigid and flexible controller models (sympy derivation + code "
+                               "generation) in a fresh process, and again in the same process (cached)")
+def _bench_controller_models(robot: RobotParameters, repeat: int) -> dict[str, Any]:
+    import json
+    import subprocess
+    import sys
+
+    code = ("import time, json\n"
+            "from fem_data.parameters import default_robot\n"
+            "from control.models import controller_model\n"
+            "r = default_robot(); out = {}\n"
+            "for kind in ('rigid', 'flexible'):\n"
+            "    for tag in ('_cold_s', '_cached_s'):\n"
+            "        t0 = time.perf_counter(); controller_model(r, kind)\n"
+            "        out[kind + tag] = time.perf_counter() - t0\n"
+            "print(json.dumps(out))\n")
+    runs = []
+    for _ in range(max(1, int(repeat))):
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return {k: min(r[k] for r in runs) for k in runs[0]}
+
+
+@register("memory", "peak resident memory of one process running line-fast with the flexible controller")
+def _bench_memory(robot: RobotParameters, repeat: int) -> dict[str, Any]:
+    import json
+    import subprocess
+    import sys
+
+    code = ("import resource, json\n"
+            "from studies.line import LINE_SCENARIOS, run_line\n"
+            "import lambda_exu.plant\n"
+            "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+            "run_line(LINE_SCENARIOS['line-fast'], 'flexible')\n"
+            "print(json.dumps([before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    before, after = json.loads(proc.stdout.strip().splitlines()[-1])
+    return {"peak_rss_mb": after / 1024.0, "rss_after_imports_mb": before / 1024.0,
+            "run_increment_mb": (after - before) / 1024.0}
+
+
 def run_benchmarks(robot: RobotParameters, names: list[str] | None = None, repeat: int = 3) -> dict[str, dict]:
     """Run the named benchmarks (all if None) and return ``{name: result}``."""
     names = list(BENCHMARKS) if not names else names
@@ -292,6 +414,21 @@ def run(args: argparse.Namespace) -> int:
         out: dict[str, Any] = {"benchmarks": results, "repeat": args.repeat, "versions": _versions()}
         if "plant" in results:
             out.update({k: results["plant"][k] for k in PLANT_HEADLINE})
+        if "scenarios" in results:
+            sc = results["scenarios"]
+            out["realtime_factor"] = {k[: -len("/realtime_factor")]: v for k, v in sc.items()
+                                      if k.endswith("/realtime_factor")}
+            out["controller_share"] = {k[: -len("/controller_share")]: v for k, v in sc.items()
+                                       if k.endswith("/controller_share")}
+        if "reduce" in results:
+            red = results["reduce"]
+            out["build_s_cold"] = red.get("cold_s", red.get("build_s_cold"))
+            out["build_s_cached"] = red.get("cached_s", red.get("build_s_cached"))
+        if "throughput" in results:
+            out["throughput_runs_per_s"] = {w: results["throughput"][f"workers_{w}/throughput_runs_per_s"]
+                                            for w in (1, 2)}
+        if "memory" in results:
+            out["peak_rss_mb"] = results["memory"]["peak_rss_mb"]
         emit_json(out)
         return 0
     for name, res in results.items():
