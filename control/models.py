@@ -500,13 +500,14 @@ class ControllerModel:
         ``μ = 0`` the rigid-body part of E (the chord's extension), ``0 < μ < 1`` a point in between (output
         redefinition, see :mod:`control.position`). Dynamics (M, f, c) are unchanged.
         """
-        if not self.flexible or mu == 1.0:
+        if not self.flexible or mu == self.output_weight:
             return self
         other = object.__new__(ControllerModel)
         other.__dict__.update(self.__dict__)
         values = dict(self._values)
-        values["uxE"] *= mu
-        values["uyE"] *= mu
+        # relative to the tip (mu = 1), whatever weight this model already has
+        values["uxE"] *= mu / self.output_weight
+        values["uyE"] *= mu / self.output_weight
         other._values = values
         other.parameters = tuple(float(values[name]) for name in PARAMETER_NAMES)
         other.output_weight = float(mu)

@@ -49,7 +49,7 @@ from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
 from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
 from studies import metrics
-from studies.line import ScenarioOutcome, _model_robot, _plant_options
+from studies.line import CONTROLLER_STYLES, ScenarioOutcome, _model_robot, _plant_options
 from studies.scenarios import register
 
 __all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "run_contact", "known_surface", "unknown_surface",
@@ -379,14 +379,9 @@ def _run_config(config) -> dict[str, Any]:
         robot = robot.replace(sensors={"seed": int(config.seed)})
     outcome = run_contact(scenario, config.controller, robot, dict(config.controller_options),
                           _plant_options(config.plant))
-    row: dict[str, Any] = dict(outcome.metrics)
-    row.update({k: outcome.info[k] for k in ("status", "controller_s", "force_law")})
-    if outcome.info["status"] != "ok":
-        raise SimulationError(outcome.info["status"], float(outcome.result.t[-1]) if outcome.result.t.size else 0.0,
-                              outcome.info["error"], outcome.result)
-    for key in ("t", "tip", "x_contact_desired", "tool_force", "tangential_speed", "in_contact", "E", "u_applied"):
-        row[key] = outcome.result[key]
-    return row
+    return outcome.study_row(("status", "controller_s", "force_law"),
+                             ("t", "tip", "x_contact_desired", "tool_force", "tangential_speed", "in_contact", "E",
+                              "u_applied"))
 
 
 @register("known-surface")
@@ -402,7 +397,7 @@ def unknown_surface(config) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------- figures
-_STYLES = {"rigid": ("tab:red", "r"), "flexible": ("tab:blue", "f")}
+_STYLES = CONTROLLER_STYLES
 
 
 def _force_axis(ax, outcomes: Sequence[ScenarioOutcome], f_d: float) -> None:

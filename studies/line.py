@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -31,7 +31,8 @@ from lambda_exu.result import SimulationResult
 from studies import metrics
 from studies.scenarios import register
 
-__all__ = ["LineScenario", "LINE_SCENARIOS", "ScenarioOutcome", "run_line", "line_slow", "line_fast", "plot_lines"]
+__all__ = ["LineScenario", "LINE_SCENARIOS", "CONTROLLER_STYLES", "ScenarioOutcome", "run_line", "line_slow",
+           "line_fast", "plot_lines"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,9 @@ class LineScenario:
         return E0, E0 + self.length * d
 
 
+#: line colour and the paper's short tag (r / f) of each controller in the figures
+CONTROLLER_STYLES = {"rigid": ("tab:red", "r"), "flexible": ("tab:blue", "f")}
+
 LINE_SCENARIOS = {
     "line-slow": LineScenario("line-slow", duration=2.0),
     "line-fast": LineScenario("line-fast", duration=0.4),
@@ -101,6 +105,25 @@ class ScenarioOutcome:
         out.update({k: v for k, v in self.info.items() if np.isscalar(v) or v is None})
         return out
 
+    def study_row(self, info_keys: Sequence[str], series_keys: Sequence[str]) -> dict[str, Any]:
+        """What a registered scenario function returns to the study runner: the metrics, the ``info_keys``
+        and the time series ``series_keys`` (``"t"`` is the time axis).
+
+        Raises
+        ------
+        SimulationError
+            If the run failed (carrying the partial result), so the runner records it as failed.
+        """
+        if self.info["status"] != "ok":
+            res = self.result
+            raise SimulationError(self.info["status"], float(res.t[-1]) if res.t.size else 0.0,
+                                  self.info["error"], res)
+        row: dict[str, Any] = dict(self.metrics)
+        row.update({k: self.info[k] for k in info_keys})
+        for key in series_keys:
+            row[key] = self.result.t if key == "t" else self.result[key]
+        return row
+
 
 def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, Any]) -> RobotParameters:
     """The robot the controller's model is built from: the plant's, unless ``model_robot`` overrides are
@@ -111,12 +134,16 @@ def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, 
     return load_robot(None, dict(overrides))
 
 
+_POSITION_OPTION_FIELDS = frozenset(f.name for f in fields(PositionOptions))
+
+
 def build_position_controller(robot: RobotParameters, kind: str, trajectory, controller_options: Mapping[str, Any]):
     """The position controller of eq. (10) on the ``kind`` ('rigid' | 'flexible') model."""
     if kind not in ("rigid", "flexible"):
         raise ParameterError("controller", kind, "'rigid' or 'flexible'")
     model = controller_model(_model_robot(robot, controller_options), kind)
-    opts = {k: v for k, v in controller_options.items() if k in ("inverse", "output_weight", "feedforward")}
+    # any PositionOptions field (inverse, output_weight, feedforward, feedforward_method, ...) passes through
+    opts = {k: v for k, v in controller_options.items() if k in _POSITION_OPTION_FIELDS}
     options = PositionOptions(**opts) if opts else None
     ctrl = PositionController(model, trajectory, options=options)
     if controller_options.get("gains") == "lqr" and ctrl.gains is not None:
@@ -191,16 +218,7 @@ def _run_config(config) -> dict[str, Any]:
         robot = robot.replace(sensors={"seed": int(config.seed)})
     outcome = run_line(scenario, config.controller, robot, dict(config.controller_options),
                        _plant_options(config.plant))
-    row: dict[str, Any] = dict(outcome.metrics)
-    row.update({k: outcome.info[k] for k in ("status", "controller_s")})
-    if outcome.info["status"] != "ok":
-        raise SimulationError(outcome.info["status"], float(outcome.result.t[-1]) if outcome.result.t.size else 0.0,
-                              outcome.info["error"], outcome.result)
-    row["t"] = outcome.result.t
-    row["E"] = outcome.result["E"]
-    row["x_desired"] = outcome.result["x_desired"]
-    row["u_applied"] = outcome.result["u_applied"]
-    return row
+    return outcome.study_row(("status", "controller_s"), ("t", "E", "x_desired", "u_applied"))
 
 
 @register("line-slow")
@@ -226,10 +244,9 @@ def plot_lines(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
     import matplotlib.pyplot as plt
 
     fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(11, 4.2))
-    styles = {"rigid": ("tab:red", "r"), "flexible": ("tab:blue", "f")}
     drawn_desired = False
     for oc in outcomes:
-        color, tag = styles.get(oc.controller, ("k", oc.controller))
+        color, tag = CONTROLLER_STYLES.get(oc.controller, ("k", oc.controller))
         res = oc.result
         if not drawn_desired:
             ax_path.plot(res["x_desired"][:, 0], res["x_desired"][:, 1], "k--", lw=1.2, label="desired")

@@ -224,3 +224,20 @@ def test_mode_agrees_with_reduction_package():
     scale = (psi @ mode.phi) / (psi @ psi)  # phi = scale * psi
     np.testing.assert_allclose(scale * psi, mode.phi, atol=1e-6 * np.abs(mode.phi).max())
     np.testing.assert_allclose(scale * np.asarray(body.gauge_strain_matrix)[:, 0], mode.gauge_strain, rtol=1e-6)
+
+
+def test_output_weight_is_relative_to_the_tip():
+    m = flexible_model(default_robot())
+    q_i = m.initial_state((0.3, 0.7)).copy()
+    q_i[2] = 0.01
+    qd = np.zeros(3)
+    x_tip = m.evaluate(q_i, qd).x
+    x_07 = m.with_output_weight(0.7).evaluate(q_i, qd).x
+    x_00 = m.with_output_weight(0.0).evaluate(q_i, qd).x
+    # x_mu is linear in mu between the chord's extension (mu = 0) and the tip (mu = 1)
+    np.testing.assert_allclose(x_07, x_00 + 0.7 * (x_tip - x_00), atol=1e-12)
+    # re-weighting a weighted model refers to the tip, not to the weighted point
+    np.testing.assert_allclose(m.with_output_weight(0.7).with_output_weight(1.0).evaluate(q_i, qd).x, x_tip,
+                               atol=1e-12)
+    np.testing.assert_allclose(m.with_output_weight(0.5).with_output_weight(0.7).evaluate(q_i, qd).x, x_07,
+                               atol=1e-12)
