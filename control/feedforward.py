@@ -91,16 +91,22 @@ class _TipInverse:
         self.tip = tip
         self.x_d, self.v_d, self.a_d = x_d.tolist(), xd_dot.tolist(), xd_ddot.tolist()
         self.dt = dt
+        index = tip._index  # offsets of the blocks in the flat model output
+        self._ix, self._iJ, self._iJd = index["x"][0], index["J"][0], index["J_dot_q_dot"][0]
+        self._iM, self._if = index["M_bar"][0], index["f_bar"][0]
 
     def node(self, k: int, qe: float, qed: float, qedd: float, s: list) -> tuple[float, list, float]:
         """Residual ``M̄_e· q̈_i − f̄_e`` (N) at node k, the carriages ``s`` of the tip IK and α1."""
-        tip = self.tip
+        # plain floats throughout (ControllerModel.evaluate_list: the numbers of evaluate, without arrays)
+        evaluate = self.tip.evaluate_list
+        iJ, ix, iJd, iM, if_ = self._iJ, self._ix, self._iJd, self._iM, self._if
         xd0, xd1 = self.x_d[k]
         s0, s1 = s
+        zero = [0.0, 0.0, 0.0]
         for _ in range(8):  # inverse kinematics of the deflected tip (Newton, warm-started)
-            tm = tip.evaluate(np.array([s0, s1, qe]), np.zeros(3))
-            (x0, x1), J = tm.x.tolist(), tm.J.tolist()
-            a, b, c, d = J[0][0], J[0][1], J[1][0], J[1][1]
+            F = evaluate([s0, s1, qe], zero)[1]
+            x0, x1 = F[ix], F[ix + 1]
+            a, b, j02, c, d, j12 = F[iJ:iJ + 6]
             det = a * d - b * c
             r0, r1 = x0 - xd0, x1 - xd1
             ds0, ds1 = (d * r0 - b * r1) / det, (-c * r0 + a * r1) / det
@@ -110,19 +116,17 @@ class _TipInverse:
         else:
             raise LambdaExuError(f"tip inverse kinematics did not converge at node {k}")
         v0, v1 = self.v_d[k]
-        w0, w1 = v0 - J[0][2] * qed, v1 - J[1][2] * qed
+        w0, w1 = v0 - j02 * qed, v1 - j12 * qed
         sd0, sd1 = (d * w0 - b * w1) / det, (-c * w0 + a * w1) / det
-        tm = tip.evaluate(np.array([s0, s1, qe]), np.array([sd0, sd1, qed]))
-        J = tm.J.tolist()
-        a, b, c, d = J[0][0], J[0][1], J[1][0], J[1][1]
+        q, F = evaluate([s0, s1, qe], [sd0, sd1, qed])
+        a, b, j02, c, d, j12 = F[iJ:iJ + 6]
         det = a * d - b * c
-        jd0, jd1 = tm.J_dot_q_dot.tolist()
+        jd0, jd1 = F[iJd], F[iJd + 1]
         a0, a1 = self.a_d[k]
-        w0, w1 = a0 - J[0][2] * qedd - jd0, a1 - J[1][2] * qedd - jd1
+        w0, w1 = a0 - j02 * qedd - jd0, a1 - j12 * qedd - jd1
         sdd0, sdd1 = (d * w0 - b * w1) / det, (-c * w0 + a * w1) / det
-        Mb = tm.M_bar
-        res = Mb[2, 0] * sdd0 + Mb[2, 1] * sdd1 + Mb[2, 2] * qedd - tm.f_bar[2]
-        return float(res), [s0, s1], float(tm.q[3])
+        res = F[iM + 6] * sdd0 + F[iM + 7] * sdd1 + F[iM + 8] * qedd - F[if_ + 2]
+        return float(res), [s0, s1], float(q[3])
 
     def residual(self, q: np.ndarray, S: list) -> tuple[np.ndarray, list, np.ndarray]:
         """Residuals at the interior nodes for nodal values ``q`` (ends fixed), updated carriages, α1."""
@@ -309,19 +313,33 @@ class ElasticFeedforward:
         self.x_dot = xd_dot - w * defl_dot
         self.x_ddot = xd_ddot - w * defl_ddot
         self._x_end = x_d[-1].copy()
+        # rows [x, x_dot, x_ddot, q_e, q_e_dot] as floats for sample()
+        self._rows = np.column_stack([self.x, self.x_dot, self.x_ddot, self.q_e, self.q_e_dot]).tolist()
 
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
-        """``(x_μ,d, ẋ_μ,d, ẍ_μ,d, q_e,d, q̇_e,d)`` at time ``t`` (s); m, m/s, m/s², m, m/s."""
-        u = (float(t) - self.t0) / self.dt
-        n = len(self.t)
-        if u <= 0.0:
-            k, w = 0, 0.0
-        elif u >= n - 1:
-            k, w = n - 2, 1.0
-        else:
-            k = int(u)
-            w = u - k
+    def _sample_reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+        """:meth:`sample` in numpy (the reference of its float path)."""
+        k, w = self._interval(t)
         a = 1.0 - w
         return (a * self.x[k] + w * self.x[k + 1], a * self.x_dot[k] + w * self.x_dot[k + 1],
                 a * self.x_ddot[k] + w * self.x_ddot[k + 1], a * self.q_e[k] + w * self.q_e[k + 1],
                 a * self.q_e_dot[k] + w * self.q_e_dot[k + 1])
+
+    def _interval(self, t: float) -> tuple[int, float]:
+        u = (float(t) - self.t0) / self.dt
+        n = len(self._rows)
+        if u <= 0.0:
+            return 0, 0.0
+        if u >= n - 1:
+            return n - 2, 1.0
+        k = int(u)
+        return k, u - k
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+        """``(x_μ,d, ẋ_μ,d, ẍ_μ,d, q_e,d, q̇_e,d)`` at time ``t`` (s); m, m/s, m/s², m, m/s.
+
+        Linear interpolation on plain floats (the same operations as :meth:`_sample_reference`)."""
+        k, w = self._interval(t)
+        a = 1.0 - w
+        r0, r1 = self._rows[k], self._rows[k + 1]
+        v = [a * p + w * q for p, q in zip(r0, r1, strict=True)]
+        return (np.array(v[0:2]), np.array(v[2:4]), np.array(v[4:6]), v[6], v[7])

@@ -249,16 +249,35 @@ class ModelTerms:
         ``J̇ = (d/dt ∂x/∂q) J_c + ∂x/∂q J̇_c`` with ``J̇_c = [0; −C_d⁻¹ Ċ J_c]`` (computed on access).
     """
 
-    __slots__ = ("_flat", "_index", "q", "q_i_dot", "B", "B_bar")
+    __slots__ = ("_list", "_arr", "_index", "q", "q_i_dot", "B", "B_bar")
 
-    def __init__(self, flat: np.ndarray, index: dict, q: np.ndarray, q_i_dot: np.ndarray, B: np.ndarray,
+    def __init__(self, flat: np.ndarray | list, index: dict, q: np.ndarray, q_i_dot: np.ndarray, B: np.ndarray,
                  B_bar: np.ndarray):
-        self._flat = flat
+        # the generated function returns a list: kept as is for the float paths (``_list``), converted to
+        # an array only when a block is first read as an ndarray
+        if isinstance(flat, list):
+            self._list, self._arr = flat, None
+        else:
+            self._list, self._arr = None, np.asarray(flat, dtype=float)
         self._index = index
         self.q = q
         self.q_i_dot = q_i_dot
         self.B = B
         self.B_bar = B_bar
+
+    @property
+    def _flat(self) -> np.ndarray:
+        """All blocks, flat (see :data:`control._derivation.PROJECTED_LAYOUT`)."""
+        if self._arr is None:
+            self._arr = np.array(self._list)
+        return self._arr
+
+    @property
+    def flat_list(self) -> list:
+        """All blocks, flat, as a list of floats (for float fast paths; do not modify)."""
+        if self._list is None:
+            self._list = self._arr.tolist()
+        return self._list
 
     def _get(self, name: str) -> np.ndarray:
         a, b, shape = self._index[name]
@@ -442,34 +461,64 @@ class ControllerModel:
         q_i = np.asarray(q_i, dtype=float)
         q_i_dot = np.asarray(q_i_dot, dtype=float)
         if q_d is None:
-            q, _ = self._solve_closure(q_i)
+            q_list = self._closure_list(q_i.tolist())[0]
         else:
-            q = np.concatenate([q_i, q_d])
-        flat = np.array(self._projected(q.tolist(), q_i_dot.tolist(), self.parameters))
-        return ModelTerms(flat, self._index, q, q_i_dot, self.B, self._B_bar)
+            q_list = [*q_i.tolist(), *np.asarray(q_d, dtype=float).tolist()]
+        flat = self._projected(q_list, q_i_dot.tolist(), self.parameters)
+        return ModelTerms(flat, self._index, np.array(q_list), q_i_dot, self.B, self._B_bar)
+
+    def evaluate_list(self, q_i: list, q_i_dot: list) -> tuple[list, list]:
+        """Float fast path of :meth:`evaluate` (same numbers): plain lists in, ``(q, flat)`` out.
+
+        Parameters
+        ----------
+        q_i, q_i_dot : list of float
+            Independent coordinates and velocities (length n_i).
+
+        Returns
+        -------
+        q : list of float
+            ``[q_i, q_d]`` (loop closure solved).
+        flat : list of float
+            All blocks of :class:`ModelTerms`, flat; block ``name`` is ``flat[a:b]`` with
+            ``a, b, shape = model._index[name]``.
+        """
+        q_list = self._closure_list(q_i)[0]
+        return q_list, self._projected(q_list, q_i_dot, self.parameters)
 
     def _solve_closure(self, q_i: np.ndarray, tol: float = 1e-12, max_iter: int = 20) -> tuple[np.ndarray, list]:
         """``q = [q_i, q_d]`` on the assembly branch and the flat closure output ``C`` there."""
+        q_list, C = self._closure_list(np.asarray(q_i, dtype=float).tolist(), tol, max_iter)
+        return np.array(q_list), C
+
+    def _closure_list(self, q_i: list, tol: float = 1e-12, max_iter: int = 20) -> tuple[list, list]:
+        """:meth:`_solve_closure` on plain floats: ``(q, C)`` as lists."""
         s1, s2 = float(q_i[0]), float(q_i[1])
-        a = self._values["a"]
+        values = self._values
+        a = values["a"]
         if self.flexible:
             qe = float(q_i[2])
-            ax, ay = a + self._values["uxC"] * qe, self._values["uyC"] * qe
+            ax, ay = a + values["uxC"] * qe, values["uyC"] * qe
         else:
             ax, ay = a, 0.0
-        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), self._values["b"])
-        q_list = [*q_i.tolist(), g1 - math.atan2(ay, ax), g2]
+        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), values["b"])
+        q_list = [*q_i, g1 - math.atan2(ay, ax), g2]
         n, n_i = self.n, self.n_i
+        closure, p = self._closure, self.parameters
         for _ in range(max_iter):
-            out = self._closure(q_list, self.parameters)
+            out = closure(q_list, p)
             c0, c1 = out[0], out[1]
             if max(abs(c0), abs(c1)) <= tol:
-                return np.array(q_list), out[2:]
+                return q_list, out[2:]
             C = out[2:]
-            inv = _inv2_list(C[n_i], C[n_i + 1], C[n + n_i], C[n + n_i + 1])
-            q_list[n_i] -= inv[0, 0] * c0 + inv[0, 1] * c1
-            q_list[n_i + 1] -= inv[1, 0] * c0 + inv[1, 1] * c1
-        raise LambdaExuError(f"loop closure did not converge for q_i = {q_i.tolist()} "
+            # 2x2 inverse of C_d as in _inv2_list (same operations, no array)
+            ca, cb, cc, cd = C[n_i], C[n_i + 1], C[n + n_i], C[n + n_i + 1]
+            det = ca * cd - cb * cc
+            if det == 0.0:
+                raise LambdaExuError("singular loop-closure Jacobian C_d (links aligned: alpha1 == alpha2)")
+            q_list[n_i] -= cd / det * c0 + -cb / det * c1
+            q_list[n_i + 1] -= -cc / det * c0 + ca / det * c1
+        raise LambdaExuError(f"loop closure did not converge for q_i = {list(q_i)} "
                              f"(|c| = {max(abs(c0), abs(c1)):.3e} m)")
 
     def forward_kinematics(self, q_i: np.ndarray) -> np.ndarray:

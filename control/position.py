@@ -120,7 +120,7 @@ from control.estimation import EstimatorOptions, SensorEstimator
 from control.feedforward import ElasticFeedforward
 from control.models import ControllerModel, inv_small
 from control.trajectory import LineTrajectory
-from fem_data.errors import ParameterError
+from fem_data.errors import LambdaExuError, ParameterError
 from lambda_exu.kinematics import carriages_for_tip
 from lambda_exu.sensors import SensorReading
 
@@ -138,6 +138,11 @@ __all__ = [
 
 #: default output weight μ of the flexible controller (see the module docstring)
 DEFAULT_OUTPUT_WEIGHT = 0.7
+
+
+def _floats(a) -> list:
+    """A 1-D array (or sequence) of numbers as a list of floats."""
+    return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
 
 
 def _mat2(value: object, name: str) -> np.ndarray:
@@ -448,6 +453,7 @@ class PositionController:
         opt = self.options
         # B_bar = [I_2; 0] always (drives act on s1, s2 and J_c = [I; .]), which the float path relies on
         self._fast = opt.sign == "stable" and opt.feedforward and opt.inverse == "dynamic"
+        self._fast_v = opt.sign == "stable" and opt.feedforward
         self._ix = {name: a for name, (a, _, _) in self.model._index.items()}
 
     @property
@@ -534,7 +540,40 @@ class PositionController:
                              xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
                              qed_d: float = 0.0) -> np.ndarray:
         """The workspace acceleration ``v`` (m/s²) the law imposes (see the module docstring); ``qe_d, qed_d``
-        the desired elastic coordinate and rate (m, m/s) of the flexible model."""
+        the desired elastic coordinate and rate (m, m/s) of the flexible model.
+
+        With the stable sign and the feed-forward (the defaults) this runs on plain floats (the 2×2 algebra
+        costs less than numpy's call overhead); :meth:`_desired_acceleration_reference` is the numpy form, and
+        ``tests/test_controller_fast_paths.py`` checks that the two agree."""
+        if self._fast_v:
+            F = terms.flat_list
+            ix = self._ix
+            x0, x1 = F[ix["x"]:ix["x"] + 2]
+            J = F[ix["J"]:ix["J"] + 2 * self.model.n_i]
+            qd = _floats(q_i_dot)
+            xd0, xd1 = _floats(x_d)
+            vd0, vd1 = _floats(xd_dot)
+            ad0, ad1 = _floats(xd_ddot)
+            e0, e1 = x0 - xd0, x1 - xd1
+            (p00, p01), (p10, p11) = self._KP
+            (d00, d01), (d10, d11) = self._KD
+            if len(J) == 4:
+                ed0 = J[0] * qd[0] + J[1] * qd[1] - vd0
+                ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
+                return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1,
+                                 ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1])
+            ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
+            ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
+            (k00, k01), (k10, k11) = self._KE
+            qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
+            return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
+                             ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed])
+        return self._desired_acceleration_reference(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
+
+    def _desired_acceleration_reference(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
+                                        xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
+                                        qed_d: float = 0.0) -> np.ndarray:
+        """:meth:`desired_acceleration` in numpy, for every option (the reference of the float path)."""
         g = self.gains
         e = terms.x - x_d
         e_dot = terms.J @ q_i_dot - xd_dot
@@ -552,7 +591,7 @@ class PositionController:
         """Same as ``input_for(terms, desired_acceleration(...))`` for the default options (stable sign,
         feed-forward, dynamic inverse), on plain floats: the 2×2/3×3 algebra costs less than numpy's call
         overhead. ``test_fast_law_equals_reference`` checks the two agree."""
-        F = terms._flat.tolist()
+        F = terms.flat_list
         ix = self._ix
         x0, x1 = F[ix["x"]:ix["x"] + 2]
         n_i = self.model.n_i
@@ -586,6 +625,11 @@ class PositionController:
         qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
         r0 = v0 - k00 * qe - k01 * qed - jd0
         r1 = v1 - k10 * qe - k11 * qed - jd1
+        return self._dynamic_inverse_floats(J, Mb, fb, r0, r1)
+
+    def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float) -> np.ndarray:
+        """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``) on floats, with the
+        disturbance compensation and the acceleration reported to the observer (as :meth:`input_for`)."""
         # u = (J M_bar^-1 B_bar)^-1 (r - J M_bar^-1 f_bar), B_bar = [I_2; 0]
         a, b, c, d, e_, f, g, h, i = Mb
         co0, co1, co2 = e_ * i - f * h, f * g - d * i, d * h - e_ * g
@@ -618,7 +662,33 @@ class PositionController:
         return np.array([u0, u1])
 
     def input_for(self, terms, v: np.ndarray) -> np.ndarray:
-        """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left inverse."""
+        """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left inverse.
+
+        The dynamic inverse (default; both models) runs on plain floats; :meth:`_input_for_reference` is the
+        numpy form of every option, and ``tests/test_controller_fast_paths.py`` checks that the two agree."""
+        if self.options.inverse == "dynamic":
+            F = terms.flat_list
+            ix = self._ix
+            n_i = self.model.n_i
+            J = F[ix["J"]:ix["J"] + 2 * n_i]
+            jd0, jd1 = F[ix["J_dot_q_dot"]:ix["J_dot_q_dot"] + 2]
+            Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
+            fb = F[ix["f_bar"]:ix["f_bar"] + n_i]
+            v0, v1 = _floats(v)
+            r0, r1 = v0 - jd0, v1 - jd1
+            if n_i == 3:
+                return self._dynamic_inverse_floats(J, Mb, fb, r0, r1)
+            # rigid: u = M_bar J^-1 (v - J_dot q_dot) - f_bar   (B_bar = I)
+            det = J[0] * J[3] - J[1] * J[2]
+            if det == 0.0:
+                raise LambdaExuError("singular workspace Jacobian J")
+            a0 = (J[3] * r0 - J[1] * r1) / det
+            a1 = (-J[2] * r0 + J[0] * r1) / det
+            return np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]])
+        return self._input_for_reference(terms, v)
+
+    def _input_for_reference(self, terms, v: np.ndarray) -> np.ndarray:
+        """:meth:`input_for` in numpy, for every option (the reference of the float path)."""
         rhs = v - terms.J_dot_q_dot
         if not self.model.flexible:
             # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign

@@ -1,0 +1,118 @@
+"""The controller's float fast paths give the numbers of their numpy reference paths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.feedforward import _TipInverse
+from control.models import flexible_model, rigid_model
+from control.position import PositionController, PositionOptions
+from control.trajectory import line_trajectory
+from fem_data.parameters import default_robot
+from lambda_exu.kinematics import rigid_pose
+
+ROBOT = default_robot()
+E0 = rigid_pose(ROBOT, *ROBOT.s_nominal).E
+RNG = np.random.default_rng(7)
+
+
+def _states(model, count=6):
+    for _ in range(count):
+        q_i = model.initial_state(ROBOT.s_nominal) + RNG.normal(0.0, 0.01, model.n_i)
+        yield q_i, RNG.normal(0.0, 0.3, model.n_i)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_evaluate_list_equals_evaluate(make):
+    model = make(ROBOT)
+    for q_i, q_i_dot in _states(model):
+        terms = model.evaluate(q_i, q_i_dot)
+        q, flat = model.evaluate_list(q_i.tolist(), q_i_dot.tolist())
+        assert q == terms.q.tolist()
+        assert flat == terms.flat_list == terms._flat.tolist()
+        # given q_d, the same terms
+        again = model.evaluate(q_i, q_i_dot, terms.q[model.n_i:])
+        assert again.flat_list == flat
+        np.testing.assert_array_equal(again.M_bar, terms.M_bar)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+@pytest.mark.parametrize("compensate", [True, False])
+def test_law_fast_paths_equal_reference(make, compensate):
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    c = PositionController(make(ROBOT), traj, options=PositionOptions(disturbance_compensation=compensate))
+    if c._disturbance is not None:
+        c._disturbance.d = 0.37  # m/s², a nonzero disturbance estimate
+    reported = []
+    if c._report_acceleration is not None:
+        c._report_acceleration = reported.append
+    for (q_i, q_i_dot), t in zip(_states(c.model), (0.05, 0.12, 0.2, 0.3, 0.45, 0.6), strict=True):
+        terms = c.model.evaluate(q_i, q_i_dot)
+        x_d, v_d, a_d = traj.sample(t)
+        qe_d, qed_d = (3e-3, -0.02) if c.model.flexible else (0.0, 0.0)
+        v = c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d)
+        v_ref = c._desired_acceleration_reference(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d)
+        np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12)
+        u = c.input_for(terms, v_ref)
+        u_ref = c._input_for_reference(terms, v_ref)
+        np.testing.assert_allclose(u, u_ref, rtol=1e-11, atol=1e-9)
+        if reported:
+            assert reported[-2] == pytest.approx(reported[-1], rel=1e-11, abs=1e-12)
+        # the whole law of control_input (another float path) agrees too
+        np.testing.assert_allclose(c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d), u_ref,
+                                   rtol=1e-11, atol=1e-9)
+
+
+def test_feedforward_sample_equals_reference():
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    ff = PositionController(flexible_model(ROBOT), traj).feedforward
+    assert ff is not None
+    for t in np.concatenate([[-1.0, 0.0, ff.t0, ff.t[-1], 5.0], RNG.uniform(0.0, 0.8, 50)]):
+        fast, ref = ff.sample(t), ff._sample_reference(t)
+        for a, b in zip(fast, ref, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def _node_reference(prob, k, qe, qed, qedd, s):
+    """The tip-inverse node residual on ModelTerms arrays (the former implementation)."""
+    tip = prob.tip
+    xd0, xd1 = prob.x_d[k]
+    s0, s1 = s
+    for _ in range(8):
+        tm = tip.evaluate(np.array([s0, s1, qe]), np.zeros(3))
+        (x0, x1), J = tm.x.tolist(), tm.J.tolist()
+        a, b, c, d = J[0][0], J[0][1], J[1][0], J[1][1]
+        det = a * d - b * c
+        r0, r1 = x0 - xd0, x1 - xd1
+        ds0, ds1 = (d * r0 - b * r1) / det, (-c * r0 + a * r1) / det
+        s0, s1 = s0 - ds0, s1 - ds1
+        if abs(ds0) + abs(ds1) < 1e-9:
+            break
+    v0, v1 = prob.v_d[k]
+    w0, w1 = v0 - J[0][2] * qed, v1 - J[1][2] * qed
+    sd0, sd1 = (d * w0 - b * w1) / det, (-c * w0 + a * w1) / det
+    tm = tip.evaluate(np.array([s0, s1, qe]), np.array([sd0, sd1, qed]))
+    J = tm.J.tolist()
+    a, b, c, d = J[0][0], J[0][1], J[1][0], J[1][1]
+    det = a * d - b * c
+    jd0, jd1 = tm.J_dot_q_dot.tolist()
+    a0, a1 = prob.a_d[k]
+    w0, w1 = a0 - J[0][2] * qedd - jd0, a1 - J[1][2] * qedd - jd1
+    sdd0, sdd1 = (d * w0 - b * w1) / det, (-c * w0 + a * w1) / det
+    Mb = tm.M_bar
+    res = Mb[2, 0] * sdd0 + Mb[2, 1] * sdd1 + Mb[2, 2] * qedd - tm.f_bar[2]
+    return float(res), [s0, s1], float(tm.q[3])
+
+
+def test_tip_inverse_node_equals_reference():
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.0)
+    t = np.linspace(0.0, 0.4, 21)
+    x_d, v_d, a_d = (np.asarray(v, dtype=float) for v in traj.sample(t))
+    prob = _TipInverse(flexible_model(ROBOT), x_d, v_d, a_d, 0.02)
+    s = list(ROBOT.s_nominal)
+    for k in range(len(t)):
+        args = (k, float(RNG.normal(0.0, 0.01)), float(RNG.normal(0.0, 0.1)), float(RNG.normal(0.0, 1.0)))
+        fast, ref = prob.node(*args, s), _node_reference(prob, *args, s)
+        assert fast == ref
+        s = fast[1]
