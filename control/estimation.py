@@ -295,5 +295,5 @@ class SensorEstimator:
         qe = float(self._ls_row @ strain)
         qe_f, qe_dot = self._diff.update(qe)
         qe_use = qe_f if self.options.filter_qe else qe
-        return EstimatedState(float(reading.t), np.array([s[0], s[1], qe_use]), np.array([s_dot[0], s_dot[1], qe_dot]),
-                              qe)
+        (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
+        return EstimatedState(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe)
