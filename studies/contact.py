@@ -49,7 +49,7 @@ from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
 from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
 from studies import metrics
-from studies.line import CONTROLLER_STYLES, ScenarioOutcome, _model_robot, _plant_options
+from studies.line import CONTROLLER_STYLES, REPLAY_SERIES, ScenarioOutcome, _model_robot, _plant_options
 from studies.scenarios import register
 
 __all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "run_contact", "known_surface", "unknown_surface",
@@ -381,7 +381,7 @@ def _run_config(config) -> dict[str, Any]:
                           _plant_options(config.plant))
     return outcome.study_row(("status", "controller_s", "force_law"),
                              ("t", "tip", "x_contact_desired", "tool_force", "tangential_speed", "in_contact", "E",
-                              "u_applied"))
+                              "u_applied", "contact_force") + REPLAY_SERIES)
 
 
 @register("known-surface")

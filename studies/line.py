@@ -79,6 +79,9 @@ class LineScenario:
         return E0, E0 + self.length * d
 
 
+#: recorded series a study keeps so that a run can be animated later (lambda_exu.animation)
+REPLAY_SERIES = ("coordinates", "s", "alpha")
+
 #: line colour and the paper's short tag (r / f) of each controller in the figures
 CONTROLLER_STYLES = {"rigid": ("tab:red", "r"), "flexible": ("tab:blue", "f")}
 
@@ -218,7 +221,7 @@ def _run_config(config) -> dict[str, Any]:
         robot = robot.replace(sensors={"seed": int(config.seed)})
     outcome = run_line(scenario, config.controller, robot, dict(config.controller_options),
                        _plant_options(config.plant))
-    return outcome.study_row(("status", "controller_s"), ("t", "E", "x_desired", "u_applied"))
+    return outcome.study_row(("status", "controller_s"), ("t", "E", "x_desired", "u_applied") + REPLAY_SERIES)
 
 
 @register("line-slow")

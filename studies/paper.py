@@ -38,7 +38,15 @@ import numpy as np
 import pandas as pd
 
 from studies.config import StudyConfig
-from studies.report import markdown_table, outcomes_for, save_figure, save_panel, study_results, write_table
+from studies.report import (
+    markdown_table,
+    outcome_from_row,
+    outcomes_for,
+    save_figure,
+    save_panel,
+    study_results,
+    write_table,
+)
 
 __all__ = [
     "PAPER_SCENARIOS",
@@ -458,6 +466,53 @@ def draw_figures(out_dir: str | Path, table: pd.DataFrame, figures: Sequence[Pap
     return records
 
 
+def write_animations(out_dir: str | Path, table: pd.DataFrame, controller: str = "flexible",
+                     max_frames: int = 60) -> list[dict[str, Any]]:
+    """One GIF per scenario of the ``controller``'s run, from its saved time series (issue: pictures).
+
+    The robot is rebuilt from the run's configuration, the wall of a contact scenario from its options.
+
+    Returns
+    -------
+    list of dict
+        ``scenario``, ``file`` (path or ""), ``frames``, ``reason`` (why not written).
+    """
+    from fem_data.parameters import load_robot
+    from lambda_exu.animation import animate_result
+
+    out_dir = Path(out_dir)
+    records = []
+    scenarios = list(dict.fromkeys(table["scenario"])) if len(table) else []
+    for scenario in scenarios:
+        record: dict[str, Any] = {"scenario": scenario, "file": "", "frames": 0, "reason": ""}
+        records.append(record)
+        rows = table[(table["scenario"] == scenario) & (table["controller"] == controller) & (table["status"] == "ok")]
+        if not len(rows):
+            record["reason"] = f"no successful {controller} run"
+            continue
+        row = rows.iloc[0]
+        try:
+            outcome = outcome_from_row(out_dir, row)
+            if "coordinates" not in outcome.result.data:
+                record["reason"] = "the run's time series has no coordinates"
+                continue
+            config = json.loads(row["config"]) if isinstance(row.get("config", ""), str) and row["config"] else {}
+            robot = load_robot(None, config.get("robot") or None)
+            wall = None
+            if scenario in ("known-surface", "unknown-surface"):
+                from studies.contact import _scenario_from_config, wall_for
+
+                wall = wall_for(_scenario_from_config(scenario, config.get("scenario_options", {})), robot)[0]
+            target = out_dir / "animations" / f"{scenario}_{controller}.gif"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            info = animate_result(outcome.result, target, robot=robot, wall=wall, max_frames=max_frames,
+                                  title=f"{scenario}, {controller} controller")
+            record["file"], record["frames"] = str(target), int(info["frames"])
+        except Exception as err:  # an animation must not cost the study its report
+            record["reason"] = f"{type(err).__name__}: {err}"
+    return records
+
+
 # ---------------------------------------------------------------------------------------------
 # tables and the summary
 # ---------------------------------------------------------------------------------------------
@@ -586,8 +641,10 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     table = study_results(out_dir, study)
     missing = scenario_status(study, table)
     figures = draw_figures(out_dir, table, missing=missing)
+    animations = write_animations(out_dir, table)
     bench = evaluate_benchmarks(table, missing=missing)
     files = list(dict.fromkeys(f for rec in figures for f in (*rec["files"], *rec["combined"])))
+    files += [rec["file"] for rec in animations if rec["file"]]
     note = ("paper / target: bounds on the flexible-model controller's value (advantage rows: > 0 means flexible "
             "better than rigid; gap rows: advantage on line-fast minus advantage on line-slow). "
             "Values from ground truth of the 11-DOF plant.")
@@ -606,7 +663,8 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
         vals = bench.loc[bench[col] != "", col]
         return {v: int((vals == v).sum()) for v in ("met", "not met", "not measured")}
 
-    result = {"files": files, "figures": figures, "missing": missing, "summary": str(summary),
+    result = {"files": files, "figures": figures, "animations": animations, "missing": missing,
+              "summary": str(summary),
               "benchmarks": {"paper": counts("paper_met"), "target": counts("target_met")}}
     (out_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     result["files"].append(str(out_dir / "report.json"))

@@ -260,3 +260,18 @@ def test_paper_study_summary_is_honest_about_missing_scenarios(paper_run):
         assert f"{name}: scenario" in summary  # in the "Missing" line
     report = json.loads((out / "report.json").read_text())
     assert report["benchmarks"]["paper"]["met"] == n_met
+
+
+def test_paper_study_animates_each_scenario_of_the_flexible_controller(paper_run):
+    """One GIF per scenario (issue: pictures), from the saved runs: its frames show the recorded motion."""
+    from PIL import Image
+
+    out, report = paper_run["out"], paper_run["json"]["report"]
+    results = pd.read_csv(out / "results.csv")
+    ok = set(results.loc[(results["status"] == "ok") & (results["controller"] == "flexible"), "scenario"])
+    by_scenario = {a["scenario"]: a for a in report["animations"]}
+    for scenario in ok:
+        rec = by_scenario[scenario]
+        assert rec["reason"] == "" and rec["file"], rec
+        with Image.open(rec["file"]) as gif:
+            assert gif.n_frames == rec["frames"] >= 10
