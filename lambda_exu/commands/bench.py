@@ -47,7 +47,8 @@ __all__ = ["NAME", "HELP", "DESCRIPTION", "Benchmark", "BENCHMARKS", "register",
            "add_arguments", "run"]
 
 NAME = "bench"
-HELP = "time FE assembly, reduction (cold and cached), Exudyn body creation and the plant (Python vs C++ PD)"
+HELP = ("time FE assembly, reduction and controller models (cold, cached), the plant (Python vs C++ PD), "
+        "the paper scenarios, study throughput and memory")
 DESCRIPTION = ("Wall-time benchmarks of the toolkit's building blocks on this machine. Times are the best of "
                "--repeat runs in s (median alongside). The cold reduction uses a fresh temporary cache directory; "
                "the cached one reads the files the cold run wrote. The plant benchmark reports wall (and CPU) time "
