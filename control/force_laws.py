@@ -203,20 +203,27 @@ class ForceGainSchedule:
     @classmethod
     def known_default(cls) -> ForceGainSchedule:
         """Defaults of the incremental eq. (15), per sample of 1 ms (an integrator of time constant ``T_s/P``
-        on a rigid wall), tuned on the 11-DOF plant with the contact scenarios' position gains: 0.04 for
-        ``|f_e| ≤ 0.03 N`` (0.08 keeps a ±0.02 N limit cycle at ≈ 13 Hz in a static press), 0.06 up to
-        0.2 N (rejects the slide's transients; 0.08 is better on the nominal wall, 2.0 % against 2.3 % force
-        NRMSE, but rings on a wall tilted by 10°: 9 % against 4 %), beyond: 0.01 pressing (≤ 0.1 m/s of press
-        rate, no drive saturation when the contact comes late) and 0.1 releasing from large overshoots."""
-        return cls(press=(0.04, 0.06, 0.01), release=(0.04, 0.06, 0.1), bands=(0.03, 0.2))
+        on a rigid wall), tuned on the 11-DOF plant with the contact scenarios' position gains, the two-state
+        rate observer, the friction estimate and the 100 Hz force filter (:class:`control.impedance.
+        ImpedanceOptions`): 0.1 up to 0.2 N, beyond: 0.01 pressing (≤ 0.1 m/s of press rate, no drive
+        saturation when the contact comes late) and 0.1 releasing from large overshoots. Measured, flexible,
+        known-surface force NRMSE: 0.06 / 0.08 / 0.1 gave 0.93 / 0.72 / 0.55 %; a static press with 0.1 keeps
+        a ripple of 0.0014 N peak to peak; the wall tilted by ±10° 0.53 / 0.99 %, stiffness 1e6 N/m 0.55 %.
+        (Former defaults with the filtered differentiator: 0.04 / 0.06 / 0.01 at 0.03 / 0.2 N; 0.08 then kept
+        a ±0.02 N limit cycle at ≈ 13 Hz.)"""
+        return cls(press=(0.1, 0.1, 0.01), release=(0.1, 0.1, 0.1), bands=(0.03, 0.2))
 
     @classmethod
     def unknown_default(cls) -> ForceGainSchedule:
         """Defaults of eq. (17): along the tool axis the closed loop is ``s² + K_D s + K_P P`` (K_P ≈ 1000/s²,
-        K_D ≈ 60–80/s), so ``P ≈ 1–2`` is about critically damped; tuned on the 11-DOF plant with the contact
-        scenarios' position gains: 2.5 up to 0.2 N, beyond 1.5 pressing (the force is still building up)
-        and 3.0 releasing."""
-        return cls(press=(2.5, 1.5), release=(2.5, 3.0), bands=(0.2,))
+        K_D ≈ 60–80/s) with the force filter's lag in the loop; tuned on the 11-DOF plant with the contact
+        scenarios' position gains, the two-state rate observer, the friction estimate and the 100 Hz force
+        filter: 6.0 up to 0.2 N, beyond 1.5 pressing (the force is still building up) and 3.0 releasing.
+        Measured, flexible, unknown-surface force NRMSE: P = 3 / 4 / 5 / 6 gave 1.38 / 1.03 / 0.83 / 0.69 %;
+        P = 10 reached 0.48 % at 1e4 N/m but lost the wall tilted by +10° (31 %, drives saturated), P = 6
+        keeps ≤ 1.65 % over the stiffness 1e3–1e6 N/m and tilt ±10° (robustness table in
+        :mod:`studies.contact`). (Former default 2.5 with the 30 Hz filter and the differentiator.)"""
+        return cls(press=(6.0, 1.5), release=(6.0, 3.0), bands=(0.2,))
 
 
 @dataclass(frozen=True)

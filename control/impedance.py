@@ -27,13 +27,60 @@ force and leave a position error of several mm).
 
 Additions to the paper (each documented where it is implemented, each switchable or measured):
 
-* the contact force, estimated from the measured tool force and the (known or estimated) surface normal,
-  enters the model of eq. (6) in the position law (the paper's model has no contact force; without it a
-  1.4 N tip force leaves a static error of ≈ 6 mm with the 5 Hz position loop);
+* the contact force, estimated from the measured tool force, the (known or estimated) surface normal and an
+  assumed Coulomb friction ``μ̂`` against the planned sliding motion (``friction_estimate``, default 0.1, the
+  SPEC wall's), enters the model of eq. (6) in the position law (the paper's model has no contact force;
+  without it a 1.4 N tip force leaves a static error of ≈ 6 mm with the 5 Hz position loop);
 * unknown surface: across the tool axis the set point integrates the commanded slide (eq. 17 is applied as
   printed along the tool axis), which removes a drift of several cm/s from steady disturbances;
-* the rate of ``q_e`` comes from the filtered differentiator (the position controller's model-based rate
-  observer rings at ≈ 125 Hz in contact).
+* the rate of ``q_e`` comes from the position controller's model-based rate observer *without* its
+  disturbance state (``EstimatorOptions(rate="observer", observer_disturbance=False)``), fed with the
+  model's acceleration including the estimated contact force.
+
+Where the force error came from and what removed it (flexible controller, paper's law, default scenarios on
+the 11-DOF plant, noise off; force NRMSE known / unknown surface, velocity accuracy unknown). Each row adds
+to the one above:
+
+=============================================================  ===========  ===========  ========
+step                                                           known        unknown      velocity
+=============================================================  ===========  ===========  ========
+former defaults (differentiator, 30 Hz force filter, no μ̂)    2.27 %       2.59 %       96.7 %
+two-state observer instead of the differentiator               1.82 %       2.27 %       99.6 %
++ friction ``μ̂`` = 0.1 in the contact-force estimate           1.32 %       1.67 %       99.9 %
++ force filter 100 Hz (the detector keeps 30 Hz)               1.36 %       1.59 %       99.9 %
++ faster ``P_j`` (known 0.1, unknown 6.0 up to 0.2 N)          0.55 %       0.69 %       99.8 %
+=============================================================  ===========  ===========  ========
+
+Why: with the filtered differentiator (5.6 ms lag) the ~6 Hz zero dynamics of the μ-output stay lightly
+damped in contact (the force error's spectrum peaked at 5.9 Hz, ``q_e − q_e,d`` too); the observer damps
+them. The three-state observer (disturbance state, the position controller's default) with its compensation
+saturated the drives in contact (77 samples, unknown surface) and, with the compensation off, the known-surface
+law oscillated at ≈ 7 Hz (4.1 % force NRMSE); the two-state observer does neither. Without wall friction the
+unknown-surface error was 1.32 % instead of 2.20 % (observer, former gains): the friction force (≈ 0.14 N
+along the wall at the start of the slide, not seen by the force sensor, which measures along the tool axis
+only) bends the link; assumed as ``μ̂ N`` against the *planned* contact-point velocity it is a pure feed-forward.
+Taken against the *measured* velocity (0.003 m/s regularization) it was better on paper (1.15 %) but is
+negative damping at rest: the tool crept along the wall at up to 45 mm/s during the press, so it is not used.
+``v_reg`` = 0.003 / 0.01 / 0.03 / 0.1 m/s gave 1.67 / 1.75 / 1.75 / 2.13 % (unknown). With the faster force
+loop the limit is the stability on a tilted wall (:meth:`control.force_laws.ForceGainSchedule.unknown_default`).
+
+Tried and not kept (measured on the same scenarios):
+
+* the dynamic elastic feed-forward of the planned slide (``elastic_feedforward``): with the former defaults
+  2.27 → 2.41 % / 2.59 → 2.81 % (position NRMSE 0.52 → 1.10 %), with the final ones 0.55 → 0.85 % /
+  0.69 → 0.96 % (position NRMSE 0.88 → 1.35 %, velocity 99.8 → 97.9 %); the free-motion stable inversion
+  does not describe the link in contact;
+* input shaping of the slide's speed ramps (``slide_shaper``, :class:`SpeedProfile`; the ramp time, the
+  cruise window and the distance are kept): against the open-loop first mode (2.6 Hz) it made the unknown
+  surface worse (ZV 4.40 %, ZVD 10.9 %, differentiator; the closed loop's oscillation is at ≈ 6 Hz, and the
+  shaped ramp's steeper parts excite it), against the closed loop's 5–6 Hz it gained little (ZVD 5 Hz
+  2.59 → 2.37 % with the differentiator, 1.67 → 1.64 % with the observer and μ̂, 0.69 → 0.66 % with the
+  final defaults; ZV at 5.9 Hz 0.73 %). The known surface's path is the scenario's given ``y_d`` and is not
+  shaped;
+* re-anchoring eq. (17) on the estimated end-effector E instead of the controlled output (2.21 % against
+  2.20 %), and the tool axis of the set point from ``q_e,d`` instead of the measured ``q_e`` (known surface,
+  observer: no change of the oscillation);
+* a 40 Hz observer (drive saturation), 10 / 30 Hz (no better than 20 Hz: 1.75 / 1.70 % against 1.67 %).
 
 Nothing here reads plant state: only :class:`lambda_exu.sensors.SensorReading`.
 """
@@ -42,7 +89,7 @@ from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -83,12 +130,24 @@ def _blend_integral(u: float) -> float:
     return u**5 * (7.0 - 14.0 * u + 10.0 * u * u - 2.5 * u**3)
 
 
+#: impulse sequences (times in half periods of the shaped mode, amplitudes) of the input shapers
+_SHAPERS = {"none": ((0.0,), (1.0,)), "zv": ((0.0, 1.0), (0.5, 0.5)), "zvd": ((0.0, 1.0, 2.0), (0.25, 0.5, 0.25))}
+
+
 @dataclass(frozen=True)
 class SpeedProfile:
     """A rest-to-rest motion along a path: smooth ramp up, constant speed, smooth ramp down.
 
     The speed ramps follow the 7th-order blend σ (C³ position), so the distance covered by each ramp is
     ``speed · ramp / 2``.
+
+    With ``shaper`` (input shaping against one lightly damped mode of ``shaper_hz``; Singer & Seering 1990),
+    the profile is the convolution of a base profile with the shaper's impulses (ZV: ½, ½ at 0 and half a
+    period Δ; ZVD: ¼, ½, ¼ at 0, Δ, 2Δ), whose base ramp is shortened by the shaper's span (Δ or 2Δ) so that the
+    shaped ramp still lasts ``ramp``, the constant-speed part is the same window ``[ramp, ramp + cruise_time]``
+    and the distance the same ``length``: only the shape of the speed inside the ramps changes, so that the
+    acceleration has no energy at ``shaper_hz`` (no residual oscillation of an undamped mode at that
+    frequency after each ramp).
 
     Attributes
     ----------
@@ -98,11 +157,17 @@ class SpeedProfile:
         Distance in m (>= speed · ramp, or 0: no motion, a pure press).
     ramp : float
         Duration of each speed ramp in s.
+    shaper : {"none", "zv", "zvd"}
+        Input shaper of the ramps.
+    shaper_hz : float
+        Frequency of the shaped mode in Hz (its span ``1/(2 f)`` per step must be shorter than ``ramp``).
     """
 
     speed: float
     length: float
     ramp: float = 0.15
+    shaper: str = "none"
+    shaper_hz: float = 2.6
 
     def __post_init__(self) -> None:
         if not self.speed > 0:
@@ -111,6 +176,19 @@ class SpeedProfile:
             raise ParameterError("ramp", self.ramp, "> 0 s")
         if self.length != 0 and not self.length >= self.speed * self.ramp:
             raise ParameterError("length", self.length, f">= speed * ramp = {self.speed * self.ramp:g} m")
+        if self.shaper not in _SHAPERS:
+            raise ParameterError("shaper", self.shaper, f"one of {sorted(_SHAPERS)}")
+        if self.shaper != "none":
+            if not self.shaper_hz > 0:
+                raise ParameterError("shaper_hz", self.shaper_hz, "> 0 Hz")
+            if not self.span < self.ramp:
+                raise ParameterError("shaper_hz", self.shaper_hz, f"a span {self.span:.3g} s shorter than the ramp")
+
+    @property
+    def span(self) -> float:
+        """Time from the shaper's first to its last impulse in s (0 without a shaper)."""
+        times = _SHAPERS[self.shaper][0]
+        return times[-1] * 0.5 / self.shaper_hz if self.shaper != "none" else 0.0
 
     @property
     def cruise_time(self) -> float:
@@ -128,7 +206,21 @@ class SpeedProfile:
 
     def sample(self, tau: float) -> tuple[float, float, float]:
         """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
-        v, T, Tc = self.speed, self.ramp, self.cruise_time
+        if self.shaper == "none" or self.length == 0:
+            return self._sample_blend(tau, self.ramp, self.cruise_time)
+        times, amps = _SHAPERS[self.shaper]
+        half = 0.5 / self.shaper_hz
+        ramp = self.ramp - self.span
+        cruise = self.cruise_time + self.span
+        s = v = a = 0.0
+        for tk, ak in zip(times, amps, strict=True):
+            sk, vk, acc = self._sample_blend(tau - tk * half, ramp, cruise)
+            s, v, a = s + ak * sk, v + ak * vk, a + ak * acc
+        return s, v, a
+
+    def _sample_blend(self, tau: float, T: float, Tc: float) -> tuple[float, float, float]:
+        """The unshaped profile with ramp ``T`` and cruise ``Tc`` (s) at ``tau``."""
+        v = self.speed
         if tau <= 0.0 or self.length == 0:
             return 0.0, 0.0, 0.0
         if tau < T:
@@ -266,7 +358,13 @@ class ImpedanceOptions:
     Attributes
     ----------
     force_filter_hz : float
-        First-order low-pass of the force sensor in Hz (for the laws and the detector).
+        First-order low-pass of the force sensor in Hz for the force laws and the contact-force estimate.
+        100 Hz (1.6 ms lag) lets the faster ``P_j`` defaults act; measured with the flexible controller
+        (observer, friction estimate, P_j = 4 on the unknown surface): 30 / 100 / 150 / 200 Hz gave force NRMSE
+        1.49 / 1.03 / 1.04 / 1.05 %. With sensor noise the laws see more of it than at 30 Hz.
+    detector_filter_hz : float
+        First-order low-pass of the force sensor in Hz for the contact detector (30 Hz: no false contact with
+        0.03 N noise, tested).
     qe_filter_hz : float
         First-order low-pass in Hz of the part of ``q_e`` the quasi-static model misses, added to ``q_e,d``
         (flexible model, :meth:`ImpedanceController._elastic_setpoint`).
@@ -299,13 +397,25 @@ class ImpedanceOptions:
     elastic_feedforward : bool
         Flexible model: the dynamic elastic feed-forward of the planned slide
         (:meth:`ImpedanceController._plan_slide`). Off by default: the free-motion stable inversion does not
-        hold in contact (measured: known-surface force NRMSE 5.6 % → 7.6 %, unknown 5.5 % → 21 %).
+        hold in contact (measured with the defaults: force NRMSE known 0.55 → 0.85 %, unknown 0.69 → 0.96 %;
+        module docstring).
     compensate_contact_force : bool
         Add the estimated contact force to the model of eq. (6) in the position law
         (:meth:`ImpedanceController._contact_compensation`); False: eq. (10) as is.
+    friction_estimate : float
+        ``μ̂``, the Coulomb coefficient assumed for the surface in the contact-force estimate
+        (:meth:`ImpedanceController._contact_force_estimate`); 0: frictionless. Default 0.1, the SPEC wall's.
+    friction_velocity : float
+        Regularization speed ``v_reg`` in m/s of the assumed friction, ``tanh(|v_p| / v_reg)`` of the planned
+        contact-point speed ``v_p``.
+    slide_shaper : {"none", "zv", "zvd"}
+        Unknown surface: input shaper of the slide's speed ramps (:class:`SpeedProfile`; the ramp time, the
+        cruise window and the distance are unchanged). Off by default (measured in the module docstring).
+    slide_shaper_hz : float
+        Frequency in Hz the shaper cancels.
     """
 
-    force_filter_hz: float = 30.0
+    force_filter_hz: float = 100.0
     qe_filter_hz: float = 0.5
     theta_samples: int = 10
     theta_time_constant: float = 0.05
@@ -324,16 +434,23 @@ class ImpedanceOptions:
     compensate_contact_force: bool = True
     elastic_rate: bool = True
     elastic_feedforward: bool = False
+    friction_estimate: float = 0.1
+    friction_velocity: float = 0.003
+    detector_filter_hz: float = 30.0
+    slide_shaper: str = "none"
+    slide_shaper_hz: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("force_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed", "approach_ramp",
-                     "max_depth"):
+        for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
+                     "approach_ramp", "max_depth", "friction_velocity"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0")
         if not (isinstance(self.theta_samples, int) and self.theta_samples >= 1):
             raise ParameterError("impedance.theta_samples", self.theta_samples, "an integer >= 1")
         if not self.settle >= 0:
             raise ParameterError("impedance.settle", self.settle, ">= 0 s")
+        if not 0.0 <= self.friction_estimate < 1.0:
+            raise ParameterError("impedance.friction_estimate", self.friction_estimate, "in [0, 1)")
 
 
 def _lowpass_coefficient(hz: float, dt: float) -> float:
@@ -377,8 +494,8 @@ class ImpedanceController:
     sample_time : float, optional
         Default ``model.robot.sample_time``.
     estimator_options : EstimatorOptions, optional
-        Options of the position controller's state estimator; default the filtered differentiator for
-        ``q̇_e`` (``rate="differentiator"``: the model-based observer rings in contact).
+        Options of the position controller's state estimator; default the two-state model-based rate observer
+        for ``q̇_e`` (``EstimatorOptions(rate="observer", observer_disturbance=False)``, module docstring).
 
     Attributes
     ----------
@@ -423,7 +540,8 @@ class ImpedanceController:
         if v_d is not None and not v_d > 0:
             raise ParameterError("v_d", v_d, "> 0 m/s")
         self.v_d = None if v_d is None else float(v_d)
-        self.profile = None if v_d is None else SpeedProfile(float(v_d), float(slide_length), float(slide_ramp))
+        self.profile = None if v_d is None else SpeedProfile(float(v_d), float(slide_length), float(slide_ramp),
+                                                             opt.slide_shaper, opt.slide_shaper_hz)
         self.slide_direction = float(slide_direction)
         laws = {"paper": {"known": opt.known_gains, "unknown": opt.unknown_gains}, "jung": {"parameters": opt.jung}}
         if force_law not in laws:
@@ -436,10 +554,12 @@ class ImpedanceController:
 
             start = rigid_pose(robot, *robot.s_nominal).E
         self._start = np.asarray(start, dtype=float).reshape(2)
-        if estimator_options is None and "rate" in {f.name for f in fields(EstimatorOptions)}:
-            # the model-based rate observer of q_e_dot rings at ~125 Hz in contact on the 11-DOF plant (the
-            # contact force reported to it or not); the filtered differentiator does not
-            estimator_options = EstimatorOptions(rate="differentiator")
+        if estimator_options is None:
+            # the two-state rate observer (contact force in the reported acceleration): the differentiator's
+            # 5.6 ms lag leaves the ~6 Hz zero dynamics of the mu-output lightly damped in contact, and the
+            # observer's disturbance state (the position controller's default) rings with the known-surface law
+            # (module docstring, measured)
+            estimator_options = EstimatorOptions(rate="observer", observer_disturbance=False)
         self.position = PositionController(model, _FixedPoint(self._start), gains=position_gains,
                                            options=position_options, sample_time=self.sample_time,
                                            estimator_options=estimator_options)
@@ -455,6 +575,7 @@ class ImpedanceController:
         self._law_has_qe_d = "qe_d" in params
         dt = self.sample_time
         self._a_force = _lowpass_coefficient(opt.force_filter_hz, dt)
+        self._a_detect = _lowpass_coefficient(opt.detector_filter_hz, dt)
         self._a_qe = _lowpass_coefficient(opt.qe_filter_hz, dt)
         self._a_static = _lowpass_coefficient(20.0, dt)
         self._a_theta = 1.0 - math.exp(-dt / opt.theta_time_constant)
@@ -468,6 +589,7 @@ class ImpedanceController:
         self.detector.reset()
         self.force_law.reset()
         self._f = 0.0
+        self._f_detect = 0.0
         self._qe_bar = 0.0  # q_e,d, the elastic set point (m)
         self._qe_static = None  # low-passed quasi-static q_e of the contact force and the commanded motion
         self._qe_residual = 0.0  # low-passed q_e - quasi-static q_e
@@ -484,6 +606,7 @@ class ImpedanceController:
             E0 = path.contact_start - (self.l0 - self.f_d / self.k) * d0
             self._plan_slide(E0, path.tangent, path.profile, path.t_slide)
         self._Q_contact = None
+        self._v_path = None
         self._setpoint = None
         self._tips: list[np.ndarray] = []
         self._theta = math.pi / 2 - self.slide_direction
@@ -551,10 +674,12 @@ class ImpedanceController:
         E_dot = x_out_dot + (1.0 - self.mu) * (R1 @ self.u_E * q_e_dot + alpha1_dot * (dR1 @ self.u_E) * q_e)
         self._E_now = E
         # force, contact, angles
-        self._f += self._a_force * (float(reading.force) - self._f)
+        f_raw = float(reading.force)
+        self._f += self._a_force * (f_raw - self._f)
+        self._f_detect += self._a_detect * (f_raw - self._f_detect)
         f = self._f
         was = self.detector.in_contact
-        contact = self.detector.update(f)
+        contact = self.detector.update(self._f_detect)
         if contact and not was and self._t_contact is None:
             self._t_contact = t
             if not self.known:
@@ -616,12 +741,23 @@ class ImpedanceController:
     def _contact_force_estimate(self) -> np.ndarray:
         """Force of the surface on the tool from the measured (filtered) tool force, N, shape (2,).
 
-        ``F_c = (f / cos a) n̂`` with ``n̂`` the surface normal (the known one, or the normal of the estimated
-        direction of motion θ) and ``cos a = −d · n̂`` (friction is not estimated).
+        ``F_c = N (n̂ + μ̂ w)`` with ``n̂`` the surface normal (the known one, or the normal of the estimated
+        direction of motion θ), ``w = −tanh(|v_p| / v_reg) t̂_p`` the direction of the sliding friction
+        against the planned motion ``v_p`` of the contact point (``t̂_p`` its direction in the surface
+        plane), ``μ̂`` = ``friction_estimate`` and ``N`` from the measured axial force ``f = −F_c · d``.
         """
         n_hat = self._normal_estimate()
-        cos_a = max(float(-(self._d @ n_hat)), 0.2)
-        return (self._f / cos_a) * n_hat
+        d = self._d
+        w = np.zeros(2)
+        mu = self.options.friction_estimate
+        v_p = self._v_path
+        if mu > 0.0 and v_p is not None:
+            v_t = v_p - float(v_p @ n_hat) * n_hat
+            speed = math.hypot(v_t[0], v_t[1])
+            if speed > 1e-12:
+                w = -math.tanh(speed / self.options.friction_velocity) * (v_t / speed)
+        cos_a = max(float(-(d @ (n_hat + mu * w))), 0.2)
+        return (self._f / cos_a) * (n_hat + mu * w)
 
     def _end_effector_jacobian(self, terms, alpha1: float, q_e: float) -> np.ndarray:
         """``J_E = ∂E/∂q_i`` (2 × n_i): the output's J plus, for the flexible model, the (1 − μ) Δ part."""
@@ -768,6 +904,7 @@ class ImpedanceController:
         E_d = x_c - (self.l0 - depth) * d
         E_d_dot = v_c + depth_rate * d
         # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
+        self._v_path = v_c
         e_v = E_d_dot - E_dot
         xd_dot = E_d_dot + self._velocity_correction(e_v)
         self._E_desired = E_d
@@ -814,6 +951,7 @@ class ImpedanceController:
             self._plan_slide(self._E_now, t_hat, self.profile, t_next)
         # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
         v_cmd = v * t_hat
+        self._v_path = v_cmd
         xd_dot = v_cmd
         if v > 0:
             xd_dot = v_cmd + self._velocity_correction(v_cmd - E_dot)

@@ -210,6 +210,33 @@ def test_speed_profile_distance_is_the_integral_of_speed():
         SpeedProfile(0.3, 0.05, 0.4)
 
 
+@pytest.mark.parametrize("shaper", ["zv", "zvd"])
+def test_shaped_speed_profile_keeps_the_windows_and_leaves_no_residual_oscillation(shaper):
+    f_n, T, Tc = 5.0, 0.5, 1.0 / 6.0
+    plain = SpeedProfile(0.3, 0.2, T)
+    prof = SpeedProfile(0.3, 0.2, T, shaper=shaper, shaper_hz=f_n)
+    assert (prof.duration, prof.cruise_time) == pytest.approx((plain.duration, plain.cruise_time), rel=1e-12)
+    t = np.linspace(0.0, prof.duration + 0.2, 40001)
+    s, v, a = np.array([prof.sample(x) for x in t]).T
+    assert s[-1] == pytest.approx(0.2, rel=1e-12)
+    np.testing.assert_allclose(np.gradient(s, t), v, atol=2e-4)
+    np.testing.assert_allclose(np.gradient(v, t), a, atol=5e-3)
+    cruise = (t > T + 1e-6) & (t < T + Tc - 1e-6)
+    np.testing.assert_allclose(v[cruise], 0.3, rtol=1e-12)  # the same constant-speed window
+    # independent truth: an undamped oscillator at f_n driven by the acceleration (x'' + w^2 x = a); its
+    # residual amplitude after the first ramp is |integral of a(t) exp(-i w t) dt| / w
+    w = 2.0 * math.pi * f_n
+    up = t <= T
+    residual = {}
+    for name, acc in (("plain", np.array([plain.sample(x)[2] for x in t[up]])), (shaper, a[up])):
+        residual[name] = abs(np.trapezoid(acc * np.exp(-1j * w * t[up]), t[up])) / w
+    assert residual[shaper] < 1e-3 * residual["plain"]
+    with pytest.raises(ParameterError, match="shaper_hz"):
+        SpeedProfile(0.3, 0.2, 0.1, shaper="zvd", shaper_hz=2.0)  # span 0.5 s longer than the ramp
+    with pytest.raises(ParameterError, match="shaper"):
+        SpeedProfile(0.3, 0.2, 0.5, shaper="ei")
+
+
 def test_known_path_approaches_then_slides_along_the_tangent():
     prof = SpeedProfile(0.3, 0.2, 0.4)
     path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.0], prof, t_start=0.05, approach_time=0.4,
@@ -233,3 +260,33 @@ def test_contact_events_counts_losses_after_first_contact():
     assert ev["losses"] == 2
     assert ev["time_apart"] == pytest.approx(0.03)
     assert contact_events(t, np.zeros(12, dtype=bool))["losses"] == 0
+
+
+# ---------------------------------------------------------------------------------------- contact-force estimate
+
+
+def test_contact_force_estimate_with_assumed_friction_reproduces_the_measured_axial_force():
+    from control.impedance import ImpedanceController, ImpedanceOptions
+    from control.models import controller_model
+    from fem_data.parameters import default_robot
+
+    robot = default_robot()
+    tangent = np.array([1.0, 0.0])
+    path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], tangent, SpeedProfile(0.3, 0.2, 0.5))
+    ctrl = ImpedanceController(controller_model(robot, "rigid"), 1.0, known_path=path,
+                               options=ImpedanceOptions(friction_estimate=0.1, friction_velocity=0.003))
+    n_hat = ctrl.known_normal  # toward the robot: (0, -1)
+    np.testing.assert_allclose(n_hat, [0.0, -1.0], atol=1e-12)
+    ctrl._d = direction(math.radians(43.5))  # tool axis 43.5 deg from +y, toward the wall
+    ctrl._f = 1.2
+    for v_path, sign in ((0.3 * tangent, -1.0), (-0.3 * tangent, 1.0), (np.zeros(2), 0.0)):
+        ctrl._v_path = v_path
+        F = ctrl._contact_force_estimate()
+        N = float(F @ n_hat)
+        assert -float(F @ ctrl._d) == pytest.approx(1.2, rel=1e-12)  # the measured axial force
+        # Coulomb friction against the motion along the surface, mu * N (tanh(0.3 / 0.003) = 1)
+        assert float(F @ tangent) == pytest.approx(sign * 0.1 * N, rel=1e-9, abs=1e-15)
+        assert N > 0
+    ctrl._v_path = None  # before the first set point: frictionless, F = (f / cos a) n
+    F = ctrl._contact_force_estimate()
+    np.testing.assert_allclose(F, 1.2 / math.cos(math.radians(43.5)) * n_hat, rtol=1e-12)
