@@ -26,6 +26,25 @@ compression: ground truth without the sensor noise); f_d = 1.0 N. Both scenarios
 losses after the first contact (count and time apart), the peak force, the time of the first contact, the
 safety-stop samples and the saturated drive samples.
 
+Robustness of the flexible controller (paper's law, defaults; unknown surface; one parameter changed at a
+time; force accuracy = 1 − force NRMSE over the slide, velocity accuracy over the constant-speed part; no
+contact loss, no stop, no drive saturation in any case):
+
+================================  ==========================  ===========================  ===================
+case                              force accuracy (paper law)  velocity accuracy            Jung law, force
+================================  ==========================  ===========================  ===================
+nominal (1e5 N/m, no tilt)        99.31 %                     99.8 %                       96.69 %
+wall stiffness 1e3 / 1e4 N/m      99.24 / 99.32 %             99.8 / 99.8 %                96.63 / 96.67 %
+wall stiffness 1e6 N/m            99.31 %                     99.8 %                       96.69 %
+tilt −10 / −5°                    99.08 / 99.24 %             96.8 / 98.7 %                91.29 / 94.06 %
+tilt +5 / +10°                    99.16 / 98.01 %             98.5 / 96.9 %                95.37 / 90.13 %
+================================  ==========================  ===========================  ===================
+
+(the former defaults gave 96.5–97.8 % force accuracy over the same cases). Known surface, flexible, paper's
+law: force NRMSE 0.53–0.99 % and position NRMSE 0.71–1.63 % over the same cases (1.63 % at 1e3 N/m, in part
+because the soft wall gives way by N / k ≈ 1.4 mm, which the position metric counts: it measures the
+contact point against the desired path on the undeformed wall).
+
 ``run_contact(scenario, kind, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw the
 figures from several outcomes (rigid vs flexible).
 """
@@ -44,6 +63,7 @@ from control.estimation import EstimatorOptions
 from control.force_laws import FORCE_LAWS, ForceGainSchedule, JungParameters, VelocityGainSchedule
 from control.impedance import ImpedanceController, ImpedanceOptions, KnownSurfacePath, SpeedProfile
 from control.models import controller_model
+from control.position import PositionOptions
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
@@ -73,9 +93,11 @@ class ContactScenario:
     slide_length : float
         Distance slid along the wall in m (0: a static press, no slide).
     ramp : float
-        Duration of each speed ramp in s. The ramps excite the first mode (2.6 Hz) and cause most of the force
-        error; measured (flexible, paper law, force NRMSE known / unknown): 0.4 s 3.5 % / 3.4 %, 0.5 s
-        2.2 % / 2.6 %, 0.6 s 1.6 % / 2.1 % (0.07 s left at full speed).
+        Duration of each speed ramp in s. The ramps excite the link and caused most of the force error;
+        measured with the former controller defaults (filtered differentiator, 30 Hz force filter, no
+        friction estimate; flexible, paper law, force NRMSE known / unknown): 0.4 s 3.5 % / 3.4 %, 0.5 s
+        2.2 % / 2.6 %, 0.6 s 1.6 % / 2.1 % (0.07 s left at full speed). The current defaults reach 0.55 % /
+        0.69 % with 0.5 s (:mod:`control.impedance`).
     gap : float
         Distance of the unloaded tool tip from the wall at the start, along the wall's normal, m.
     tilt_deg : float
@@ -236,8 +258,9 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     controller_options : mapping, optional
         ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``position_gains``:
         ``"output"`` (default) or ``"default"`` (:func:`_position_gains`); ``estimator``: of
-        :class:`~control.estimation.EstimatorOptions`; ``model_robot``: overrides for the controller's model
-        (model-error studies).
+        :class:`~control.estimation.EstimatorOptions` (default the impedance part's, the two-state rate
+        observer); ``position``: of :class:`~control.position.PositionOptions`; ``model_robot``: overrides for
+        the controller's model (model-error studies).
     plant_options : PlantOptions, optional
     raise_on_failure : bool
         Raise a failed simulation instead of returning its partial result.
@@ -260,6 +283,8 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     start = rigid_pose(robot, *robot.s_nominal).E
     est = controller_options.get("estimator")
     est = EstimatorOptions(**dict(est)) if est else None
+    pos = controller_options.get("position")
+    pos = PositionOptions(**dict(pos)) if pos else None
     gains = _position_gains(model, robot, controller_options.get("position_gains", "output"),
                             controller_options.get("position_cost", OUTPUT_COST))
     if scenario.known:
@@ -268,13 +293,13 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
                                 settle=scenario.settle)
         ctrl = ImpedanceController(model, scenario.f_d, known_path=path, force_law=scenario.force_law,
                                    options=options, start=start, estimator_options=est,
-                                   position_gains=gains)
+                                   position_gains=gains, position_options=pos)
     else:
         # the controller's only hint on the direction: slide toward +x (then theta from the motion, eq. 13)
         ctrl = ImpedanceController(model, scenario.f_d, v_d=scenario.speed, slide_length=scenario.slide_length,
                                    slide_ramp=scenario.ramp, slide_direction=0.0, force_law=scenario.force_law,
                                    options=options, start=start, estimator_options=est,
-                                   position_gains=gains)
+                                   position_gains=gains, position_options=pos)
     plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
     t_end = _t_end(scenario, geo, options)
     t0 = time.perf_counter()
