@@ -32,9 +32,11 @@ Two ways to get ``q_e,d`` (``method``):
     (two-state observer), 0 / 15 / 30 / 50 / 80 ms gave rms 0.41 / 0.41 / 0.41 / 0.51 / 1.08 mm with 2 / 11 / 0 / 0 /
     0 saturated samples. Measured on line-fast (0.4 s): the motion's peak ``|q_e,d|`` is 34 mm against 36 mm
     quasi-static, and the quasi-static table is late by ~10 ms and leaves 5 mm of deflection at the end of the motion,
-    which the plant then rings out (the hold-phase oscillation); the dynamic table ends at rest. Cost: ~0.5 s
-    (line-fast) to ~1.2 s (line-slow) of model evaluations when the controller is built (quasi-static: ~0.1 /
-    0.75 s), nothing per sample.
+    which the plant then rings out (the hold-phase oscillation); the dynamic table ends at rest. Cost: model
+    evaluations when the controller is built, nothing per sample; the node residuals run on plain floats
+    (:meth:`ControllerModel.evaluate_list`, the numbers of ``evaluate``), which made building the flexible line
+    controller (table and LQR gains) 0.5-0.7 s on line-fast and 1.2-1.7 s on line-slow against 1.1-1.3 s /
+    1.8-2.6 s with ``evaluate`` (interleaved runs on the loaded 2-core machine, load average ~2).
 ``"quasi-static"``: neglects ``q̈_e`` and ``q̇_e`` against the modal stiffness and keeps the rigid carriage path:
     1. the carriage motion ``s, ṡ, s̈`` of the desired tip path from the rigid model (inverse kinematics and
        eq. 8, exact derivatives);
