@@ -61,8 +61,19 @@ along the wall at the start of the slide, not seen by the force sensor, which me
 only) bends the link; assumed as ``μ̂ N`` against the *planned* contact-point velocity it is a pure feed-forward.
 Taken against the *measured* velocity (0.003 m/s regularization) it was better on paper (1.15 %) but is
 negative damping at rest: the tool crept along the wall at up to 45 mm/s during the press, so it is not used.
-``v_reg`` = 0.003 / 0.01 / 0.03 / 0.1 m/s gave 1.67 / 1.75 / 1.75 / 2.13 % (unknown). With the faster force
-loop the limit is the stability on a tilted wall (:meth:`control.force_laws.ForceGainSchedule.unknown_default`).
+``v_reg`` = 0.003 / 0.01 / 0.03 / 0.1 m/s gave 1.67 / 1.75 / 1.75 / 2.13 % (unknown). The assumption is not
+critical (final defaults, ``μ̂`` = 0.1): a wall with μ = 0 / 0.2 gives 0.67 / 0.82 % (known) and 0.70 / 0.89 %
+(unknown) against 0.55 / 0.69 % at μ = 0.1; ``μ̂`` = 0.08 / 0.12 on the nominal wall 0.72 / 0.67 % (unknown).
+With the faster force loop the limit is the stability on a tilted wall
+(:meth:`control.force_laws.ForceGainSchedule.unknown_default`). What is left (unknown surface, 0.69 %): 73 %
+of the squared error in the first 0.5 s of the slide window, of which a part is the press phase's ripple
+(±0.02 N, ≈ 25 Hz, decaying) that the 0.3 s settle has not removed when the window opens; stiffer position
+gains (LQR ``e_p`` 0.4 mm: 0.58 %), ``P_j`` 7 / 8 (0.65 / 0.56 %) or an asymmetric schedule lose the wall
+tilted by +10° (2.7 % / contact lost), a slower approach (0.02 m/s) gains nothing (0.67 %).
+
+Cost per sample (replaying one run's readings through :meth:`ImpedanceController.__call__`, best of 5 × 3
+on a shared machine): flexible 197 → 200 µs (known), 192 → 197 µs (unknown), rigid 119 → 123 / 119 → 119 µs
+before → after these changes; the contact-force estimate is written on floats for that.
 
 Tried and not kept (measured on the same scenarios):
 
@@ -746,18 +757,22 @@ class ImpedanceController:
         against the planned motion ``v_p`` of the contact point (``t̂_p`` its direction in the surface
         plane), ``μ̂`` = ``friction_estimate`` and ``N`` from the measured axial force ``f = −F_c · d``.
         """
-        n_hat = self._normal_estimate()
-        d = self._d
-        w = np.zeros(2)
+        # plain floats: a handful of 2-vector operations cost less than numpy's per-call overhead
+        n0, n1 = self._normal_estimate().tolist()
+        d0, d1 = self._d.tolist()
         mu = self.options.friction_estimate
         v_p = self._v_path
+        g0, g1 = n0, n1  # n_hat + mu w
         if mu > 0.0 and v_p is not None:
-            v_t = v_p - float(v_p @ n_hat) * n_hat
-            speed = math.hypot(v_t[0], v_t[1])
+            p0, p1 = v_p.tolist()
+            vn = p0 * n0 + p1 * n1
+            t0, t1 = p0 - vn * n0, p1 - vn * n1
+            speed = math.hypot(t0, t1)
             if speed > 1e-12:
-                w = -math.tanh(speed / self.options.friction_velocity) * (v_t / speed)
-        cos_a = max(float(-(d @ (n_hat + mu * w))), 0.2)
-        return (self._f / cos_a) * (n_hat + mu * w)
+                c = -mu * math.tanh(speed / self.options.friction_velocity) / speed
+                g0, g1 = n0 + c * t0, n1 + c * t1
+        scale = self._f / max(-(d0 * g0 + d1 * g1), 0.2)
+        return np.array([scale * g0, scale * g1])
 
     def _end_effector_jacobian(self, terms, alpha1: float, q_e: float) -> np.ndarray:
         """``J_E = ∂E/∂q_i`` (2 × n_i): the output's J plus, for the flexible model, the (1 − μ) Δ part."""
