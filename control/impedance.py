@@ -67,7 +67,7 @@ critical (final defaults, ``μ̂`` = 0.1): a wall with μ = 0 / 0.2 gives 0.67 /
 With the faster force loop the limit is the stability on a tilted wall
 (:meth:`control.force_laws.ForceGainSchedule.unknown_default`). What is left (unknown surface, 0.69 %): 73 %
 of the squared error in the first 0.5 s of the slide window, of which a part is the press phase's ripple
-(±0.02 N, ≈ 25 Hz, decaying) that the 0.3 s settle has not removed when the window opens; stiffer position
+(±0.02 N at ≈ 18 Hz, decaying) that the 0.3 s settle has not removed when the window opens; stiffer position
 gains (LQR ``e_p`` 0.4 mm: 0.58 %), ``P_j`` 7 / 8 (0.65 / 0.56 %) or an asymmetric schedule lose the wall
 tilted by +10° (2.7 % / contact lost), a slower approach (0.02 m/s) gains nothing (0.67 %).
 
