@@ -222,7 +222,10 @@ class ForceGainSchedule:
         Measured, flexible, unknown-surface force NRMSE: P = 3 / 4 / 5 / 6 gave 1.38 / 1.03 / 0.83 / 0.69 %;
         P = 10 reached 0.48 % at 1e4 N/m but lost the wall tilted by +10° (31 %, drives saturated), P = 6
         keeps ≤ 1.65 % over the stiffness 1e3–1e6 N/m and tilt ±10° (robustness table in
-        :mod:`studies.contact`). (Former default 2.5 with the 30 Hz filter and the differentiator.)"""
+        :mod:`studies.contact`). (Former default 2.5 with the 30 Hz filter and the differentiator.) Both
+        controllers use the same schedule (the comparison differs in the model only); for the rigid one
+        6.0 instead of 2.5 trades velocity for force accuracy (unknown surface: force NRMSE 10.1 → 7.9 %,
+        velocity accuracy 80 → 62 %)."""
         return cls(press=(6.0, 1.5), release=(6.0, 3.0), bands=(0.2,))
 
 
