@@ -221,8 +221,10 @@ class ForceGainSchedule:
         filter: 6.0 up to 0.2 N, beyond 1.5 pressing (the force is still building up) and 3.0 releasing.
         Measured, flexible, unknown-surface force NRMSE: P = 3 / 4 / 5 / 6 gave 1.38 / 1.03 / 0.83 / 0.69 %;
         P = 10 reached 0.48 % at 1e4 N/m but lost the wall tilted by +10° (31 %, drives saturated), P = 6
-        keeps ≤ 1.65 % over the stiffness 1e3–1e6 N/m and tilt ±10° (robustness table in
-        :mod:`studies.contact`). (Former default 2.5 with the 30 Hz filter and the differentiator.) Both
+        keeps ≤ 1.99 % over the stiffness 1e3–1e6 N/m and tilt ±10° (robustness table in
+        :mod:`studies.contact`); P = 7 / 8 gave 0.65 / 0.56 % nominal but 2.7 % / lost contact at +10°, an
+        asymmetric pair (press 6 / release 4, 8 / 5) 1.01 / 0.77 %, a smaller gain near zero error (3.0 up to
+        0.01 / 0.02 N, then 6.0) 0.84 / 1.02 %. (Former default 2.5 with the 30 Hz filter and the differentiator.) Both
         controllers use the same schedule (the comparison differs in the model only); for the rigid one
         6.0 instead of 2.5 trades velocity for force accuracy (unknown surface: force NRMSE 10.1 → 7.9 %,
         velocity accuracy 80 → 62 %)."""
