@@ -28,20 +28,15 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+# one cache directory for the whole toolkit: $LAMBDA_EXU_CACHE or ~/.cache/lambda_exu
+from reduction.cache import ENV_VAR, cache_dir
+
 __all__ = ["ENV_VAR", "FORMAT", "cache_dir", "derivation_hash", "model_key", "cache_path", "load_cached", "store",
            "get_or_build"]
 
-#: environment variable naming the cache directory (shared with :mod:`reduction.cache`)
-ENV_VAR = "LAMBDA_EXU_CACHE"
 #: version of the file layout; bump when the stored fields change
 FORMAT = 1
 _REQUIRED = ("sources", "sizes", "n")
-
-
-def cache_dir() -> Path:
-    """The cache directory: ``$LAMBDA_EXU_CACHE`` or ``~/.cache/lambda_exu`` (created on write)."""
-    env = os.environ.get(ENV_VAR)
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "lambda_exu"
 
 
 def derivation_hash() -> str:
