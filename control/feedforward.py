@@ -314,7 +314,6 @@ class ElasticFeedforward:
         self.x = x_d - w * defl
         self.x_dot = xd_dot - w * defl_dot
         self.x_ddot = xd_ddot - w * defl_ddot
-        self._x_end = x_d[-1].copy()
         # rows [x, x_dot, x_ddot, q_e, q_e_dot] as floats for sample()
         self._rows = np.column_stack([self.x, self.x_dot, self.x_ddot, self.q_e, self.q_e_dot]).tolist()
 

@@ -371,7 +371,6 @@ class ControllerModel:
         self.B = np.zeros((self.n, 2))
         self.B[0, 0] = self.B[1, 1] = 1.0
         self._B_bar = np.eye(self.n_i)[:, :2]  # eq. (5): J_c^T B, with J_c = [I; .] and B = [I_2; 0]
-        self._eye_i = np.eye(self.n_i)
         self.output_weight = 1.0
 
     # ------------------------------------------------------------------ raw terms

@@ -62,21 +62,6 @@ class LockedMechanismFE:
         u = np.linalg.solve(self.K, rhs)
         return u[idx]
 
-    def solve_tip_force(self, force: np.ndarray) -> np.ndarray:
-        """Free-DOF displacement vector under a global force (2,) at E."""
-        e = self.long.node_sets["E"]
-        rhs = np.zeros(self.K.shape[0])
-        rhs[[int(self.dof_long[3 * e + c]) for c in range(2)]] = np.asarray(force, dtype=float)
-        return np.linalg.solve(self.K, rhs)
-
-    def long_link_local_dofs(self, u: np.ndarray) -> np.ndarray:
-        """The long link's DOF vector (3 n_long,) in its own frame from a free-DOF vector."""
-        g = np.zeros(self.dof_long.size)
-        ok = self.dof_long >= 0
-        g[ok] = u[self.dof_long[ok]]
-        n = self.dof_long.size // 3
-        return _rotation_blocks(n, math.atan2(self.R_long[1, 0], self.R_long[0, 0])).T @ g
-
 
 def _rotation_blocks(n_nodes: int, angle: float) -> sp.csr_matrix:
     c, s = math.cos(angle), math.sin(angle)

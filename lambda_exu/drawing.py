@@ -515,16 +515,6 @@ def robot_extent(robot: RobotParameters, snaps: Sequence[Snapshot], extra: Seque
     return (float(lo[0] - 2 * u), float(hi[0] + 2 * u), float(lo[1] - u), float(hi[1] + 4 * u))
 
 
-def _angle_mark(ax: Axes, centre: np.ndarray, radius: float, a0: float, a1: float, text: str, color: str,
-                text_radius: float | None = None) -> None:
-    lo, hi = sorted((math.degrees(a0), math.degrees(a1)))
-    ax.add_patch(Arc(tuple(centre), 2 * radius, 2 * radius, theta1=lo, theta2=hi, color=color, lw=1.1, zorder=6))
-    am = 0.5 * (a0 + a1)
-    r = text_radius if text_radius is not None else 1.25 * radius
-    ax.text(centre[0] + r * math.cos(am), centre[1] + r * math.sin(am), text, color=color, fontsize=9,
-            ha="center", va="center", zorder=8)
-
-
 def _dimension(ax: Axes, x0: float, x1: float, y: float, text: str, u: float) -> None:
     ax.add_patch(FancyArrowPatch((x0, y), (x1, y), arrowstyle="<|-|>", mutation_scale=8, color=COLORS["label"],
                                  lw=0.9, shrinkA=0, shrinkB=0, zorder=6))

@@ -38,7 +38,7 @@ from __future__ import annotations
 import inspect
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import exudyn as exu
@@ -173,7 +173,6 @@ class _BodyView:
 
     frame: slice  # 6 coordinates x, y, z, rx, ry, rz of the frame node
     modal: slice
-    ref: np.ndarray = field(default_factory=lambda: np.zeros(0))  # reference coordinates (frame + modal)
 
 
 class LambdaPlant:
