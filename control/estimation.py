@@ -45,6 +45,7 @@ Nothing here reads plant state: the only input is :class:`lambda_exu.sensors.Sen
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg
@@ -53,8 +54,8 @@ from control.models import ControllerModel
 from fem_data.errors import ParameterError
 from lambda_exu.sensors import SensorReading
 
-__all__ = ["EstimatorOptions", "EstimatedState", "FilteredDifferentiator", "ModalRateObserver", "SensorEstimator",
-           "modal_coordinate"]
+__all__ = ["Estimator", "EstimatorOptions", "EstimatedState", "FilteredDifferentiator", "ModalRateObserver",
+           "SensorEstimator", "modal_coordinate"]
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ class EstimatorOptions:
 
 @dataclass(frozen=True, eq=False)
 class EstimatedState:
-    """The controller's view of the robot at one sample.
+    """The controller's view of the robot at one sample (what an :class:`Estimator` returns).
 
     Attributes
     ----------
@@ -108,12 +109,35 @@ class EstimatedState:
         Independent coordinates ``[s1, s2(, q_e)]`` (m) and their rates (m/s).
     q_e_raw : float
         Least-squares ``q_e`` from the gauges in m (0 for the rigid model).
+    qe_ddot_error : float
+        Estimated error of the model's ``q̈_e`` in m/s² (the observer's disturbance state; 0 where the
+        estimator has none).
     """
 
     t: float
     q_i: np.ndarray
     q_i_dot: np.ndarray
     q_e_raw: float
+    qe_ddot_error: float = 0.0
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """The estimator socket of the composed controllers: sensor readings in, the controller's state out.
+
+    An estimator holds its own filter state. Each sample the controller calls :meth:`update` once, in time
+    order, with this sample's reading and the model's prediction of ``q̈_e`` over the sample that just ended
+    (the acceleration under the input the controller held since its last call; 0 on the first call and for
+    the rigid model). :class:`SensorEstimator` is the default; any object with these two methods fits.
+    """
+
+    def reset(self) -> None:
+        """Forget the filter state (the next update starts again)."""
+        ...
+
+    def update(self, reading: SensorReading, qe_ddot: float = 0.0) -> EstimatedState:
+        """The estimate at ``reading.t``."""
+        ...
 
 
 def modal_coordinate(strain: np.ndarray, gauge_strain: np.ndarray) -> float:
@@ -249,7 +273,10 @@ class ModalRateObserver:
 
 
 class SensorEstimator:
-    """Builds the controller's ``q_i, q̇_i`` from a :class:`~lambda_exu.sensors.SensorReading`.
+    """The default :class:`Estimator`: ``q_i, q̇_i`` from a :class:`~lambda_exu.sensors.SensorReading`.
+
+    Encoders as they are; ``q_e`` by the gauges' least squares (:func:`modal_coordinate`); ``q̇_e`` by the
+    model-based rate observer or the filtered differentiator (``options.rate``, module docstring).
 
     Parameters
     ----------
@@ -267,24 +294,33 @@ class SensorEstimator:
         self.gauge_strain = model.inertia.mode.gauge_strain
         g = np.asarray(self.gauge_strain, dtype=float)
         self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
-        if self.options.rate == "observer":
-            self._diff = ModalRateObserver(sample_time, self.options.observer_hz, self.options.observer_disturbance)
+        self._observer = self.options.rate == "observer"
+        if self._observer:
+            self._rate = ModalRateObserver(sample_time, self.options.observer_hz, self.options.observer_disturbance)
         else:
-            self._diff = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
+            self._rate = FilteredDifferentiator(sample_time, self.options.differentiator_hz,
                                                 self.options.differentiator_zeta)
+
+    @property
+    def has_disturbance(self) -> bool:
+        """Whether :attr:`EstimatedState.qe_ddot_error` is estimated (the observer's third state)."""
+        return self._observer and self.options.observer_disturbance and self.model.flexible
 
     def reset(self) -> None:
         """Reset the filter state."""
-        self._diff.reset()
+        self._rate.reset()
 
-    def set_acceleration(self, qe_ddot: float) -> None:
-        """The model's ``q̈_e`` (m/s²) over the coming sample, for the observer's prediction (ignored by the
-        differentiator and the rigid model)."""
-        if self.options.rate == "observer":
-            self._diff.acceleration = float(qe_ddot)
+    def update(self, reading: SensorReading, qe_ddot: float = 0.0) -> EstimatedState:
+        """Estimate the independent state at this sample (call once per sample, in time order).
 
-    def update(self, reading: SensorReading) -> EstimatedState:
-        """Estimate the independent state at this sample (call once per sample, in time order)."""
+        Parameters
+        ----------
+        reading : SensorReading
+            This sample's sensors.
+        qe_ddot : float
+            The model's ``q̈_e`` (m/s²) over the sample that just ended, for the observer's prediction (ignored
+            by the differentiator and the rigid model).
+        """
         s = np.asarray(reading.s, dtype=float)
         s_dot = np.asarray(reading.s_dot, dtype=float)
         if not self.model.flexible:
@@ -293,7 +329,10 @@ class SensorEstimator:
         if strain.shape != self._ls_row.shape:
             raise ParameterError("strain", strain.shape, f"{self._ls_row.size} gauge readings")
         qe = float(self._ls_row @ strain)
-        qe_f, qe_dot = self._diff.update(qe)
+        if self._observer:
+            self._rate.acceleration = float(qe_ddot)
+        qe_f, qe_dot = self._rate.update(qe)
         qe_use = qe_f if self.options.filter_qe else qe
+        d = self._rate.d if self._observer else 0.0
         (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
-        return EstimatedState(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe)
+        return EstimatedState(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)

@@ -98,28 +98,35 @@ Nothing here reads plant state: only :class:`lambda_exu.sensors.SensorReading`.
 
 from __future__ import annotations
 
-import inspect
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from control.estimation import EstimatorOptions
+from control.estimation import EstimatorOptions, SensorEstimator
 from control.force_laws import (
     ForceGainSchedule,
     JungParameters,
     VelocityGainSchedule,
     direction,
     make_force_law,
-    motion_angle,
-    path_rotation,
     tool_angle_beta,
-    wrap_angle,
 )
-from control.models import ControllerModel, flexible_model
-from control.position import PositionController, PositionGains, PositionOptions
-from control.trajectory import blend7
+from control.laws import PositionLaw
+from control.models import ControllerModel
+from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
+from control.setpoints import (
+    PHASES,
+    KnownSurfacePath,
+    KnownSurfaceSetpoints,
+    Setpoint,
+    SpeedProfile,
+    UnknownSurfaceSetpoints,
+)
+from control.state import ImpedanceState
 from fem_data.errors import ParameterError
+from lambda_exu.kinematics import carriages_for_tip
 from lambda_exu.sensors import SensorReading
 
 __all__ = [
@@ -128,238 +135,9 @@ __all__ = [
     "ContactDetector",
     "ImpedanceOptions",
     "ImpedanceController",
+    "contact_force_estimate",
     "PHASES",
 ]
-
-#: phase codes of the controller's log
-PHASES = {"approach": 0, "press": 1, "slide": 2, "hold": 3}
-
-
-def _blend_integral(u: float) -> float:
-    """∫₀ᵘ σ(w) dw of the 7th-order blend σ (:func:`control.trajectory.blend7`)."""
-    u = min(max(u, 0.0), 1.0)
-    return u**5 * (7.0 - 14.0 * u + 10.0 * u * u - 2.5 * u**3)
-
-
-#: impulse sequences (times in half periods of the shaped mode, amplitudes) of the input shapers
-_SHAPERS = {"none": ((0.0,), (1.0,)), "zv": ((0.0, 1.0), (0.5, 0.5)), "zvd": ((0.0, 1.0, 2.0), (0.25, 0.5, 0.25))}
-
-
-@dataclass(frozen=True)
-class SpeedProfile:
-    """A rest-to-rest motion along a path: smooth ramp up, constant speed, smooth ramp down.
-
-    The speed ramps follow the 7th-order blend σ (C³ position), so the distance covered by each ramp is
-    ``speed · ramp / 2``.
-
-    With ``shaper`` (input shaping against one lightly damped mode of ``shaper_hz``; Singer & Seering 1990),
-    the profile is the convolution of a base profile with the shaper's impulses (ZV: ½, ½ at 0 and half a
-    period Δ; ZVD: ¼, ½, ¼ at 0, Δ, 2Δ), whose base ramp is shortened by the shaper's span (Δ or 2Δ) so that the
-    shaped ramp still lasts ``ramp``, the constant-speed part is the same window ``[ramp, ramp + cruise_time]``
-    and the distance the same ``length``: only the shape of the speed inside the ramps changes, so that the
-    acceleration has no energy at ``shaper_hz`` (no residual oscillation of an undamped mode at that
-    frequency after each ramp).
-
-    Attributes
-    ----------
-    speed : float
-        Cruise speed in m/s.
-    length : float
-        Distance in m (>= speed · ramp, or 0: no motion, a pure press).
-    ramp : float
-        Duration of each speed ramp in s.
-    shaper : {"none", "zv", "zvd"}
-        Input shaper of the ramps.
-    shaper_hz : float
-        Frequency of the shaped mode in Hz (its span ``1/(2 f)`` per step must be shorter than ``ramp``).
-    """
-
-    speed: float
-    length: float
-    ramp: float = 0.15
-    shaper: str = "none"
-    shaper_hz: float = 2.6
-
-    def __post_init__(self) -> None:
-        if not self.speed > 0:
-            raise ParameterError("speed", self.speed, "> 0 m/s")
-        if not self.ramp > 0:
-            raise ParameterError("ramp", self.ramp, "> 0 s")
-        if self.length != 0 and not self.length >= self.speed * self.ramp:
-            raise ParameterError("length", self.length, f">= speed * ramp = {self.speed * self.ramp:g} m")
-        if self.shaper not in _SHAPERS:
-            raise ParameterError("shaper", self.shaper, f"one of {sorted(_SHAPERS)}")
-        if self.shaper != "none":
-            if not self.shaper_hz > 0:
-                raise ParameterError("shaper_hz", self.shaper_hz, "> 0 Hz")
-            if not self.span < self.ramp:
-                raise ParameterError("shaper_hz", self.shaper_hz, f"a span {self.span:.3g} s shorter than the ramp")
-
-    @property
-    def span(self) -> float:
-        """Time from the shaper's first to its last impulse in s (0 without a shaper)."""
-        times = _SHAPERS[self.shaper][0]
-        return times[-1] * 0.5 / self.shaper_hz if self.shaper != "none" else 0.0
-
-    @property
-    def cruise_time(self) -> float:
-        """Time at constant speed in s."""
-        if self.length == 0:
-            return 0.0
-        return (self.length - self.speed * self.ramp) / self.speed
-
-    @property
-    def duration(self) -> float:
-        """Total time in s (0 for no motion)."""
-        if self.length == 0:
-            return 0.0
-        return 2.0 * self.ramp + self.cruise_time
-
-    def sample(self, tau: float) -> tuple[float, float, float]:
-        """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
-        if self.shaper == "none" or self.length == 0:
-            return self._sample_blend(tau, self.ramp, self.cruise_time)
-        times, amps = _SHAPERS[self.shaper]
-        half = 0.5 / self.shaper_hz
-        ramp = self.ramp - self.span
-        cruise = self.cruise_time + self.span
-        s = v = a = 0.0
-        for tk, ak in zip(times, amps, strict=True):
-            sk, vk, acc = self._sample_blend(tau - tk * half, ramp, cruise)
-            s, v, a = s + ak * sk, v + ak * vk, a + ak * acc
-        return s, v, a
-
-    def _sample_blend(self, tau: float, T: float, Tc: float) -> tuple[float, float, float]:
-        """The unshaped profile with ramp ``T`` and cruise ``Tc`` (s) at ``tau``."""
-        v = self.speed
-        if tau <= 0.0 or self.length == 0:
-            return 0.0, 0.0, 0.0
-        if tau < T:
-            s0, s1, _, _ = blend7(tau / T)
-            return v * T * _blend_integral(tau / T), v * float(s0), v * float(s1) / T
-        if tau < T + Tc:
-            return v * T / 2 + v * (tau - T), v, 0.0
-        if tau < 2 * T + Tc:
-            u = (tau - T - Tc) / T
-            s0, s1, _, _ = blend7(1.0 - u)
-            dist = v * T / 2 + v * Tc + v * T * (0.5 - _blend_integral(1.0 - u))
-            return dist, v * float(s0), -v * float(s1) / T
-        return self.length, 0.0, 0.0
-
-
-@dataclass(frozen=True, eq=False)
-class KnownSurfacePath:
-    """The desired contact-point path on a known flat surface (the known-surface ``y_d`` of Fig. 4).
-
-    Rest at ``tip_start`` until ``t_start``; approach along a straight line to ``contact_start`` on the surface in
-    ``approach_time`` (7th-order blend, the press depth's feed-forward ramps with it); press for ``settle``;
-    slide along ``tangent`` with ``profile``; then hold.
-
-    Attributes
-    ----------
-    tip_start : ndarray, shape (2,)
-        Contact point (unloaded tool tip) at the start, m.
-    contact_start : ndarray, shape (2,)
-        Where the tip meets the surface, m.
-    tangent : ndarray, shape (2,)
-        Unit direction of the slide along the surface.
-    profile : SpeedProfile
-        The slide.
-    t_start, approach_time, settle : float
-        In s.
-    """
-
-    tip_start: np.ndarray
-    contact_start: np.ndarray
-    tangent: np.ndarray
-    profile: SpeedProfile
-    t_start: float = 0.05
-    approach_time: float = 0.4
-    settle: float = 0.3
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "tip_start", np.asarray(self.tip_start, dtype=float).reshape(2))
-        object.__setattr__(self, "contact_start", np.asarray(self.contact_start, dtype=float).reshape(2))
-        t = np.asarray(self.tangent, dtype=float).reshape(2)
-        object.__setattr__(self, "tangent", t / np.linalg.norm(t))
-
-    @property
-    def t_press(self) -> float:
-        """End of the approach in s."""
-        return self.t_start + self.approach_time
-
-    @property
-    def t_slide(self) -> float:
-        """Start of the slide in s."""
-        return self.t_press + self.settle
-
-    @property
-    def t_slide_end(self) -> float:
-        """End of the slide in s."""
-        return self.t_slide + self.profile.duration
-
-    def approach_fraction(self, t: float) -> float:
-        """σ of the approach at ``t`` (0 before, 1 after)."""
-        return float(blend7((t - self.t_start) / self.approach_time)[0])
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Desired contact point, its velocity and acceleration at ``t`` (m, m/s, m/s²)."""
-        if t < self.t_press:
-            T = self.approach_time
-            s0, s1, s2, _ = blend7((t - self.t_start) / T)
-            d = self.contact_start - self.tip_start
-            inside = 0.0 < (t - self.t_start) / T < 1.0
-            return (self.tip_start + float(s0) * d, (float(s1) / T * d) if inside else np.zeros(2),
-                    (float(s2) / T**2 * d) if inside else np.zeros(2))
-        dist, v, a = self.profile.sample(t - self.t_slide)
-        return self.contact_start + dist * self.tangent, v * self.tangent, a * self.tangent
-
-    def phase(self, t: float) -> str:
-        """``"approach"``, ``"press"``, ``"slide"`` or ``"hold"`` at ``t``."""
-        if t < self.t_press:
-            return "approach"
-        if t < self.t_slide:
-            return "press"
-        if t < self.t_slide_end:
-            return "slide"
-        return "hold"
-
-
-class ContactDetector:
-    """Contact from the measured tool force, with hysteresis and a persistence count (robust to noise).
-
-    Contact is declared when the (low-passed) force exceeds ``on`` for ``samples`` consecutive samples and
-    released when it stays below ``off`` for as many.
-
-    Parameters
-    ----------
-    on, off : float
-        Thresholds in N (``off < on``). Choose ``on`` several standard deviations of the filtered sensor noise
-        above zero (defaults 0.1 N / 0.05 N: for a 1 N task and up to ~0.03 N sensor noise).
-    samples : int
-        Persistence in samples.
-    """
-
-    def __init__(self, on: float = 0.1, off: float = 0.05, samples: int = 5):
-        if not 0.0 < off < on:
-            raise ParameterError("contact.off", off, f"in (0, on = {on:g}) N")
-        if not (isinstance(samples, int) and samples >= 1):
-            raise ParameterError("contact.samples", samples, "an integer >= 1")
-        self.on, self.off, self.samples = float(on), float(off), samples
-        self.reset()
-
-    def reset(self) -> None:
-        self.in_contact = False
-        self._count = 0
-
-    def update(self, f: float) -> bool:
-        """Feed one filtered force sample (N); returns whether the tool is in contact."""
-        crossing = (f < self.off) if self.in_contact else (f > self.on)
-        self._count = self._count + 1 if crossing else 0
-        if self._count >= self.samples:
-            self.in_contact = not self.in_contact
-            self._count = 0
-        return self.in_contact
 
 
 @dataclass(frozen=True)
@@ -464,15 +242,85 @@ class ImpedanceOptions:
             raise ParameterError("impedance.friction_estimate", self.friction_estimate, "in [0, 1)")
 
 
+
+
+class ContactDetector:
+    """Contact from the measured tool force, with hysteresis and a persistence count (robust to noise).
+
+    Contact is declared when the (low-passed) force exceeds ``on`` for ``samples`` consecutive samples and
+    released when it stays below ``off`` for as many.
+
+    Parameters
+    ----------
+    on, off : float
+        Thresholds in N (``off < on``). Choose ``on`` several standard deviations of the filtered sensor noise
+        above zero (defaults 0.1 N / 0.05 N: for a 1 N task and up to ~0.03 N sensor noise).
+    samples : int
+        Persistence in samples.
+    """
+
+    def __init__(self, on: float = 0.1, off: float = 0.05, samples: int = 5):
+        if not 0.0 < off < on:
+            raise ParameterError("contact.off", off, f"in (0, on = {on:g}) N")
+        if not (isinstance(samples, int) and samples >= 1):
+            raise ParameterError("contact.samples", samples, "an integer >= 1")
+        self.on, self.off, self.samples = float(on), float(off), samples
+        self.reset()
+
+    def reset(self) -> None:
+        self.in_contact = False
+        self._count = 0
+
+    def update(self, f: float) -> bool:
+        """Feed one filtered force sample (N); returns whether the tool is in contact."""
+        crossing = (f < self.off) if self.in_contact else (f > self.on)
+        self._count = self._count + 1 if crossing else 0
+        if self._count >= self.samples:
+            self.in_contact = not self.in_contact
+            self._count = 0
+        return self.in_contact
+
+
+
+def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: np.ndarray | None,
+                           friction: float, friction_velocity: float) -> np.ndarray:
+    """Force of the surface on the tool from the measured (filtered) tool force, N, shape (2,).
+
+    ``F_c = N (n̂ + μ̂ w)`` with ``n̂`` the surface normal (toward the robot), ``w = −tanh(|v_p| / v_reg) t̂_p``
+    the direction of the sliding friction against the planned motion ``v_p`` of the contact point (``t̂_p`` its
+    direction in the surface plane), ``μ̂`` = ``friction`` and ``N`` from the measured axial force
+    ``f = −F_c · d`` (``d`` the tool axis). ``v_path`` None: frictionless.
+    """
+    # plain floats: a handful of 2-vector operations cost less than numpy's per-call overhead
+    n0, n1 = normal.tolist()
+    d0, d1 = d.tolist()
+    g0, g1 = n0, n1  # n_hat + mu w
+    if friction > 0.0 and v_path is not None:
+        p0, p1 = v_path.tolist()
+        vn = p0 * n0 + p1 * n1
+        t0, t1 = p0 - vn * n0, p1 - vn * n1
+        speed = math.hypot(t0, t1)
+        if speed > 1e-12:
+            c = -friction * math.tanh(speed / friction_velocity) / speed
+            g0, g1 = n0 + c * t0, n1 + c * t1
+    scale = f / max(-(d0 * g0 + d1 * g1), 0.2)
+    return np.array([scale * g0, scale * g1])
+
+
 def _lowpass_coefficient(hz: float, dt: float) -> float:
     """Exact discretization of a first-order low-pass: ``y ← y + a (u − y)``, ``a = 1 − exp(−2π f dt)``."""
     return 1.0 - math.exp(-2.0 * math.pi * hz * dt)
 
 
 class ImpedanceController:
-    """Hybrid force/position controller: the impedance part in front of the position controller (Fig. 4).
+    """Hybrid force/position controller: the impedance part in front of the position law (Fig. 4).
 
-    A :class:`lambda_exu.sensors.Controller` (``sample_time`` + ``__call__(reading) -> [F1, F2]``).
+    A :class:`lambda_exu.sensors.Controller` (``sample_time`` + ``__call__(reading) -> [F1, F2]``), composed of
+    an estimator (:class:`~control.estimation.SensorEstimator`), a contact detector, a surface set-point
+    source (:class:`~control.setpoints.KnownSurfaceSetpoints` or
+    :class:`~control.setpoints.UnknownSurfaceSetpoints`, with the force law) and the position law of eq. (10)
+    (:class:`~control.laws.PositionLaw`); the per-sample state is :attr:`state`
+    (:class:`~control.state.ImpedanceState`).
 
     Parameters
     ----------
@@ -497,21 +345,25 @@ class ImpedanceController:
         The force law (:mod:`control.force_laws`).
     options : ImpedanceOptions, optional
     position_gains : PositionGains, optional
-        Gains of eq. (10); default those of :class:`~control.position.PositionController`.
+        Gains of eq. (10); default :func:`control.position.default_gains` at the start pose.
     position_options : PositionOptions, optional
     start : ndarray, shape (2,), optional
-        End-effector position at rest at the start (for the position controller's gains), m; default the
+        End-effector position at rest at the start (for the position law's default gains), m; default the
         rigid pose of ``model.robot.s_nominal``.
     sample_time : float, optional
         Default ``model.robot.sample_time``.
     estimator_options : EstimatorOptions, optional
-        Options of the position controller's state estimator; default the two-state model-based rate observer
-        for ``q̇_e`` (``EstimatorOptions(rate="observer", observer_disturbance=False)``, module docstring).
+        Options of the state estimator; default the two-state model-based rate observer for ``q̇_e``
+        (``EstimatorOptions(rate="observer", observer_disturbance=False)``, module docstring).
 
     Attributes
     ----------
-    position : PositionController
-        The position controller of eq. (10) (its ``trajectory`` is unused: the set point comes from here).
+    model : ControllerModel
+        The model with the output weight μ used.
+    estimator, detector, setpoints, law
+        The parts.
+    state : ImpedanceState
+        Everything that changes per sample, including the log.
     log : dict of list
         Per sample: ``t``, ``phase``, ``contact`` (detected), ``force`` (filtered, N), ``beta``, ``theta`` (rad),
         ``depth`` (m, press depth δ, known surface), ``E_desired`` (m), ``x_contact_desired`` (m, known) ...
@@ -529,31 +381,16 @@ class ImpedanceController:
             raise ParameterError("known_path/v_d", (known_path, v_d), "exactly one of them (known or unknown surface)")
         if not f_d > 0:
             raise ParameterError("f_d", f_d, "> 0 N")
+        if v_d is not None and not v_d > 0:
+            raise ParameterError("v_d", v_d, "> 0 m/s")
         self.options = opt = options or ImpedanceOptions()
         robot = model.robot
         self.robot = robot
-        self.sample_time = float(robot.sample_time if sample_time is None else sample_time)
+        self.sample_time = dt = float(robot.sample_time if sample_time is None else sample_time)
         self.f_d = float(f_d)
         self.k = robot.tool.stiffness
         self.l0 = robot.tool.free_length
-        self.known_path = known_path
         self.known = known_path is not None
-        self.known_normal = None
-        if self.known:
-            if known_normal is None:
-                tng = known_path.tangent
-                tool = known_path.contact_start - known_path.tip_start
-                known_normal = np.array([-tng[1], tng[0]])
-                if float(known_normal @ tool) > 0:
-                    known_normal = -known_normal
-            known_normal = np.asarray(known_normal, dtype=float).reshape(2)
-            self.known_normal = known_normal / np.linalg.norm(known_normal)
-        if v_d is not None and not v_d > 0:
-            raise ParameterError("v_d", v_d, "> 0 m/s")
-        self.v_d = None if v_d is None else float(v_d)
-        self.profile = None if v_d is None else SpeedProfile(float(v_d), float(slide_length), float(slide_ramp),
-                                                             opt.slide_shaper, opt.slide_shaper_hz)
-        self.slide_direction = float(slide_direction)
         laws = {"paper": {"known": opt.known_gains, "unknown": opt.unknown_gains}, "jung": {"parameters": opt.jung}}
         if force_law not in laws:
             raise ParameterError("force_law", force_law, "one of 'paper', 'jung'")
@@ -564,456 +401,172 @@ class ImpedanceController:
             from lambda_exu.kinematics import rigid_pose
 
             start = rigid_pose(robot, *robot.s_nominal).E
-        self._start = np.asarray(start, dtype=float).reshape(2)
+        start = np.asarray(start, dtype=float).reshape(2)
         if estimator_options is None:
-            # the two-state rate observer (contact force in the reported acceleration): the differentiator's
-            # 5.6 ms lag leaves the ~6 Hz zero dynamics of the mu-output lightly damped in contact, and the
-            # observer's disturbance state (the position controller's default) rings with the known-surface law
-            # (module docstring, measured)
+            # the two-state rate observer (contact force in the reported acceleration): see the module docstring
             estimator_options = EstimatorOptions(rate="observer", observer_disturbance=False)
-        self.position = PositionController(model, _FixedPoint(self._start), gains=position_gains,
-                                           options=position_options, sample_time=self.sample_time,
-                                           estimator_options=estimator_options)
-        self.model = self.position.model  # with the output weight μ
+        position_options = position_options or PositionOptions()
+        mu = position_options.output_weight
+        self.model = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT if mu is None else mu)
         self.flexible = self.model.flexible
         self.mu = float(self.model.output_weight) if self.flexible else 1.0
-        mode = flexible_model(robot).inertia.mode
-        self.r = float(mode.tip_slope) if self.flexible else 0.0
-        self.u_E = np.asarray(mode.u_E, dtype=float)
-        self._mode = mode
+        if position_gains is None:
+            position_gains = default_gains(self.model, self.model.initial_state(carriages_for_tip(robot, start)))
+        self.law = PositionLaw(self.model, position_gains, position_options)
+        self.estimator = SensorEstimator(self.model, dt, estimator_options)
+        self.r = float(self.model.inertia.mode.tip_slope) if self.flexible else 0.0
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
-        params = inspect.signature(self.position.desired_acceleration).parameters
-        self._law_has_qe_d = "qe_d" in params
-        dt = self.sample_time
         self._a_force = _lowpass_coefficient(opt.force_filter_hz, dt)
         self._a_detect = _lowpass_coefficient(opt.detector_filter_hz, dt)
-        self._a_qe = _lowpass_coefficient(opt.qe_filter_hz, dt)
-        self._a_static = _lowpass_coefficient(20.0, dt)
-        self._a_theta = 1.0 - math.exp(-dt / opt.theta_time_constant)
         self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples)
+        if self.known:
+            self.setpoints = KnownSurfaceSetpoints(known_path, known_normal, self.f_d, self.model, self.force_law,
+                                                   opt, dt)
+            self.profile = known_path.profile
+        else:
+            self.profile = SpeedProfile(float(v_d), float(slide_length), float(slide_ramp), opt.slide_shaper,
+                                        opt.slide_shaper_hz)
+            self.setpoints = UnknownSurfaceSetpoints(float(v_d), self.profile, slide_direction, self.model,
+                                                     self.force_law, opt, dt)
         self.reset()
 
-    # ------------------------------------------------------------------ state
+    @property
+    def known_path(self) -> KnownSurfacePath | None:
+        """The known surface's contact-point path (None for the unknown surface)."""
+        return self.setpoints.path if self.known else None
+
+    @property
+    def known_normal(self) -> np.ndarray | None:
+        """The known surface's unit normal toward the robot (None for the unknown surface)."""
+        return self.setpoints.known_normal if self.known else None
+
+    @property
+    def gains(self) -> PositionGains:
+        """The gains of eq. (10)."""
+        return self.law.gains
+
+    @property
+    def log(self) -> dict[str, list]:
+        """Per-sample log (``state.log``)."""
+        return self.state.log
+
     def reset(self) -> None:
-        """Start again (filters, detector, force law, set point, log)."""
-        self.position.reset()
+        """Start again (estimator, detector, force law, per-sample state)."""
+        self.estimator.reset()
         self.detector.reset()
         self.force_law.reset()
-        self._f = 0.0
-        self._f_detect = 0.0
-        self._qe_bar = 0.0  # q_e,d, the elastic set point (m)
-        self._qe_static = None  # low-passed quasi-static q_e of the contact force and the commanded motion
-        self._qe_residual = 0.0  # low-passed q_e - quasi-static q_e
-        self._qe_prev = None
-        self._qe_rate = 0.0  # its rate, m/s
-        self._ff = None
-        self._ff_path = None
-        if self.known and self.flexible:
-            path = self.known_path
-            from lambda_exu.kinematics import rigid_pose
-
-            pose = rigid_pose(self.robot, *self.robot.s_nominal)
-            d0 = np.array([math.cos(pose.alpha1), math.sin(pose.alpha1)])
-            E0 = path.contact_start - (self.l0 - self.f_d / self.k) * d0
-            self._plan_slide(E0, path.tangent, path.profile, path.t_slide)
-        self._Q_contact = None
-        self._v_path = None
-        self._setpoint = None
-        self._tips: list[np.ndarray] = []
-        self._theta = math.pi / 2 - self.slide_direction
-        if self.known:
-            t = self.known_path.tangent
-            self._theta = math.atan2(t[0], t[1])
-        self._t_contact = None
-        self._depth_prev = None
-        self._x_ref = None
-        self._slide_planned = False
-        self._E_now = None
-        keys = ("t", "phase", "contact", "force", "beta", "theta", "depth", "E_desired", "x_contact_desired",
-                "v_command", "E_estimate", "q_e", "q_e_desired")
-        self.log: dict[str, list] = {k: [] for k in keys}
+        self.state = ImpedanceState(tips=deque(maxlen=self.options.theta_samples + 1))
+        self.setpoints.start(self.state)
 
     @property
     def t_first_contact(self) -> float | None:
         """Time of the first detected contact in s (None: none yet)."""
-        return self._t_contact
+        return self.state.t_contact
 
     def slide_window(self) -> tuple[float, float] | None:
         """Start and end of the slide (the commanded motion along the surface) in s; None before contact
         (unknown surface)."""
-        if self.known:
-            return self.known_path.t_slide, self.known_path.t_slide_end
-        if self._t_contact is None:
-            return None
-        t0 = self._t_contact + self.options.settle
-        return t0, t0 + self.profile.duration
+        return self.setpoints.slide_window(self.state)
 
     def cruise_window(self) -> tuple[float, float] | None:
         """The constant-speed part of the slide in s (None as :meth:`slide_window`)."""
         w = self.slide_window()
         if w is None:
             return None
-        prof = self.known_path.profile if self.known else self.profile
+        prof = self.profile
         return w[0] + prof.ramp, w[0] + prof.ramp + prof.cruise_time
 
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The log as arrays (one row per controller sample)."""
-        return {k: np.asarray(v) for k, v in self.log.items()}
+        return {k: np.asarray(v) for k, v in self.state.log.items()}
 
     # ------------------------------------------------------------------ the sample
     def __call__(self, reading: SensorReading) -> np.ndarray:
-        """Drive forces ``u = [F1, F2]`` in N (unsaturated; the plant saturates and reports)."""
-        pc = self.position
-        state = pc.estimator.update(reading)
-        terms = pc.model.evaluate(state.q_i, state.q_i_dot)
-        pc.last_state, pc.last_terms = state, terms
-        t = float(state.t)
-        q_i, q_i_dot = state.q_i, state.q_i_dot
-        n_i = self.model.n_i
+        """Drive forces ``u = [F1, F2]`` in N (unsaturated; the plant saturates and reports).
+
+        1. estimate ``q_i, q̇_i``, evaluate the model (eqs. 1–9), E and Ė from the controlled output;
+        2. filter the force, update the contact detector;
+        3. β (eq. 12) and the tool axis ``d = (sin β, cos β)``;
+        4. ``u`` from eq. (10) for the set point computed at the previous sample, minus the estimated contact
+           force's share; the model's ``q̈_e`` (with that force) for the estimator's next prediction;
+        5. the contact point ``E + (l0 − f/k) d``, then the set point for ``t + Δt`` (eqs. 13–19).
+        """
+        st = self.state
+        model = self.model
+        est = self.estimator.update(reading, st.qe_ddot)
+        terms = model.evaluate(est.q_i, est.q_i_dot)
+        st.estimate, st.terms = est, terms
+        t = float(est.t)
+        q_i, q_i_dot = est.q_i, est.q_i_dot
+        n_i = model.n_i
         alpha1 = float(terms.q[n_i])
         alpha1_dot = float(terms.q_dot[n_i])
         q_e = float(q_i[2]) if self.flexible else 0.0
         q_e_dot = float(q_i_dot[2]) if self.flexible else 0.0
-        self._q_e, self._q_e_dot = q_e, q_e_dot
+        st.q_e, st.q_e_dot = q_e, q_e_dot
         x_out = terms.x
         x_out_dot = terms.J @ q_i_dot
-        # E from the controlled output: E = x_mu + (1 - mu) R(alpha1) u_E q_e  (mu = 1: E itself)
-        c1, s1 = math.cos(alpha1), math.sin(alpha1)
-        R1 = np.array([[c1, -s1], [s1, c1]])
-        dR1 = np.array([[-s1, -c1], [c1, -s1]])
-        E = x_out + (1.0 - self.mu) * (R1 @ self.u_E) * q_e
-        E_dot = x_out_dot + (1.0 - self.mu) * (R1 @ self.u_E * q_e_dot + alpha1_dot * (dR1 @ self.u_E) * q_e)
-        self._E_now = E
-        # force, contact, angles
+        # E from the controlled output: E = x_mu + (1 - mu) Delta(alpha1, q_e)  (mu = 1: E itself)
+        w = 1.0 - self.mu
+        dD_da, dD_dq = model.tip_deflection_jacobian(alpha1, q_e)
+        E = x_out + model.tip_deflection(alpha1, q_e, w)
+        E_dot = x_out_dot + w * (dD_dq * q_e_dot + alpha1_dot * dD_da)
+        st.E_now = E
+        # force, contact, tool axis
         f_raw = float(reading.force)
-        self._f += self._a_force * (f_raw - self._f)
-        self._f_detect += self._a_detect * (f_raw - self._f_detect)
-        f = self._f
+        st.f += self._a_force * (f_raw - st.f)
+        st.f_detect += self._a_detect * (f_raw - st.f_detect)
+        f = st.f
         was = self.detector.in_contact
-        contact = self.detector.update(self._f_detect)
-        if contact and not was and self._t_contact is None:
-            self._t_contact = t
-            if not self.known:
-                self.force_law.on_contact(self._approach_speed(t))
+        contact = self.detector.update(st.f_detect)
+        if contact and not was and st.t_contact is None:
+            st.t_contact = t
+            self.setpoints.on_contact(st, t)
         beta = tool_angle_beta(alpha1, q_e, self.r)
         d = direction(beta)
-        self._d = d
+        st.d = d
         # u for the set point computed at the previous sample (x'_d(t) = g(..., t - dt))
-        if self._setpoint is None:
-            self._setpoint = (x_out.copy(), np.zeros(2), np.zeros(2), q_e, 0.0)
-        u = self._law(terms, q_i, q_i_dot, *self._setpoint)
-        self._J_E = self._end_effector_jacobian(terms, alpha1, q_e)
-        self._Q_contact = self._J_E.T @ self._contact_force_estimate() if f > 0.0 else np.zeros(self.model.n_i)
-        if self.options.compensate_contact_force and f > 0.0:
-            u = u - self._contact_compensation(terms, self._Q_contact)
-        report = getattr(pc.estimator, "set_acceleration", None) if self.flexible else None
-        if report is not None:
-            # the estimator's rate observer predicts q_e with the model's acceleration: include the contact force
+        if st.setpoint is None:
+            st.setpoint = Setpoint(x_out.copy(), np.zeros(2), np.zeros(2), q_e, 0.0)
+        u = self.law(terms, q_i, q_i_dot, st.setpoint, est.qe_ddot_error).u
+        if f > 0.0:
+            # the end-effector Jacobian J_E = dE/dq_i: the output's J plus the (1 - mu) Delta part
+            J_E = terms.J
+            if self.flexible:
+                J_E = J_E + w * (np.outer(dD_da, terms.J_c[n_i]) + np.outer(dD_dq, [0.0, 0.0, 1.0]))
+            F_c = contact_force_estimate(f, d, self.setpoints.normal(st), st.v_path, self.options.friction_estimate,
+                                         self.options.friction_velocity)
+            st.Q_contact = J_E.T @ F_c
+            if self.options.compensate_contact_force:
+                u = u - self.law.contact_compensation(terms, st.Q_contact)
+        else:
+            st.Q_contact = np.zeros(n_i)
+        if self.flexible:
+            # the rate observer predicts q_e with the model's acceleration: include the contact force
             u_sat = np.clip(u, -self._force_limits, self._force_limits)
-            report(float(np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + self._Q_contact)[2]))
+            st.qe_ddot = float(np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact)[2])
         compression = min(max(f / self.k, 0.0), self.l0)
         tip = E + (self.l0 - compression) * d
-        self._tips.append(tip)
-        if len(self._tips) > self.options.theta_samples + 1:
-            self._tips.pop(0)
+        st.tips.append(tip)
         t_next = t + self.sample_time
-        if self.known:
-            sp, phase, depth, x_c = self._known_setpoint(terms, t_next, f, d, E, E_dot, alpha1, tip)
-        else:
-            sp, phase, depth, x_c = self._unknown_setpoint(terms, t, t_next, f, d, x_out, E_dot, alpha1)
-        self._setpoint = sp
-        log = self.log
+        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, d, E_dot, x_out, alpha1)
+        st.setpoint = sp
+        self._log(st, t, phase, contact, f, beta, depth, x_c, sp, E, q_e)
+        return u
+
+    @staticmethod
+    def _log(st: ImpedanceState, t, phase, contact, f, beta, depth, x_c, sp, E, q_e) -> None:
+        log = st.log
         log["t"].append(t)
         log["phase"].append(PHASES[phase])
         log["contact"].append(contact)
         log["force"].append(f)
         log["beta"].append(beta)
-        log["theta"].append(self._theta)
+        log["theta"].append(st.theta)
         log["depth"].append(depth)
-        log["E_desired"].append(self._E_desired)
+        log["E_desired"].append(st.E_desired)
         log["x_contact_desired"].append(x_c)
         log["v_command"].append(sp[1])
         log["E_estimate"].append(E)
         log["q_e"].append(q_e)
-        log["q_e_desired"].append(self._qe_bar)
-        return u
-
-    def _law(self, terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d) -> np.ndarray:
-        """Eq. (10) of the position controller for the given set point (desired output, its rates, q_e,d)."""
-        pc = self.position
-        if self._law_has_qe_d:
-            v = pc.desired_acceleration(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
-        else:  # a position controller without an elastic set point: K_E acts on q_e - q_e,d anyway
-            v = pc.desired_acceleration(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot)
-            if self.flexible:
-                v = v + pc.gains.K_E @ np.array([qe_d, qed_d])
-        return pc.input_for(terms, v)
-
-    def _contact_force_estimate(self) -> np.ndarray:
-        """Force of the surface on the tool from the measured (filtered) tool force, N, shape (2,).
-
-        ``F_c = N (n̂ + μ̂ w)`` with ``n̂`` the surface normal (the known one, or the normal of the estimated
-        direction of motion θ), ``w = −tanh(|v_p| / v_reg) t̂_p`` the direction of the sliding friction
-        against the planned motion ``v_p`` of the contact point (``t̂_p`` its direction in the surface
-        plane), ``μ̂`` = ``friction_estimate`` and ``N`` from the measured axial force ``f = −F_c · d``.
-        """
-        # plain floats: a handful of 2-vector operations cost less than numpy's per-call overhead
-        n0, n1 = self._normal_estimate().tolist()
-        d0, d1 = self._d.tolist()
-        mu = self.options.friction_estimate
-        v_p = self._v_path
-        g0, g1 = n0, n1  # n_hat + mu w
-        if mu > 0.0 and v_p is not None:
-            p0, p1 = v_p.tolist()
-            vn = p0 * n0 + p1 * n1
-            t0, t1 = p0 - vn * n0, p1 - vn * n1
-            speed = math.hypot(t0, t1)
-            if speed > 1e-12:
-                c = -mu * math.tanh(speed / self.options.friction_velocity) / speed
-                g0, g1 = n0 + c * t0, n1 + c * t1
-        scale = self._f / max(-(d0 * g0 + d1 * g1), 0.2)
-        return np.array([scale * g0, scale * g1])
-
-    def _end_effector_jacobian(self, terms, alpha1: float, q_e: float) -> np.ndarray:
-        """``J_E = ∂E/∂q_i`` (2 × n_i): the output's J plus, for the flexible model, the (1 − μ) Δ part."""
-        J = terms.J
-        if not self.flexible:
-            return J
-        n_i = self.model.n_i
-        dalpha = terms.J_c[n_i]
-        c1, s1 = math.cos(alpha1), math.sin(alpha1)
-        ux, uy = self.u_E
-        dR_u = np.array([-s1 * ux - c1 * uy, c1 * ux - s1 * uy])
-        R_u = np.array([c1 * ux - s1 * uy, s1 * ux + c1 * uy])
-        return J + (1.0 - self.mu) * (np.outer(dR_u * q_e, dalpha) + np.outer(R_u, [0.0, 0.0, 1.0]))
-
-    def _contact_compensation(self, terms, Q: np.ndarray) -> np.ndarray:
-        """Drive forces (N) that cancel the estimated contact force in the model's eq. (6).
-
-        The model of eqs. (5)–(9) has no contact force; with it, ``M̄ q̈_i = f̄ + B̄ u + Q``, ``Q = J_Eᵀ F_c``
-        (:meth:`_contact_force_estimate`). Feedback linearization with the same left inverse as eq. (10) then
-        needs ``u − (J M̄⁻¹ B̄)⁻¹ J M̄⁻¹ Q``; this returns the subtracted term.
-        """
-        JM = terms.J @ np.linalg.inv(terms.M_bar)
-        return np.linalg.solve(JM @ terms.B_bar, JM @ Q)
-
-    def _elastic_setpoint(self, terms, xd_ddot: np.ndarray, t_next: float | None = None) -> float:
-        """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one); sets its rate too.
-
-        Quasi-static: the q_e row of eq. (5) with ``q̈_e = q̇_e = 0`` under the estimated contact force and the
-        commanded acceleration (``q̈_s`` from ``J_s q̈_s = ẍ'_d − J̇ q̇_i``),
-        ``q_e* = q_e + (f̄_e + d_e q̇_e + Q_e − M̄_es q̈_s) / k_e``, low-passed at 20 Hz, plus the slowly
-        (``qe_filter_hz``) low-passed rest ``q_e − q_e*`` (what the one-mode model misses). During a planned
-        slide with the elastic feed-forward (:meth:`_plan_slide`), the inertial part comes from its dynamic
-        table instead (``M̄_es q̈_s`` is dropped here and the table's ``q_e,ff(t)`` added).
-        """
-        if not self.flexible:
-            return 0.0
-        mode = self._mode
-        k_e = mode.modal_stiffness
-        d_e = self.robot.long_link.damping_beta * k_e
-        M_bar, f_bar = terms.M_bar, terms.f_bar
-        Q_e = float(self._Q_contact[2]) if self._Q_contact is not None else 0.0
-        q_ff, qd_ff = 0.0, 0.0
-        ff = self._ff_sample(t_next) if t_next is not None else None
-        if ff is not None:
-            q_ff, qd_ff = ff[3], ff[4]
-            inertial = 0.0
-        else:
-            try:
-                qdd_s = np.linalg.solve(terms.J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
-            except np.linalg.LinAlgError:
-                qdd_s = np.zeros(2)
-            inertial = float(M_bar[2, :2] @ qdd_s)
-        q_star = self._q_e + (float(f_bar[2]) + d_e * self._q_e_dot + Q_e - inertial) / k_e - q_ff
-        if self._qe_static is None:
-            self._qe_static = q_star
-        self._qe_static += self._a_static * (q_star - self._qe_static)
-        self._qe_residual += self._a_qe * ((self._q_e - q_ff - self._qe_static) - self._qe_residual)
-        q_slow = self._qe_static + self._qe_residual
-        rate = 0.0 if self._qe_prev is None else (q_slow - self._qe_prev) / self.sample_time
-        self._qe_prev = q_slow
-        self._qe_rate = (rate + qd_ff) if self.options.elastic_rate else 0.0
-        return q_slow + q_ff
-
-    def _plan_slide(self, E_start: np.ndarray, t_hat: np.ndarray, profile: SpeedProfile, t0: float) -> None:
-        """Flexible model: the dynamic elastic feed-forward (:class:`control.feedforward.ElasticFeedforward`,
-        stable inversion on the model) of the planned straight slide of E from ``E_start`` along ``t_hat`` with
-        ``profile`` from ``t0`` (s). Without the module, or on failure, the quasi-static set point is used."""
-        self._ff = None
-        if not (self.flexible and self.options.elastic_feedforward and profile.length > 0):
-            return
-        try:
-            from control.feedforward import ElasticFeedforward
-
-            self._ff_path = _StraightPath(E_start, t_hat, profile, t0)
-            self._ff = ElasticFeedforward(self.model, self._ff_path, self.mu, self.sample_time)
-        except Exception:  # noqa: BLE001 - the feed-forward is an improvement, not a requirement
-            self._ff = None
-
-    def _ff_sample(self, t: float):
-        """The feed-forward table at ``t`` or None outside it."""
-        ff = self._ff
-        if ff is None or not (ff.t[0] <= t <= ff.t[-1]):
-            return None
-        return ff.sample(t)
-
-    def _ff_corrections(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity and acceleration of ``−(1 − μ) Δ(q_e,ff)`` from the table (m/s, m/s²), zeros outside it."""
-        ff = self._ff_sample(t)
-        if ff is None:
-            return np.zeros(2), np.zeros(2)
-        _, v, a = self._ff_path.sample(t)
-        return ff[1] - v, ff[2] - a
-
-    def _normal_estimate(self) -> np.ndarray:
-        """Unit surface normal toward the robot: the known one, or ⊥ to the direction of motion θ."""
-        if self.known:
-            return self.known_normal
-        t_hat = direction(self._theta)
-        n_hat = np.array([-t_hat[1], t_hat[0]])
-        return n_hat if float(n_hat @ self._d) < 0 else -n_hat
-
-    def _theta_update(self) -> None:
-        """θ of eq. (13) from the contact point's motion over ``theta_samples``, low-passed."""
-        if len(self._tips) <= self.options.theta_samples:
-            return
-        a, b = self._tips[0], self._tips[-1]
-        if np.hypot(*(b - a)) < 1e-9:
-            return
-        theta_m = motion_angle(b, a)
-        self._theta = wrap_angle(self._theta + self._a_theta * wrap_angle(theta_m - self._theta))
-
-    def _output_setpoint(self, E_d: np.ndarray, alpha1: float) -> np.ndarray:
-        """Desired controlled output ``x_μ,d`` for a desired end-effector position (flexible: minus the
-        quasi-static deflection (1 − μ) Δ(α1, q_e,d))."""
-        if not self.flexible:
-            return E_d
-        c1, s1 = math.cos(alpha1), math.sin(alpha1)
-        return E_d - (1.0 - self.mu) * np.array([c1 * self.u_E[0] - s1 * self.u_E[1],
-                                                  s1 * self.u_E[0] + c1 * self.u_E[1]]) * self._qe_bar
-
-    def _velocity_correction(self, e_v: np.ndarray) -> np.ndarray:
-        """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s)."""
-        R = path_rotation(self._theta)
-        A = self.options.velocity_gains.matrix(float(np.hypot(*e_v)))
-        return R @ (A @ (R.T @ e_v))
-
-    # ------------------------------------------------------------------ known surface, eqs. (14)-(16)
-    def _known_setpoint(self, terms, t_next, f, d, E, E_dot, alpha1, tip):
-        path = self.known_path
-        x_c, v_c, a_c = path.sample(t_next)
-        phase = path.phase(t_next)
-        law = self.force_law
-        if phase == "approach":
-            depth = law.f_d / law.k * path.approach_fraction(t_next)
-        elif law.name == "jung":
-            depth = law.known_depth(f, self.sample_time)
-        else:
-            depth = law.known_depth(f)
-        depth_rate = 0.0 if self._depth_prev is None else (depth - self._depth_prev) / self.sample_time
-        self._depth_prev = depth
-        if phase == "slide" and np.hypot(*E_dot) > 0.05:
-            self._theta_update()
-        # eq. (15), incremental: x'_d = x_d - l0 d + delta d
-        E_d = x_c - (self.l0 - depth) * d
-        E_d_dot = v_c + depth_rate * d
-        # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
-        self._v_path = v_c
-        e_v = E_d_dot - E_dot
-        xd_dot = E_d_dot + self._velocity_correction(e_v)
-        self._E_desired = E_d
-        self._qe_bar = self._elastic_setpoint(terms, a_c, t_next)
-        dv, da = self._ff_corrections(t_next)
-        sp = (self._output_setpoint(E_d, alpha1), xd_dot + dv, a_c + da, self._qe_bar, self._qe_rate)
-        return sp, phase, depth, x_c
-
-    # ------------------------------------------------------------------ unknown surface, eqs. (17)-(19)
-    def _approach_speed(self, t: float) -> float:
-        opt = self.options
-        return opt.approach_speed * float(blend7(t / opt.approach_ramp)[0])
-
-    def _unknown_setpoint(self, terms, t, t_next, f, d, x_out, E_dot, alpha1):
-        opt = self.options
-        dt = self.sample_time
-        nan2 = np.full(2, np.nan)
-        if self._x_ref is None:
-            self._x_ref = x_out.copy()
-        if self._t_contact is None:
-            # approach along the tool axis at a (ramped) speed until contact is detected
-            v_app = self._approach_speed(t_next)
-            a_app = (v_app - self._approach_speed(t)) / dt
-            xd_dot = v_app * d
-            self._x_ref = self._x_ref + xd_dot * dt
-            x_next = self._x_ref.copy()
-            self._E_desired = x_next
-            self._qe_bar = self._elastic_setpoint(terms, a_app * d)
-            return (x_next, xd_dot, a_app * d, self._qe_bar, self._qe_rate), "approach", math.nan, nan2
-        tau = t_next - self._t_contact - opt.settle
-        _, v, a = self.profile.sample(tau)
-        if tau <= 0:
-            phase = "press"
-        elif tau < self.profile.duration:
-            phase = "slide"
-        else:
-            phase = "hold"
-        if phase == "slide" and v > opt.theta_min_speed * self.v_d:
-            self._theta_update()
-        t_hat = direction(self._theta)
-        if phase == "press" and tau + dt > 0 and not self._slide_planned:
-            # the slide starts next sample: plan it (straight along the current direction estimate)
-            self._slide_planned = True
-            self._plan_slide(self._E_now, t_hat, self.profile, t_next)
-        # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
-        v_cmd = v * t_hat
-        self._v_path = v_cmd
-        xd_dot = v_cmd
-        if v > 0:
-            xd_dot = v_cmd + self._velocity_correction(v_cmd - E_dot)
-        offset, rate = self.force_law.unknown_step(f, dt)
-        if self.force_law.name == "jung":
-            # position-based impedance: the set point integrates the press rate along d and the slide
-            xd_dot = xd_dot + rate * d
-            self._x_ref = self._x_ref + (v_cmd + rate * d) * dt
-            x_next = self._x_ref.copy()
-        else:
-            # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
-            # across it the set point integrates the commanded slide (no drift from a steady disturbance)
-            self._x_ref = self._x_ref + v_cmd * dt
-            along = float((x_out + xd_dot * dt + offset * d - self._x_ref) @ d)
-            x_next = self._x_ref + along * d
-            self._x_ref = x_next.copy()
-        self._E_desired = x_next
-        self._qe_bar = self._elastic_setpoint(terms, a * t_hat, t_next)
-        dv, da = self._ff_corrections(t_next)
-        return (x_next, xd_dot + dv, a * t_hat + da, self._qe_bar, self._qe_rate), phase, math.nan, nan2
-
-
-class _StraightPath:
-    """A straight motion of E with a :class:`SpeedProfile` (for the elastic feed-forward)."""
-
-    def __init__(self, start: np.ndarray, direction_: np.ndarray, profile: SpeedProfile, t_start: float):
-        self.start = np.asarray(start, dtype=float)
-        self.direction = np.asarray(direction_, dtype=float) / np.linalg.norm(direction_)
-        self.profile = profile
-        self.t_start = float(t_start)
-        self.t_end = self.t_start + profile.duration
-
-    def sample(self, t):
-        if np.ndim(t) == 0:
-            s, v, a = self.profile.sample(float(t) - self.t_start)
-            return self.start + s * self.direction, v * self.direction, a * self.direction
-        sva = np.array([self.profile.sample(float(x) - self.t_start) for x in np.asarray(t)])
-        d = self.direction
-        return (self.start + np.outer(sva[:, 0], d), np.outer(sva[:, 1], d), np.outer(sva[:, 2], d))
-
-
-class _FixedPoint:
-    """A stand-in trajectory (rest at one point) for the position controller's construction (its gains at
-    the start pose); the impedance part provides the set point."""
-
-    def __init__(self, x: np.ndarray):
-        self.x = np.asarray(x, dtype=float)
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.x.copy(), np.zeros(2), np.zeros(2)
+        log["q_e_desired"].append(st.qe_bar)

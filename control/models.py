@@ -358,6 +358,7 @@ class ControllerModel:
                                  else ("s1", "s2", "alpha1", "alpha2"))
         self._offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
         mode = self.inertia.mode
+        self._u_E = (float(mode.u_E[0]), float(mode.u_E[1]))  # the mode's own tip displacement (unweighted)
         values = {f"G{i}{j}": self.inertia.G_long[i, j] for i in range(5) for j in range(i, 5)}
         values.update({f"Gs{i}{j}": self.inertia.G_short[i, j] for i in range(3) for j in range(i, 3)})
         values.update(
@@ -519,6 +520,30 @@ class ControllerModel:
             q_list[n_i + 1] -= -cc / det * c0 + ca / det * c1
         raise LambdaExuError(f"loop closure did not converge for q_i = {list(q_i)} "
                              f"(|c| = {max(abs(c0), abs(c1)):.3e} m)")
+
+    def tip_deflection(self, alpha1: float, q_e: float, weight: float = 1.0) -> np.ndarray:
+        """``weight · Δ`` in m, shape (2,), with ``Δ = R(α1) u_E q_e`` the elastic displacement of E by the
+        long link's mode (``u_E`` the mode's own tip displacement in the link frame, not scaled by the output
+        weight μ).
+
+        The controlled output and E differ by ``E − x_μ = (1 − μ) Δ``: pass ``weight = 1 − μ`` to get that
+        difference (:meth:`with_output_weight`). Zero for the rigid model.
+        """
+        if not self.flexible:
+            return np.zeros(2)
+        ux, uy = self._u_E
+        c, s = math.cos(alpha1), math.sin(alpha1)
+        w = weight * q_e
+        return np.array([w * (c * ux - s * uy), w * (s * ux + c * uy)])
+
+    def tip_deflection_jacobian(self, alpha1: float, q_e: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(∂Δ/∂α1, ∂Δ/∂q_e)`` of :meth:`tip_deflection` (``weight = 1``), each shape (2,), in m/rad and m/m."""
+        if not self.flexible:
+            return np.zeros(2), np.zeros(2)
+        ux, uy = self._u_E
+        c, s = math.cos(alpha1), math.sin(alpha1)
+        return (np.array([q_e * (-s * ux - c * uy), q_e * (c * ux - s * uy)]),
+                np.array([c * ux - s * uy, s * ux + c * uy]))
 
     def forward_kinematics(self, q_i: np.ndarray) -> np.ndarray:
         """End-effector position ``x = s(q_i)`` of eq. (7) in m, shape (2,)."""

@@ -116,11 +116,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from control.estimation import EstimatorOptions, SensorEstimator
+from control.estimation import Estimator, EstimatorOptions, SensorEstimator
 from control.feedforward import ElasticFeedforward
-from control.models import ControllerModel, inv_small
+from control.laws import PositionLaw
+from control.models import ControllerModel
+from control.setpoints import LineSetpoints, Setpoint
+from control.state import ControllerState
 from control.trajectory import LineTrajectory
-from fem_data.errors import LambdaExuError, ParameterError
+from fem_data.errors import ParameterError
 from lambda_exu.kinematics import carriages_for_tip
 from lambda_exu.sensors import SensorReading
 
@@ -134,15 +137,11 @@ __all__ = [
     "default_gains",
     "DEFAULT_OUTPUT_WEIGHT",
     "line_position_controller",
+    "rest_state",
 ]
 
 #: default output weight μ of the flexible controller (see the module docstring)
 DEFAULT_OUTPUT_WEIGHT = 0.7
-
-
-def _floats(a) -> list:
-    """A 1-D array (or sequence) of numbers as a list of floats."""
-    return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
 
 
 def _mat2(value: object, name: str) -> np.ndarray:
@@ -305,12 +304,9 @@ def tip_output_map(model: ControllerModel, q_i: np.ndarray) -> np.ndarray:
     The tip deviates from the controlled output ``x_μ`` by ``(1 − μ) R(α1) u_E q_e`` (see
     :meth:`ControllerModel.with_output_weight`); linearized at ``q_i`` (α1 from the loop closure there).
     """
-    mu = model.output_weight
     alpha1 = float(model.q_dependent(np.asarray(q_i, dtype=float))[0])
-    uE = model.inertia.mode.u_E  # the mode's own tip displacement (not scaled by μ)
-    c, s = math.cos(alpha1), math.sin(alpha1)
-    d = np.array([c * uE[0] - s * uE[1], s * uE[0] + c * uE[1]])
-    return np.column_stack([np.eye(2), (1.0 - mu) * d])
+    _, d = model.tip_deflection_jacobian(alpha1, 0.0)
+    return np.column_stack([np.eye(2), (1.0 - model.output_weight) * d])
 
 
 def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarray | None = None,
@@ -389,6 +385,11 @@ def default_gains(model: ControllerModel, q_i: np.ndarray | None = None) -> Posi
 class PositionController:
     """The workspace position controller, eq. (10) with the stable sign; a :class:`lambda_exu.sensors.Controller`.
 
+    Composed of three parts and one state: an :class:`~control.estimation.Estimator` (sensor readings →
+    ``q_i, q̇_i``), a :class:`~control.setpoints.LineSetpoints` source (the trajectory, with the elastic
+    feed-forward for the flexible model) and the :class:`~control.laws.PositionLaw` of eq. (10); what changes
+    per sample is in :attr:`state` (:class:`~control.state.ControllerState`).
+
     Parameters
     ----------
     model : ControllerModel
@@ -398,7 +399,7 @@ class PositionController:
     gains : PositionGains, optional
         Default :func:`default_gains` (for the flexible model computed for the options' output weight).
     options : PositionOptions, optional
-    estimator : SensorEstimator, optional
+    estimator : Estimator, optional
         Default ``SensorEstimator(model, sample_time, estimator_options)``.
     sample_time : float, optional
         Default ``model.robot.sample_time`` (1 ms).
@@ -408,309 +409,113 @@ class PositionController:
     ----------
     sample_time : float
         Sample period in s (the plant holds u for this long).
-    last_state : EstimatedState or None
-        The estimate used at the last call.
-    last_terms : ModelTerms or None
-        The model terms at the last call.
+    model : ControllerModel
+        The model with the output weight μ used.
+    estimator, setpoints, law
+        The parts.
+    state : ControllerState
+        The last estimate and model terms, and the model's ``q̈_e`` reported to the estimator.
 
     Examples
     --------
-    >>> robot = default_robot()
+    >>> from control.models import flexible_model
+    >>> from control.trajectory import line_trajectory
+    >>> from fem_data.parameters import load_robot
+    >>> from lambda_exu.kinematics import rigid_pose
+    >>> robot = load_robot()
     >>> E0 = rigid_pose(robot, *robot.s_nominal).E
-    >>> traj = line_trajectory(robot, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    >>> traj = line_trajectory(robot, E0, E0 + [0.1, -0.1], 0.4, t_start=0.1)
     >>> ctrl = PositionController(flexible_model(robot), traj)      # or rigid_model(robot)
-    >>> u = ctrl(reading)                                             # [F1, F2] in N
+    >>> ctrl.sample_time
+    0.001
     """
 
     def __init__(self, model: ControllerModel, trajectory: LineTrajectory, gains: PositionGains | None = None,
-                 options: PositionOptions | None = None, estimator: SensorEstimator | None = None,
+                 options: PositionOptions | None = None, estimator: Estimator | None = None,
                  sample_time: float | None = None, estimator_options: EstimatorOptions | None = None):
         self.options = options or PositionOptions()
         mu = self.options.output_weight
         self.model = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT if mu is None else mu)
         self.trajectory = trajectory
-        self.gains = gains if gains is not None else default_gains(self.model, self._rest_state()[0])
         self.sample_time = float(model.robot.sample_time if sample_time is None else sample_time)
         if not self.sample_time > 0:
             raise ParameterError("sample_time", self.sample_time, "> 0 s")
-        self.feedforward = None
+        if gains is None:
+            gains = default_gains(self.model, rest_state(self.model, trajectory))
+        self.law = PositionLaw(self.model, gains, self.options)
+        feedforward = None
         if (self.model.flexible and self.options.elastic_feedforward and self.options.sign == "stable"
                 and hasattr(trajectory, "t_start") and hasattr(trajectory, "t_end")):
-            self.feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time,
-                                                  method=self.options.feedforward_method)
+            feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time,
+                                             method=self.options.feedforward_method)
+        self.setpoints = LineSetpoints(trajectory, feedforward)
         self.estimator = estimator or SensorEstimator(self.model, self.sample_time, estimator_options)
-        # the rate observer predicts q_e with the model's acceleration under the input just computed
-        report = getattr(self.estimator, "set_acceleration", None) if self.model.flexible else None
-        self._report_acceleration = report
-        obs = getattr(self.estimator, "_diff", None)
-        self._disturbance = (obs if self.options.disturbance_compensation and report is not None
-                             and getattr(obs, "disturbance", False) else None)
-        robot = self.model.robot
-        self._force_limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
-        self._force_limits_arr = np.array(self._force_limits)
-        self.last_state = None
-        self.last_terms = None
-        opt = self.options
-        # B_bar = [I_2; 0] always (drives act on s1, s2 and J_c = [I; .]), which the float path relies on
-        self._fast = opt.sign == "stable" and opt.feedforward and opt.inverse == "dynamic"
-        self._fast_v = opt.sign == "stable" and opt.feedforward
-        self._ix = {name: a for name, (a, _, _) in self.model._index.items()}
+        self.state = ControllerState()
 
     @property
     def gains(self) -> PositionGains:
-        """The feedback gains (assignable; the float fast path is refreshed on assignment)."""
-        return self._gains
+        """The feedback gains (assignable: the law is rebuilt with the new gains)."""
+        return self.law.gains
 
     @gains.setter
     def gains(self, value: PositionGains) -> None:
-        if not isinstance(value, PositionGains):
-            raise ParameterError("gains", value, "a PositionGains")
-        self._gains = value
-        self._KP = value.K_P.tolist()
-        self._KD = value.K_D.tolist()
-        self._KE = value.K_E.tolist()
+        self.law = self.law.with_gains(value)
 
-    def _rest_state(self) -> tuple[np.ndarray, np.ndarray]:
-        x0 = np.asarray(self.trajectory.sample(float(getattr(self.trajectory, "t_start", 0.0)))[0], dtype=float)
-        q_i = self.model.initial_state(carriages_for_tip(self.model.robot, x0))
-        return q_i, np.zeros(self.model.n_i)
+    @property
+    def feedforward(self):
+        """The elastic feed-forward (flexible model) or None."""
+        return self.setpoints.feedforward
 
     def reset(self) -> None:
-        """Reset the estimator's filter state."""
+        """Start again: the estimator's filter state and the per-sample state."""
         self.estimator.reset()
-        self.last_state = None
-        self.last_terms = None
+        self.state = ControllerState()
 
     def __call__(self, reading: SensorReading) -> np.ndarray:
         """Drive forces ``u = [F1, F2]`` in N for this sample (unsaturated; the plant saturates)."""
-        t = float(reading.t)
-        if self.feedforward is not None:
-            x_d, xd_dot, xd_ddot, qe_d, qed_d = self.feedforward.sample(t)
-        else:
-            x_d, xd_dot, xd_ddot = self.trajectory.sample(t)
-            qe_d = qed_d = 0.0
-        return self.control_input(reading, x_d, xd_dot, xd_ddot, qe_d, qed_d)
+        return self.control_input(reading, self.setpoints(float(reading.t)))
 
-    def control_input(self, reading: SensorReading, x_d: np.ndarray, xd_dot: np.ndarray, xd_ddot: np.ndarray,
-                      qe_d: float = 0.0, qed_d: float = 0.0) -> np.ndarray:
-        """Drive forces for given desired values (for callers that modify the target online, e.g. an
-        impedance part producing ``x'_d, ẋ'_d``).
+    def control_input(self, reading: SensorReading, setpoint: Setpoint) -> np.ndarray:
+        """Drive forces (N) for a given set point, for callers that modify the target online.
 
         Parameters
         ----------
         reading : SensorReading
             This sample's sensors (updates the estimator: call once per sample).
-        x_d, xd_dot, xd_ddot : ndarray, shape (2,)
-            Desired (controlled-output) position, velocity and acceleration in m, m/s, m/s².
-        qe_d, qed_d : float
-            Desired elastic coordinate and rate (flexible model) in m, m/s.
+        setpoint : Setpoint
+            Desired controlled output, its rates and the elastic set point.
 
         Returns
         -------
         ndarray, shape (2,)
             ``[F1, F2]`` in N.
         """
-        state = self.estimator.update(reading)
-        terms = self.model.evaluate(state.q_i, state.q_i_dot)
-        self.last_state = state
-        self.last_terms = terms
-        if self._fast:
-            return self._law_floats(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
-        return self.input_for(terms, self.desired_acceleration(terms, state.q_i, state.q_i_dot, x_d, xd_dot, xd_ddot,
-                                                               qe_d, qed_d))
+        state = self.state
+        est = self.estimator.update(reading, state.qe_ddot)
+        terms = self.model.evaluate(est.q_i, est.q_i_dot)
+        out = self.law(terms, est.q_i, est.q_i_dot, setpoint, est.qe_ddot_error)
+        state.estimate, state.terms, state.qe_ddot = est, terms, out.qe_ddot
+        return out.u
 
     def output_target(self, x_d: np.ndarray, qe_d: float) -> np.ndarray:
-        """The controlled-output target ``x_μ,d = x_d − (1 − μ) R(α1) u_E q_e,d`` for a desired tip position
-        ``x_d`` (m) and elastic coordinate ``q_e,d`` (m), with α1 from the last estimate (for online targets
-        passed to :meth:`control_input`; e.g. ``q_e,d ≈ F_n / k_e`` under a static tip force F_n normal to the
-        link). Returns ``x_d`` unchanged for the rigid model or μ = 1."""
+        """The controlled-output target ``x_μ,d = x_d − (1 − μ) Δ(α1, q_e,d)`` for a desired tip position
+        ``x_d`` (m) and elastic coordinate ``q_e,d`` (m), with α1 from the last estimate (at rest at the
+        trajectory's start before the first sample). Returns ``x_d`` unchanged for the rigid model or μ = 1."""
         x_d = np.asarray(x_d, dtype=float)
         mu = self.model.output_weight
         if not self.model.flexible or mu == 1.0:
             return x_d
-        if self.last_terms is not None:
-            alpha1 = float(self.last_terms.q[3])
+        if self.state.terms is not None:
+            alpha1 = float(self.state.terms.q[3])
         else:
-            alpha1 = float(self.model.q_dependent(self._rest_state()[0])[0])
-        uE = self.model.inertia.mode.u_E
-        c, s = math.cos(alpha1), math.sin(alpha1)
-        return x_d - (1.0 - mu) * qe_d * np.array([c * uE[0] - s * uE[1], s * uE[0] + c * uE[1]])
+            alpha1 = float(self.model.q_dependent(rest_state(self.model, self.trajectory))[0])
+        return x_d - self.model.tip_deflection(alpha1, qe_d, 1.0 - mu)
 
-    def desired_acceleration(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
-                             xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
-                             qed_d: float = 0.0) -> np.ndarray:
-        """The workspace acceleration ``v`` (m/s²) the law imposes (see the module docstring); ``qe_d, qed_d``
-        the desired elastic coordinate and rate (m, m/s) of the flexible model.
 
-        With the stable sign and the feed-forward (the defaults) this runs on plain floats (the 2×2 algebra
-        costs less than numpy's call overhead); :meth:`_desired_acceleration_reference` is the numpy form, and
-        ``tests/test_controller_fast_paths.py`` checks that the two agree."""
-        if self._fast_v:
-            F = terms.flat_list
-            ix = self._ix
-            x0, x1 = F[ix["x"]:ix["x"] + 2]
-            J = F[ix["J"]:ix["J"] + 2 * self.model.n_i]
-            qd = _floats(q_i_dot)
-            xd0, xd1 = _floats(x_d)
-            vd0, vd1 = _floats(xd_dot)
-            ad0, ad1 = _floats(xd_ddot)
-            e0, e1 = x0 - xd0, x1 - xd1
-            (p00, p01), (p10, p11) = self._KP
-            (d00, d01), (d10, d11) = self._KD
-            if len(J) == 4:
-                ed0 = J[0] * qd[0] + J[1] * qd[1] - vd0
-                ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
-                return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1,
-                                 ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1])
-            ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
-            ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
-            (k00, k01), (k10, k11) = self._KE
-            qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
-            return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
-                             ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed])
-        return self._desired_acceleration_reference(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
-
-    def _desired_acceleration_reference(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
-                                        xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
-                                        qed_d: float = 0.0) -> np.ndarray:
-        """:meth:`desired_acceleration` in numpy, for every option (the reference of the float path)."""
-        g = self.gains
-        e = terms.x - x_d
-        e_dot = terms.J @ q_i_dot - xd_dot
-        if self.options.sign == "paper":
-            return g.K_P @ e + g.K_D @ e_dot
-        v = -g.K_P @ e - g.K_D @ e_dot
-        if self.options.feedforward:
-            v = v + xd_ddot
-        if self.model.flexible:
-            v = v - g.K_E @ np.array([q_i[2] - qe_d, q_i_dot[2] - qed_d])
-        return v
-
-    def _law_floats(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray, xd_dot: np.ndarray,
-                    xd_ddot: np.ndarray, qe_d: float = 0.0, qed_d: float = 0.0) -> np.ndarray:
-        """Same as ``input_for(terms, desired_acceleration(...))`` for the default options (stable sign,
-        feed-forward, dynamic inverse), on plain floats: the 2×2/3×3 algebra costs less than numpy's call
-        overhead. ``test_fast_law_equals_reference`` checks the two agree."""
-        F = terms.flat_list
-        ix = self._ix
-        x0, x1 = F[ix["x"]:ix["x"] + 2]
-        n_i = self.model.n_i
-        J = F[ix["J"]:ix["J"] + 2 * n_i]
-        jd0, jd1 = F[ix["J_dot_q_dot"]:ix["J_dot_q_dot"] + 2]
-        qd = q_i_dot.tolist()
-        xd0, xd1 = x_d.tolist()
-        vd0, vd1 = xd_dot.tolist()
-        ad0, ad1 = xd_ddot.tolist()
-        e0, e1 = x0 - xd0, x1 - xd1
-        if n_i == 2:
-            ed0 = J[0] * qd[0] + J[1] * qd[1] - vd0
-            ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
-        else:
-            ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
-            ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
-        (p00, p01), (p10, p11) = self._KP
-        (d00, d01), (d10, d11) = self._KD
-        v0 = ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1
-        v1 = ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1
-        Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
-        fb = F[ix["f_bar"]:ix["f_bar"] + n_i]
-        if n_i == 2:
-            # u = M_bar J^-1 (v - J_dot q_dot) - f_bar   (B_bar = I for the rigid model)
-            r0, r1 = v0 - jd0, v1 - jd1
-            det = J[0] * J[3] - J[1] * J[2]
-            a0 = (J[3] * r0 - J[1] * r1) / det
-            a1 = (-J[2] * r0 + J[0] * r1) / det
-            return np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]])
-        (k00, k01), (k10, k11) = self._KE
-        qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
-        r0 = v0 - k00 * qe - k01 * qed - jd0
-        r1 = v1 - k10 * qe - k11 * qed - jd1
-        return self._dynamic_inverse_floats(J, Mb, fb, r0, r1)
-
-    def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float) -> np.ndarray:
-        """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``) on floats, with the
-        disturbance compensation and the acceleration reported to the observer (as :meth:`input_for`)."""
-        # u = (J M_bar^-1 B_bar)^-1 (r - J M_bar^-1 f_bar), B_bar = [I_2; 0]
-        a, b, c, d, e_, f, g, h, i = Mb
-        co0, co1, co2 = e_ * i - f * h, f * g - d * i, d * h - e_ * g
-        det = a * co0 + b * co1 + c * co2
-        Mi = (co0, c * h - b * i, b * f - c * e_, co1, a * i - c * g, c * d - a * f, co2, b * g - a * h,
-              a * e_ - b * d)
-        j0, j1, j2, j3, j4, j5 = J
-        # rows of J M_bar^-1 (times det)
-        A00 = j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6]
-        A01 = j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7]
-        A02 = j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8]
-        A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
-        A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
-        A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
-        fe = fb[2]
-        if self._disturbance is not None:
-            # the observer's q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
-            fe += self._disturbance.d * det / Mi[8]
-        w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fe) / det
-        w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fe) / det
-        A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
-        detA = A00 * A11 - A01 * A10
-        s0, s1 = r0 - w0, r1 - w1
-        u0, u1 = (A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA
-        if self._report_acceleration is not None:
-            # the model's q_e acceleration under the (saturated) input, for the rate observer: row 3 of eq. (6)
-            lim0, lim1 = self._force_limits
-            ua0, ua1 = min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)
-            self._report_acceleration((Mi[6] * (fb[0] + ua0) + Mi[7] * (fb[1] + ua1) + Mi[8] * fb[2]) / det)
-        return np.array([u0, u1])
-
-    def input_for(self, terms, v: np.ndarray) -> np.ndarray:
-        """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left inverse.
-
-        The dynamic inverse (default; both models) runs on plain floats; :meth:`_input_for_reference` is the
-        numpy form of every option, and ``tests/test_controller_fast_paths.py`` checks that the two agree."""
-        if self.options.inverse == "dynamic":
-            F = terms.flat_list
-            ix = self._ix
-            n_i = self.model.n_i
-            J = F[ix["J"]:ix["J"] + 2 * n_i]
-            jd0, jd1 = F[ix["J_dot_q_dot"]:ix["J_dot_q_dot"] + 2]
-            Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
-            fb = F[ix["f_bar"]:ix["f_bar"] + n_i]
-            v0, v1 = _floats(v)
-            r0, r1 = v0 - jd0, v1 - jd1
-            if n_i == 3:
-                return self._dynamic_inverse_floats(J, Mb, fb, r0, r1)
-            # rigid: u = M_bar J^-1 (v - J_dot q_dot) - f_bar   (B_bar = I)
-            det = J[0] * J[3] - J[1] * J[2]
-            if det == 0.0:
-                raise LambdaExuError("singular workspace Jacobian J")
-            a0 = (J[3] * r0 - J[1] * r1) / det
-            a1 = (-J[2] * r0 + J[0] * r1) / det
-            return np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]])
-        return self._input_for_reference(terms, v)
-
-    def _input_for_reference(self, terms, v: np.ndarray) -> np.ndarray:
-        """:meth:`input_for` in numpy, for every option (the reference of the float path)."""
-        rhs = v - terms.J_dot_q_dot
-        if not self.model.flexible:
-            # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign
-            return inv_small(terms.B_bar) @ (terms.M_bar @ (inv_small(terms.J) @ rhs) - terms.f_bar)
-        f_bar = terms.f_bar
-        Mi = inv_small(terms.M_bar)
-        if self._disturbance is not None:
-            # the observer's q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
-            f_bar = f_bar.copy()
-            f_bar[2] += self._disturbance.d / Mi[2, 2]
-        if self.options.inverse == "dynamic":
-            # u = (J M_bar^-1 B_bar)^-1 (v - J_dot q_dot - J M_bar^-1 f_bar)
-            JMi = terms.J @ Mi
-            u = inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ f_bar)
-        else:
-            J = terms.J
-            q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
-            u = np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - f_bar, rcond=None)[0]
-        if self._report_acceleration is not None:
-            self._report_acceleration(float(terms.q_i_ddot(np.clip(u, -self._force_limits_arr,
-                                                                    self._force_limits_arr))[2]))
-        return u
+def rest_state(model: ControllerModel, trajectory) -> np.ndarray:
+    """``q_i`` at rest at the start of ``trajectory`` (rigid inverse kinematics of its first point, ``q_e = 0``)."""
+    x0 = np.asarray(trajectory.sample(float(getattr(trajectory, "t_start", 0.0)))[0], dtype=float)
+    return model.initial_state(carriages_for_tip(model.robot, x0))
 
 
 def line_position_controller(robot, kind: str, start: np.ndarray, end: np.ndarray, duration: float,

@@ -8,6 +8,7 @@ import pytest
 from control.feedforward import _TipInverse
 from control.models import flexible_model, rigid_model
 from control.position import PositionController, PositionOptions
+from control.setpoints import Setpoint
 from control.trajectory import line_trajectory
 from fem_data.parameters import default_robot
 from lambda_exu.kinematics import rigid_pose
@@ -42,26 +43,29 @@ def test_evaluate_list_equals_evaluate(make):
 def test_law_fast_paths_equal_reference(make, compensate):
     traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
     c = PositionController(make(ROBOT), traj, options=PositionOptions(disturbance_compensation=compensate))
-    if c._disturbance is not None:
-        c._disturbance.d = 0.37  # m/s², a nonzero disturbance estimate
-    reported = []
-    if c._report_acceleration is not None:
-        c._report_acceleration = reported.append
+    law = c.law
+    d = 0.37  # m/s², a nonzero estimate of the model's q_e acceleration error
     for (q_i, q_i_dot), t in zip(_states(c.model), (0.05, 0.12, 0.2, 0.3, 0.45, 0.6), strict=True):
         terms = c.model.evaluate(q_i, q_i_dot)
         x_d, v_d, a_d = traj.sample(t)
         qe_d, qed_d = (3e-3, -0.02) if c.model.flexible else (0.0, 0.0)
-        v = c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d)
-        v_ref = c._desired_acceleration_reference(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d)
+        v = law.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d)
+        v_ref = law.desired_acceleration_reference(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d)
         np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12)
-        u = c.input_for(terms, v_ref)
-        u_ref = c._input_for_reference(terms, v_ref)
-        np.testing.assert_allclose(u, u_ref, rtol=1e-11, atol=1e-9)
-        if reported:
-            assert reported[-2] == pytest.approx(reported[-1], rel=1e-11, abs=1e-12)
-        # the whole law of control_input (another float path) agrees too
-        np.testing.assert_allclose(c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d, qe_d, qed_d), u_ref,
-                                   rtol=1e-11, atol=1e-9)
+        fast, ref = law.solve(terms, v_ref, d), law.solve_reference(terms, v_ref, d)
+        np.testing.assert_allclose(fast.u, ref.u, rtol=1e-11, atol=1e-9)
+        assert fast.qe_ddot == pytest.approx(ref.qe_ddot, rel=1e-11, abs=1e-12)
+        # the whole law (set point in, input out) is the composition of the two
+        whole = law(terms, q_i, q_i_dot, Setpoint(x_d, v_d, a_d, qe_d, qed_d), d)
+        np.testing.assert_array_equal(whole.u, law.solve(terms, v, d).u)
+        if c.model.flexible:
+            # the model's q_e acceleration: row 3 of eq. (6) under the clipped input, without the compensation
+            lim = [ROBOT.slider1.force_limit, ROBOT.slider2.force_limit]
+            expected = terms.q_i_ddot(np.clip(fast.u, np.negative(lim), lim))[2]
+            assert fast.qe_ddot == pytest.approx(expected, rel=1e-10, abs=1e-12)
+            # the compensation changes u exactly when it is on
+            plain = law.solve(terms, v_ref, 0.0).u
+            assert (np.linalg.norm(plain - fast.u) > 1e-6) == compensate
 
 
 def test_feedforward_sample_equals_reference():

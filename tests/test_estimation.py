@@ -114,13 +114,14 @@ def test_observer_rate_of_an_oscillation_with_the_model_acceleration_has_no_lag(
     for rate in ("observer", "differentiator"):
         est = SensorEstimator(flex, dt, EstimatorOptions(rate=rate))
         err = []
+        acc = 0.0  # the model's q_e acceleration over the sample that just ended (none before the first)
         for k in range(600):
             t = k * dt
             rd = SensorReading(t=t, s=np.array([0.3, 0.7]), s_dot=np.zeros(2), strain=g * A * math.sin(w * t),
                                force=0.0)
-            st = est.update(rd)
+            st = est.update(rd, acc)
             # the acceleration over the coming sample (its mean, as a ZOH-consistent model would give)
-            est.set_acceleration(A * w * (math.cos(w * (t + dt)) - math.cos(w * t)) / dt)
+            acc = A * w * (math.cos(w * (t + dt)) - math.cos(w * t)) / dt
             if t > 0.2:
                 err.append(st.q_i_dot[2] - A * w * math.cos(w * t))
         errs[rate] = np.abs(err).max() / (A * w)
@@ -163,7 +164,7 @@ def test_estimated_end_effector_on_a_quasi_static_move_against_plant_truth():
 
         def __call__(self, reading):
             u = ctrl(reading)
-            q_hat.append((reading.t, *ctrl.last_state.q_i))
+            q_hat.append((reading.t, *ctrl.state.estimate.q_i))
             return u
 
     res = LambdaPlant(ROBOT, s0=carriages_for_tip(ROBOT, start)).simulate(Recorder(), sc.t_end)

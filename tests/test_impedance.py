@@ -266,7 +266,7 @@ def test_contact_events_counts_losses_after_first_contact():
 
 
 def test_contact_force_estimate_with_assumed_friction_reproduces_the_measured_axial_force():
-    from control.impedance import ImpedanceController, ImpedanceOptions
+    from control.impedance import ImpedanceController, ImpedanceOptions, contact_force_estimate
     from control.models import controller_model
     from fem_data.parameters import default_robot
 
@@ -277,16 +277,15 @@ def test_contact_force_estimate_with_assumed_friction_reproduces_the_measured_ax
                                options=ImpedanceOptions(friction_estimate=0.1, friction_velocity=0.003))
     n_hat = ctrl.known_normal  # toward the robot: (0, -1)
     np.testing.assert_allclose(n_hat, [0.0, -1.0], atol=1e-12)
-    ctrl._d = direction(math.radians(43.5))  # tool axis 43.5 deg from +y, toward the wall
-    ctrl._f = 1.2
+    d = direction(math.radians(43.5))  # tool axis 43.5 deg from +y, toward the wall
+    opt = ctrl.options
     for v_path, sign in ((0.3 * tangent, -1.0), (-0.3 * tangent, 1.0), (np.zeros(2), 0.0)):
-        ctrl._v_path = v_path
-        F = ctrl._contact_force_estimate()
+        F = contact_force_estimate(1.2, d, n_hat, v_path, opt.friction_estimate, opt.friction_velocity)
         N = float(F @ n_hat)
-        assert -float(F @ ctrl._d) == pytest.approx(1.2, rel=1e-12)  # the measured axial force
+        assert -float(F @ d) == pytest.approx(1.2, rel=1e-12)  # the measured axial force
         # Coulomb friction against the motion along the surface, mu * N (tanh(0.3 / 0.003) = 1)
         assert float(F @ tangent) == pytest.approx(sign * 0.1 * N, rel=1e-9, abs=1e-15)
         assert N > 0
-    ctrl._v_path = None  # before the first set point: frictionless, F = (f / cos a) n
-    F = ctrl._contact_force_estimate()
+    # before the first set point (no planned motion): frictionless, F = (f / cos a) n
+    F = contact_force_estimate(1.2, d, n_hat, None, opt.friction_estimate, opt.friction_velocity)
     np.testing.assert_allclose(F, 1.2 / math.cos(math.radians(43.5)) * n_hat, rtol=1e-12)

@@ -17,6 +17,7 @@ from control.position import (
     error_dynamics,
     lqr_gains,
 )
+from control.setpoints import Setpoint
 from control.trajectory import LineTrajectory, line_trajectory
 from fem_data.errors import ParameterError
 from fem_data.parameters import default_robot
@@ -82,7 +83,7 @@ def test_error_obeys_second_order_law_on_rigid_model():
         terms = RIGID.evaluate(y[:2], y[2:])
         e = terms.x - E0
         v = -gains.K_P @ e - gains.K_D @ terms.x_dot
-        return np.concatenate([y[2:], terms.q_i_ddot(c.input_for(terms, v))])
+        return np.concatenate([y[2:], terms.q_i_ddot(c.law.input_for(terms, v))])
 
     ts = np.linspace(0, 0.5, 11)
     sol = solve_ivp(rhs, (0, 0.5), np.r_[s0, 0, 0], t_eval=ts, rtol=1e-10, atol=1e-12)
@@ -98,14 +99,14 @@ def test_dynamic_inverse_imposes_workspace_acceleration():
     dyn = PositionController(FLEX, HOLD, options=PositionOptions(output_weight=1.0))
     mp = PositionController(FLEX, HOLD, options=PositionOptions(output_weight=1.0, inverse="moore-penrose"))
     acc = lambda u: terms.J @ terms.q_i_ddot(u) + terms.J_dot_q_dot  # noqa: E731  eq. (9)
-    np.testing.assert_allclose(acc(dyn.input_for(terms, v)), v, atol=1e-9)
-    assert np.linalg.norm(acc(mp.input_for(terms, v)) - v) > 1e-3  # the Moore-Penrose inverse does not
+    np.testing.assert_allclose(acc(dyn.law.input_for(terms, v)), v, atol=1e-9)
+    assert np.linalg.norm(acc(mp.law.input_for(terms, v)) - v) > 1e-3  # the Moore-Penrose inverse does not
     # rigid model: B_bar and J square, both inverses are the same and exact
     tr = RIGID.evaluate(q_i[:2], q_i_dot[:2])
     r1 = PositionController(RIGID, HOLD)
     r2 = PositionController(RIGID, HOLD, options=PositionOptions(inverse="moore-penrose"))
-    np.testing.assert_allclose(tr.J @ tr.q_i_ddot(r1.input_for(tr, v)) + tr.J_dot_q_dot, v, atol=1e-10)
-    np.testing.assert_allclose(r1.input_for(tr, v), r2.input_for(tr, v), atol=1e-10)
+    np.testing.assert_allclose(tr.J @ tr.q_i_ddot(r1.law.input_for(tr, v)) + tr.J_dot_q_dot, v, atol=1e-10)
+    np.testing.assert_allclose(r1.law.input_for(tr, v), r2.law.input_for(tr, v), atol=1e-10)
 
 
 def test_lqr_rigid_matches_double_integrator_riccati():
@@ -173,14 +174,15 @@ def test_bad_options_and_gains_raise():
 def test_fast_law_equals_reference(model):
     traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4)
     c = PositionController(model, traj)
-    assert c._fast
     q_i = c.model.initial_state((0.31, 0.69), 4e-3)
     q_i_dot = np.array([0.2, -0.1, 0.05])[: model.n_i]
     terms = c.model.evaluate(q_i, q_i_dot)
     for t in (0.1, 0.2, 0.33):
         x_d, v_d, a_d = traj.sample(t)
-        ref = c.input_for(terms, c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d))
-        np.testing.assert_allclose(c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d), ref, rtol=1e-10, atol=1e-10)
+        v_ref = c.law.desired_acceleration_reference(terms, q_i, q_i_dot, x_d, v_d, a_d)
+        ref = c.law.solve_reference(terms, v_ref).u
+        np.testing.assert_allclose(c.law(terms, q_i, q_i_dot, Setpoint(x_d, v_d, a_d)).u, ref, rtol=1e-10,
+                                   atol=1e-10)
 
 
 def test_assigning_gains_reaches_the_fast_path():
@@ -188,11 +190,13 @@ def test_assigning_gains_reaches_the_fast_path():
     c = PositionController(RIGID, traj)
     q_i, q_i_dot = np.array([0.31, 0.69]), np.zeros(2)
     terms = c.model.evaluate(q_i, q_i_dot)
-    args = (terms, q_i, q_i_dot, *traj.sample(0.0))
-    u1 = c._law_floats(*args)
+    sp = Setpoint(*traj.sample(0.0))
+    u1 = c.law(terms, q_i, q_i_dot, sp).u
     c.gains = PositionGains.hand_tuned(2.0)
-    u2 = c._law_floats(*args)
-    np.testing.assert_allclose(u2, c.input_for(terms, c.desired_acceleration(*args)), rtol=1e-10)
+    assert c.gains.K_P[0, 0] == pytest.approx((2 * math.pi * 2.0) ** 2)
+    u2 = c.law(terms, q_i, q_i_dot, sp).u
+    v_ref = c.law.desired_acceleration_reference(terms, q_i, q_i_dot, *sp)
+    np.testing.assert_allclose(u2, c.law.solve_reference(terms, v_ref).u, rtol=1e-10)
     assert np.linalg.norm(u2 - u1) > 1e-3
 
 
@@ -204,10 +208,10 @@ def test_line_position_controller_factory_and_online_targets():
     g = FLEX.inertia.mode.gauge_strain
     rd = SensorReading(t=0.0, s=np.array(ROBOT.s_nominal), s_dot=np.zeros(2), strain=0 * g, force=0.0)
     # at rest on target: (almost) no force; an online target 1 cm ahead pulls toward it
-    u0 = c.control_input(rd, E0, np.zeros(2), np.zeros(2))
+    u0 = c.control_input(rd, Setpoint(E0, np.zeros(2), np.zeros(2)))
     assert np.linalg.norm(u0) < 1e-6
     c.reset()
-    u1 = c.control_input(rd, E0 + [0.01, 0.0], np.zeros(2), np.zeros(2))
+    u1 = c.control_input(rd, Setpoint(E0 + [0.01, 0.0], np.zeros(2), np.zeros(2)))
     assert np.linalg.norm(u1) > 1.0
     with pytest.raises(ParameterError):
         line_position_controller(ROBOT, "stiff", E0, E0 + [0.1, 0.0], 0.5)
@@ -305,8 +309,8 @@ def test_controller_reports_the_model_acceleration_to_the_observer():
         rd = SensorReading(t=0.2, s=np.array([0.33, 0.71]), s_dot=np.array([0.3, 0.1]), strain=g * 3e-3, force=0.0)
         u = c(rd)
         lim = ROBOT.slider1.force_limit
-        expected = c.last_terms.q_i_ddot(np.clip(u, -lim, lim))[2]
-        assert c.estimator._diff.acceleration == pytest.approx(expected, rel=1e-9, abs=1e-9)
+        expected = c.state.terms.q_i_ddot(np.clip(u, -lim, lim))[2]
+        assert c.state.qe_ddot == pytest.approx(expected, rel=1e-9, abs=1e-9)
         assert abs(expected) > 1e-3
 
 
@@ -336,21 +340,20 @@ def test_disturbance_compensation_is_a_q_e_row_force_in_both_paths():
     acceleration is still v (checked with the model's eq. 6 and a modified f̄)."""
     traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4)
     c = PositionController(FLEX, traj)
-    assert c._disturbance is not None
+    assert c.estimator.has_disturbance
     off = PositionController(FLEX, traj, options=PositionOptions(disturbance_compensation=False))
-    assert off._disturbance is None
     q_i = c.model.initial_state((0.31, 0.69), 4e-3)
     q_i_dot = np.array([0.2, -0.1, 0.05])
     terms = c.model.evaluate(q_i, q_i_dot)
     x_d, v_d, a_d = traj.sample(0.2)
-    c._disturbance.d = 3.0  # m/s²
-    fast = c._law_floats(terms, q_i, q_i_dot, x_d, v_d, a_d)
-    v = c.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d)
-    ref = c.input_for(terms, v)
+    d = 3.0  # m/s²
+    fast = c.law(terms, q_i, q_i_dot, Setpoint(x_d, v_d, a_d), d).u
+    v = c.law.desired_acceleration(terms, q_i, q_i_dot, x_d, v_d, a_d)
+    ref = c.law.solve_reference(terms, v, d).u
     np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-10)
     Mi = np.linalg.inv(terms.M_bar)
     f_true = terms.f_bar + np.array([0.0, 0.0, 3.0 / Mi[2, 2]])
     q_dd = Mi @ (f_true + terms.B_bar @ ref)
     np.testing.assert_allclose(terms.J @ q_dd + terms.J_dot_q_dot, v, atol=1e-9)
     assert q_dd[2] == pytest.approx(terms.q_i_ddot(ref)[2] + 3.0, rel=1e-9)
-    assert np.linalg.norm(ref - off.input_for(terms, v)) > 1e-3
+    assert np.linalg.norm(ref - off.law.input_for(terms, v, d)) > 1e-3

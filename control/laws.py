@@ -1,0 +1,241 @@
+"""The position law of eq. (10), implemented once: a set point and the model terms in, drive forces out.
+
+``PositionLaw`` is the law part of the composed controllers (:class:`control.position.PositionController`,
+:class:`control.impedance.ImpedanceController`). It is immutable once built (gains and options fixed) and
+holds no per-sample state: every input arrives as an argument, and what the estimator needs next (the model's
+``q̈_e`` under the input) is returned, not written anywhere.
+
+Eq. (10) with the stable sign (derivation and the departures from the paper in :mod:`control.position`)::
+
+    v = ẍ_d − K_P e − K_D ė − K_E [q_e − q_e,d; q̇_e − q̇_e,d],     e = x − x_d,  ė = J q̇_i − ẋ_d
+    u = B̄⁺ (M̄ q̈_i* − f̄)                                           with J q̈_i* = v − J̇ q̇_i
+
+For the default options (stable sign, ``ẍ_d`` feed-forward, dynamic left inverse) both steps run on plain
+floats (the 2×2 / 3×3 algebra costs less than numpy's call overhead); the numpy reference path covers every
+option, and ``tests/test_controller_fast_paths.py`` checks that the two agree.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from control.models import ControllerModel, inv_small
+from control.setpoints import Setpoint
+from fem_data.errors import LambdaExuError, ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from control.position import PositionGains, PositionOptions
+
+__all__ = ["LawOutput", "PositionLaw"]
+
+
+class LawOutput(NamedTuple):
+    """The law's result at one sample.
+
+    Attributes
+    ----------
+    u : ndarray, shape (2,)
+        Drive forces ``[F1, F2]`` in N (unsaturated; the plant saturates).
+    qe_ddot : float
+        The model's ``q̈_e`` in m/s² under ``u`` clipped to the drive limits (row 3 of eq. 6, without the
+        disturbance compensation): the prediction the estimator's rate observer needs next sample. 0 for the
+        rigid model.
+    """
+
+    u: np.ndarray
+    qe_ddot: float
+
+
+def _floats(a) -> list:
+    """A 1-D array (or sequence) of numbers as a list of floats."""
+    return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
+
+
+class PositionLaw:
+    """Eq. (10) with the stable sign (or the printed one, for demonstration), for one model and gains.
+
+    Parameters
+    ----------
+    model : ControllerModel
+        The controller's model, with the output weight μ it controls.
+    gains : PositionGains
+    options : PositionOptions
+        ``sign``, ``feedforward``, ``inverse`` and ``disturbance_compensation`` are used here.
+    """
+
+    def __init__(self, model: ControllerModel, gains: PositionGains, options: PositionOptions):
+        from control.position import PositionGains
+
+        if not isinstance(gains, PositionGains):
+            raise ParameterError("gains", gains, "a PositionGains")
+        self.model = model
+        self.gains = gains
+        self.options = options
+        self._KP = gains.K_P.tolist()
+        self._KD = gains.K_D.tolist()
+        self._KE = gains.K_E.tolist()
+        self._ix = {name: a for name, (a, _, _) in model._index.items()}
+        robot = model.robot
+        self._force_limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
+        self._force_limits_arr = np.array(self._force_limits)
+        # B_bar = [I_2; 0] always (drives act on s1, s2 and J_c = [I; .]), which the float paths rely on
+        self._fast_v = options.sign == "stable" and options.feedforward
+        self._fast_u = options.inverse == "dynamic"
+        self._compensate = bool(options.disturbance_compensation)
+
+    def with_gains(self, gains: PositionGains) -> PositionLaw:
+        """The same law with other gains."""
+        return PositionLaw(self.model, gains, self.options)
+
+    def __call__(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, setpoint: Setpoint,
+                 qe_ddot_error: float = 0.0) -> LawOutput:
+        """Drive forces for ``setpoint`` at the estimated state ``q_i, q̇_i`` (``terms`` evaluated there).
+
+        ``qe_ddot_error`` (m/s²): the estimator's error of the model's ``q̈_e``; with
+        ``options.disturbance_compensation`` it enters the q_e row of ``f̄`` as ``d / [M̄⁻¹]_ee``.
+        """
+        v = self.desired_acceleration(terms, q_i, q_i_dot, *setpoint)
+        return self.solve(terms, v, qe_ddot_error)
+
+    # ------------------------------------------------------------------ v
+    def desired_acceleration(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
+                             xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
+                             qed_d: float = 0.0) -> np.ndarray:
+        """The workspace acceleration ``v`` (m/s²) the law imposes; ``qe_d, qed_d`` the desired elastic
+        coordinate and rate (m, m/s) of the flexible model."""
+        if not self._fast_v:
+            return self.desired_acceleration_reference(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
+        F = terms.flat_list
+        ix = self._ix
+        x0, x1 = F[ix["x"]:ix["x"] + 2]
+        J = F[ix["J"]:ix["J"] + 2 * self.model.n_i]
+        qd = _floats(q_i_dot)
+        xd0, xd1 = _floats(x_d)
+        vd0, vd1 = _floats(xd_dot)
+        ad0, ad1 = _floats(xd_ddot)
+        e0, e1 = x0 - xd0, x1 - xd1
+        (p00, p01), (p10, p11) = self._KP
+        (d00, d01), (d10, d11) = self._KD
+        if len(J) == 4:
+            ed0 = J[0] * qd[0] + J[1] * qd[1] - vd0
+            ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
+            return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1,
+                             ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1])
+        ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
+        ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
+        (k00, k01), (k10, k11) = self._KE
+        qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
+        return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
+                         ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed])
+
+    def desired_acceleration_reference(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
+                                       xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
+                                       qed_d: float = 0.0) -> np.ndarray:
+        """:meth:`desired_acceleration` in numpy, for every option (the reference of the float path)."""
+        g = self.gains
+        e = terms.x - x_d
+        e_dot = terms.J @ q_i_dot - xd_dot
+        if self.options.sign == "paper":
+            return g.K_P @ e + g.K_D @ e_dot
+        v = -g.K_P @ e - g.K_D @ e_dot
+        if self.options.feedforward:
+            v = v + xd_ddot
+        if self.model.flexible:
+            v = v - g.K_E @ np.array([q_i[2] - qe_d, q_i_dot[2] - qed_d])
+        return v
+
+    # ------------------------------------------------------------------ u
+    def input_for(self, terms, v: np.ndarray, qe_ddot_error: float = 0.0) -> np.ndarray:
+        """The input ``u`` (N) that realizes the workspace acceleration ``v`` (m/s²) with the chosen left
+        inverse (``qe_ddot_error`` as in :meth:`__call__`)."""
+        return self.solve(terms, v, qe_ddot_error).u
+
+    def solve(self, terms, v: np.ndarray, qe_ddot_error: float = 0.0) -> LawOutput:
+        """:meth:`input_for` and the model's ``q̈_e`` under the (clipped) input."""
+        if not self._fast_u:
+            return self.solve_reference(terms, v, qe_ddot_error)
+        F = terms.flat_list
+        ix = self._ix
+        n_i = self.model.n_i
+        J = F[ix["J"]:ix["J"] + 2 * n_i]
+        jd0, jd1 = F[ix["J_dot_q_dot"]:ix["J_dot_q_dot"] + 2]
+        Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
+        fb = F[ix["f_bar"]:ix["f_bar"] + n_i]
+        v0, v1 = _floats(v)
+        r0, r1 = v0 - jd0, v1 - jd1
+        if n_i == 3:
+            return self._dynamic_inverse_floats(J, Mb, fb, r0, r1, qe_ddot_error)
+        # rigid: u = M_bar J^-1 (v - J_dot q_dot) - f_bar   (B_bar = I)
+        det = J[0] * J[3] - J[1] * J[2]
+        if det == 0.0:
+            raise LambdaExuError("singular workspace Jacobian J")
+        a0 = (J[3] * r0 - J[1] * r1) / det
+        a1 = (-J[2] * r0 + J[0] * r1) / det
+        return LawOutput(np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]]), 0.0)
+
+    def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float,
+                                qe_ddot_error: float) -> LawOutput:
+        """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``, ``B̄ = [I₂; 0]``) on floats."""
+        a, b, c, d, e_, f, g, h, i = Mb
+        co0, co1, co2 = e_ * i - f * h, f * g - d * i, d * h - e_ * g
+        det = a * co0 + b * co1 + c * co2
+        Mi = (co0, c * h - b * i, b * f - c * e_, co1, a * i - c * g, c * d - a * f, co2, b * g - a * h,
+              a * e_ - b * d)
+        j0, j1, j2, j3, j4, j5 = J
+        # rows of J M_bar^-1 (times det)
+        A00 = j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6]
+        A01 = j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7]
+        A02 = j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8]
+        A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
+        A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
+        A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
+        fe = fb[2]
+        if self._compensate and qe_ddot_error:
+            # the estimated q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
+            fe += qe_ddot_error * det / Mi[8]
+        w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fe) / det
+        w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fe) / det
+        A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
+        detA = A00 * A11 - A01 * A10
+        s0, s1 = r0 - w0, r1 - w1
+        u0, u1 = (A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA
+        # the model's q_e acceleration under the saturated input: row 3 of eq. (6)
+        lim0, lim1 = self._force_limits
+        ua0, ua1 = min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)
+        qe_ddot = (Mi[6] * (fb[0] + ua0) + Mi[7] * (fb[1] + ua1) + Mi[8] * fb[2]) / det
+        return LawOutput(np.array([u0, u1]), qe_ddot)
+
+    def solve_reference(self, terms, v: np.ndarray, qe_ddot_error: float = 0.0) -> LawOutput:
+        """:meth:`solve` in numpy, for every option (the reference of the float path)."""
+        rhs = v - terms.J_dot_q_dot
+        if not self.model.flexible:
+            # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign
+            u = inv_small(terms.B_bar) @ (terms.M_bar @ (inv_small(terms.J) @ rhs) - terms.f_bar)
+            return LawOutput(u, 0.0)
+        f_bar = terms.f_bar
+        Mi = inv_small(terms.M_bar)
+        if self._compensate and qe_ddot_error:
+            # the estimated q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
+            f_bar = f_bar.copy()
+            f_bar[2] += qe_ddot_error / Mi[2, 2]
+        if self.options.inverse == "dynamic":
+            # u = (J M_bar^-1 B_bar)^-1 (v - J_dot q_dot - J M_bar^-1 f_bar)
+            JMi = terms.J @ Mi
+            u = inv_small(JMi @ terms.B_bar) @ (rhs - JMi @ f_bar)
+        else:
+            J = terms.J
+            q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
+            u = np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - f_bar, rcond=None)[0]
+        qe_ddot = float(terms.q_i_ddot(np.clip(u, -self._force_limits_arr, self._force_limits_arr))[2])
+        return LawOutput(u, qe_ddot)
+
+    def contact_compensation(self, terms, Q: np.ndarray) -> np.ndarray:
+        """Drive forces (N) that cancel a generalized contact force ``Q`` (N, shape (n_i,)) in eq. (6).
+
+        With a contact force the model is ``M̄ q̈_i = f̄ + B̄ u + Q``; the dynamic inverse of eq. (10) then needs
+        ``u − (J M̄⁻¹ B̄)⁻¹ J M̄⁻¹ Q``; this returns the subtracted term.
+        """
+        JM = terms.J @ np.linalg.inv(terms.M_bar)
+        return np.linalg.solve(JM @ terms.B_bar, JM @ Q)

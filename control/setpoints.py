@@ -1,0 +1,613 @@
+"""Setpoint sources: what the position law tracks at each sample, one frozen :class:`Setpoint` per sample.
+
+* :class:`LineSetpoints`: a rest-to-rest line of E (:class:`control.trajectory.LineTrajectory`), with the
+  flexible model's elastic feed-forward (:class:`control.feedforward.ElasticFeedforward`) when given;
+* :class:`KnownSurfaceSetpoints`: the known surface, eqs. (14)–(16) (the contact-point path ``y_d`` of
+  :class:`KnownSurfacePath`, the press depth from the force law);
+* :class:`UnknownSurfaceSetpoints`: the unknown surface, eqs. (17)–(19) (only ``v_d`` and ``f_d``: approach
+  along the tool axis, press, slide along the direction θ of eq. 13 with a :class:`SpeedProfile`).
+
+The surface sources compute the set point for the **next** sample (eq. 14: ``x'_d(t + Δt)``) from this
+sample's estimate; they read and write the impedance controller's per-sample state
+(:class:`control.state.ImpedanceState`) that is passed to them, and hold none of their own. The force laws
+and the decisions on eqs. (13), (15), (16), (18) are documented in :mod:`control.force_laws`; where and why the
+surface sources depart from the paper, in :mod:`control.impedance`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from control.force_laws import direction, motion_angle, path_rotation, wrap_angle
+from control.trajectory import blend7
+from fem_data.errors import ParameterError
+
+__all__ = ["Setpoint", "SpeedProfile", "KnownSurfacePath", "StraightPath", "LineSetpoints",
+           "KnownSurfaceSetpoints", "UnknownSurfaceSetpoints", "PHASES"]
+
+#: phase codes of the impedance controller's log
+PHASES = {"approach": 0, "press": 1, "slide": 2, "hold": 3}
+
+
+class Setpoint(NamedTuple):
+    """What the position law tracks at one sample (frozen).
+
+    Attributes
+    ----------
+    x_d, xd_dot, xd_ddot : ndarray, shape (2,)
+        Desired controlled output ``x_μ`` (the end-effector E for the rigid model or μ = 1), its velocity and
+        acceleration in m, m/s, m/s².
+    qe_d, qed_d : float
+        Desired elastic coordinate and rate in m, m/s (flexible model; 0 otherwise).
+    """
+
+    x_d: np.ndarray
+    xd_dot: np.ndarray
+    xd_ddot: np.ndarray
+    qe_d: float = 0.0
+    qed_d: float = 0.0
+
+
+def _blend_integral(u: float) -> float:
+    """∫₀ᵘ σ(w) dw of the 7th-order blend σ (:func:`control.trajectory.blend7`)."""
+    u = min(max(u, 0.0), 1.0)
+    return u**5 * (7.0 - 14.0 * u + 10.0 * u * u - 2.5 * u**3)
+
+
+#: impulse sequences (times in half periods of the shaped mode, amplitudes) of the input shapers
+_SHAPERS = {"none": ((0.0,), (1.0,)), "zv": ((0.0, 1.0), (0.5, 0.5)), "zvd": ((0.0, 1.0, 2.0), (0.25, 0.5, 0.25))}
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """A rest-to-rest motion along a path: smooth ramp up, constant speed, smooth ramp down.
+
+    The speed ramps follow the 7th-order blend σ (C³ position), so the distance covered by each ramp is
+    ``speed · ramp / 2``.
+
+    With ``shaper`` (input shaping against one lightly damped mode of ``shaper_hz``; Singer & Seering 1990),
+    the profile is the convolution of a base profile with the shaper's impulses (ZV: ½, ½ at 0 and half a
+    period Δ; ZVD: ¼, ½, ¼ at 0, Δ, 2Δ), whose base ramp is shortened by the shaper's span (Δ or 2Δ) so that the
+    shaped ramp still lasts ``ramp``, the constant-speed part is the same window ``[ramp, ramp + cruise_time]``
+    and the distance the same ``length``: only the shape of the speed inside the ramps changes, so that the
+    acceleration has no energy at ``shaper_hz`` (no residual oscillation of an undamped mode at that
+    frequency after each ramp).
+
+    Attributes
+    ----------
+    speed : float
+        Cruise speed in m/s.
+    length : float
+        Distance in m (>= speed · ramp, or 0: no motion, a pure press).
+    ramp : float
+        Duration of each speed ramp in s.
+    shaper : {"none", "zv", "zvd"}
+        Input shaper of the ramps.
+    shaper_hz : float
+        Frequency of the shaped mode in Hz (its span ``1/(2 f)`` per step must be shorter than ``ramp``).
+    """
+
+    speed: float
+    length: float
+    ramp: float = 0.15
+    shaper: str = "none"
+    shaper_hz: float = 2.6
+
+    def __post_init__(self) -> None:
+        if not self.speed > 0:
+            raise ParameterError("speed", self.speed, "> 0 m/s")
+        if not self.ramp > 0:
+            raise ParameterError("ramp", self.ramp, "> 0 s")
+        if self.length != 0 and not self.length >= self.speed * self.ramp:
+            raise ParameterError("length", self.length, f">= speed * ramp = {self.speed * self.ramp:g} m")
+        if self.shaper not in _SHAPERS:
+            raise ParameterError("shaper", self.shaper, f"one of {sorted(_SHAPERS)}")
+        if self.shaper != "none":
+            if not self.shaper_hz > 0:
+                raise ParameterError("shaper_hz", self.shaper_hz, "> 0 Hz")
+            if not self.span < self.ramp:
+                raise ParameterError("shaper_hz", self.shaper_hz, f"a span {self.span:.3g} s shorter than the ramp")
+
+    @property
+    def span(self) -> float:
+        """Time from the shaper's first to its last impulse in s (0 without a shaper)."""
+        times = _SHAPERS[self.shaper][0]
+        return times[-1] * 0.5 / self.shaper_hz if self.shaper != "none" else 0.0
+
+    @property
+    def cruise_time(self) -> float:
+        """Time at constant speed in s."""
+        if self.length == 0:
+            return 0.0
+        return (self.length - self.speed * self.ramp) / self.speed
+
+    @property
+    def duration(self) -> float:
+        """Total time in s (0 for no motion)."""
+        if self.length == 0:
+            return 0.0
+        return 2.0 * self.ramp + self.cruise_time
+
+    def sample(self, tau: float) -> tuple[float, float, float]:
+        """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
+        if self.shaper == "none" or self.length == 0:
+            return self._sample_blend(tau, self.ramp, self.cruise_time)
+        times, amps = _SHAPERS[self.shaper]
+        half = 0.5 / self.shaper_hz
+        ramp = self.ramp - self.span
+        cruise = self.cruise_time + self.span
+        s = v = a = 0.0
+        for tk, ak in zip(times, amps, strict=True):
+            sk, vk, acc = self._sample_blend(tau - tk * half, ramp, cruise)
+            s, v, a = s + ak * sk, v + ak * vk, a + ak * acc
+        return s, v, a
+
+    def _sample_blend(self, tau: float, T: float, Tc: float) -> tuple[float, float, float]:
+        """The unshaped profile with ramp ``T`` and cruise ``Tc`` (s) at ``tau``."""
+        v = self.speed
+        if tau <= 0.0 or self.length == 0:
+            return 0.0, 0.0, 0.0
+        if tau < T:
+            s0, s1, _, _ = blend7(tau / T)
+            return v * T * _blend_integral(tau / T), v * float(s0), v * float(s1) / T
+        if tau < T + Tc:
+            return v * T / 2 + v * (tau - T), v, 0.0
+        if tau < 2 * T + Tc:
+            u = (tau - T - Tc) / T
+            s0, s1, _, _ = blend7(1.0 - u)
+            dist = v * T / 2 + v * Tc + v * T * (0.5 - _blend_integral(1.0 - u))
+            return dist, v * float(s0), -v * float(s1) / T
+        return self.length, 0.0, 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class KnownSurfacePath:
+    """The desired contact-point path on a known flat surface (the known-surface ``y_d`` of Fig. 4).
+
+    Rest at ``tip_start`` until ``t_start``; approach along a straight line to ``contact_start`` on the surface in
+    ``approach_time`` (7th-order blend, the press depth's feed-forward ramps with it); press for ``settle``;
+    slide along ``tangent`` with ``profile``; then hold.
+
+    Attributes
+    ----------
+    tip_start : ndarray, shape (2,)
+        Contact point (unloaded tool tip) at the start, m.
+    contact_start : ndarray, shape (2,)
+        Where the tip meets the surface, m.
+    tangent : ndarray, shape (2,)
+        Unit direction of the slide along the surface.
+    profile : SpeedProfile
+        The slide.
+    t_start, approach_time, settle : float
+        In s.
+    """
+
+    tip_start: np.ndarray
+    contact_start: np.ndarray
+    tangent: np.ndarray
+    profile: SpeedProfile
+    t_start: float = 0.05
+    approach_time: float = 0.4
+    settle: float = 0.3
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tip_start", np.asarray(self.tip_start, dtype=float).reshape(2))
+        object.__setattr__(self, "contact_start", np.asarray(self.contact_start, dtype=float).reshape(2))
+        t = np.asarray(self.tangent, dtype=float).reshape(2)
+        object.__setattr__(self, "tangent", t / np.linalg.norm(t))
+
+    @property
+    def t_press(self) -> float:
+        """End of the approach in s."""
+        return self.t_start + self.approach_time
+
+    @property
+    def t_slide(self) -> float:
+        """Start of the slide in s."""
+        return self.t_press + self.settle
+
+    @property
+    def t_slide_end(self) -> float:
+        """End of the slide in s."""
+        return self.t_slide + self.profile.duration
+
+    def approach_fraction(self, t: float) -> float:
+        """σ of the approach at ``t`` (0 before, 1 after)."""
+        return float(blend7((t - self.t_start) / self.approach_time)[0])
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired contact point, its velocity and acceleration at ``t`` (m, m/s, m/s²)."""
+        if t < self.t_press:
+            T = self.approach_time
+            s0, s1, s2, _ = blend7((t - self.t_start) / T)
+            d = self.contact_start - self.tip_start
+            inside = 0.0 < (t - self.t_start) / T < 1.0
+            return (self.tip_start + float(s0) * d, (float(s1) / T * d) if inside else np.zeros(2),
+                    (float(s2) / T**2 * d) if inside else np.zeros(2))
+        dist, v, a = self.profile.sample(t - self.t_slide)
+        return self.contact_start + dist * self.tangent, v * self.tangent, a * self.tangent
+
+    def phase(self, t: float) -> str:
+        """``"approach"``, ``"press"``, ``"slide"`` or ``"hold"`` at ``t``."""
+        if t < self.t_press:
+            return "approach"
+        if t < self.t_slide:
+            return "press"
+        if t < self.t_slide_end:
+            return "slide"
+        return "hold"
+
+
+
+class StraightPath:
+    """A straight motion of E with a :class:`SpeedProfile` (for the elastic feed-forward)."""
+
+    def __init__(self, start: np.ndarray, direction_: np.ndarray, profile: SpeedProfile, t_start: float):
+        self.start = np.asarray(start, dtype=float)
+        self.direction = np.asarray(direction_, dtype=float) / np.linalg.norm(direction_)
+        self.profile = profile
+        self.t_start = float(t_start)
+        self.t_end = self.t_start + profile.duration
+
+    def sample(self, t):
+        if np.ndim(t) == 0:
+            s, v, a = self.profile.sample(float(t) - self.t_start)
+            return self.start + s * self.direction, v * self.direction, a * self.direction
+        sva = np.array([self.profile.sample(float(x) - self.t_start) for x in np.asarray(t)])
+        d = self.direction
+        return (self.start + np.outer(sva[:, 0], d), np.outer(sva[:, 1], d), np.outer(sva[:, 2], d))
+
+
+
+class LineSetpoints:
+    """Set points along a line trajectory of E (:class:`control.trajectory.LineTrajectory`).
+
+    Parameters
+    ----------
+    trajectory
+        Anything with ``sample(t) -> (x_d, ẋ_d, ẍ_d)`` (m, m/s, m/s²).
+    feedforward : ElasticFeedforward, optional
+        Flexible model: the elastic feed-forward along ``trajectory`` (``sample(t) -> (x_μ,d, ẋ_μ,d, ẍ_μ,d,
+        q_e,d, q̇_e,d)``); without it ``x_d`` is tracked with ``q_e,d = 0``.
+    """
+
+    def __init__(self, trajectory, feedforward=None):
+        self.trajectory = trajectory
+        self.feedforward = feedforward
+
+    def __call__(self, t: float) -> Setpoint:
+        """The set point at ``t`` (s)."""
+        if self.feedforward is not None:
+            return Setpoint(*self.feedforward.sample(t))
+        x_d, xd_dot, xd_ddot = self.trajectory.sample(t)
+        return Setpoint(x_d, xd_dot, xd_ddot, 0.0, 0.0)
+
+
+def _lowpass_coefficient(hz: float, dt: float) -> float:
+    """Exact discretization of a first-order low-pass: ``y ← y + a (u − y)``, ``a = 1 − exp(−2π f dt)``."""
+    return 1.0 - math.exp(-2.0 * math.pi * hz * dt)
+
+
+class SurfaceSetpoints:
+    """What the known- and the unknown-surface set points share (the impedance part's set point, Fig. 4).
+
+    Parameters
+    ----------
+    model : ControllerModel
+        The controller's model with its output weight μ.
+    force_law : PaperLaw or JungLaw
+        The force law (:mod:`control.force_laws`).
+    options : ImpedanceOptions
+    sample_time : float
+        In s.
+    """
+
+    def __init__(self, model, force_law, options, sample_time: float):
+        self.model = model
+        self.robot = model.robot
+        self.flexible = model.flexible
+        self.mu = float(model.output_weight) if self.flexible else 1.0
+        self.force_law = force_law
+        self.options = options
+        self.sample_time = dt = float(sample_time)
+        self.k = self.robot.tool.stiffness
+        self.l0 = self.robot.tool.free_length
+        mode = model.inertia.mode
+        self._k_e = mode.modal_stiffness
+        self._d_e = self.robot.long_link.damping_beta * self._k_e
+        self._a_qe = _lowpass_coefficient(options.qe_filter_hz, dt)
+        self._a_static = _lowpass_coefficient(20.0, dt)
+        self._a_theta = 1.0 - math.exp(-dt / options.theta_time_constant)
+
+    def start(self, state) -> None:
+        """Initialize ``state`` for a new run (θ, a planned feed-forward)."""
+
+    def on_contact(self, state, t: float) -> None:
+        """Called once at the first detected contact (time ``t`` in s)."""
+
+    def normal(self, state) -> np.ndarray:
+        """Unit surface normal toward the robot (known, or estimated)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ shared pieces
+    def elastic_setpoint(self, state, terms, xd_ddot: np.ndarray, t_next: float | None = None) -> float:
+        """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one); sets ``state.qe_rate``.
+
+        Quasi-static: the q_e row of eq. (5) with ``q̈_e = q̇_e = 0`` under the estimated contact force and the
+        commanded acceleration (``q̈_s`` from ``J_s q̈_s = ẍ'_d − J̇ q̇_i``),
+        ``q_e* = q_e + (f̄_e + d_e q̇_e + Q_e − M̄_es q̈_s) / k_e``, low-passed at 20 Hz, plus the slowly
+        (``qe_filter_hz``) low-passed rest ``q_e − q_e*`` (what the one-mode model misses). During a planned
+        slide with the elastic feed-forward (:meth:`plan_slide`), the inertial part comes from its dynamic
+        table instead (``M̄_es q̈_s`` is dropped here and the table's ``q_e,ff(t)`` added).
+        """
+        if not self.flexible:
+            return 0.0
+        M_bar, f_bar = terms.M_bar, terms.f_bar
+        Q_e = float(state.Q_contact[2]) if state.Q_contact is not None else 0.0
+        q_ff, qd_ff = 0.0, 0.0
+        ff = self._ff_sample(state, t_next) if t_next is not None else None
+        if ff is not None:
+            q_ff, qd_ff = ff[3], ff[4]
+            inertial = 0.0
+        else:
+            try:
+                qdd_s = np.linalg.solve(terms.J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
+            except np.linalg.LinAlgError:
+                qdd_s = np.zeros(2)
+            inertial = float(M_bar[2, :2] @ qdd_s)
+        q_e = state.q_e
+        q_star = q_e + (float(f_bar[2]) + self._d_e * state.q_e_dot + Q_e - inertial) / self._k_e - q_ff
+        if state.qe_static is None:
+            state.qe_static = q_star
+        state.qe_static += self._a_static * (q_star - state.qe_static)
+        state.qe_residual += self._a_qe * ((q_e - q_ff - state.qe_static) - state.qe_residual)
+        q_slow = state.qe_static + state.qe_residual
+        rate = 0.0 if state.qe_prev is None else (q_slow - state.qe_prev) / self.sample_time
+        state.qe_prev = q_slow
+        state.qe_rate = (rate + qd_ff) if self.options.elastic_rate else 0.0
+        return q_slow + q_ff
+
+    def plan_slide(self, state, E_start: np.ndarray, t_hat: np.ndarray, profile: SpeedProfile, t0: float) -> None:
+        """Flexible model with ``options.elastic_feedforward``: the dynamic elastic feed-forward
+        (:class:`control.feedforward.ElasticFeedforward`, stable inversion on the model) of the planned
+        straight slide of E from ``E_start`` along ``t_hat`` with ``profile`` from ``t0`` (s). On failure the
+        quasi-static set point is used."""
+        state.feedforward = None
+        if not (self.flexible and self.options.elastic_feedforward and profile.length > 0):
+            return
+        try:
+            from control.feedforward import ElasticFeedforward
+
+            state.feedforward_path = StraightPath(E_start, t_hat, profile, t0)
+            state.feedforward = ElasticFeedforward(self.model, state.feedforward_path, self.mu, self.sample_time)
+        except Exception:  # noqa: BLE001 - the feed-forward is an improvement, not a requirement
+            state.feedforward = None
+
+    def _ff_sample(self, state, t: float):
+        """The feed-forward table at ``t`` or None outside it."""
+        ff = state.feedforward
+        if ff is None or not (ff.t[0] <= t <= ff.t[-1]):
+            return None
+        return ff.sample(t)
+
+    def _ff_corrections(self, state, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity and acceleration of ``−(1 − μ) Δ(q_e,ff)`` from the table (m/s, m/s²), zeros outside it."""
+        ff = self._ff_sample(state, t)
+        if ff is None:
+            return np.zeros(2), np.zeros(2)
+        _, v, a = state.feedforward_path.sample(t)
+        return ff[1] - v, ff[2] - a
+
+    def theta_update(self, state) -> None:
+        """θ of eq. (13) from the contact point's motion over ``theta_samples``, low-passed."""
+        if len(state.tips) <= self.options.theta_samples:
+            return
+        a, b = state.tips[0], state.tips[-1]
+        if np.hypot(*(b - a)) < 1e-9:
+            return
+        theta_m = motion_angle(b, a)
+        state.theta = wrap_angle(state.theta + self._a_theta * wrap_angle(theta_m - state.theta))
+
+    def output_setpoint(self, E_d: np.ndarray, alpha1: float, qe_d: float) -> np.ndarray:
+        """Desired controlled output ``x_μ,d = E_d − (1 − μ) Δ(α1, q_e,d)`` for a desired end-effector position
+        ``E_d`` (m)."""
+        if not self.flexible:
+            return E_d
+        return E_d - self.model.tip_deflection(alpha1, qe_d, 1.0 - self.mu)
+
+    def velocity_correction(self, state, e_v: np.ndarray) -> np.ndarray:
+        """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s)."""
+        R = path_rotation(state.theta)
+        A = self.options.velocity_gains.matrix(float(np.hypot(*e_v)))
+        return R @ (A @ (R.T @ e_v))
+
+
+class KnownSurfaceSetpoints(SurfaceSetpoints):
+    """Known surface, eqs. (14)–(16): the contact point follows ``path`` while the force law sets the press
+    depth δ along the tool axis (eq. 15, incremental: ``x'_d = x_c − (l0 − δ) d``).
+
+    Parameters
+    ----------
+    path : KnownSurfacePath
+    normal : ndarray, shape (2,), optional
+        The surface's outward unit normal (toward the robot); default the normal of the path's tangent that
+        points against the tool's approach.
+    f_d : float
+        Desired tool force in N.
+    model, force_law, options, sample_time
+        See :class:`SurfaceSetpoints`.
+    """
+
+    def __init__(self, path: KnownSurfacePath, normal, f_d: float, model, force_law, options, sample_time: float):
+        super().__init__(model, force_law, options, sample_time)
+        self.path = path
+        self.f_d = float(f_d)
+        if normal is None:
+            tng = path.tangent
+            tool = path.contact_start - path.tip_start
+            normal = np.array([-tng[1], tng[0]])
+            if float(normal @ tool) > 0:
+                normal = -normal
+        normal = np.asarray(normal, dtype=float).reshape(2)
+        self.known_normal = normal / np.linalg.norm(normal)
+
+    def start(self, state) -> None:
+        if self.flexible:
+            from lambda_exu.kinematics import rigid_pose
+
+            path = self.path
+            pose = rigid_pose(self.robot, *self.robot.s_nominal)
+            d0 = np.array([math.cos(pose.alpha1), math.sin(pose.alpha1)])
+            E0 = path.contact_start - (self.l0 - self.f_d / self.k) * d0
+            self.plan_slide(state, E0, path.tangent, path.profile, path.t_slide)
+        t = self.path.tangent
+        state.theta = math.atan2(t[0], t[1])
+
+    def normal(self, state) -> np.ndarray:
+        return self.known_normal
+
+    def slide_window(self, state) -> tuple[float, float]:
+        """Start and end of the slide in s."""
+        return self.path.t_slide, self.path.t_slide_end
+
+    def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
+               x_out: np.ndarray, alpha1: float):
+        """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``."""
+        path = self.path
+        dt = self.sample_time
+        x_c, v_c, a_c = path.sample(t_next)
+        phase = path.phase(t_next)
+        law = self.force_law
+        if phase == "approach":
+            depth = law.f_d / law.k * path.approach_fraction(t_next)
+        elif law.name == "jung":
+            depth = law.known_depth(f, dt)
+        else:
+            depth = law.known_depth(f)
+        depth_rate = 0.0 if state.depth_prev is None else (depth - state.depth_prev) / dt
+        state.depth_prev = depth
+        if phase == "slide" and np.hypot(*E_dot) > 0.05:
+            self.theta_update(state)
+        # eq. (15), incremental: x'_d = x_d - l0 d + delta d
+        E_d = x_c - (self.l0 - depth) * d
+        E_d_dot = v_c + depth_rate * d
+        # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
+        state.v_path = v_c
+        e_v = E_d_dot - E_dot
+        xd_dot = E_d_dot + self.velocity_correction(state, e_v)
+        state.E_desired = E_d
+        state.qe_bar = self.elastic_setpoint(state, terms, a_c, t_next)
+        dv, da = self._ff_corrections(state, t_next)
+        sp = Setpoint(self.output_setpoint(E_d, alpha1, state.qe_bar), xd_dot + dv, a_c + da, state.qe_bar,
+                      state.qe_rate)
+        return sp, phase, depth, x_c
+
+
+class UnknownSurfaceSetpoints(SurfaceSetpoints):
+    """Unknown surface, eqs. (17)–(19): approach along the tool axis until contact, press for
+    ``options.settle``, slide along θ (eq. 13) with ``profile``, hold.
+
+    Parameters
+    ----------
+    v_d : float
+        Sliding speed in m/s.
+    profile : SpeedProfile
+        The slide's speed profile (``v_d``, length, ramps).
+    slide_direction : float
+        Initial guess of the sliding direction, angle against +x in rad.
+    model, force_law, options, sample_time
+        See :class:`SurfaceSetpoints`.
+    """
+
+    def __init__(self, v_d: float, profile: SpeedProfile, slide_direction: float, model, force_law, options,
+                 sample_time: float):
+        super().__init__(model, force_law, options, sample_time)
+        self.v_d = float(v_d)
+        self.profile = profile
+        self.slide_direction = float(slide_direction)
+
+    def start(self, state) -> None:
+        state.theta = math.pi / 2 - self.slide_direction
+
+    def approach_speed(self, t: float) -> float:
+        """Commanded approach speed along the tool axis at ``t`` (m/s), ramped in."""
+        opt = self.options
+        return opt.approach_speed * float(blend7(t / opt.approach_ramp)[0])
+
+    def on_contact(self, state, t: float) -> None:
+        self.force_law.on_contact(self.approach_speed(t))
+
+    def normal(self, state) -> np.ndarray:
+        """⊥ to the direction of motion θ, toward the robot (against the tool axis)."""
+        t_hat = direction(state.theta)
+        n_hat = np.array([-t_hat[1], t_hat[0]])
+        return n_hat if float(n_hat @ state.d) < 0 else -n_hat
+
+    def slide_window(self, state) -> tuple[float, float] | None:
+        """Start and end of the slide in s; None before contact."""
+        if state.t_contact is None:
+            return None
+        t0 = state.t_contact + self.options.settle
+        return t0, t0 + self.profile.duration
+
+    def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
+               x_out: np.ndarray, alpha1: float):
+        """The set point for ``t_next``; returns ``(Setpoint, phase, nan, nan contact point)``."""
+        opt = self.options
+        dt = self.sample_time
+        nan2 = np.full(2, np.nan)
+        if state.x_ref is None:
+            state.x_ref = x_out.copy()
+        if state.t_contact is None:
+            # approach along the tool axis at a (ramped) speed until contact is detected
+            v_app = self.approach_speed(t_next)
+            a_app = (v_app - self.approach_speed(t)) / dt
+            xd_dot = v_app * d
+            state.x_ref = state.x_ref + xd_dot * dt
+            x_next = state.x_ref.copy()
+            state.E_desired = x_next
+            state.qe_bar = self.elastic_setpoint(state, terms, a_app * d)
+            return Setpoint(x_next, xd_dot, a_app * d, state.qe_bar, state.qe_rate), "approach", math.nan, nan2
+        tau = t_next - state.t_contact - opt.settle
+        _, v, a = self.profile.sample(tau)
+        if tau <= 0:
+            phase = "press"
+        elif tau < self.profile.duration:
+            phase = "slide"
+        else:
+            phase = "hold"
+        if phase == "slide" and v > opt.theta_min_speed * self.v_d:
+            self.theta_update(state)
+        t_hat = direction(state.theta)
+        if phase == "press" and tau + dt > 0 and not state.slide_planned:
+            # the slide starts next sample: plan it (straight along the current direction estimate)
+            state.slide_planned = True
+            self.plan_slide(state, state.E_now, t_hat, self.profile, t_next)
+        # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
+        v_cmd = v * t_hat
+        state.v_path = v_cmd
+        xd_dot = v_cmd
+        if v > 0:
+            xd_dot = v_cmd + self.velocity_correction(state, v_cmd - E_dot)
+        offset, rate = self.force_law.unknown_step(f, dt)
+        if self.force_law.name == "jung":
+            # position-based impedance: the set point integrates the press rate along d and the slide
+            xd_dot = xd_dot + rate * d
+            state.x_ref = state.x_ref + (v_cmd + rate * d) * dt
+            x_next = state.x_ref.copy()
+        else:
+            # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
+            # across it the set point integrates the commanded slide (no drift from a steady disturbance)
+            state.x_ref = state.x_ref + v_cmd * dt
+            along = float((x_out + xd_dot * dt + offset * d - state.x_ref) @ d)
+            x_next = state.x_ref + along * d
+            state.x_ref = x_next.copy()
+        state.E_desired = x_next
+        state.qe_bar = self.elastic_setpoint(state, terms, a * t_hat, t_next)
+        dv, da = self._ff_corrections(state, t_next)
+        sp = Setpoint(x_next, xd_dot + dv, a * t_hat + da, state.qe_bar, state.qe_rate)
+        return sp, phase, math.nan, nan2

@@ -1,0 +1,112 @@
+"""Per-sample state of the composed controllers, kept in one place (the Data half of a Model/Data split).
+
+The parts of a controller (:mod:`control.estimation`, :mod:`control.setpoints`, :mod:`control.laws`) are
+built once and do not change; what changes from sample to sample lives in one of these dataclasses, owned by
+the controller and passed to the parts that need it. ``reset()`` of a controller replaces its state by a
+fresh one.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ControllerState", "ImpedanceState", "IMPEDANCE_LOG_KEYS"]
+
+
+@dataclass
+class ControllerState:
+    """What a position controller carries from one sample to the next.
+
+    Attributes
+    ----------
+    estimate : EstimatedState or None
+        The estimate used at the last sample.
+    terms : ModelTerms or None
+        The model terms evaluated there.
+    qe_ddot : float
+        The model's ``q̈_e`` (m/s²) under the input held since the last sample: the estimator's prediction
+        input at the next sample.
+    """
+
+    estimate: Any = None
+    terms: Any = None
+    qe_ddot: float = 0.0
+
+
+#: per-sample log of the impedance controller (:attr:`control.impedance.ImpedanceController.log`)
+IMPEDANCE_LOG_KEYS = ("t", "phase", "contact", "force", "beta", "theta", "depth", "E_desired", "x_contact_desired",
+                      "v_command", "E_estimate", "q_e", "q_e_desired")
+
+
+@dataclass
+class ImpedanceState(ControllerState):
+    """What the hybrid force/position controller carries from one sample to the next (SI units).
+
+    Attributes
+    ----------
+    f, f_detect : float
+        The tool force low-passed for the force laws and for the contact detector, N.
+    d : ndarray, shape (2,)
+        Tool axis ``(sin β, cos β)`` at the last sample (eq. 12).
+    q_e, q_e_dot : float
+        Estimated elastic coordinate and rate at the last sample (0 for the rigid model).
+    E_now : ndarray, shape (2,) or None
+        Estimated end-effector position at the last sample, m.
+    tips : deque of ndarray
+        The last ``theta_samples + 1`` estimated contact points (eq. 13).
+    theta : float
+        Direction of motion along the surface θ, rad (eq. 13: from +y toward +x).
+    t_contact : float or None
+        Time of the first detected contact, s.
+    setpoint : Setpoint or None
+        The set point computed at the last sample for this one (eq. 14).
+    E_desired : ndarray, shape (2,) or None
+        Desired end-effector position of that set point, m.
+    v_path : ndarray, shape (2,) or None
+        Planned contact-point velocity, m/s (the assumed friction acts against it).
+    Q_contact : ndarray, shape (n_i,) or None
+        Estimated generalized contact force on the model's ``q_i``, N.
+    qe_bar, qe_rate : float
+        Elastic set point ``q_e,d`` (m) and its rate (m/s).
+    qe_static, qe_residual, qe_prev : float or None
+        Filter states of the elastic set point (:meth:`control.setpoints.SurfaceSetpoints.elastic_setpoint`).
+    depth_prev : float or None
+        Known surface: the press depth δ at the last sample, m.
+    x_ref : ndarray, shape (2,) or None
+        Unknown surface: the integrated reference of eq. (17), m.
+    slide_planned : bool
+        Unknown surface: whether the slide's elastic feed-forward has been planned.
+    feedforward, feedforward_path
+        The slide's elastic feed-forward table and its path (flexible model with ``elastic_feedforward``).
+    log : dict of list
+        Per sample, the keys of :data:`IMPEDANCE_LOG_KEYS`.
+    """
+
+    f: float = 0.0
+    f_detect: float = 0.0
+    d: np.ndarray | None = None
+    q_e: float = 0.0
+    q_e_dot: float = 0.0
+    E_now: np.ndarray | None = None
+    tips: deque = field(default_factory=deque)
+    theta: float = 0.0
+    t_contact: float | None = None
+    setpoint: Any = None
+    E_desired: np.ndarray | None = None
+    v_path: np.ndarray | None = None
+    Q_contact: np.ndarray | None = None
+    qe_bar: float = 0.0
+    qe_rate: float = 0.0
+    qe_static: float | None = None
+    qe_residual: float = 0.0
+    qe_prev: float | None = None
+    depth_prev: float | None = None
+    x_ref: np.ndarray | None = None
+    slide_planned: bool = False
+    feedforward: Any = None
+    feedforward_path: Any = None
+    log: dict[str, list] = field(default_factory=lambda: {k: [] for k in IMPEDANCE_LOG_KEYS})
