@@ -1,4 +1,9 @@
-"""State estimation from the sensors only: the controller's ``q_i, q̇_i`` and the end-effector position.
+"""State estimation for the controllers from the sensors only: ``q_i, q̇_i`` and the end-effector position.
+
+Provides :class:`SensorEstimator` (the default :class:`Estimator`), its :class:`EstimatorOptions` and result
+:class:`EstimatedState`, the two rate estimators :class:`ModalRateObserver` and :class:`FilteredDifferentiator`,
+and :func:`modal_coordinate`. Nothing here reads plant state: the only input is
+:class:`lambda_exu.sensors.SensorReading`.
 
 * ``s, ṡ``: the carriage encoders (``SensorReading.s``, ``SensorReading.s_dot``), used as they are.
 * ``q_e`` (flexible model): least-squares fit of the three strain-gauge readings to the mode's surface
@@ -8,27 +13,20 @@
 
   ``"observer"`` (default): a model-based observer of the modal oscillator (:class:`ModalRateObserver`).
   Between samples ``q_e`` moves with the flexible model's acceleration ``q̈_e = [M̄⁻¹ (f̄ + B̄ u)]_e`` under the
-  held input (eq. 6; the position controller reports it with :meth:`SensorEstimator.set_acceleration` after
-  computing ``u``); the prediction ``q̂⁻ = q̂ + T q̂̇ + ½T² q̈_e``, ``q̂̇⁻ = q̂̇ + T q̈_e`` is corrected by the
+  held input (eq. 6; the controller passes it as the ``qe_ddot`` argument of :meth:`SensorEstimator.update`
+  after computing ``u``); the prediction ``q̂⁻ = q̂ + T q̂̇ + ½T² q̈_e``, ``q̂̇⁻ = q̂̇ + T q̈_e`` is corrected by the
   fitted ``q_e``: ``q̂ = q̂⁻ + l₁ (q_e − q̂⁻)``, ``q̂̇ = q̂̇⁻ + l₂ (q_e − q̂⁻)``, with ``l₁ = 1 − p²``,
   ``l₂ = (1 − p)²/T`` placing both error poles at ``z = p = exp(−ω_o T)`` (critically damped, bandwidth
   ``ω_o/2π`` = ``observer_hz``). By default (``observer_disturbance``) the observer has a third state, a
   constant error ``d`` of the model's acceleration (``q̈_e = q̈_e,model + d``, ``ḋ = 0``; gains by Ackermann's
-  formula for a triple pole at ``p``), so that a model error does not leave a bias in ``q̂̇_e``, with
-  ``observer_hz`` = 20 Hz. Measured on line-fast with the plant off the model (E, end-effector mass,
-  thickness ±10 %): NRMSE 0.61-2.6 % against 0.65-2.7 % for the two-state observer at 60 Hz, the nominal
-  case unchanged (0.20 %); a 60 Hz triple pole chattered at the drive limit (0.31 % nominal), 10 Hz was
-  slower (1.04 % at E × 0.9 against 0.95 %). With the sensor noise of ``studies/robustness.toml``
-  (strain 2e-6, encoders 10 µm and 1 mm/s) line-fast stays at 0.20 %. Why an observer: the filtered
-  differentiator below delays ``q̇_e`` by
-  5.6 ms, and that lag, not the modelling error, was the largest part of the line-fast error: on the
-  flexible model itself (no model error) the flexible controller's line-fast rms was 0.97 mm with the
-  differentiator and 0.22 mm with the exact ``q̇_e``. With the model's acceleration the observer has no lag
-  for what the model predicts; only the model error (higher modes, parameter errors, contact forces
-  the model does not see) passes through its first-order-like error dynamics. Without a reported
-  acceleration (``q̈_e = 0``) it is a kinematic α-β filter. It is a Luenberger observer with fixed poles
-  rather than a Kalman filter, since the noise levels are a study parameter (noise off by default); the
-  steady-state Kalman gain of this model is of the same form with ``p`` set by the noise ratio.
+  formula for a triple pole at ``p``), so that a model error does not leave a bias in ``q̂̇_e``; default
+  ``observer_hz`` = 20 Hz. With the model's acceleration the observer has no lag for what the model predicts;
+  only the model error (higher modes, parameter errors, contact forces the model does not see) passes through
+  its error dynamics. Without a reported acceleration (``q̈_e = 0``) it is a kinematic α-β filter. It is a
+  Luenberger observer with fixed poles rather than a Kalman filter, since the noise levels are a study
+  parameter (noise off by default); the steady-state Kalman gain of this model is of the same form with ``p``
+  set by the noise ratio. See docs/decisions/003-rate-observer.md for why an observer and the measurements.
+
   ``"differentiator"``: a second-order filtered differentiator of the fitted ``q_e``,
 
       H(s) = ω_f² s / (s² + 2 ζ ω_f s + ω_f²),
@@ -38,8 +36,6 @@
   mode), its noise gain rises with ``ω_f``. It is a state filter ``[q̂_e, q̂̇_e]`` initialized at rest on the
   first sample. Needs no model; kept for comparison.
 * ``x, ẋ``: forward kinematics of the controller's model, eqs. (7)-(8a), from the estimated ``q_i, q̇_i``.
-
-Nothing here reads plant state: the only input is :class:`lambda_exu.sensors.SensorReading`.
 """
 
 from __future__ import annotations
@@ -74,7 +70,8 @@ class EstimatorOptions:
     rate : {"observer", "differentiator"}
         How ``q̇_e`` is estimated (module docstring).
     observer_hz : float
-        Bandwidth ``ω_o/2π`` of the observer's error poles in Hz.
+        Bandwidth ``ω_o/2π`` of the observer's error poles in Hz (default 20 Hz; see
+        docs/decisions/003-rate-observer.md).
     observer_disturbance : bool
         Add a constant acceleration error ``d`` (the model's error in ``q̈_e``) as a third observer state.
     """
@@ -217,13 +214,24 @@ class ModalRateObserver:
     sample_time : float
         Sample period ``T`` in s.
     bandwidth_hz : float
-        ``ω_o/2π`` in Hz; both error poles at ``z = exp(−ω_o T)``.
+        ``ω_o/2π`` in Hz; all error poles at ``z = p = exp(−ω_o T)``.
+    disturbance : bool
+        Add the third state ``d``, a constant error of the acceleration (``q̈_e = acceleration + d``).
+
+    Attributes
+    ----------
+    acceleration : float
+        The model's ``q̈_e`` in m/s² over the coming sample, set by the caller before :meth:`update`.
+    d : float
+        The estimated acceleration error in m/s² (0 without ``disturbance``).
 
     Notes
     -----
     Error dynamics ``ε_k = (I − L H) Φ ε_{k−1} + w`` with ``Φ = [[1, T], [0, 1]]``, ``H = [1, 0]``,
     ``L = [l₁, l₂]``; its characteristic polynomial ``z² − (2 − l₁ − l₂T) z + 1 − l₁`` equals ``(z − p)²``.
-    ``w`` is the model's acceleration error over the sample.
+    ``w`` is the model's acceleration error over the sample. With ``disturbance`` the state is ``[q, q̇, d]``
+    with ``Φ = [[1, T, T²/2], [0, 1, T], [0, 0, 1]]``, and ``L = [l₁, l₂, l₃]`` is given by Ackermann's formula for
+    the triple pole ``(z − p)³``.
     """
 
     def __init__(self, sample_time: float, bandwidth_hz: float, disturbance: bool = False):

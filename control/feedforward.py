@@ -1,5 +1,8 @@
 """Elastic feed-forward for the flexible-model position controller: ``q_e,d(t)`` and the shifted target.
 
+Provides :class:`ElasticFeedforward` (a table of the target over a trajectory, built once and sampled by the
+controller) and :func:`tip_inverse` (the stable inversion of the tip output on the flexible model).
+
 Why: the flexible controller controls ``x_μ = x_rigid + μ Δ(q_e)`` (``Δ = R(α1) u_E q_e`` the mode's tip
 deflection; see :mod:`control.position`), and the link deflects under the inertial loads of the motion. If the
 desired elastic coordinate ``q_e,d(t)`` along the desired tip path is known, the controller can follow
@@ -25,24 +28,20 @@ Two ways to get ``q_e,d`` (``method``):
     and the modified Newton iteration still converges to the exact discrete solution (the residual is always the full
     nonlinear one). The exact (two-sided) stable inverse would also act before ``t_start`` (pre-actuation, ``∝ e^{87
     (t − t_start)}``); the robot is at rest then, so ``q_e(t_start) = 0`` is imposed instead. That is not negligible:
-    the blend's acceleration grows like ``t²`` and the two-sided solution has ``q_e(t_start) ≈ c/p²`` (≈ 1.6 mm on
-    line-fast), so the one-sided solution starts with a kink, ``q̇_e,d(t_start)`` ≈ 95 mm/s, whose differentiated
-    target asked for more than the drive limit in the first samples. The table is therefore faded in with the
-    7th-order blend over ``start_window`` (30 ms, ≈ 3 time constants of the zero dynamics): measured on line-fast
-    (two-state observer), 0 / 15 / 30 / 50 / 80 ms gave rms 0.41 / 0.41 / 0.41 / 0.51 / 1.08 mm with 2 / 11 / 0 / 0 /
-    0 saturated samples. Measured on line-fast (0.4 s): the motion's peak ``|q_e,d|`` is 34 mm against 36 mm
-    quasi-static, and the quasi-static table is late by ~10 ms and leaves 5 mm of deflection at the end of the motion,
-    which the plant then rings out (the hold-phase oscillation); the dynamic table ends at rest. Cost: model
-    evaluations when the controller is built, nothing per sample; the node residuals run on plain floats
-    (:meth:`ControllerModel.evaluate_list`, the numbers of ``evaluate``), which made building the flexible line
-    controller (table and LQR gains) 0.5-0.7 s on line-fast and 1.2-1.7 s on line-slow against 1.1-1.3 s /
-    1.8-2.6 s with ``evaluate`` (interleaved runs on the loaded 2-core machine, load average ~2).
+    the blend's acceleration grows like ``t²`` and the two-sided solution has ``q_e(t_start) ≈ c/p²``, so the
+    one-sided solution starts with a kink in ``q̇_e,d``. The table is therefore faded in with the 7th-order blend
+    over ``start_window`` (30 ms, ≈ 3 time constants of the zero dynamics). The table costs model evaluations when
+    the controller is built, nothing per sample; the node residuals run on plain floats
+    (:meth:`ControllerModel.evaluate_list`, the numbers of ``evaluate``). See
+    docs/decisions/002-dynamic-elastic-feedforward.md for the measurements (and
+    docs/decisions/009-float-fast-paths-and-cost.md for the build time).
 ``"quasi-static"``: neglects ``q̈_e`` and ``q̇_e`` against the modal stiffness and keeps the rigid carriage path:
     1. the carriage motion ``s, ṡ, s̈`` of the desired tip path from the rigid model (inverse kinematics and
        eq. 8, exact derivatives);
     2. the q_e row of eq. (5) with ``q̈_e = q̇_e = 0``: ``M̄_es s̈ = f̄_e(s, q_e, ṡ)`` is solved for ``q_e`` by
        Newton steps with the slope ``−k_e``.
-    Good when the motion is slow against the first mode (2.6 Hz).
+    Good when the motion is slow against the first mode (2.6 Hz); on a fast line it lags and leaves the link
+    deflected at the end of the motion (docs/decisions/002-dynamic-elastic-feedforward.md).
 
 ``ẋ_μ,d, ẍ_μ,d, q̇_e,d`` come from central differences on the grid; values between grid points are
 interpolated linearly; outside the grid the robot is at rest (``q_e,d = 0``, ``x_μ,d = x_d``).

@@ -12,7 +12,8 @@ Eq. (10) with the stable sign (derivation and the departures from the paper in :
 
 For the default options (stable sign, ``ẍ_d`` feed-forward, dynamic left inverse) both steps run on plain
 floats (the 2×2 / 3×3 algebra costs less than numpy's call overhead); the numpy reference path covers every
-option, and ``tests/test_controller_fast_paths.py`` checks that the two agree.
+option, and ``tests/test_controller_fast_paths.py`` checks that the two agree (see
+docs/decisions/009-float-fast-paths-and-cost.md).
 """
 
 from __future__ import annotations

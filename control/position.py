@@ -1,4 +1,12 @@
-"""Workspace position controller, eq. (10): feedback linearization with a left inverse of B̄.
+"""Workspace position controller of the λ-robot, eq. (10): feedback linearization with a left inverse of B̄.
+
+The controller imposes a desired end-effector acceleration through the rigid or the flexible controller model
+(:mod:`control.models`), from sensor readings only, to follow a rest-to-rest line (:mod:`control.trajectory`).
+
+Provides :class:`PositionController` (a :class:`lambda_exu.sensors.Controller`), its :class:`PositionGains` and
+:class:`PositionOptions`, the gain design (:func:`lqr_gains`, :func:`default_gains`, :func:`error_dynamics`,
+:func:`tip_output_map`), :data:`DEFAULT_OUTPUT_WEIGHT`, and :func:`line_position_controller` and
+:func:`rest_state`. The law itself is :class:`control.laws.PositionLaw`.
 
 Derivation
 ----------
@@ -29,83 +37,48 @@ Flexible model (q_i = [s1, s2, q_e])
       elastic coordinate left as internal dynamics. For the tip E these zero dynamics are unstable
       (non-minimum phase: a real pair ≈ ±87 rad/s at the nominal pose), so the flexible controller adds
       state feedback of the elastic coordinate, ``v = ẍ_d − K_P e − K_D ė − K_E [q_e; q̇_e]``, designed by LQR on
-      the linearized error dynamics including the q_e oscillator (:func:`lqr_gains`). With the tip itself
-      (μ = 1) the continuous-time loop is stable, but the fast unstable zero dynamics put a closed-loop pole
-      near −1000 rad/s, faster than the 1 ms sampling and the q̇_e filter allow (the sampled loop on the
-      model diverged within 0.1 s in our runs), so the default output is redefined
-      (output redefinition, a standard remedy for non-minimum-phase flexible arms):
-      ``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]`` (:meth:`ControllerModel.with_output_weight`) with
-      μ = ``DEFAULT_OUTPUT_WEIGHT`` = 0.7, whose zero dynamics are a stable, lightly damped oscillation
-      (≈ 5 Hz) that the K_E feedback damps. The tip deviates from x_μ by ``(1 − μ)`` times the elastic
-      deflection; the elastic feed-forward (:mod:`control.feedforward`, option ``elastic_feedforward``,
-      default on) supplies ``q_e,d(t)`` and the shifted target ``x_μ,d = x_d − (1 − μ) Δ(q_e,d)``, and the
-      feedback acts on ``q_e − q_e,d``, so that the tip follows x_d while the link deflects as the motion
-      requires. ``q_e,d`` is by default the stable inversion of the *tip* output on the model
-      (``feedforward_method="dynamic"``): the tip's unstable zero dynamics are solved as a boundary-value
-      problem along the whole trajectory in advance, which is possible off-line although not by feedback;
-      the feedback itself only sees the (stable) μ-output. The quasi-static table
-      (``"quasi-static"``) was late and left the link deflected at the end of the motion.
+      the linearized error dynamics including the q_e oscillator (:func:`lqr_gains`).
     * ``inverse="moore-penrose"`` (the paper, literally): ``B̄⁺ = (B̄ᵀB̄)⁻¹B̄ᵀ`` and ``q̈_i* = J⁺ (v − J̇ q̇_i)``
       (minimum-norm). Since ``B̄ = [I₂; 0]`` it just drops the q_e row: the s-rows of eq. (5) get
       ``M̄_ss q̈_s + M̄_se q̈_e = M̄_ss q̈_s* + M̄_se q̈_e*`` while q̈_e follows its own row, so ẍ ≠ v in general
-      (the error depends on the elastic motion). Kept for comparison: with the default gains at the nominal
-      pose the linearized loop on the flexible model is stable for μ = 0.7 (slowest pole −5.7 rad/s against
-      −8.7 rad/s with the dynamic inverse) and unstable for μ = 1 (+51 rad/s).
+      (the error depends on the elastic motion). Kept for comparison
+      (see docs/decisions/010-dynamic-left-inverse.md).
 
 For the rigid model both inverses coincide.
 
-Rate estimate. The K_E feedback needs ``q̇_e``; the controller reports the model's ``q̈_e`` under the input it
-just computed (row 3 of eq. 6, with the input clipped to the drive limits as the plant does) to the
-estimator, whose default model-based observer (:class:`control.estimation.ModalRateObserver`) predicts with
-it. Measured on line-fast on the plant (noise off; :mod:`control.estimation` has the reasons):
+Output redefinition (the paper controls E). With the tip itself (μ = 1) the fast unstable zero dynamics put a
+closed-loop pole near −1000 rad/s, faster than the 1 ms sampling allows, so the flexible controller controls
+``x_μ = A + R(α1) [L + μ u_xE q_e, μ u_yE q_e]`` (:meth:`ControllerModel.with_output_weight`) with
+μ = ``DEFAULT_OUTPUT_WEIGHT`` = 0.7, whose zero dynamics are a stable, lightly damped oscillation (≈ 5 Hz) that
+the K_E feedback damps (see docs/decisions/001-output-redefinition.md). The tip deviates from x_μ by
+``(1 − μ)`` times the elastic deflection; the elastic feed-forward (:mod:`control.feedforward`, option
+``elastic_feedforward``, default on) supplies ``q_e,d(t)`` and the shifted target
+``x_μ,d = x_d − (1 − μ) Δ(q_e,d)``, and the feedback acts on ``q_e − q_e,d``, so that the tip follows x_d while
+the link deflects as the motion requires. ``q_e,d`` is by default the stable inversion of the *tip* output on
+the model (``feedforward_method="dynamic"``): the tip's unstable zero dynamics are solved as a boundary-value
+problem along the whole trajectory in advance, which is possible off-line although not by feedback; the
+feedback itself only sees the (stable) μ-output (see docs/decisions/002-dynamic-elastic-feedforward.md).
 
-=====================================  =========  ==========  ==========
-flexible controller, line-fast         NRMSE      max in mm   osc in mm
-=====================================  =========  ==========  ==========
-quasi-static table, differentiator     0.72 %     3.9         2.4
-dynamic table, differentiator          0.52 %     2.9         1.6
-quasi-static table, observer           0.38 %     1.7         0.69
-dynamic table, observer                0.21 %     1.26        0.28
-+ tip-weighted LQR                     0.20 %     1.17        0.27
-+ observer disturbance state, 20 Hz    0.20 %     1.16        0.27
-+ its compensation in f̄ (default)      0.20 %     1.16        0.26
-=====================================  =========  ==========  ==========
-
-(rows 1-4 with the former output-weighted LQR cost, ``lqr_gains(..., cost="output")``, and rows 3-5 with the
-two-state observer at 60 Hz; the last row is the default.) Where the remaining 0.40 mm rms come from (the
-default on line-fast, plant, noise off): 92 % of the squared error is in the motion phase (motion rms 0.73 mm,
-hold rms 0.13 mm). The controller's own estimate of the tip (forward kinematics of its model at the estimated
-``q_i``) is off the plant's true E by rms 0.37 mm, max 1.36 mm: the one-mode model cannot represent the 9-mode
-plant's deflection shape exactly (a kinematic residual up to 1.1 mm at the best-fitting ``q_e``), while its
-tracking of its own output ``x_μ`` is rms 0.19 mm and the fitted ``q_e`` follows ``q_e,d`` within rms 0.34 mm.
-On the flexible model itself (no model error; 1.4 s run) the same controller leaves rms 0.23 mm, osc 0.04 mm
-(0.22 mm with the exact ``q̇_e``, i.e. the observer is no longer a limit), mostly from the fade-in at the start
-(the unstable tip zero dynamics do not allow an exact start from rest) and the sampling. The plant applies
-``u`` computed from the state at the start of a step during that step (zero-order hold, no extra delay); an
-extra one-sample delay would raise that to rms 0.40 mm, osc 0.36 mm (measured on the model).
+Rate estimate. The K_E feedback needs ``q̇_e``; the law reports the model's ``q̈_e`` under the input it just
+computed (row 3 of eq. 6, with the input clipped to the drive limits as the plant does) to the estimator, whose
+default model-based observer (:class:`control.estimation.ModalRateObserver`) predicts with it. See
+docs/decisions/003-rate-observer.md for the measurements and docs/decisions/011-line-fast-residual-error.md for
+what limits the remaining line-fast error.
 
 Disturbance compensation (``disturbance_compensation``, default on). The observer's third state ``d`` is the
 error of the model's ``q̈_e``; read as a generalized force in the q_e row (what an error in the link's stiffness,
 damping or mass distribution mostly is), it is ``δf_e = d / [M̄⁻¹]_ee`` and is added to ``f̄_e`` in the law, so
 that the dynamic inverse imposes ``ẍ_μ = v`` on the plant as observed rather than on the model. The
-acceleration reported to the observer stays the model's own (the observer adds ``d`` itself). Nominal
-line-fast is unchanged; with the plant off the model line-fast NRMSE went from 0.61-2.6 % to 0.57-2.6 %
-(E × 0.9: 0.95 → 0.89 %). The impedance part reaches the same law through :meth:`input_for`; set the option
-off there if the contact force, which the observer also sees as a disturbance, should not be compensated.
+acceleration reported to the observer stays the model's own (the observer adds ``d`` itself). The impedance part
+reaches the same law through :meth:`control.laws.PositionLaw.input_for`; set the option off there if the contact
+force, which the observer also sees as a disturbance, should not be compensated. See
+docs/decisions/005-disturbance-compensation.md.
 
 Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_P = ω² I``,
 ``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``). The flexible model's default
-is LQR with the *tip* error in the cost (``cost="tip"``): what the benchmarks measure is the tip, and the
-controlled output ``x_μ`` is only a means to a stable loop, so the cost weights
-``e_tip = e_μ + (1 − μ) R(α1) u_E (q_e − q_e,d)`` (1.5 mm, 10 mm/s) and only lightly ``q_e`` itself (100 mm,
-30 mm/s); the former cost weighted ``e_μ`` (1 mm) and ``q_e`` (10 mm) separately, so that the feedback moved
-the tip to hold the link's deflection at the model's ``q_e,d``. Nominal results are the same (table above);
-with the plant off the model (E, end-effector mass, thickness ±10 %) line-fast NRMSE dropped from
-0.72-3.4 % to 0.65-2.7 % (two-state observer; the robustness table of the final controller is in the test
-module ``tests/test_line_robustness.py``). The weights are a compromise chosen on those runs (e_p = 1, 1.5,
-2 mm gave E × 0.9: 0.96 / 0.99 / 1.04 %, thickness × 0.9: 2.71 / 2.71 / 2.65 %, but 1 mm ran the drives into
-their 150 N limit on line-fast, 72 saturated samples nominal); R smaller (more aggressive) saturated too.
-Line-slow gets slightly worse with the tip cost (NRMSE 0.003 → 0.004 %), far below its target.
+is LQR with the *tip* error in the cost (``cost="tip"``), since the benchmarks measure the tip and ``x_μ`` is
+only a means to a stable loop: it weights ``e_tip = e_μ + (1 − μ) R(α1) u_E (q_e − q_e,d)`` (1.5 mm, 10 mm/s)
+and only lightly ``q_e`` itself (100 mm, 30 mm/s). See docs/decisions/004-lqr-tip-cost.md.
 """
 
 from __future__ import annotations
@@ -140,7 +113,7 @@ __all__ = [
     "rest_state",
 ]
 
-#: default output weight μ of the flexible controller (see the module docstring)
+#: default output weight μ of the flexible controller (module docstring; docs/decisions/001-output-redefinition.md)
 DEFAULT_OUTPUT_WEIGHT = 0.7
 
 
@@ -330,8 +303,8 @@ def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarr
         + diag(0, 0, 1/q_p², 0, 0, 1/q_v²)`` with ``e_p = 1.5 mm``, ``e_v = 10 mm/s`` on the tip and a light
         ``q_p = 100 mm``, ``q_v = 30 mm/s`` on the elastic coordinate itself. ``"output"``: the former
         default, ``diag`` with ``e_p = 1 mm``, ``e_v = 30 mm/s`` on the controlled output ``x_μ`` and
-        ``q_p = 10 mm``, ``q_v = 30 mm/s`` on ``q_e, q̇_e`` (see the module docstring for the measured
-        difference).
+        ``q_p = 10 mm``, ``q_v = 30 mm/s`` on ``q_e, q̇_e``. See docs/decisions/004-lqr-tip-cost.md for the
+        measured difference.
 
     Returns
     -------
