@@ -1,5 +1,10 @@
 """Force laws of the impedance part (paper Section 4, eqs. 12–19) and a standard baseline.
 
+Provides the geometry of eqs. (12), (13), (16)/(18) (:func:`tool_angle_beta`, :func:`tool_axis`,
+:func:`motion_angle`, :func:`direction`, :func:`path_rotation`, :func:`wrap_angle`), the gain schedules
+(:class:`ForceGainSchedule`, :class:`VelocityGainSchedule`), the paper's law :class:`PaperLaw`, the baseline
+:class:`JungLaw` with :class:`JungParameters`, and :func:`make_force_law` (by name, :data:`FORCE_LAWS`).
+
 Angles and frames (paper Fig. 6)
 --------------------------------
 All angles are measured **from the +y axis toward +x**, the paper's convention, so a unit vector at angle γ
@@ -44,7 +49,7 @@ with ``x`` advanced by the commanded velocity over the sample (``x + ẋ'_d Δt`
 brake the slide. **Across the tool axis** the set point integrates the commanded slide velocity instead of
 being re-anchored on the measurement: re-anchored there too, any steady disturbance of the position loop
 (e.g. the one-mode model's error in the elastic force under load) becomes a steady drift of the tool along
-the surface (measured: 3.4 cm/s in a static press with the flexible controller).
+the surface (see docs/decisions/013-surface-setpoint-anchoring.md).
 
 Gain scheduling: ``P_j`` by the sign and the size of f_e (:class:`ForceGainSchedule`), ``A_n`` by ‖e_v‖
 (:class:`VelocityGainSchedule`).
@@ -203,31 +208,22 @@ class ForceGainSchedule:
     @classmethod
     def known_default(cls) -> ForceGainSchedule:
         """Defaults of the incremental eq. (15), per sample of 1 ms (an integrator of time constant ``T_s/P``
-        on a rigid wall), tuned on the 11-DOF plant with the contact scenarios' position gains, the two-state
-        rate observer, the friction estimate and the 100 Hz force filter (:class:`control.impedance.
-        ImpedanceOptions`): 0.1 up to 0.2 N, beyond: 0.01 pressing (≤ 0.1 m/s of press rate, no drive
-        saturation when the contact comes late) and 0.1 releasing from large overshoots. Measured, flexible,
-        known-surface force NRMSE: 0.06 / 0.08 / 0.1 gave 0.93 / 0.72 / 0.55 %; a static press with 0.1 keeps
-        a ripple of 0.0014 N peak to peak; the wall tilted by ±10° 0.53 / 0.99 %, stiffness 1e6 N/m 0.55 %.
-        (Former defaults with the filtered differentiator: 0.04 / 0.06 / 0.01 at 0.03 / 0.2 N; 0.08 then kept
-        a ±0.02 N limit cycle at ≈ 13 Hz.)"""
+        on a rigid wall): 0.1 up to 0.2 N; beyond, 0.01 pressing (≤ 0.1 m/s of press rate, no drive
+        saturation when the contact comes late) and 0.1 releasing from large overshoots.
+
+        Tuned on the 11-DOF plant with the flexible controller (see
+        docs/decisions/007-force-filter-and-force-gains.md for the measurements)."""
         return cls(press=(0.1, 0.1, 0.01), release=(0.1, 0.1, 0.1), bands=(0.03, 0.2))
 
     @classmethod
     def unknown_default(cls) -> ForceGainSchedule:
-        """Defaults of eq. (17): along the tool axis the closed loop is ``s² + K_D s + K_P P`` (K_P ≈ 1000/s²,
-        K_D ≈ 60–80/s) with the force filter's lag in the loop; tuned on the 11-DOF plant with the contact
-        scenarios' position gains, the two-state rate observer, the friction estimate and the 100 Hz force
-        filter: 6.0 up to 0.2 N, beyond 1.5 pressing (the force is still building up) and 3.0 releasing.
-        Measured, flexible, unknown-surface force NRMSE: P = 3 / 4 / 5 / 6 gave 1.38 / 1.03 / 0.83 / 0.69 %;
-        P = 10 reached 0.48 % at 1e4 N/m but lost the wall tilted by +10° (31 %, drives saturated), P = 6
-        keeps ≤ 1.99 % over the stiffness 1e3–1e6 N/m and tilt ±10° (robustness table in
-        :mod:`studies.contact`); P = 7 / 8 gave 0.65 / 0.56 % nominal but 2.7 % / lost contact at +10°, an
-        asymmetric pair (press 6 / release 4, 8 / 5) 1.01 / 0.77 %, a smaller gain near zero error (3.0 up to
-        0.01 / 0.02 N, then 6.0) 0.84 / 1.02 %. (Former default 2.5 with the 30 Hz filter and the differentiator.) Both
-        controllers use the same schedule (the comparison differs in the model only); for the rigid one
-        6.0 instead of 2.5 trades velocity for force accuracy (unknown surface: force NRMSE 10.1 → 7.9 %,
-        velocity accuracy 80 → 62 %)."""
+        """Defaults of eq. (17): 6.0 up to 0.2 N, beyond 1.5 pressing (the force is still building up) and 3.0
+        releasing.
+
+        Along the tool axis the closed loop is ``s² + K_D s + K_P P`` (K_P ≈ 1000/s², K_D ≈ 60–80/s) with the
+        force filter's lag in the loop, so ``P`` is limited by the stability on a tilted wall. Both controllers
+        use the same schedule (the comparison differs in the model only). Tuned on the 11-DOF plant with the
+        flexible controller (see docs/decisions/007-force-filter-and-force-gains.md for the measurements)."""
         return cls(press=(6.0, 1.5), release=(6.0, 3.0), bands=(0.2,))
 
 

@@ -7,6 +7,11 @@ kinematics, it computes the new desired end-effector position and velocity ``x'_
 sample (eq. 14: ``x'_d(t + Δt)``), which the position controller then tracks. The force laws and the
 decisions on eqs. (13), (15), (16), (18) are documented in :mod:`control.force_laws`.
 
+Provides :class:`ImpedanceController` (a :class:`lambda_exu.sensors.Controller`), :class:`ImpedanceOptions`,
+:class:`ContactDetector` and :func:`contact_force_estimate`; :class:`SpeedProfile`, :class:`KnownSurfacePath`
+and :data:`PHASES` are those of :mod:`control.setpoints`. Nothing here reads plant state: only
+:class:`lambda_exu.sensors.SensorReading`.
+
 Per sample (:meth:`ImpedanceController.__call__`):
 
 1. estimate ``q_i, q̇_i`` (:class:`~control.estimation.SensorEstimator`), evaluate the model (eqs. 1–9);
@@ -19,81 +24,31 @@ Per sample (:meth:`ImpedanceController.__call__`):
 
 The flexible controller's output is ``x_μ = E − (1 − μ) Δ(α1, q_e)`` (``Δ = R(α1) u_E q_e`` the mode's tip
 deflection, :mod:`control.position`). A desired E is converted to ``x_μ,d`` with the elastic set point
-``q_e,d`` (:meth:`ImpedanceController._elastic_setpoint`: the quasi-static deflection under the estimated
-contact force and the commanded acceleration, plus the slowly low-passed rest), which is also the set point
-of the ``K_E`` feedback: the link may stay bent by the contact force and the motion's inertial load, the
+``q_e,d`` (:meth:`control.setpoints.SurfaceSetpoints.elastic_setpoint`: the quasi-static deflection under the
+estimated contact force and the commanded acceleration, plus the slowly low-passed rest), which is also the set
+point of the ``K_E`` feedback: the link may stay bent by the contact force and the motion's inertial load, the
 feedback only damps the oscillation about that deflection (pulling ``q_e`` to 0 would fight the contact
 force and leave a position error of several mm).
 
-Additions to the paper (each documented where it is implemented, each switchable or measured):
+Additions to the paper (each switchable):
 
-* the contact force, estimated from the measured tool force, the (known or estimated) surface normal and an
+* the contact force in the model of eq. (6): the paper's model has none; we estimate it
+  (:func:`contact_force_estimate`) from the measured tool force, the (known or estimated) surface normal and an
   assumed Coulomb friction ``μ̂`` against the planned sliding motion (``friction_estimate``, default 0.1, the
-  SPEC wall's), enters the model of eq. (6) in the position law (the paper's model has no contact force;
-  without it a 1.4 N tip force leaves a static error of ≈ 6 mm with the 5 Hz position loop);
-* unknown surface: across the tool axis the set point integrates the commanded slide (eq. 17 is applied as
-  printed along the tool axis), which removes a drift of several cm/s from steady disturbances;
-* the rate of ``q_e`` comes from the position controller's model-based rate observer *without* its
-  disturbance state (``EstimatorOptions(rate="observer", observer_disturbance=False)``), fed with the
-  model's acceleration including the estimated contact force.
+  SPEC wall's) and add it in the position law, because without it a 1.4 N tip force leaves a static error of
+  ≈ 6 mm with the 5 Hz position loop (see docs/decisions/006-contact-force-estimate.md);
+* unknown surface: eq. (17) is applied as printed along the tool axis; across it the set point integrates the
+  commanded slide, which removes a drift of several cm/s from steady disturbances (:mod:`control.force_laws`;
+  docs/decisions/013-surface-setpoint-anchoring.md);
+* the rate of ``q_e`` comes from the model-based rate observer *without* its disturbance state
+  (``EstimatorOptions(rate="observer", observer_disturbance=False)``), fed with the model's acceleration
+  including the estimated contact force, since the three-state observer sees the contact force as a model
+  error (see docs/decisions/012-observer-in-contact.md).
 
-Where the force error came from and what removed it (flexible controller, paper's law, default scenarios on
-the 11-DOF plant, noise off; force NRMSE known / unknown surface, velocity accuracy unknown). Each row adds
-to the one above:
-
-=============================================================  ===========  ===========  ========
-step                                                           known        unknown      velocity
-=============================================================  ===========  ===========  ========
-former defaults (differentiator, 30 Hz force filter, no μ̂)    2.27 %       2.59 %       96.7 %
-two-state observer instead of the differentiator               1.82 %       2.27 %       99.6 %
-+ friction ``μ̂`` = 0.1 in the contact-force estimate           1.32 %       1.67 %       99.9 %
-+ force filter 100 Hz (the detector keeps 30 Hz)               1.36 %       1.59 %       99.9 %
-+ faster ``P_j`` (known 0.1, unknown 6.0 up to 0.2 N)          0.55 %       0.69 %       99.8 %
-=============================================================  ===========  ===========  ========
-
-Why: with the filtered differentiator (5.6 ms lag) the ~6 Hz zero dynamics of the μ-output stay lightly
-damped in contact (the force error's spectrum peaked at 5.9 Hz, ``q_e − q_e,d`` too); the observer damps
-them. The three-state observer (disturbance state, the position controller's default) with its compensation
-saturated the drives in contact (77 samples, unknown surface) and, with the compensation off, the known-surface
-law oscillated at ≈ 7 Hz (4.1 % force NRMSE); the two-state observer does neither. Without wall friction the
-unknown-surface error was 1.32 % instead of 2.20 % (observer, former gains): the friction force (≈ 0.14 N
-along the wall at the start of the slide, not seen by the force sensor, which measures along the tool axis
-only) bends the link; assumed as ``μ̂ N`` against the *planned* contact-point velocity it is a pure feed-forward.
-Taken against the *measured* velocity (0.003 m/s regularization) it was better on paper (1.15 %) but is
-negative damping at rest: the tool crept along the wall at up to 45 mm/s during the press, so it is not used.
-``v_reg`` = 0.003 / 0.01 / 0.03 / 0.1 m/s gave 1.67 / 1.75 / 1.75 / 2.13 % (unknown). The assumption is not
-critical (final defaults, ``μ̂`` = 0.1): a wall with μ = 0 / 0.2 gives 0.67 / 0.82 % (known) and 0.70 / 0.89 %
-(unknown) against 0.55 / 0.69 % at μ = 0.1; ``μ̂`` = 0.08 / 0.12 on the nominal wall 0.72 / 0.67 % (unknown).
-With the faster force loop the limit is the stability on a tilted wall
-(:meth:`control.force_laws.ForceGainSchedule.unknown_default`). What is left (unknown surface, 0.69 %): 73 %
-of the squared error in the first 0.5 s of the slide window, of which a part is the press phase's ripple
-(±0.02 N at ≈ 18 Hz, decaying) that the 0.3 s settle has not removed when the window opens; stiffer position
-gains (LQR ``e_p`` 0.4 mm: 0.58 %), ``P_j`` 7 / 8 (0.65 / 0.56 %) or an asymmetric schedule lose the wall
-tilted by +10° (2.7 % / contact lost), a slower approach (0.02 m/s) gains nothing (0.67 %).
-
-Cost per sample (replaying one run's readings through :meth:`ImpedanceController.__call__`, best of 5 × 3
-on a shared machine): flexible 197 → 200 µs (known), 192 → 197 µs (unknown), rigid 119 → 123 / 119 → 119 µs
-before → after these changes; the contact-force estimate is written on floats for that.
-
-Tried and not kept (measured on the same scenarios):
-
-* the dynamic elastic feed-forward of the planned slide (``elastic_feedforward``): with the former defaults
-  2.27 → 2.41 % / 2.59 → 2.81 % (position NRMSE 0.52 → 1.10 %), with the final ones 0.55 → 0.85 % /
-  0.69 → 0.96 % (position NRMSE 0.88 → 1.35 %, velocity 99.8 → 97.9 %); the free-motion stable inversion
-  does not describe the link in contact;
-* input shaping of the slide's speed ramps (``slide_shaper``, :class:`SpeedProfile`; the ramp time, the
-  cruise window and the distance are kept): against the open-loop first mode (2.6 Hz) it made the unknown
-  surface worse (ZV 4.40 %, ZVD 10.9 %, differentiator; the closed loop's oscillation is at ≈ 6 Hz, and the
-  shaped ramp's steeper parts excite it), against the closed loop's 5–6 Hz it gained little (ZVD 5 Hz
-  2.59 → 2.37 % with the differentiator, 1.67 → 1.64 % with the observer and μ̂, 0.69 → 0.66 % with the
-  final defaults; ZV at 5.9 Hz 0.73 %). The known surface's path is the scenario's given ``y_d`` and is not
-  shaped;
-* re-anchoring eq. (17) on the estimated end-effector E instead of the controlled output (2.21 % against
-  2.20 %), and the tool axis of the set point from ``q_e,d`` instead of the measured ``q_e`` (known surface,
-  observer: no change of the oscillation);
-* a 40 Hz observer (drive saturation), 10 / 30 Hz (no better than 20 Hz: 1.75 / 1.70 % against 1.67 %).
-
-Nothing here reads plant state: only :class:`lambda_exu.sensors.SensorReading`.
+The force filter and the ``P_j`` schedules are tuned with these (docs/decisions/007-force-filter-and-force-gains.md).
+The elastic feed-forward of the planned slide and input shaping of its speed ramps are available and off by
+default (docs/decisions/008-slide-feedforward-and-input-shaping.md); the cost per sample is in
+docs/decisions/009-float-fast-paths-and-cost.md.
 """
 
 from __future__ import annotations
@@ -147,16 +102,14 @@ class ImpedanceOptions:
     Attributes
     ----------
     force_filter_hz : float
-        First-order low-pass of the force sensor in Hz for the force laws and the contact-force estimate.
-        100 Hz (1.6 ms lag) lets the faster ``P_j`` defaults act; measured with the flexible controller
-        (observer, friction estimate, P_j = 4 on the unknown surface): 30 / 100 / 150 / 200 Hz gave force NRMSE
-        1.49 / 1.03 / 1.04 / 1.05 %. With sensor noise the laws see more of it than at 30 Hz.
+        First-order low-pass of the force sensor in Hz for the force laws and the contact-force estimate
+        (100 Hz: a 1.6 ms lag in the force loop). See docs/decisions/007-force-filter-and-force-gains.md.
     detector_filter_hz : float
         First-order low-pass of the force sensor in Hz for the contact detector (30 Hz: no false contact with
         0.03 N noise, tested).
     qe_filter_hz : float
         First-order low-pass in Hz of the part of ``q_e`` the quasi-static model misses, added to ``q_e,d``
-        (flexible model, :meth:`ImpedanceController._elastic_setpoint`).
+        (flexible model, :meth:`control.setpoints.SurfaceSetpoints.elastic_setpoint`).
     theta_samples : int
         Samples between the two contact-point positions of eq. (13).
     theta_time_constant : float
@@ -185,21 +138,22 @@ class ImpedanceOptions:
         Pass the rate of ``q_e,d`` (finite differences) to the ``K_E`` feedback (else 0).
     elastic_feedforward : bool
         Flexible model: the dynamic elastic feed-forward of the planned slide
-        (:meth:`ImpedanceController._plan_slide`). Off by default: the free-motion stable inversion does not
-        hold in contact (measured with the defaults: force NRMSE known 0.55 → 0.85 %, unknown 0.69 → 0.96 %;
-        module docstring).
+        (:meth:`control.setpoints.SurfaceSetpoints.plan_slide`). Off by default: the free-motion stable
+        inversion does not hold in contact (see docs/decisions/008-slide-feedforward-and-input-shaping.md).
     compensate_contact_force : bool
         Add the estimated contact force to the model of eq. (6) in the position law
-        (:meth:`ImpedanceController._contact_compensation`); False: eq. (10) as is.
+        (:meth:`control.laws.PositionLaw.contact_compensation`); False: eq. (10) as is.
     friction_estimate : float
         ``μ̂``, the Coulomb coefficient assumed for the surface in the contact-force estimate
-        (:meth:`ImpedanceController._contact_force_estimate`); 0: frictionless. Default 0.1, the SPEC wall's.
+        (:func:`contact_force_estimate`); 0: frictionless. Default 0.1, the SPEC wall's (see
+        docs/decisions/006-contact-force-estimate.md).
     friction_velocity : float
         Regularization speed ``v_reg`` in m/s of the assumed friction, ``tanh(|v_p| / v_reg)`` of the planned
-        contact-point speed ``v_p``.
+        contact-point speed ``v_p`` (docs/decisions/006-contact-force-estimate.md).
     slide_shaper : {"none", "zv", "zvd"}
         Unknown surface: input shaper of the slide's speed ramps (:class:`SpeedProfile`; the ramp time, the
-        cruise window and the distance are unchanged). Off by default (measured in the module docstring).
+        cruise window and the distance are unchanged). Off by default (see
+        docs/decisions/008-slide-feedforward-and-input-shaping.md).
     slide_shaper_hz : float
         Frequency in Hz the shaper cancels.
     """
@@ -284,12 +238,34 @@ class ContactDetector:
 
 def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: np.ndarray | None,
                            friction: float, friction_velocity: float) -> np.ndarray:
-    """Force of the surface on the tool from the measured (filtered) tool force, N, shape (2,).
+    """Force of the surface on the tool from the measured (filtered) tool force.
 
     ``F_c = N (n̂ + μ̂ w)`` with ``n̂`` the surface normal (toward the robot), ``w = −tanh(|v_p| / v_reg) t̂_p``
     the direction of the sliding friction against the planned motion ``v_p`` of the contact point (``t̂_p`` its
     direction in the surface plane), ``μ̂`` = ``friction`` and ``N`` from the measured axial force
-    ``f = −F_c · d`` (``d`` the tool axis). ``v_path`` None: frictionless.
+    ``f = −F_c · d`` (``d`` the tool axis), i.e. ``N = f / (−d · (n̂ + μ̂ w))`` with the denominator bounded
+    below by 0.2 (a tool nearly parallel to the surface). Against the planned motion the friction term is a
+    feed-forward (docs/decisions/006-contact-force-estimate.md).
+
+    Parameters
+    ----------
+    f : float
+        Measured axial tool force in N (compression positive).
+    d : ndarray, shape (2,)
+        Unit tool axis.
+    normal : ndarray, shape (2,)
+        Unit surface normal toward the robot.
+    v_path : ndarray, shape (2,) or None
+        Planned contact-point velocity in m/s; None: frictionless.
+    friction : float
+        ``μ̂`` (-).
+    friction_velocity : float
+        ``v_reg`` in m/s.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+        ``F_c`` in N.
     """
     # plain floats: a handful of 2-vector operations cost less than numpy's per-call overhead
     n0, n1 = normal.tolist()
