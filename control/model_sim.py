@@ -64,6 +64,8 @@ def simulate_on_model(controller: Controller, model: ControllerModel, q_i0: np.n
     divergence : float
         Stop early (record truncated) when the carriages move more than this (m) from their start, or the
         pose becomes unreachable: an unstable loop ends quickly instead of failing.
+    rtol, atol : float
+        Tolerances of ``solve_ivp`` (RK45) over each sample.
 
     Returns
     -------

@@ -1,5 +1,9 @@
 """The controllers' models of the λ-robot, paper Section 3, eqs. (1)-(9).
 
+Provides :class:`ControllerModel` (built by :func:`rigid_model`, :func:`flexible_model` or
+:func:`controller_model`), the evaluated terms :class:`ModelTerms`, the FE data :class:`LongLinkMode` /
+:func:`long_link_mode` and :class:`LinkInertia` / :func:`link_inertia`, and :func:`inv_small`.
+
 Two models, built from the same beam FE (:func:`fem_data.beam.link_fe`) and robot parameters as the
 plant, with equations of motion derived symbolically (:mod:`control._derivation`, Lagrange's equations)
 and evaluated numerically:

@@ -254,6 +254,8 @@ class StraightPath:
         self.t_end = self.t_start + profile.duration
 
     def sample(self, t):
+        """Position, velocity and acceleration of E at ``t`` (m, m/s, m/s²): shape (2,) for a scalar ``t``,
+        (k, 2) for an array of k times."""
         if np.ndim(t) == 0:
             s, v, a = self.profile.sample(float(t) - self.t_start)
             return self.start + s * self.direction, v * self.direction, a * self.direction

@@ -1,8 +1,9 @@
-"""Cost of one controller sample (model evaluation + control law), measured on this machine.
+"""Cost of one controller sample (model evaluation + control law), measured on the machine it runs on.
 
-Run ``python -m control.timing`` to print µs per call of :meth:`ControllerModel.evaluate` and of a
-:class:`~control.position.PositionController` sample for both models. Each figure is the best mean of
-``batches`` batches (the minimum filters out other processes' load; the mean of a batch averages timer noise).
+Provides :func:`time_control_step`. Run ``python -m control.timing`` to print µs per call of
+:meth:`ControllerModel.evaluate` and of a :class:`~control.position.PositionController` sample for both models.
+Each figure is the best mean of ``batches`` batches (the minimum filters out other processes' load; the mean of
+a batch averages timer noise). Recorded costs and the float fast paths: docs/decisions/009-float-fast-paths-and-cost.md.
 """
 
 from __future__ import annotations
