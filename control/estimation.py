@@ -13,7 +13,7 @@ and :func:`modal_coordinate`. Nothing here reads plant state: the only input is
 
   ``"observer"`` (default): a model-based observer of the modal oscillator (:class:`ModalRateObserver`).
   Between samples ``q_e`` moves with the flexible model's acceleration ``q̈_e = [M̄⁻¹ (f̄ + B̄ u)]_e`` under the
-  held input (eq. 6; the controller passes it as the ``qe_ddot`` argument of :meth:`SensorEstimator.update`
+  held input (eq. 6; the controller passes it as the ``q_i_ddot`` argument of :meth:`SensorEstimator.update`
   after computing ``u``); the prediction ``q̂⁻ = q̂ + T q̂̇ + ½T² q̈_e``, ``q̂̇⁻ = q̂̇ + T q̈_e`` is corrected by the
   fitted ``q_e``: ``q̂ = q̂⁻ + l₁ (q_e − q̂⁻)``, ``q̂̇ = q̂̇⁻ + l₂ (q_e − q̂⁻)``, with ``l₁ = 1 − p²``,
   ``l₂ = (1 − p)²/T`` placing both error poles at ``z = p = exp(−ω_o T)`` (critically damped, bandwidth
@@ -40,6 +40,7 @@ and :func:`modal_coordinate`. Nothing here reads plant state: the only input is
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -123,16 +124,17 @@ class Estimator(Protocol):
     """The estimator socket of the composed controllers: sensor readings in, the controller's state out.
 
     An estimator holds its own filter state. Each sample the controller calls :meth:`update` once, in time
-    order, with this sample's reading and the model's prediction of ``q̈_e`` over the sample that just ended
-    (the acceleration under the input the controller held since its last call; 0 on the first call and for
-    the rigid model). :class:`SensorEstimator` is the default; any object with these two methods fits.
+    order, with this sample's reading and the model's prediction of ``q̈_i`` over the sample that just ended
+    (eq. 6 under the input the controller held since its last call; None on the first call).
+    :class:`SensorEstimator` is the default, :class:`control.kalman.KalmanEstimator` a Kalman filter; any
+    object with these two methods fits.
     """
 
     def reset(self) -> None:
         """Forget the filter state (the next update starts again)."""
         ...
 
-    def update(self, reading: SensorReading, qe_ddot: float = 0.0) -> EstimatedState:
+    def update(self, reading: SensorReading, q_i_ddot: Sequence[float] | None = None) -> EstimatedState:
         """The estimate at ``reading.t``."""
         ...
 
@@ -318,16 +320,16 @@ class SensorEstimator:
         """Reset the filter state."""
         self._rate.reset()
 
-    def update(self, reading: SensorReading, qe_ddot: float = 0.0) -> EstimatedState:
+    def update(self, reading: SensorReading, q_i_ddot: Sequence[float] | None = None) -> EstimatedState:
         """Estimate the independent state at this sample (call once per sample, in time order).
 
         Parameters
         ----------
         reading : SensorReading
             This sample's sensors.
-        qe_ddot : float
-            The model's ``q̈_e`` (m/s²) over the sample that just ended, for the observer's prediction (ignored
-            by the differentiator and the rigid model).
+        q_i_ddot : sequence of float, optional
+            The model's ``q̈_i`` (m/s²) over the sample that just ended; its ``q̈_e`` is the observer's
+            prediction (ignored by the differentiator and the rigid model; None: 0).
         """
         s = np.asarray(reading.s, dtype=float)
         s_dot = np.asarray(reading.s_dot, dtype=float)
@@ -338,7 +340,7 @@ class SensorEstimator:
             raise ParameterError("strain", strain.shape, f"{self._ls_row.size} gauge readings")
         qe = float(self._ls_row @ strain)
         if self._observer:
-            self._rate.acceleration = float(qe_ddot)
+            self._rate.acceleration = 0.0 if q_i_ddot is None else float(q_i_ddot[2])
         qe_f, qe_dot = self._rate.update(qe)
         qe_use = qe_f if self.options.filter_qe else qe
         d = self._rate.d if self._observer else 0.0

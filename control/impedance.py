@@ -469,7 +469,7 @@ class ImpedanceController:
         """
         st = self.state
         model = self.model
-        est = self.estimator.update(reading, st.qe_ddot)
+        est = self.estimator.update(reading, st.q_i_ddot)
         terms = model.evaluate(est.q_i, est.q_i_dot)
         st.estimate, st.terms = est, terms
         t = float(est.t)
@@ -520,7 +520,7 @@ class ImpedanceController:
         if self.flexible:
             # the rate observer predicts q_e with the model's acceleration: include the contact force
             u_sat = np.clip(u, -self._force_limits, self._force_limits)
-            st.qe_ddot = float(np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact)[2])
+            st.q_i_ddot = tuple(np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact).tolist())
         compression = min(max(f / self.k, 0.0), self.l0)
         tip = E + (self.l0 - compression) * d
         st.tips.append(tip)

@@ -39,14 +39,13 @@ class LawOutput(NamedTuple):
     ----------
     u : ndarray, shape (2,)
         Drive forces ``[F1, F2]`` in N (unsaturated; the plant saturates).
-    qe_ddot : float
-        The model's ``q̈_e`` in m/s² under ``u`` clipped to the drive limits (row 3 of eq. 6, without the
-        disturbance compensation): the prediction the estimator's rate observer needs next sample. 0 for the
-        rigid model.
+    q_i_ddot : tuple of float, length n_i
+        The model's ``q̈_i`` in m/s² under ``u`` clipped to the drive limits (eq. 6, without the disturbance
+        compensation): the prediction the estimator needs at the next sample.
     """
 
     u: np.ndarray
-    qe_ddot: float
+    q_i_ddot: tuple
 
 
 def _floats(a) -> list:
@@ -174,7 +173,12 @@ class PositionLaw:
             raise LambdaExuError("singular workspace Jacobian J")
         a0 = (J[3] * r0 - J[1] * r1) / det
         a1 = (-J[2] * r0 + J[0] * r1) / det
-        return LawOutput(np.array([Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]]), 0.0)
+        u0, u1 = Mb[0] * a0 + Mb[1] * a1 - fb[0], Mb[2] * a0 + Mb[3] * a1 - fb[1]
+        # the model's accelerations under the saturated input: M_bar^-1 (f_bar + u_sat)
+        lim0, lim1 = self._force_limits
+        g0, g1 = fb[0] + min(max(u0, -lim0), lim0), fb[1] + min(max(u1, -lim1), lim1)
+        detM = Mb[0] * Mb[3] - Mb[1] * Mb[2]
+        return LawOutput(np.array([u0, u1]), ((Mb[3] * g0 - Mb[1] * g1) / detM, (-Mb[2] * g0 + Mb[0] * g1) / detM))
 
     def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float,
                                 qe_ddot_error: float) -> LawOutput:
@@ -202,11 +206,12 @@ class PositionLaw:
         detA = A00 * A11 - A01 * A10
         s0, s1 = r0 - w0, r1 - w1
         u0, u1 = (A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA
-        # the model's q_e acceleration under the saturated input: row 3 of eq. (6)
+        # the model's accelerations under the saturated input: eq. (6)
         lim0, lim1 = self._force_limits
-        ua0, ua1 = min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)
-        qe_ddot = (Mi[6] * (fb[0] + ua0) + Mi[7] * (fb[1] + ua1) + Mi[8] * fb[2]) / det
-        return LawOutput(np.array([u0, u1]), qe_ddot)
+        g0, g1 = fb[0] + min(max(u0, -lim0), lim0), fb[1] + min(max(u1, -lim1), lim1)
+        q_i_ddot = ((Mi[0] * g0 + Mi[1] * g1 + Mi[2] * fb[2]) / det, (Mi[3] * g0 + Mi[4] * g1 + Mi[5] * fb[2]) / det,
+                    (Mi[6] * g0 + Mi[7] * g1 + Mi[8] * fb[2]) / det)
+        return LawOutput(np.array([u0, u1]), q_i_ddot)
 
     def solve_reference(self, terms, v: np.ndarray, qe_ddot_error: float = 0.0) -> LawOutput:
         """:meth:`solve` in numpy, for every option (the reference of the float path)."""
@@ -214,7 +219,7 @@ class PositionLaw:
         if not self.model.flexible:
             # u = B_bar^-1 (M_bar J^-1 (v - J_dot q_dot) - f_bar), eq. (10) with the stable sign
             u = inv_small(terms.B_bar) @ (terms.M_bar @ (inv_small(terms.J) @ rhs) - terms.f_bar)
-            return LawOutput(u, 0.0)
+            return LawOutput(u, tuple(terms.q_i_ddot(np.clip(u, -self._force_limits_arr, self._force_limits_arr))))
         f_bar = terms.f_bar
         Mi = inv_small(terms.M_bar)
         if self._compensate and qe_ddot_error:
@@ -229,8 +234,7 @@ class PositionLaw:
             J = terms.J
             q_dd = J.T @ np.linalg.solve(J @ J.T, rhs)
             u = np.linalg.lstsq(terms.B_bar, terms.M_bar @ q_dd - f_bar, rcond=None)[0]
-        qe_ddot = float(terms.q_i_ddot(np.clip(u, -self._force_limits_arr, self._force_limits_arr))[2])
-        return LawOutput(u, qe_ddot)
+        return LawOutput(u, tuple(terms.q_i_ddot(np.clip(u, -self._force_limits_arr, self._force_limits_arr))))
 
     def contact_compensation(self, terms, Q: np.ndarray) -> np.ndarray:
         """Drive forces (N) that cancel a generalized contact force ``Q`` (N, shape (n_i,)) in eq. (6).

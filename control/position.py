@@ -464,10 +464,10 @@ class PositionController:
             ``[F1, F2]`` in N.
         """
         state = self.state
-        est = self.estimator.update(reading, state.qe_ddot)
+        est = self.estimator.update(reading, state.q_i_ddot)
         terms = self.model.evaluate(est.q_i, est.q_i_dot)
         out = self.law(terms, est.q_i, est.q_i_dot, setpoint, est.qe_ddot_error)
-        state.estimate, state.terms, state.qe_ddot = est, terms, out.qe_ddot
+        state.estimate, state.terms, state.q_i_ddot = est, terms, out.q_i_ddot
         return out.u
 
     def output_target(self, x_d: np.ndarray, qe_d: float) -> np.ndarray:

@@ -27,14 +27,14 @@ class ControllerState:
         The estimate used at the last sample.
     terms : ModelTerms or None
         The model terms evaluated there.
-    qe_ddot : float
-        The model's ``q̈_e`` (m/s²) under the input held since the last sample: the estimator's prediction
-        input at the next sample.
+    q_i_ddot : tuple of float or None
+        The model's ``q̈_i`` (m/s², eq. 6) under the input held since the last sample: the estimator's
+        prediction input at the next sample (None before the first sample).
     """
 
     estimate: Any = None
     terms: Any = None
-    qe_ddot: float = 0.0
+    q_i_ddot: tuple | None = None
 
 
 #: per-sample log of the impedance controller (:attr:`control.impedance.ImpedanceController.log`)

@@ -2,10 +2,10 @@
 
     python examples/custom_estimator.py [--out DIR]
 
-The estimator socket (:class:`control.Estimator`) takes ``update(reading, qe_ddot) -> EstimatedState`` and
+The estimator socket (:class:`control.Estimator`) takes ``update(reading, q_i_ddot) -> EstimatedState`` and
 ``reset()``. This one needs no model: ``q_e`` by the gauges' least squares, ``q̇_e`` by a backward difference
 low-passed at ``cutoff_hz``. The default :class:`control.SensorEstimator` predicts with the model's
-acceleration (``qe_ddot``) and so has no lag for what the model knows.
+acceleration (``q_i_ddot``) and so has no lag for what the model knows.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class LowPassDifferenceEstimator:
     def reset(self) -> None:
         self.q_prev, self.rate = None, 0.0
 
-    def update(self, reading, qe_ddot: float = 0.0) -> EstimatedState:
+    def update(self, reading, q_i_ddot=None) -> EstimatedState:
         q_e = modal_coordinate(reading.strain, self.g)
         if self.q_prev is not None:
             self.rate += self.a * ((q_e - self.q_prev) / self.dt - self.rate)

@@ -54,15 +54,15 @@ def test_law_fast_paths_equal_reference(make, compensate):
         np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12)
         fast, ref = law.solve(terms, v_ref, d), law.solve_reference(terms, v_ref, d)
         np.testing.assert_allclose(fast.u, ref.u, rtol=1e-11, atol=1e-9)
-        assert fast.qe_ddot == pytest.approx(ref.qe_ddot, rel=1e-11, abs=1e-12)
+        np.testing.assert_allclose(fast.q_i_ddot, ref.q_i_ddot, rtol=1e-11, atol=1e-12)
         # the whole law (set point in, input out) is the composition of the two
         whole = law(terms, q_i, q_i_dot, Setpoint(x_d, v_d, a_d, qe_d, qed_d), d)
         np.testing.assert_array_equal(whole.u, law.solve(terms, v, d).u)
         if c.model.flexible:
             # the model's q_e acceleration: row 3 of eq. (6) under the clipped input, without the compensation
             lim = [ROBOT.slider1.force_limit, ROBOT.slider2.force_limit]
-            expected = terms.q_i_ddot(np.clip(fast.u, np.negative(lim), lim))[2]
-            assert fast.qe_ddot == pytest.approx(expected, rel=1e-10, abs=1e-12)
+            expected = terms.q_i_ddot(np.clip(fast.u, np.negative(lim), lim))
+            np.testing.assert_allclose(fast.q_i_ddot, expected, rtol=1e-10, atol=1e-12)
             # the compensation changes u exactly when it is on
             plain = law.solve(terms, v_ref, 0.0).u
             assert (np.linalg.norm(plain - fast.u) > 1e-6) == compensate

@@ -119,7 +119,7 @@ def test_observer_rate_of_an_oscillation_with_the_model_acceleration_has_no_lag(
             t = k * dt
             rd = SensorReading(t=t, s=np.array([0.3, 0.7]), s_dot=np.zeros(2), strain=g * A * math.sin(w * t),
                                force=0.0)
-            st = est.update(rd, acc)
+            st = est.update(rd, (0.0, 0.0, acc))
             # the acceleration over the coming sample (its mean, as a ZOH-consistent model would give)
             acc = A * w * (math.cos(w * (t + dt)) - math.cos(w * t)) / dt
             if t > 0.2:

@@ -309,9 +309,9 @@ def test_controller_reports_the_model_acceleration_to_the_observer():
         rd = SensorReading(t=0.2, s=np.array([0.33, 0.71]), s_dot=np.array([0.3, 0.1]), strain=g * 3e-3, force=0.0)
         u = c(rd)
         lim = ROBOT.slider1.force_limit
-        expected = c.state.terms.q_i_ddot(np.clip(u, -lim, lim))[2]
-        assert c.state.qe_ddot == pytest.approx(expected, rel=1e-9, abs=1e-9)
-        assert abs(expected) > 1e-3
+        expected = c.state.terms.q_i_ddot(np.clip(u, -lim, lim))
+        np.testing.assert_allclose(c.state.q_i_ddot, expected, rtol=1e-9, atol=1e-9)
+        assert abs(expected[2]) > 1e-3
 
 
 def test_lqr_tip_cost_stabilizes_and_weights_the_tip():

@@ -1,0 +1,209 @@
+"""A Kalman filter for the controllers' state: encoders and strain gauges fused on the controller's model.
+
+:class:`KalmanEstimator` is an :class:`~control.estimation.Estimator` (the socket of the composed
+controllers). Its state is ``z = [q_i, q̇_i, d]`` (``q_i = [s1, s2, q_e]`` for the flexible model,
+``[s1, s2]`` for the rigid one; ``d`` the error of the model's ``q̈_e``, flexible only). Per sample ``T``:
+
+* **prediction** with the model's own acceleration under the input held since the last sample (eq. 6, passed
+  in by the controller as ``q_i_ddot``), i.e. the nonlinear model as a known input::
+
+      q_i⁻ = q_i + T q̇_i + ½T² (q̈_i,model + D d),   q̇_i⁻ = q̇_i + T (q̈_i,model + D d),   d⁻ = d
+
+* **correction** with the measurements ``y = [s, ṡ, ε]`` (encoders, their velocity signal, the gauge strains
+  ``ε = g q_e``, ``g`` the mode's strain per unit ``q_e``): ``z = z⁻ + K (y − H z⁻)``.
+
+The gain ``K`` is the steady-state Kalman gain (``scipy.linalg.solve_discrete_are``) of the model linearized at
+the nominal pose at rest (``F = exp(A T)`` with ``A`` from finite differences of eq. 6: the elastic mode's
+stiffness and damping and its couplings to the carriages), so that the covariance sees how a q_e error grows
+between samples while the mean follows the nonlinear model. Measurement covariances come from the sensors'
+data (``robot.sensors``: encoder noise and quantization ``res²/12``, velocity-signal noise, strain noise), each
+with a floor (:class:`KalmanOptions`) so the filter stays well posed on a noise-free plant and covers what the
+one-mode model cannot represent (the gauges also see the plant's higher modes). The process noise is the
+tuning: white acceleration errors on the carriages and on ``q_e`` and a random walk of ``d``.
+
+This is a linear Kalman filter with a constant linearization (an extended Kalman filter whose Jacobian is
+frozen at the nominal pose), not a time-varying one: the flexible model's linearization changes little over
+the workspace of the paper's tasks (the first mode moves by a few per cent).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from control.estimation import EstimatedState
+from control.models import ControllerModel
+from fem_data.errors import ParameterError
+from fem_data.parameters import Sensors
+from lambda_exu.sensors import SensorReading
+
+__all__ = ["KalmanOptions", "KalmanEstimator", "acceleration_jacobians"]
+
+
+@dataclass(frozen=True)
+class KalmanOptions:
+    """Tuning of :class:`KalmanEstimator` (SI units; spectral densities as standard deviations per sample).
+
+    Attributes
+    ----------
+    carriage_acceleration : float
+        Standard deviation of the model's carriage-acceleration error per sample, m/s².
+    elastic_acceleration : float
+        Standard deviation of the model's ``q̈_e`` error per sample (white part), m/s².
+    disturbance_rate : float
+        Standard deviation of the random walk of ``d`` per sample, m/s².
+    encoder_floor, velocity_floor, strain_floor : float
+        Smallest measurement standard deviations (m, m/s, strain) used whatever the sensor data say.
+    """
+
+    carriage_acceleration: float = 2.0
+    elastic_acceleration: float = 0.5
+    disturbance_rate: float = 0.05
+    encoder_floor: float = 1e-6
+    velocity_floor: float = 1e-4
+    strain_floor: float = 3e-7
+
+    def __post_init__(self) -> None:
+        for name in ("carriage_acceleration", "elastic_acceleration", "disturbance_rate", "encoder_floor",
+                     "velocity_floor", "strain_floor"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"kalman.{name}", value, "a finite number > 0")
+
+
+def acceleration_jacobians(model: ControllerModel, q_i: np.ndarray, u: np.ndarray | None = None,
+                           h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """``∂q̈_i/∂q_i`` and ``∂q̈_i/∂q̇_i`` of eq. (6) at ``q_i`` at rest under the input ``u`` (N; default 0),
+    by central differences (1/s², 1/s), each shape (n_i, n_i)."""
+    q_i = np.asarray(q_i, dtype=float)
+    n = model.n_i
+    u = np.zeros(2) if u is None else np.asarray(u, dtype=float)
+    zero = np.zeros(n)
+
+    def acc(q, v):
+        return model.evaluate(q, v).q_i_ddot(u)
+
+    A_q = np.column_stack([(acc(q_i + h * e, zero) - acc(q_i - h * e, zero)) / (2 * h) for e in np.eye(n)])
+    A_v = np.column_stack([(acc(q_i, h * e) - acc(q_i, -h * e)) / (2 * h) for e in np.eye(n)])
+    return A_q, A_v
+
+
+class KalmanEstimator:
+    """Steady-state Kalman filter of ``[q_i, q̇_i, d]`` from the encoders and the gauges (module docstring).
+
+    Parameters
+    ----------
+    model : ControllerModel
+        The controller's model (rigid or flexible).
+    sample_time : float
+        Controller sample time in s.
+    sensors : Sensors
+        The sensors' data sheet: noise levels and gauge positions (``robot.sensors`` of the robot the
+        controller knows).
+    options : KalmanOptions, optional
+
+    Attributes
+    ----------
+    gain : ndarray, shape (n_z, n_y)
+        The steady-state Kalman gain.
+    covariance : ndarray, shape (n_z, n_z)
+        The steady-state a-priori error covariance.
+    """
+
+    def __init__(self, model: ControllerModel, sample_time: float, sensors: Sensors,
+                 options: KalmanOptions | None = None):
+        self.model = model
+        self.options = opt = options or KalmanOptions()
+        T = self.sample_time = float(sample_time)
+        if not (math.isfinite(T) and T > 0):
+            raise ParameterError("sample_time", sample_time, "a finite number > 0 s")
+        n = model.n_i
+        self.flexible = model.flexible
+        g = np.asarray(model.inertia.mode.gauge_strain, dtype=float) if self.flexible else np.zeros(0)
+        if self.flexible and g.size != len(sensors.gauge_positions):
+            raise ParameterError("sensors.gauge_positions", sensors.gauge_positions,
+                                 f"{g.size} gauges (the model's)")
+        self._g = g
+        self._ls_row = g / (g @ g) if self.flexible else g
+        nd = 1 if self.flexible else 0
+        nz = 2 * n + nd
+        # continuous linearization at the nominal pose at rest: z' = A z (+ the model's acceleration as input)
+        A_q, A_v = acceleration_jacobians(model, model.initial_state(model.robot.s_nominal))
+        A = np.zeros((nz, nz))
+        A[:n, n:2 * n] = np.eye(n)
+        A[n:2 * n, :n] = A_q
+        A[n:2 * n, n:2 * n] = A_v
+        if self.flexible:
+            A[n + 2, 2 * n] = 1.0  # d acts on q_e's acceleration
+        F = scipy.linalg.expm(A * T)
+        # process noise: acceleration errors (white per sample) enter like the acceleration input
+        sig = [opt.carriage_acceleration] * 2 + ([opt.elastic_acceleration] if self.flexible else [])
+        G = np.zeros((nz, n))
+        G[:n] = 0.5 * T * T * np.eye(n)
+        G[n:2 * n] = T * np.eye(n)
+        Q = G @ np.diag(np.square(sig)) @ G.T
+        if self.flexible:
+            Q[2 * n, 2 * n] = opt.disturbance_rate**2
+        # measurements: s (2), s_dot (2), strains (n_g)
+        ng = g.size
+        H = np.zeros((4 + ng, nz))
+        H[0:2, 0:2] = np.eye(2)
+        H[2:4, n:n + 2] = np.eye(2)
+        if self.flexible:
+            H[4:, 2] = g
+        enc = math.hypot(max(sensors.encoder_noise, opt.encoder_floor), sensors.encoder_resolution / math.sqrt(12))
+        vel = max(sensors.encoder_velocity_noise, opt.velocity_floor)
+        strain = math.hypot(sensors.strain_noise, opt.strain_floor)
+        R = np.diag([enc**2] * 2 + [vel**2] * 2 + [strain**2] * ng)
+        P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
+        self.gain = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        self.covariance = P
+        self.F, self.H, self.Q, self.R = F, H, Q, R
+        self._n, self._nz = n, nz
+        self.reset()
+
+    @property
+    def has_disturbance(self) -> bool:
+        """Whether :attr:`EstimatedState.qe_ddot_error` is estimated."""
+        return self.flexible
+
+    def reset(self) -> None:
+        """Forget the state (the next update initializes on its measurements, at rest in ``q_e``)."""
+        self._z = None
+
+    def update(self, reading: SensorReading, q_i_ddot: np.ndarray | None = None) -> EstimatedState:
+        """The estimate at ``reading.t`` from this sample's reading and the model's ``q̈_i`` (m/s²) over the
+        sample that just ended (None: zero)."""
+        n, T = self._n, self.sample_time
+        s = np.asarray(reading.s, dtype=float).reshape(2)
+        s_dot = np.asarray(reading.s_dot, dtype=float).reshape(2)
+        if self.flexible:
+            strain = np.asarray(reading.strain, dtype=float)
+            if strain.shape != self._g.shape:
+                raise ParameterError("strain", strain.shape, f"{self._g.size} gauge readings")
+            q_e_raw = float(self._ls_row @ strain)
+            y = np.concatenate([s, s_dot, strain])
+        else:
+            q_e_raw = 0.0
+            y = np.concatenate([s, s_dot])
+        z = self._z
+        if z is None:
+            z = np.zeros(self._nz)
+            z[:2], z[n:n + 2] = s, s_dot
+            if self.flexible:
+                z[2] = q_e_raw
+        else:
+            a = np.zeros(n) if q_i_ddot is None else np.asarray(q_i_ddot, dtype=float).reshape(n)
+            if self.flexible:
+                a = a.copy()
+                a[2] += z[2 * n]
+            z = z.copy()
+            z[:n] += T * z[n:2 * n] + 0.5 * T * T * a
+            z[n:2 * n] += T * a
+            z += self.gain @ (y - self.H @ z)
+        self._z = z
+        d = float(z[2 * n]) if self.flexible else 0.0
+        return EstimatedState(float(reading.t), z[:n].copy(), z[n:2 * n].copy(), q_e_raw, d)
