@@ -15,7 +15,7 @@ Dotted paths address a scenario configuration:
 =================================  ==========================================================
 ``scenario``                       the scenario's name (``"line-fast"``)
 ``scenario.<key>[.<key>...]``      a scenario option (alias of ``scenario_options.<key>``)
-``controller``                     the controller's name (``"rigid"``, ``"flexible"``)
+``controller``                     the controller (``"rigid"``, ``"flexible"``, ``"mod:func"``, ``"file.py:func"``)
 ``controller.<key>[...]``          a controller option (alias of ``controller_options.<key>``)
 ``robot.<path>``                   a robot parameter, e.g. ``robot.long_link.section.material.E``
 ``plant.<key>``                    a plant option, e.g. ``plant.step_size`` (s)
@@ -69,6 +69,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from control.registry import check_controller
 from fem_data.errors import ParameterError
 from fem_data.parameters import default_robot, load_robot, robot_to_dict
 
@@ -265,7 +266,11 @@ class ScenarioConfig:
     scenario : str
         Name of a registered scenario (see :mod:`studies.scenarios`), e.g. ``"line-fast"``.
     controller : str
-        Name of the controller, e.g. ``"rigid"`` or ``"flexible"``.
+        The controller: a registered name (``"rigid"``, ``"flexible"``;
+        :func:`control.registry.available_controllers`) or a reference to a factory, ``"module:function"`` or
+        ``"path/to/file.py:function"`` (a path relative to the directory the study runs in, or absolute); see
+        :mod:`control.registry`. Validated on construction (a name must be registered, a reference must contain
+        ``:``); kept as given (results rows, hash).
     scenario_options : FrozenDict
         Options of the scenario (e.g. ``duration`` in s); nested tables allowed.
     controller_options : FrozenDict
@@ -293,6 +298,7 @@ class ScenarioConfig:
             value = getattr(self, name)
             if not isinstance(value, str) or not value.strip():
                 raise ParameterError(name, value, "a non-empty name (string)")
+        check_controller(self.controller)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError("seed", self.seed, "an integer >= 0")
         for name in _TABLE_FIELDS:

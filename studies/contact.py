@@ -45,8 +45,14 @@ law: force NRMSE 0.53–0.99 % and position NRMSE 0.71–1.63 % over the same ca
 because the soft wall gives way by N / k ≈ 1.4 mm, which the position metric counts: it measures the
 contact point against the desired path on the undeformed wall).
 
-``run_contact(scenario, kind, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw the
-figures from several outcomes (rigid vs flexible).
+The controller is the configuration's (``config.controller``: ``"rigid"`` / ``"flexible"``, the impedance
+controller on that model, or a user's factory; :mod:`control.registry`), given a
+:class:`~control.registry.ControllerTask` (:func:`contact_task`). The metrics' windows (the slide, its
+constant-speed part) come from the controller where it provides them (ours), else from the scenario
+(:func:`contact_metrics`).
+
+``run_contact(scenario, controller, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw
+the figures from several outcomes (rigid vs flexible).
 """
 
 from __future__ import annotations
@@ -55,15 +61,14 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from control.estimation import EstimatorOptions
-from control.force_laws import FORCE_LAWS, ForceGainSchedule, JungParameters, VelocityGainSchedule
-from control.impedance import ImpedanceController, ImpedanceOptions, KnownSurfacePath, SpeedProfile
-from control.models import controller_model
-from control.position import PositionOptions
+from control.force_laws import FORCE_LAWS
+from control.impedance import ImpedanceOptions, KnownSurfacePath, SpeedProfile
+from control.registry import ControllerTask, get_controller
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
@@ -72,8 +77,8 @@ from studies import metrics
 from studies.line import CONTROLLER_STYLES, REPLAY_SERIES, ScenarioOutcome, _model_robot, _plant_options
 from studies.scenarios import register
 
-__all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "run_contact", "known_surface", "unknown_surface",
-           "plot_known", "plot_unknown", "plot_contact"]
+__all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "contact_task", "known_path", "run_contact",
+           "contact_metrics", "known_surface", "unknown_surface", "plot_known", "plot_unknown", "plot_contact"]
 
 
 @dataclass(frozen=True)
@@ -203,64 +208,49 @@ def _t_end(scenario: ContactScenario, geometry: dict[str, np.ndarray], options: 
     return t_contact + scenario.settle + prof.duration + scenario.hold + 0.1
 
 
-def _impedance_options(scenario: ContactScenario, controller_options: Mapping[str, Any]) -> ImpedanceOptions:
-    names = {f.name for f in fields(ImpedanceOptions)}
-    given = dict(controller_options.get("impedance", {}))
-    unknown = set(given) - names
-    if unknown:
-        key = sorted(unknown)[0]
-        raise ParameterError(f"controller.impedance.{key}", given[key], f"one of {sorted(names)}")
-    nested = {"known_gains": ForceGainSchedule, "unknown_gains": ForceGainSchedule,
-              "velocity_gains": VelocityGainSchedule, "jung": JungParameters}
-    for key, cls in nested.items():
-        if isinstance(given.get(key), Mapping):
-            given[key] = cls(**given[key])
-    return ImpedanceOptions(**{"settle": scenario.settle, **given})
+def contact_task(scenario: ContactScenario, robot: RobotParameters, geometry: dict[str, np.ndarray]) -> ControllerTask:
+    """What the contact scenario gives the controller.
 
-
-#: Bryson weights of the flexible position controller's LQR on the controlled output (0.5 mm, 30 mm/s on
-#: x_μ and its rate; 10 mm, 30 mm/s on q_e and its rate): the design the contact scenarios were tuned with
-#: (the position controller's former default has 1 mm; the stiffer loop halves the force error in the ramps)
-OUTPUT_COST = (0.5e-3, 3e-2, 1e-2, 3e-2)
-
-
-def _position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST):
-    """Gains of eq. (10).
-
-    ``"output"`` (default): the LQR with ``cost`` (default :data:`OUTPUT_COST`, the Bryson scales
-    ``e_p, e_v, q_p, q_v`` in m, m/s) on the flexible model at the nominal pose (rigid: the position
-    controller's default); ``"default"``: the position controller's current default.
+    Both surfaces: ``start`` (E at the nominal pose), ``f_d``, ``v_d``, ``slide_length``, ``slide_ramp``,
+    ``settle``, ``force_law``. Known surface: ``known_path`` (approach along the tool axis, press, slide along the
+    wall; :func:`known_path`). Unknown surface: ``slide_direction = 0`` (the only hint: slide toward +x; the
+    controller finds the wall's tangent from the measured motion, eq. 13).
     """
-    if choice == "default" or not model.flexible:
-        return None
-    if choice != "output":
-        raise ParameterError("controller.position_gains", choice, "'output' or 'default'")
-    from control.position import DEFAULT_OUTPUT_WEIGHT, lqr_gains
-
-    ep, ev, qp, qv = (float(v) for v in cost)
-    Q = np.diag([1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2])
-    m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
-    return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q)
+    common = {"start": rigid_pose(robot, *robot.s_nominal).E, "f_d": scenario.f_d, "v_d": scenario.speed,
+              "slide_length": scenario.slide_length, "slide_ramp": scenario.ramp, "settle": scenario.settle,
+              "force_law": scenario.force_law}
+    if scenario.known:
+        return ControllerTask("known-surface", known_path=known_path(scenario, geometry), **common)
+    return ControllerTask("unknown-surface", slide_direction=0.0, **common)
 
 
-def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | None = None,
+def _profile(scenario: ContactScenario) -> SpeedProfile:
+    return SpeedProfile(scenario.speed, scenario.slide_length, scenario.ramp)
+
+
+def known_path(scenario: ContactScenario, geometry: dict[str, np.ndarray]) -> KnownSurfacePath:
+    """The desired contact-point path on the known wall (:func:`wall_for`'s geometry)."""
+    return KnownSurfacePath(geometry["tip_start"], geometry["contact_start"], geometry["tangent"], _profile(scenario),
+                            t_start=scenario.t_start, approach_time=scenario.approach_time, settle=scenario.settle)
+
+
+def run_contact(scenario: ContactScenario, controller: str, robot: RobotParameters | None = None,
                 controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
                 raise_on_failure: bool = False) -> ScenarioOutcome:
-    """Run one contact scenario with the ``kind`` ('rigid' | 'flexible') controller on the 11-DOF plant.
+    """Run one contact scenario on the 11-DOF plant with the controller ``controller``.
 
     Parameters
     ----------
     scenario : ContactScenario
-    kind : str
-        The controller's model.
+    controller : str
+        A controller reference (:func:`control.registry.get_controller`): ``"rigid"``, ``"flexible"`` (the
+        impedance controller on that model; options in :mod:`control.factories`), ``"module:function"`` or
+        ``"file.py:function"``. Its factory is given the robot of :func:`studies.line._model_robot` with the
+        scenario's tool stiffness, the :func:`contact_task`, ``robot.sample_time`` and ``controller_options``.
     robot : RobotParameters, optional
         The plant's robot (default :func:`fem_data.parameters.load_robot`).
     controller_options : mapping, optional
-        ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions`; ``position_gains``:
-        ``"output"`` (default) or ``"default"`` (:func:`_position_gains`); ``estimator``: of
-        :class:`~control.estimation.EstimatorOptions` (default the impedance part's, the two-state rate
-        observer); ``position``: of :class:`~control.position.PositionOptions`; ``model_robot``: overrides for
-        the controller's model (model-error studies).
+        Passed to the factory; ``model_robot`` (overrides for the robot the controller is given) is read here.
     plant_options : PlantOptions, optional
     raise_on_failure : bool
         Raise a failed simulation instead of returning its partial result.
@@ -268,40 +258,26 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
     Returns
     -------
     ScenarioOutcome
-        ``metrics`` (see the module docstring) and ``result`` with the controller's log added
-        (``x_contact_desired``, ``E_desired``, ``phase``, ``detected_contact``, ``force_filtered``, ``theta``,
-        ``beta``, ``tool_force``, ``tangential_speed``).
+        ``metrics`` (see the module docstring and :func:`contact_metrics`) and ``result`` with
+        ``x_contact_desired``, ``tool_force`` and ``tangential_speed`` added, and, from a controller with a log
+        (``log_arrays()``, ours), ``E_desired``, ``phase``, ``detected_contact``, ``force_filtered``, ``theta``,
+        ``beta``, ...
+
+    Notes
+    -----
+    The simulated time of the unknown surface allows for the approach at the controller's
+    ``options.approach_speed`` / ``approach_ramp`` (an :class:`~control.impedance.ImpedanceOptions`), else at
+    the defaults of :class:`~control.impedance.ImpedanceOptions`.
     """
-    if kind not in ("rigid", "flexible"):
-        raise ParameterError("controller", kind, "'rigid' or 'flexible'")
     robot = scenario.robot_for(robot or load_robot())
     controller_options = dict(controller_options or {})
     wall, geo = wall_for(scenario, robot)
-    options = _impedance_options(scenario, controller_options)
-    model = controller_model(scenario.robot_for(_model_robot(robot, controller_options)), kind)
-    profile = SpeedProfile(scenario.speed, scenario.slide_length, scenario.ramp)
-    start = rigid_pose(robot, *robot.s_nominal).E
-    est = controller_options.get("estimator")
-    est = EstimatorOptions(**dict(est)) if est else None
-    pos = controller_options.get("position")
-    pos = PositionOptions(**dict(pos)) if pos else None
-    gains = _position_gains(model, robot, controller_options.get("position_gains", "output"),
-                            controller_options.get("position_cost", OUTPUT_COST))
-    if scenario.known:
-        path = KnownSurfacePath(geo["tip_start"], geo["contact_start"], geo["tangent"], profile,
-                                t_start=scenario.t_start, approach_time=scenario.approach_time,
-                                settle=scenario.settle)
-        ctrl = ImpedanceController(model, scenario.f_d, known_path=path, force_law=scenario.force_law,
-                                   options=options, start=start, estimator_options=est,
-                                   position_gains=gains, position_options=pos)
-    else:
-        # the controller's only hint on the direction: slide toward +x (then theta from the motion, eq. 13)
-        ctrl = ImpedanceController(model, scenario.f_d, v_d=scenario.speed, slide_length=scenario.slide_length,
-                                   slide_ramp=scenario.ramp, slide_direction=0.0, force_law=scenario.force_law,
-                                   options=options, start=start, estimator_options=est,
-                                   position_gains=gains, position_options=pos)
+    task = contact_task(scenario, robot, geo)
+    factory = get_controller(controller)
+    ctrl = factory(scenario.robot_for(_model_robot(robot, controller_options)), task, robot.sample_time,
+                   MappingProxyType(controller_options))
     plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
-    t_end = _t_end(scenario, geo, options)
+    t_end = _t_end(scenario, geo, _approach_options(ctrl))
     t0 = time.perf_counter()
     try:
         res = plant.simulate(ctrl, t_end, raise_on_failure=True)
@@ -310,21 +286,33 @@ def run_contact(scenario: ContactScenario, kind: str, robot: RobotParameters | N
             raise
         res = err.result
     wall_s = time.perf_counter() - t0
-    _attach_log(res, ctrl, robot, geo)
-    m = contact_metrics(res, ctrl, scenario, robot, geo)
+    _attach_log(res, ctrl, robot, geo, task)
+    m = contact_metrics(res, ctrl, scenario, robot, geo, task)
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall_s, "sim_s": t_end,
             "controller_s": res.meta.get("controller_s", math.nan), "force_law": scenario.force_law,
             "known": scenario.known, "tilt_deg": scenario.tilt_deg, "wall_stiffness": wall.stiffness,
             "tool_stiffness": robot.tool.stiffness, "f_d": scenario.f_d, "v_d": scenario.speed}
-    return ScenarioOutcome(scenario.name, kind, m, res, info)
+    return ScenarioOutcome(scenario.name, controller, m, res, info)
 
 
-def _attach_log(res, ctrl: ImpedanceController, robot: RobotParameters, geo: dict[str, np.ndarray]) -> None:
-    """Add the controller's log (aligned on the recorded times) and derived ground truth to ``res.data``."""
-    log = ctrl.log_arrays()
+def _approach_options(ctrl) -> ImpedanceOptions:
+    opts = getattr(ctrl, "options", None)
+    return opts if isinstance(opts, ImpedanceOptions) else ImpedanceOptions()
+
+
+def _attach_log(res, ctrl, robot: RobotParameters, geo: dict[str, np.ndarray], task: ControllerTask) -> None:
+    """Add the controller's log (aligned on the recorded times; a controller without ``log_arrays()``: the
+    desired contact point of the known path, NaN on the unknown surface) and derived ground truth to
+    ``res.data``."""
     t = res.t
     n = t.size
-    if n and log["t"].size:
+    log = ctrl.log_arrays() if callable(getattr(ctrl, "log_arrays", None)) else None
+    if log is None:
+        if task.known_path is not None and n:
+            res.data["x_contact_desired"] = np.array([task.known_path.sample(float(tt))[0] for tt in t])
+        else:
+            res.data["x_contact_desired"] = np.full((n, 2), np.nan)
+    elif n and log["t"].size:
         idx = np.clip(np.searchsorted(log["t"], t - 1e-9), 0, log["t"].size - 1)
         for key, name in (("x_contact_desired", "x_contact_desired"), ("E_desired", "E_desired"),
                           ("phase", "phase"), ("contact", "detected_contact"), ("force", "force_filtered"),
@@ -341,9 +329,34 @@ def _attach_log(res, ctrl: ImpedanceController, robot: RobotParameters, geo: dic
         res.data["tangential_speed"] = np.zeros(n)
 
 
-def contact_metrics(res, ctrl: ImpedanceController, scenario: ContactScenario, robot: RobotParameters,
-                    geo: dict[str, np.ndarray]) -> dict[str, float]:
-    """The contact-scenario metrics from ground truth (``math.nan`` where a window is empty)."""
+def _windows(ctrl, scenario: ContactScenario, task: ControllerTask, first_contact: float):
+    """The slide window, its constant-speed part and the slide's speed profile.
+
+    From the controller where it provides them (``slide_window()``, ``cruise_window()``, ``profile``: ours);
+    else the scenario's: the known path's slide, or on the unknown surface the ground-truth first contact +
+    ``scenario.settle``, with the scenario's :class:`~control.impedance.SpeedProfile`. (A later change moves
+    every window to the scenario.)
+    """
+    if callable(getattr(ctrl, "slide_window", None)):
+        window = ctrl.slide_window()
+        profile = getattr(ctrl, "profile", None)
+        cruise = ctrl.cruise_window() if window is not None else None
+        return window, cruise, profile
+    profile = _profile(scenario)
+    if task.known_path is not None:
+        window = (task.known_path.t_slide, task.known_path.t_slide_end)
+    elif math.isfinite(first_contact):
+        t0 = first_contact + scenario.settle
+        window = (t0, t0 + profile.duration)
+    else:
+        return None, None, profile
+    return window, (window[0] + profile.ramp, window[0] + profile.ramp + profile.cruise_time), profile
+
+
+def contact_metrics(res, ctrl, scenario: ContactScenario, robot: RobotParameters, geo: dict[str, np.ndarray],
+                    task: ControllerTask) -> dict[str, float]:
+    """The contact-scenario metrics from ground truth (``math.nan`` where a window is empty); the windows are
+    :func:`_windows`."""
     t = res.t
     nan = math.nan
     out: dict[str, float] = {"force_nrmse": nan, "force_accuracy": nan, "position_nrmse": nan,
@@ -361,7 +374,7 @@ def contact_metrics(res, ctrl: ImpedanceController, scenario: ContactScenario, r
     out["stop_samples"] = int(np.sum(res["stop_engaged"]))
     out["saturated_samples"] = int(res.meta.get("saturated_samples", 0))
     out["peak_drive_force_n"] = float(np.nanmax(np.abs(res["u_applied"])))
-    window = ctrl.slide_window()
+    window, cruise, prof = _windows(ctrl, scenario, task, ev["first_contact"])
     if window is not None:
         slide = (t >= window[0]) & (t <= window[1])
         if slide.any() and scenario.slide_length > 0:
@@ -371,10 +384,8 @@ def contact_metrics(res, ctrl: ImpedanceController, scenario: ContactScenario, r
                 out["position_nrmse"] = metrics.position_nrmse(res["tip"], res["x_contact_desired"],
                                                                scenario.slide_length, slide)
             else:
-                prof = ctrl.profile
                 v_prof = np.array([prof.sample(tt - window[0])[1] for tt in t[slide]])
                 out["velocity_accuracy_slide"] = metrics.velocity_accuracy(res["tangential_speed"][slide], v_prof)
-        cruise = ctrl.cruise_window()
         sel = (t >= cruise[0]) & (t <= cruise[1])
         if not scenario.known and sel.any() and scenario.slide_length > 0:
             out["velocity_accuracy"] = metrics.velocity_accuracy(res["tangential_speed"], scenario.speed, sel)

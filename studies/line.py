@@ -3,8 +3,10 @@
 The line starts at the nominal pose's end-effector position and runs ``length`` (0.20 m) in the
 direction ``direction_deg`` (default -45°: right and down, so the mechanism reconfigures: s2 - s1
 grows from 0.40 m to 0.54 m and the long link swings), in ``duration`` (2.0 s slow, 0.4 s fast),
-then holds for ``hold`` (1.0 s). The position controller (eq. 10) runs with the rigid or the flexible
-model on the same 11-DOF plant; metrics come from ground truth (:mod:`studies.metrics`).
+then holds for ``hold`` (1.0 s). The controller is the configuration's (``config.controller``: ``"rigid"`` or
+``"flexible"``, the position controller of eq. 10 on that model, or a user's factory; see
+:mod:`control.registry`), given a :class:`~control.registry.ControllerTask` of kind ``"line"``; it runs on
+the 11-DOF plant; metrics come from ground truth (:mod:`studies.metrics`).
 
 ``run(config) -> ScenarioOutcome`` is a pure function of its configuration; :func:`plot` draws the
 paper's figure from outcomes.
@@ -15,13 +17,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from control.models import controller_model
-from control.position import PositionController, PositionOptions, lqr_gains
+from control.registry import ControllerTask, get_controller
 from control.trajectory import line_trajectory
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, load_robot
@@ -31,8 +33,8 @@ from lambda_exu.result import SimulationResult
 from studies import metrics
 from studies.scenarios import register
 
-__all__ = ["LineScenario", "LINE_SCENARIOS", "CONTROLLER_STYLES", "ScenarioOutcome", "run_line", "line_slow",
-           "line_fast", "plot_lines"]
+__all__ = ["LineScenario", "LINE_SCENARIOS", "CONTROLLER_STYLES", "ScenarioOutcome", "line_task", "run_line",
+           "line_slow", "line_fast", "plot_lines"]
 
 
 @dataclass(frozen=True)
@@ -137,28 +139,33 @@ def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, 
     return load_robot(None, dict(overrides))
 
 
-_POSITION_OPTION_FIELDS = frozenset(f.name for f in fields(PositionOptions))
+def line_task(scenario: LineScenario, robot: RobotParameters) -> ControllerTask:
+    """What the line scenario gives the controller: ``kind="line"``, the start (E at the nominal pose) and the
+    line's trajectory."""
+    start, end = scenario.endpoints(robot)
+    traj = line_trajectory(robot, start, end, scenario.duration, t_start=scenario.t_start)
+    return ControllerTask("line", start=start, trajectory=traj)
 
 
-def build_position_controller(robot: RobotParameters, kind: str, trajectory, controller_options: Mapping[str, Any]):
-    """The position controller of eq. (10) on the ``kind`` ('rigid' | 'flexible') model."""
-    if kind not in ("rigid", "flexible"):
-        raise ParameterError("controller", kind, "'rigid' or 'flexible'")
-    model = controller_model(_model_robot(robot, controller_options), kind)
-    # any PositionOptions field (inverse, output_weight, feedforward, feedforward_method, ...) passes through
-    opts = {k: v for k, v in controller_options.items() if k in _POSITION_OPTION_FIELDS}
-    options = PositionOptions(**opts) if opts else None
-    ctrl = PositionController(model, trajectory, options=options)
-    if controller_options.get("gains") == "lqr" and ctrl.gains is not None:
-        q0 = ctrl.model.initial_state(carriages_for_tip(model.robot, trajectory.sample(0.0)[0]))
-        ctrl.gains = lqr_gains(ctrl.model, q0)
-    return ctrl
-
-
-def run_line(scenario: LineScenario, kind: str, robot: RobotParameters | None = None,
+def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | None = None,
              controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
              raise_on_failure: bool = False) -> ScenarioOutcome:
-    """Run one line scenario with the ``kind`` controller on the 11-DOF plant.
+    """Run one line scenario on the 11-DOF plant with the controller ``controller``.
+
+    Parameters
+    ----------
+    scenario : LineScenario
+    controller : str
+        A controller reference (:func:`control.registry.get_controller`): ``"rigid"``, ``"flexible"``,
+        ``"module:function"`` or ``"file.py:function"``. Its factory is given the robot of :func:`_model_robot`,
+        the :func:`line_task`, ``robot.sample_time`` and ``controller_options``.
+    robot : RobotParameters, optional
+        The plant's robot (default :func:`fem_data.parameters.load_robot`).
+    controller_options : mapping, optional
+        Passed to the factory; ``model_robot`` (overrides for the robot the controller is given) is read here.
+    plant_options : PlantOptions, optional
+    raise_on_failure : bool
+        Raise a failed simulation instead of returning its partial result.
 
     Returns
     -------
@@ -168,10 +175,12 @@ def run_line(scenario: LineScenario, kind: str, robot: RobotParameters | None = 
     """
     robot = robot or load_robot()
     controller_options = dict(controller_options or {})
-    start, end = scenario.endpoints(robot)
-    traj = line_trajectory(robot, start, end, scenario.duration, t_start=scenario.t_start)
-    ctrl = build_position_controller(robot, kind, traj, controller_options)
-    s0 = carriages_for_tip(robot, start)
+    task = line_task(scenario, robot)
+    traj = task.trajectory
+    factory = get_controller(controller)
+    ctrl = factory(_model_robot(robot, controller_options), task, robot.sample_time,
+                   MappingProxyType(controller_options))
+    s0 = carriages_for_tip(robot, task.start)
     plant = LambdaPlant(robot, s0=s0, options=plant_options)
     t0 = time.perf_counter()
     try:
@@ -196,7 +205,7 @@ def run_line(scenario: LineScenario, kind: str, robot: RobotParameters | None = 
            "peak_drive_force_n": float(np.nanmax(u)), "saturated_samples": int(res.meta.get("saturated_samples", 0))}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
             "controller_s": res.meta.get("controller_s", math.nan)}
-    return ScenarioOutcome(scenario.name, kind, out, res, info)
+    return ScenarioOutcome(scenario.name, controller, out, res, info)
 
 
 def _scenario_from_config(name: str, options: Mapping[str, Any]) -> LineScenario:
