@@ -78,7 +78,8 @@ from studies.line import CONTROLLER_STYLES, REPLAY_SERIES, ScenarioOutcome, _mod
 from studies.scenarios import register
 
 __all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "contact_task", "known_path", "run_contact",
-           "contact_metrics", "known_surface", "unknown_surface", "plot_known", "plot_unknown", "plot_contact"]
+           "contact_metrics", "describe_contact", "known_surface", "unknown_surface", "plot_known", "plot_unknown",
+           "plot_contact"]
 
 
 @dataclass(frozen=True)
@@ -396,7 +397,7 @@ def contact_metrics(res, ctrl, scenario: ContactScenario, robot: RobotParameters
     return out
 
 
-# ---------------------------------------------------------------------------------------------- registry
+# ---------------------------------------------------------------------------------------------- configuration
 def _scenario_from_config(name: str, options: Mapping[str, Any]) -> ContactScenario:
     base = CONTACT_SCENARIOS[name]
     known = {f.name for f in fields(ContactScenario)} - {"name", "known"}
@@ -418,18 +419,6 @@ def _run_config(config) -> dict[str, Any]:
     return outcome.study_row(("status", "controller_s", "force_law"),
                              ("t", "tip", "x_contact_desired", "tool_force", "tangential_speed", "in_contact", "E",
                               "u_applied", "contact_force") + REPLAY_SERIES)
-
-
-@register("known-surface")
-def known_surface(config) -> dict[str, Any]:
-    """Registered scenario ``known-surface`` (paper Fig. 8)."""
-    return _run_config(config)
-
-
-@register("unknown-surface")
-def unknown_surface(config) -> dict[str, Any]:
-    """Registered scenario ``unknown-surface`` (paper Fig. 9)."""
-    return _run_config(config)
 
 
 # ---------------------------------------------------------------------------------------------- figures
@@ -515,3 +504,28 @@ def plot_contact(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
     if outcomes and outcomes[0].scenario == "unknown-surface":
         return plot_unknown(outcomes, title)
     return plot_known(outcomes, title)
+
+
+# ---------------------------------------------------------------------------------------------- registry
+def describe_contact(config) -> dict[str, Any]:
+    """The contact scenario's parameters resolved from ``config`` (every :class:`ContactScenario` field, with
+    ``wall_stiffness`` and ``tool_stiffness`` as they act: the wall's penalty in N/m, the tool's k in N/m);
+    raises :class:`~fem_data.errors.ParameterError` for an unknown or invalid option."""
+    scenario = _scenario_from_config(config.scenario, dict(config.scenario_options))
+    robot = scenario.robot_for(config.robot_parameters())
+    wall, _ = wall_for(scenario, robot)
+    out = {f.name: getattr(scenario, f.name) for f in fields(scenario)}
+    out.update(wall_stiffness=wall.stiffness, tool_stiffness=robot.tool.stiffness)
+    return out
+
+
+@register("known-surface", describe=describe_contact, plot=plot_contact)
+def known_surface(config) -> dict[str, Any]:
+    """Registered scenario ``known-surface`` (paper Fig. 8)."""
+    return _run_config(config)
+
+
+@register("unknown-surface", describe=describe_contact, plot=plot_contact)
+def unknown_surface(config) -> dict[str, Any]:
+    """Registered scenario ``unknown-surface`` (paper Fig. 9)."""
+    return _run_config(config)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any
 
@@ -34,7 +34,7 @@ from studies import metrics
 from studies.scenarios import register
 
 __all__ = ["LineScenario", "LINE_SCENARIOS", "CONTROLLER_STYLES", "ScenarioOutcome", "line_task", "run_line",
-           "line_slow", "line_fast", "plot_lines"]
+           "describe_line", "line_slow", "line_fast", "plot_lines"]
 
 
 @dataclass(frozen=True)
@@ -233,18 +233,6 @@ def _run_config(config) -> dict[str, Any]:
     return outcome.study_row(("status", "controller_s"), ("t", "E", "x_desired", "u_applied") + REPLAY_SERIES)
 
 
-@register("line-slow")
-def line_slow(config) -> dict[str, Any]:
-    """Registered scenario ``line-slow`` (paper Fig. 7a)."""
-    return _run_config(config)
-
-
-@register("line-fast")
-def line_fast(config) -> dict[str, Any]:
-    """Registered scenario ``line-fast`` (paper Fig. 7b)."""
-    return _run_config(config)
-
-
 def plot_lines(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
     """Paper Fig. 7: desired vs actual path and the tracking error over time, rigid (r) vs flexible (f).
 
@@ -282,3 +270,22 @@ def plot_lines(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def describe_line(config) -> dict[str, Any]:
+    """The line scenario's parameters (``length``, ``duration``, ``hold``, ``direction_deg``, ``t_start``, ``t_end``)
+    resolved from ``config``; raises :class:`~fem_data.errors.ParameterError` for an unknown or invalid option."""
+    scenario = _scenario_from_config(config.scenario, dict(config.scenario_options))
+    return {**{f.name: getattr(scenario, f.name) for f in fields(scenario)}, "t_end": scenario.t_end}
+
+
+@register("line-slow", describe=describe_line, plot=plot_lines)
+def line_slow(config) -> dict[str, Any]:
+    """Registered scenario ``line-slow`` (paper Fig. 7a)."""
+    return _run_config(config)
+
+
+@register("line-fast", describe=describe_line, plot=plot_lines)
+def line_fast(config) -> dict[str, Any]:
+    """Registered scenario ``line-fast`` (paper Fig. 7b)."""
+    return _run_config(config)

@@ -16,6 +16,14 @@ processes. Raising an exception records the run as failed; the study goes on.
 
 Worker processes start empty, so :func:`get` imports the modules in :data:`SCENARIO_MODULES`
 (which register their scenarios on import) before it gives up on a name.
+
+Optionally a scenario also registers ``describe(config) -> Mapping`` (its parameters resolved from the
+configuration; validates the configuration without running it, raising
+:class:`~fem_data.errors.ParameterError`) and ``plot(outcomes, title=None) -> Figure`` (its figure from
+:func:`studies.report.outcome_from_row` records), which ``lambda-exu run`` uses (:func:`describe`,
+:func:`plot_function`)::
+
+    @register("line-fast", describe=describe_line, plot=plot_lines)
 """
 
 from __future__ import annotations
@@ -26,7 +34,8 @@ from typing import Any
 
 from fem_data.errors import ParameterError
 
-__all__ = ["SCENARIO_MODULES", "ScenarioFunction", "register", "get", "available", "run_scenario"]
+__all__ = ["SCENARIO_MODULES", "ScenarioFunction", "register", "get", "available", "run_scenario", "describe",
+           "plot_function"]
 
 #: modules that register scenarios when imported (a missing module is skipped)
 SCENARIO_MODULES: tuple[str, ...] = (
@@ -37,15 +46,22 @@ SCENARIO_MODULES: tuple[str, ...] = (
 ScenarioFunction = Callable[[Any], Mapping[str, Any]]
 
 _REGISTRY: dict[str, ScenarioFunction] = {}
+_EXTRAS: dict[str, dict[str, Callable[..., Any] | None]] = {}
 
 
-def register(name: str) -> Callable[[ScenarioFunction], ScenarioFunction]:
+def register(name: str, *, describe: Callable[[Any], Mapping[str, Any]] | None = None,
+             plot: Callable[..., Any] | None = None) -> Callable[[ScenarioFunction], ScenarioFunction]:
     """Decorator registering a scenario function under ``name``.
 
     Parameters
     ----------
     name : str
         The scenario's name as used in configurations (``ScenarioConfig.scenario``).
+    describe : callable, optional
+        ``describe(config) -> Mapping``: the scenario's parameters resolved from ``config``, validating it
+        without a run (raises :class:`~fem_data.errors.ParameterError` for a bad option).
+    plot : callable, optional
+        ``plot(outcomes, title=None) -> matplotlib Figure``: the scenario's figure of one or more runs.
 
     Raises
     ------
@@ -60,6 +76,7 @@ def register(name: str) -> Callable[[ScenarioFunction], ScenarioFunction]:
         if old is not None and (old.__module__, old.__qualname__) != (func.__module__, func.__qualname__):
             raise ValueError(f"scenario {name!r} is already registered by {old.__module__}.{old.__qualname__}")
         _REGISTRY[name] = func
+        _EXTRAS[name] = {"describe": describe, "plot": plot}
         return func
 
     return decorator
@@ -100,3 +117,22 @@ def get(name: str) -> ScenarioFunction:
 def run_scenario(config: Any) -> Mapping[str, Any]:
     """Run the scenario ``config.scenario`` on ``config``: the default run function of a study."""
     return get(config.scenario)(config)
+
+
+def describe(config: Any) -> dict[str, Any]:
+    """The scenario's parameters resolved from ``config`` (``{}`` if it registered no ``describe``).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown scenario or an invalid option of it.
+    """
+    get(config.scenario)
+    func = _EXTRAS.get(config.scenario, {}).get("describe")
+    return dict(func(config)) if func is not None else {}
+
+
+def plot_function(name: str) -> Callable[..., Any] | None:
+    """The figure function the scenario ``name`` registered, or None."""
+    get(name)
+    return _EXTRAS.get(name, {}).get("plot")

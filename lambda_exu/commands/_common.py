@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import tomllib
 from typing import Any
 
 from fem_data.parameters import RobotParameters, load_robot
@@ -18,6 +19,17 @@ def add_robot_argument(parser: argparse.ArgumentParser) -> None:
 
 def robot_from_args(args: argparse.Namespace) -> RobotParameters:
     return load_robot(getattr(args, "robot", None))
+
+
+def robot_overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--robot FILE.toml`` overrides as a nested dict (``{}`` without ``--robot``), validated like
+    :func:`robot_from_args`: what a :class:`studies.config.ScenarioConfig` takes as ``robot``."""
+    path = getattr(args, "robot", None)
+    if path is None:
+        return {}
+    load_robot(path)  # the file's errors, named as for every other command
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)
 
 
 def emit_json(obj: dict[str, Any]) -> None:

@@ -1,40 +1,81 @@
-"""``lambda-exu run``: one scenario of the paper with one (or both) controllers on the 11-DOF plant."""
+"""``lambda-exu run``: one scenario with one controller (or rigid and flexible), as a one-run study.
+
+The flags build a :class:`studies.config.ScenarioConfig` per controller; the runs go through the study runner
+(:func:`studies.runner.run_study`, serial backend, the registered scenario functions), exactly as in
+``lambda-exu study``, so a run here and the same run in a study give the same row. The text/JSON printed are
+built from the results row; with ``--out`` the :func:`report` step adds the figure and one directory per run
+with its time series and metrics.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
-from lambda_exu.commands._common import add_robot_argument, emit_json, robot_from_args
+from fem_data.errors import LambdaExuError, ParameterError
+from lambda_exu.commands._common import add_robot_argument, emit_json, robot_overrides_from_args
+
+__all__ = ["NAME", "HELP", "DESCRIPTION", "FLAG_PATHS", "add_arguments", "configs_from_args", "report", "run"]
 
 NAME = "run"
-HELP = "run one scenario (line-slow, line-fast, known-surface, unknown-surface) with the rigid or flexible controller"
+HELP = "run one scenario (e.g. line-fast, known-surface) with one controller: a one-run study"
 DESCRIPTION = (
-    "Run a scenario of the paper's Section 5 on the 11-DOF plant with the rigid-model or flexible-model "
-    "controller (or both) and print its metrics (from ground truth). Line scenarios: Fig. 7 (rms, max, osc, "
-    "NRMSE). Contact scenarios: Figs. 8/9, the tool pressing with f_d = 1 N on a wall while sliding 0.20 m at "
-    "0.3 m/s (known surface: force and position NRMSE; unknown surface: force and velocity accuracy; both: "
-    "contact losses, peak force). With --out, write the time series (timeseries.npz/.csv, meta.json, "
-    "metrics.json; one sub-directory per controller when both run) and the figure (PNG and PDF), rigid vs "
-    "flexible when both are run."
+    "Run a registered scenario (the paper's Section 5: line-slow, line-fast, known-surface, unknown-surface; "
+    "--list lists them) on the 11-DOF plant with one controller, or with rigid and flexible (--controller both), "
+    "and print its metrics (from ground truth). The controller is a registered name (rigid, flexible), "
+    "'module:function' or 'path/to/file.py:function' naming a factory make(robot, task, sample_time, options) "
+    "(see the README, 'Your own controller'). The run is a one-run study through the same runner as "
+    "`lambda-exu study`. With --out DIR: DIR/results.csv (its row), DIR/runs/<run_id>.npz (time series), "
+    "DIR/study.json, the figure DIR/<scenario>_<controllers>.png/.pdf, and per run timeseries.npz/.csv, meta.json "
+    "(readable by `lambda-exu animate`) and metrics.json, in DIR itself for one run, in DIR/<controller>/ for "
+    "several. A run always runs (an earlier `run` in DIR is replaced, not resumed). Without --out nothing is "
+    "kept. Exit code 0 when every run is ok, 1 when a run failed (its error printed), 2 for a user error."
 )
 
-LINE_SCENARIOS = ("line-slow", "line-fast")
-CONTACT_SCENARIOS = ("known-surface", "unknown-surface")
-SCENARIOS = LINE_SCENARIOS + CONTACT_SCENARIOS
+#: flags that set a value of the run's configuration: (argparse dest, dotted path of ScenarioConfig)
+FLAG_PATHS = (
+    ("duration", "scenario.duration"),
+    ("force_law", "scenario.force_law"),
+    ("wall_stiffness", "scenario.wall_stiffness"),
+    ("tilt", "scenario.tilt_deg"),
+    ("tool_stiffness", "scenario.tool_stiffness"),
+    ("speed", "scenario.speed"),
+    ("force", "scenario.f_d"),
+    ("force_noise", "robot.sensors.force_noise"),
+    ("step", "plant.step_size"),
+)
+
+#: what ``--controller both`` runs
+BOTH = ("rigid", "flexible")
+
+#: the report step of the one-run study (figure, per-run files)
+REPORT = "lambda_exu.commands.run:report"
+
+#: errors of a run that fails before it simulates which are the user's (exit code 2, as raised outside a run)
+_USER_ERRORS = ("ParameterError:", "TrajectoryError:")
+
+#: resolved scenario parameters the summary carries (where the scenario has them)
+_SCENARIO_KEYS = ("force_law", "tilt_deg", "wall_stiffness", "tool_stiffness")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", choices=SCENARIOS, help="the scenario")
-    p.add_argument("--controller", choices=("rigid", "flexible", "both"), default="flexible",
-                   help="the controller's model (default: flexible; both: rigid and flexible, one figure)")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
+                   help="a registered scenario (--list lists them)")
+    p.add_argument("--controller", metavar="NAME|MODULE:FUNCTION|FILE.py:FUNCTION", default="flexible",
+                   help="the controller: rigid, flexible, both (rigid and flexible, one figure), or a factory "
+                        "'module:function' / 'path/to/file.py:function' (default: flexible)")
     p.add_argument("--gains", choices=("default", "lqr"), default="default",
-                   help="position-controller gains (line scenarios)")
+                   help="position-controller gains (line scenarios; sets controller.gains)")
     p.add_argument("--duration", type=float, default=None, help="line scenarios: override the motion time in s")
     c = p.add_argument_group("contact scenarios")
-    c.add_argument("--force-law", choices=("paper", "jung"), default="paper",
+    c.add_argument("--force-law", choices=("paper", "jung"), default=None,
                    help="force law of the impedance part: the paper's eqs. (15)/(17) or the Jung-Hsia-Bonitz "
                         "(2004) adaptive impedance baseline (default: paper)")
     c.add_argument("--wall-stiffness", type=float, default=None, help="wall penalty stiffness in N/m (default 1e5)")
@@ -44,101 +85,232 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c.add_argument("--force", type=float, default=None, help="desired force f_d in N (default 1.0)")
     c.add_argument("--force-noise", type=float, default=None, help="force-sensor noise (std) in N (default 0)")
     p.add_argument("--step", type=float, default=None, help="plant integrator step in s (default 1e-3)")
-    p.add_argument("--out", default=None, help="directory for the time series and the figure")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="set any value of the run's configuration, repeatable, as in `lambda-exu study --set` "
+                        "(controller.kp=400, scenario.hold=0.5, robot.end_effector.mass=0.3)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="directory for the results row, the time series, the figure and metrics.json")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object (both controllers: an object with 'runs', one entry each)")
+                   help="print one JSON object (several controllers: an object with 'runs', one entry each)")
+    p.add_argument("--list", action="store_true", help="list the registered scenarios and controllers, then exit")
     add_robot_argument(p)
 
 
-def _line(args: argparse.Namespace, robot, kind: str, popts):
-    from dataclasses import replace
+# ---------------------------------------------------------------------------------------------- configuration
+def configs_from_args(args: argparse.Namespace) -> list:
+    """One :class:`studies.config.ScenarioConfig` per controller from the flags (validated, also against the
+    scenario's options and the controller reference: a :class:`~fem_data.errors.ParameterError` otherwise)."""
+    from control.registry import get_controller
+    from studies.config import ScenarioConfig, parse_set
+    from studies.scenarios import describe, get
 
-    from studies.line import LINE_SCENARIOS as SC
-    from studies.line import run_line
+    if args.scenario is None:
+        from studies.scenarios import available
 
-    scenario = SC[args.scenario]
-    if args.duration is not None:
-        scenario = replace(scenario, duration=args.duration)
-    copts = {"gains": "lqr"} if args.gains == "lqr" else {}
-    return run_line(scenario, kind, robot, copts, popts)
-
-
-def _contact(args: argparse.Namespace, robot, kind: str, popts):
-    from dataclasses import replace
-
-    from studies.contact import CONTACT_SCENARIOS as SC
-    from studies.contact import run_contact
-
-    changes: dict[str, Any] = {"force_law": args.force_law}
-    for arg, key in (("wall_stiffness", "wall_stiffness"), ("tilt", "tilt_deg"), ("tool_stiffness", "tool_stiffness"),
-                     ("speed", "speed"), ("force", "f_d")):
-        v = getattr(args, arg)
-        if v is not None:
-            changes[key] = float(v)
-    scenario = replace(SC[args.scenario], **changes)
-    if args.force_noise is not None:
-        robot = robot.replace(sensors={"force_noise": float(args.force_noise)})
-    return run_contact(scenario, kind, robot, None, popts)
+        raise ParameterError("SCENARIO", None, f"given: one of {', '.join(available())}")
+    get(args.scenario)
+    controllers = BOTH if args.controller == "both" else (args.controller,)
+    configs = []
+    for ref in controllers:
+        config = ScenarioConfig(args.scenario, controller=ref, robot=robot_overrides_from_args(args))
+        for dest, path in FLAG_PATHS:
+            value = getattr(args, dest)
+            if value is not None:
+                config = config.with_value(path, value)
+        if args.gains == "lqr":
+            config = config.with_value("controller.gains", "lqr")
+        for key, value in parse_set(args.overrides).items():
+            config = config.with_value(key, value)
+        describe(config)  # the scenario's own validation, before anything runs
+        get_controller(config.controller)  # a missing file or function is a user error too
+        configs.append(config)
+    return configs
 
 
-def _summary(outcome) -> dict[str, Any]:
-    out = {"scenario": outcome.scenario, "controller": outcome.controller, **outcome.metrics,
-           "status": outcome.info["status"], "error": outcome.info["error"], "wall_s": outcome.info["wall_s"],
-           "sim_s": outcome.info["sim_s"], "controller_s": outcome.info["controller_s"]}
-    for key in ("force_law", "tilt_deg", "wall_stiffness", "tool_stiffness"):
-        if key in outcome.info:
-            out[key] = outcome.info[key]
+def _tag(ref: str) -> str:
+    """A file-name part for a controller reference: the name, or ``<file or module>-<function>``."""
+    if ":" in ref:
+        left, _, attr = ref.rpartition(":")
+        ref = f"{Path(left).stem if left.endswith('.py') else left.rsplit('.', 1)[-1]}-{attr}"
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", ref)
+
+
+# ---------------------------------------------------------------------------------------------- results
+def _num(value: Any) -> Any:
+    """A plain Python value from a results-table cell (numpy scalars converted)."""
+    return value.item() if hasattr(value, "item") else value
+
+
+def summary(out_dir: str | Path, row) -> dict[str, Any]:
+    """The printed record of one run from its results row (and its time series: the simulated time)."""
+    from studies.config import ScenarioConfig
+    from studies.report import load_series, row_metrics
+    from studies.scenarios import describe
+
+    metrics = row_metrics(row)
+    extra = {k: metrics.pop(k) for k in ("status", "controller_s", "force_law") if k in metrics}
+    ok = row["status"] == "ok"
+    sim_s = math.nan
+    if ok:
+        t = load_series(out_dir, row).get("t")
+        sim_s = float(t[-1]) if t is not None and len(t) else math.nan
+    elif isinstance(_num(row.get("failed_at_s")), (int, float)):
+        sim_s = float(row["failed_at_s"])
+    error = row.get("error", "")
+    out = {"scenario": str(row["scenario"]), "controller": str(row["controller"]), "run_id": str(row["run_id"]),
+           **metrics, "status": str(row["status"]), "error": error if isinstance(error, str) else "",
+           "wall_s": _num(row["wall_time_s"]), "sim_s": sim_s, "controller_s": extra.get("controller_s", math.nan)}
+    config = ScenarioConfig.from_dict(json.loads(row["config"]), "config")
+    described = describe(config)
+    for key in _SCENARIO_KEYS:
+        if key in described:
+            out[key] = described[key]
     return out
 
 
 def _text(out: dict[str, Any]) -> str:
-    head = f"{out['scenario']} / {out['controller']}: {out['status']}; "
+    head = f"{out['scenario']} / {out['controller']}: {out['status']}"
+    if out["status"] != "ok":
+        return f"{head} ({out['error']})"
     tail = f"; {out['sim_s']:g} s simulated in {out['wall_s']:.2f} s"
-    if out["scenario"] in LINE_SCENARIOS:
+    if "nrmse" in out:
         body = (f"rms {out['rms_m'] * 1e3:.3f} mm, max {out['max_m'] * 1e3:.3f} mm, osc {out['osc_m'] * 1e3:.3f} mm, "
                 f"NRMSE {out['nrmse'] * 100:.3f} %")
-    elif out["scenario"] == "known-surface":
+    elif out["scenario"] == "known-surface" and "position_nrmse" in out:
         body = (f"law {out['force_law']}: force NRMSE {out['force_nrmse'] * 100:.2f} %, position NRMSE "
                 f"{out['position_nrmse'] * 100:.2f} %, contact losses {out['contact_losses']}, peak force "
                 f"{out['peak_force_n']:.3f} N")
-    else:
+    elif "velocity_accuracy" in out:
         body = (f"law {out['force_law']}: force accuracy {out['force_accuracy'] * 100:.2f} %, velocity accuracy "
                 f"{out['velocity_accuracy'] * 100:.2f} %, contact losses {out['contact_losses']}, peak force "
                 f"{out['peak_force_n']:.3f} N")
-    return head + body + tail
+    else:
+        skip = {"scenario", "controller", "run_id", "status", "error", "wall_s", "sim_s", "controller_s"}
+        body = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                         for k, v in out.items() if k not in skip)
+    return f"{head}; {body}{tail}"
 
 
+def report(study, out_dir: str | Path, run_info: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The one-run study's report step: the scenario's figure of its ok runs (``<scenario>_<controllers>.png`` and
+    ``.pdf``) and, per run, ``timeseries.npz``/``.csv``, ``meta.json`` and ``metrics.json`` (in ``out_dir`` for one
+    run, in ``out_dir/<controller>/`` for several), from ``results.csv`` and ``runs/<run_id>.npz``."""
+    from lambda_exu.animation import attach_robot
+    from studies.report import outcome_from_row, study_results
+    from studies.scenarios import plot_function
+
+    out = Path(out_dir)
+    table = study_results(out, study)
+    files: list[str] = []
+    outcomes = []
+    several = len(table) > 1
+    for _, row in table.iterrows():
+        sub = out / _tag(str(row["controller"])) if several else out
+        sub.mkdir(parents=True, exist_ok=True)
+        record = summary(out, row)
+        (sub / "metrics.json").write_text(json.dumps(_jsonable(record), indent=2) + "\n")
+        files.append(str(sub / "metrics.json"))
+        if row["status"] != "ok":
+            continue
+        outcome = outcome_from_row(out, row)
+        outcomes.append(outcome)
+        from studies.config import ScenarioConfig
+
+        config = ScenarioConfig.from_dict(json.loads(row["config"]), "config")
+        result = attach_robot(outcome.result, config.robot_parameters())
+        result.meta.update(scenario=record["scenario"], controller=record["controller"], run_id=record["run_id"],
+                           status=record["status"], config=json.loads(row["config"]))
+        result.save(sub)
+        files += [str(sub / name) for name in ("timeseries.npz", "timeseries.csv", "meta.json")]
+    plot = plot_function(study.base[0].scenario)
+    if plot is not None and outcomes:
+        import matplotlib.pyplot as plt
+
+        scenario = study.base[0].scenario
+        labels = [oc.controller for oc in outcomes]
+        fig = plot(outcomes, title=f"{scenario}, {' vs '.join(labels)} controller")
+        stem = out / f"{scenario}_{'_'.join(_tag(c) for c in labels)}"
+        fig.savefig(stem.with_suffix(".png"), dpi=130)
+        fig.savefig(stem.with_suffix(".pdf"))
+        plt.close(fig)
+        files += [str(stem.with_suffix(".png")), str(stem.with_suffix(".pdf"))]
+    return {"files": files}
+
+
+def _jsonable(obj: Any) -> Any:
+    from lambda_exu.result import jsonable
+
+    return jsonable(obj)
+
+
+def _prepare_out(out: Path) -> None:
+    """Refuse a study's directory; forget an earlier ``run``'s results there (a run always runs)."""
+    csv_path = out / "results.csv"
+    if not csv_path.exists():
+        return
+    study_file = out / "study.json"
+    name = json.loads(study_file.read_text()).get("name", "") if study_file.is_file() else ""
+    if not str(name).startswith("run-"):
+        raise ParameterError("--out", str(out), "a directory without a study's results.csv (it holds the study "
+                                                f"{name or 'of unknown name'}; choose another directory)")
+    csv_path.unlink()
+
+
+# ---------------------------------------------------------------------------------------------- the command
 def run(args: argparse.Namespace) -> int:
-    from lambda_exu.plant import PlantOptions
+    if args.list:
+        from control.registry import available_controllers
+        from studies.scenarios import available
 
-    robot = robot_from_args(args)
-    popts = PlantOptions(step_size=args.step) if args.step else None
-    kinds = ("rigid", "flexible") if args.controller == "both" else (args.controller,)
-    contact = args.scenario in CONTACT_SCENARIOS
-    outcomes = [(_contact if contact else _line)(args, robot, kind, popts) for kind in kinds]
-    summaries = [_summary(oc) for oc in outcomes]
-    if args.out:
-        d = Path(args.out)
-        for oc, out in zip(outcomes, summaries, strict=True):
-            sub = d / oc.controller if len(outcomes) > 1 else d
-            oc.result.meta["robot"] = robot.to_dict()
-            oc.result.save(sub)
-            (sub / "metrics.json").write_text(json.dumps(out, indent=2, default=float))
-            out["out"] = str(sub)
-        if contact:
-            from studies.contact import plot_contact as plot
+        listing = {"scenarios": available(), "controllers": available_controllers()}
+        if args.json:
+            emit_json(listing)
         else:
-            from studies.line import plot_lines as plot
-        tag = "_".join(oc.controller for oc in outcomes)
-        fig = plot(outcomes, title=f"{args.scenario}, {' vs '.join(kinds)} controller")
-        d.mkdir(parents=True, exist_ok=True)
-        fig.savefig(d / f"{args.scenario}_{tag}.png", dpi=130)
-        fig.savefig(d / f"{args.scenario}_{tag}.pdf")
+            print("scenarios:   " + ", ".join(listing["scenarios"]))
+            print("controllers: " + ", ".join(listing["controllers"]) + " (or module:function, file.py:function)")
+        return 0
+    from studies.config import StudyConfig
+    from studies.report import study_results
+    from studies.runner import DEFAULT_RUN_FUNCTION, run_study
+
+    configs = configs_from_args(args)
+    study = StudyConfig(name=f"run-{args.scenario}", base=tuple(configs),
+                        description=f"lambda-exu run {args.scenario} --controller {args.controller}",
+                        report=REPORT if args.out else "")
+    tmp = None
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        _prepare_out(out)
+    else:
+        tmp = tempfile.mkdtemp(prefix="lambda-exu-run-")
+        out = Path(tmp)
+    try:
+        run_study(study, DEFAULT_RUN_FUNCTION, out, backend="serial", progress=False)
+        table = study_results(out, study)
+        summaries = [summary(out, row) for _, row in table.iterrows()]
+        for record in summaries:  # a bad parameter found as the run built its controller: a user error
+            if record["status"] != "ok" and record["error"].startswith(_USER_ERRORS) and math.isnan(record["sim_s"]):
+                raise LambdaExuError(record["error"].split(": ", 1)[1])
+        report_error = ""
+        if args.out:
+            try:
+                report(study, out)
+            except Exception as err:  # noqa: BLE001 - the runs are saved; say why the figure is missing
+                report_error = f"{type(err).__name__}: {err}"
+            several = len(summaries) > 1
+            for record in summaries:
+                record["out"] = str(out / _tag(record["controller"]) if several else out)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
     if args.json:
         emit_json(summaries[0] if len(summaries) == 1 else {"scenario": args.scenario, "runs": summaries})
     else:
-        for out in summaries:
-            print(_text(out))
-            if out["error"]:
-                print(out["error"])
-    return 0 if all(out["status"] == "ok" for out in summaries) else 1
+        for record in summaries:
+            print(_text(record))
+        if args.out:
+            print(f"results: {out / 'results.csv'}")
+    if report_error:
+        print(f"figure and run files not written: {report_error}", file=sys.stderr)
+    return 0 if all(r["status"] == "ok" for r in summaries) and not report_error else 1
