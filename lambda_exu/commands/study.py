@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(plant.step_size=5e-5, robot.end_effector.mass=0.3, controller=rigid), "
                         "grid.PATH=[...] to vary a path, study.seed=N / study.replicates=N; "
                         "values are TOML (strings may be bare)")
+    p.add_argument("--controller", metavar="NAME|MODULE:FUNCTION|FILE.py:FUNCTION", default=None,
+                   help="run every run with this controller (as --set controller=REF): a registered name (rigid, "
+                        "flexible) or a factory 'module:function' / 'path/to/file.py:function'")
     p.add_argument("--run-function", metavar="MODULE:FUNCTION", default=None,
                    help="run function called with each configuration (default: the registered scenarios)")
     p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
@@ -64,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
     from studies.config import load_study, parse_set, study_path
     from studies.runner import DEFAULT_RUN_FUNCTION, run_study
 
-    study = load_study(study_path(args.study), parse_set(args.overrides))
+    overrides = parse_set(args.overrides)
+    if args.controller is not None:
+        overrides["controller"] = args.controller
+    study = load_study(study_path(args.study), overrides)
     run_function = args.run_function or DEFAULT_RUN_FUNCTION
     missing: list[str] = []
     if run_function == DEFAULT_RUN_FUNCTION and study.skip_missing_scenarios:
@@ -90,10 +96,13 @@ def run(args: argparse.Namespace) -> int:
 
         raise ParameterError("--out", None, "given: the output directory of the study")
     if run_function == DEFAULT_RUN_FUNCTION:  # an unknown scenario is a user error, not N failed runs
+        from control.registry import get_controller
         from studies.scenarios import get
 
         for name in sorted({run.config.scenario for run in study.expand()}):
             get(name)
+        for ref in sorted({run.config.controller for run in study.expand()}):
+            get_controller(ref)  # a missing file or function: a user error, before any run
     table = run_study(study, run_function, args.out, backend=args.backend, workers=args.workers,
                       progress=not args.no_progress)
     counts = table.attrs["counts"]
