@@ -195,12 +195,14 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
     res.data["x_desired"] = x_d
     res.data["x_desired_dot"] = xd_dot
     t_hold = scenario.t_start + scenario.duration
+    m = {"rms": math.nan, "max": math.nan, "osc": math.nan, "nrmse": math.nan}
+    u = np.abs(res["u_applied"]) if res.t.size else np.zeros((1, 2))
     if res.t.size:
-        m = metrics.position_metrics(res.t, res["E"], x_d, t_hold, scenario.length)
-        u = np.abs(res["u_applied"])
-    else:
-        m = {"rms": math.nan, "max": math.nan, "osc": math.nan, "nrmse": math.nan}
-        u = np.zeros((1, 2))
+        try:
+            m = metrics.position_metrics(res.t, res["E"], x_d, t_hold, scenario.length)
+        except ValueError:  # a run that failed before the hold: its error, not the metrics', is the news
+            if res.meta["status"] == "ok":
+                raise
     out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"],
            "peak_drive_force_n": float(np.nanmax(u)), "saturated_samples": int(res.meta.get("saturated_samples", 0))}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
