@@ -303,8 +303,8 @@ def _approach_options(ctrl) -> ImpedanceOptions:
 
 def _attach_log(res, ctrl, robot: RobotParameters, geo: dict[str, np.ndarray], task: ControllerTask) -> None:
     """Add the controller's log (aligned on the recorded times; a controller without ``log_arrays()``: the
-    desired contact point of the known path, NaN on the unknown surface) and derived ground truth to
-    ``res.data``."""
+    desired contact point of the known path at ``t``, NaN on the unknown surface; ours logs the set point it
+    commands for the next sample) and derived ground truth to ``res.data``."""
     t = res.t
     n = t.size
     log = ctrl.log_arrays() if callable(getattr(ctrl, "log_arrays", None)) else None
