@@ -12,6 +12,11 @@ feedforward
     Quasi-static elastic feed-forward for the flexible-model controller.
 position
     The workspace position controller, eq. (10) (stable sign), with hand-tuned or LQR gains.
+registry
+    Controller factories by name (``"rigid"``, ``"flexible"``), ``module:function`` or ``file.py:function``, and
+    the ``ControllerTask`` a scenario gives a controller.
+factories
+    The registered ``"rigid"`` and ``"flexible"`` factories (position controller, impedance part) and their options.
 model_sim
     Closed loop of a controller on a controller model's own dynamics (tests, design).
 timing
