@@ -12,6 +12,9 @@ PositionLaw, Setpoint
     Eq. (10) as a part, and what it tracks at one sample.
 line_trajectory
     A feasibility-checked rest-to-rest line of the end-effector.
+register_controller, get_controller, ControllerTask
+    The controller registry (names, ``module:function``, ``file.py:function``) and what a scenario gives a
+    controller factory.
 
 Modules
 -------
@@ -35,6 +38,11 @@ force_laws
     The impedance part's force laws (the paper's eqs. 15/17 with P_j, A_n; Jung et al. 2004).
 impedance
     The hybrid force/position controller (estimator + contact detector + surface set points + law).
+registry
+    Controller factories by name (``"rigid"``, ``"flexible"``), ``module:function`` or ``file.py:function``, and
+    the ``ControllerTask`` a scenario gives a controller.
+factories
+    The registered ``"rigid"`` and ``"flexible"`` factories (position controller, impedance part) and their options.
 model_sim
     Closed loop of a controller on a controller model's own dynamics (tests, design).
 timing
@@ -56,6 +64,9 @@ _EXPORTS = {
     "PositionLaw": "control.laws",
     "Setpoint": "control.setpoints",
     "line_trajectory": "control.trajectory",
+    "register_controller": "control.registry",
+    "get_controller": "control.registry",
+    "ControllerTask": "control.registry",
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
