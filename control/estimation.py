@@ -40,9 +40,9 @@ and :func:`modal_coordinate`. Nothing here reads plant state: the only input is
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg
@@ -51,16 +51,22 @@ from control.models import ControllerModel
 from fem_data.errors import ParameterError
 from lambda_exu.sensors import SensorReading
 
-__all__ = ["Estimator", "EstimatorOptions", "EstimatedState", "FilteredDifferentiator", "ModalRateObserver",
-           "SensorEstimator", "modal_coordinate"]
+__all__ = ["Estimator", "EstimatorOptions", "make_estimator", "EstimatedState", "FilteredDifferentiator",
+           "ModalRateObserver", "SensorEstimator", "modal_coordinate"]
 
 
 @dataclass(frozen=True)
 class EstimatorOptions:
-    """Options of :class:`SensorEstimator`.
+    """Which estimator the paper's controllers use (:func:`make_estimator`) and its options.
 
     Attributes
     ----------
+    kind : {"gauge", "kalman"}
+        ``"gauge"``: :class:`SensorEstimator` (encoders as they are, the gauges' least squares for ``q_e`` and
+        a rate observer or differentiator for ``q̇_e``); ``"kalman"``: :class:`control.kalman.KalmanEstimator`
+        (encoders and gauges fused on the model, measurement covariances from the sensors' data).
+    kalman : KalmanOptions or mapping, optional
+        The Kalman filter's tuning (``kind = "kalman"``); default :class:`control.kalman.KalmanOptions`.
     differentiator_hz : float
         Bandwidth ``ω_f / 2π`` of the filtered differentiator for ``q̇_e`` in Hz.
     differentiator_zeta : float
@@ -83,8 +89,24 @@ class EstimatorOptions:
     rate: str = "observer"
     observer_hz: float = 20.0
     observer_disturbance: bool = True
+    kind: str = "gauge"
+    kalman: Any = None
 
     def __post_init__(self) -> None:
+        if self.kind not in ("gauge", "kalman"):
+            raise ParameterError("estimator.kind", self.kind, "'gauge' or 'kalman'")
+        if self.kalman is not None:
+            from control.kalman import KalmanOptions
+
+            if isinstance(self.kalman, Mapping):
+                names = {f.name for f in fields(KalmanOptions)}
+                unknown = sorted(set(self.kalman) - names)
+                if unknown:
+                    raise ParameterError(f"estimator.kalman.{unknown[0]}", self.kalman[unknown[0]],
+                                         f"one of {sorted(names)}")
+                object.__setattr__(self, "kalman", KalmanOptions(**self.kalman))
+            elif not isinstance(self.kalman, KalmanOptions):
+                raise ParameterError("estimator.kalman", self.kalman, "a KalmanOptions or a table of its fields")
         if self.rate not in ("observer", "differentiator"):
             raise ParameterError("estimator.rate", self.rate, "'observer' or 'differentiator'")
         if not self.observer_hz > 0:
@@ -346,3 +368,19 @@ class SensorEstimator:
         d = self._rate.d if self._observer else 0.0
         (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
         return EstimatedState(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)
+
+
+def make_estimator(model: ControllerModel, sample_time: float, options: EstimatorOptions | None = None,
+                   sensors=None) -> Estimator:
+    """The estimator ``options.kind`` names, for ``model`` at ``sample_time`` (s).
+
+    ``sensors`` (:class:`fem_data.parameters.Sensors`, default ``model.robot.sensors``): the sensors' data the
+    Kalman filter takes its measurement covariances from.
+    """
+    options = options or EstimatorOptions()
+    if options.kind == "kalman":
+        from control.kalman import KalmanEstimator
+
+        return KalmanEstimator(model, sample_time, model.robot.sensors if sensors is None else sensors,
+                               options.kalman)
+    return SensorEstimator(model, sample_time, options)

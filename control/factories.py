@@ -10,7 +10,8 @@ Options (the run's ``controller_options``):
 line
     any field of :class:`~control.position.PositionOptions` (``inverse``, ``output_weight``, ``feedforward``,
     ``feedforward_method``, ...) passes through; ``gains = "lqr"``: the LQR gains of
-    :func:`~control.position.lqr_gains` at the line's start instead of the default gains.
+    :func:`~control.position.lqr_gains` at the line's start instead of the default gains; ``estimator``: of
+    :class:`~control.estimation.EstimatorOptions` (``kind = "kalman"`` for the Kalman filter).
 known / unknown surface
     ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions` (nested ``known_gains``,
     ``unknown_gains``, ``velocity_gains``, ``jung`` tables allowed; ``settle`` defaults to the task's);
@@ -70,13 +71,15 @@ def paper_controller(robot: RobotParameters, model_kind: str, task: ControllerTa
 
 
 def _position_controller(model, task: ControllerTask, sample_time: float, options: Mapping[str, Any]):
+    from control.estimation import EstimatorOptions
     from control.position import PositionController, PositionOptions, lqr_gains
     from lambda_exu.kinematics import carriages_for_tip
 
     names = {f.name for f in fields(PositionOptions)}
     opts = {k: v for k, v in options.items() if k in names}
+    est = options.get("estimator")
     ctrl = PositionController(model, task.trajectory, options=PositionOptions(**opts) if opts else None,
-                              sample_time=sample_time)
+                              sample_time=sample_time, estimator_options=EstimatorOptions(**dict(est)) if est else None)
     if options.get("gains") == "lqr" and ctrl.gains is not None:
         q0 = ctrl.model.initial_state(carriages_for_tip(model.robot, task.trajectory.sample(0.0)[0]))
         ctrl.gains = lqr_gains(ctrl.model, q0)

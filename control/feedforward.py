@@ -26,11 +26,14 @@ Two ways to get ``q_e,d`` (``method``):
     inverse). The Jacobian's three partial derivatives (``∂/∂q_e, ∂/∂q̇_e, ∂/∂q̈_e`` of the node residual, finite
     differences) are computed on every ``jacobian_stride``-th node and interpolated: they vary slowly along the path,
     and the modified Newton iteration still converges to the exact discrete solution (the residual is always the full
-    nonlinear one). The exact (two-sided) stable inverse would also act before ``t_start`` (pre-actuation, ``∝ e^{87
-    (t − t_start)}``); the robot is at rest then, so ``q_e(t_start) = 0`` is imposed instead. That is not negligible:
-    the blend's acceleration grows like ``t²`` and the two-sided solution has ``q_e(t_start) ≈ c/p²``, so the
-    one-sided solution starts with a kink in ``q̇_e,d``. The table is therefore faded in with the 7th-order blend
-    over ``start_window`` (30 ms, ≈ 3 time constants of the zero dynamics). The table costs model evaluations when
+    nonlinear one). The two-sided stable inverse acts before ``t_start`` (pre-actuation, ``∝ e^{87 (t − t_start)}``):
+    the link is bent while the tip stays at rest, so that it can follow the start of the motion. The grid therefore
+    starts ``pre_actuation`` (0.1 s, ≈ 9 time constants of the zero dynamics) before ``t_start``, but not before
+    t = 0 (the controller's first sample), with ``q_e = 0`` there. Where less than that is available (a motion that
+    starts at t = 0) the one-sided solution starts with a kink in ``q̇_e,d`` (``q_e(t_start) ≈ c/p²`` for the
+    blend's acceleration growing like ``t²``), which the table smooths by fading in with the 7th-order blend over
+    ``start_window`` (30 ms, ≈ 3 time constants) from the grid's start; with the full pre-actuation the fade acts on
+    a ``q_e,d`` that is still ``e^{−9}`` small. The table costs model evaluations when
     the controller is built, nothing per sample; the node residuals run on plain floats
     (:meth:`ControllerModel.evaluate_list`, the numbers of ``evaluate``). See
     docs/decisions/002-dynamic-elastic-feedforward.md for the measurements (and
@@ -256,7 +259,9 @@ class ElasticFeedforward:
     t_post : float
         ``"dynamic"``: length of the grid after ``t_end`` in s (the decaying tail of the stable inverse).
     start_window : float
-        ``"dynamic"``: the table is faded in over this time from ``t_start`` (s; see the module docstring).
+        ``"dynamic"``: the table is faded in over this time from the start of its grid (s; module docstring).
+    pre_actuation : float
+        ``"dynamic"``: time before ``t_start`` in s over which the stable inverse may act (limited to t ≥ 0).
 
     Attributes
     ----------
@@ -269,14 +274,19 @@ class ElasticFeedforward:
     """
 
     def __init__(self, model: ControllerModel, trajectory, output_weight: float, dt: float, newton_steps: int = 2,
-                 method: str = "dynamic", t_post: float = 0.15, start_window: float = 0.03):
+                 method: str = "dynamic", t_post: float = 0.15, start_window: float = 0.03,
+                 pre_actuation: float = 0.1):
         if not model.flexible:
             raise ValueError("ElasticFeedforward needs the flexible model")
         if method not in ("dynamic", "quasi-static"):
             raise ParameterError("feedforward.method", method, "'dynamic' or 'quasi-static'")
         self.output_weight = float(output_weight)
         self.method = method
-        self.t0 = float(trajectory.t_start) - 2 * dt
+        if not (math.isfinite(pre_actuation) and pre_actuation >= 0):
+            raise ParameterError("feedforward.pre_actuation", pre_actuation, "a finite number >= 0 s")
+        t_start = float(trajectory.t_start)
+        t_grid = max(t_start - float(pre_actuation), 0.0) if method == "dynamic" and t_start > 0 else t_start
+        self.t0 = t_grid - 2 * dt
         t1 = float(trajectory.t_end) + (max(float(t_post), 4 * dt) if method == "dynamic" else 2 * dt)
         n = int(np.ceil((t1 - self.t0) / dt)) + 1
         self.dt = float(dt)
@@ -286,14 +296,14 @@ class ElasticFeedforward:
         self.info = {"method": method}
         if method == "dynamic":
             # started from q_e = 0 on the rigid carriage path (the first Newton step is the linear inverse)
-            sl = slice(2, n)  # from the node at t_start: at rest before it
+            sl = slice(2, n)  # from the node at the grid's start (t_start - pre-actuation): at rest before it
             S = np.array([carriages_for_tip(model.robot, x) for x in x_d[sl]])
             qe = np.zeros(n)
             alpha1 = np.zeros(n)
             qe[sl], alpha1[sl], _, info = tip_inverse(model, x_d[sl], xd_dot[sl], xd_ddot[sl], dt, qe[sl], S)
             alpha1[:2] = alpha1[2]
             if start_window > 0:
-                qe = qe * blend7((self.t - float(trajectory.t_start)) / start_window)[0]
+                qe = qe * blend7((self.t - t_grid) / start_window)[0]
             self.info.update(info)
         else:
             qe, alpha1, _ = _quasi_static(model, x_d, xd_dot, xd_ddot, newton_steps)

@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from control.estimation import EstimatorOptions, SensorEstimator
+from control.estimation import EstimatorOptions, make_estimator
 from control.force_laws import (
     ForceGainSchedule,
     JungParameters,
@@ -389,7 +389,7 @@ class ImpedanceController:
         if position_gains is None:
             position_gains = default_gains(self.model, self.model.initial_state(carriages_for_tip(robot, start)))
         self.law = PositionLaw(self.model, position_gains, position_options)
-        self.estimator = SensorEstimator(self.model, dt, estimator_options)
+        self.estimator = make_estimator(self.model, dt, estimator_options)
         self.r = float(self.model.inertia.mode.tip_slope) if self.flexible else 0.0
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         self._a_force = _lowpass_coefficient(opt.force_filter_hz, dt)

@@ -59,9 +59,9 @@ class KalmanOptions:
         Smallest measurement standard deviations (m, m/s, strain) used whatever the sensor data say.
     """
 
-    carriage_acceleration: float = 2.0
+    carriage_acceleration: float = 0.2
     elastic_acceleration: float = 0.5
-    disturbance_rate: float = 0.05
+    disturbance_rate: float = 0.01
     encoder_floor: float = 1e-6
     velocity_floor: float = 1e-4
     strain_floor: float = 3e-7
@@ -111,6 +111,11 @@ class KalmanEstimator:
         The steady-state Kalman gain.
     covariance : ndarray, shape (n_z, n_z)
         The steady-state a-priori error covariance.
+    F, H, Q, R : ndarray
+        The discrete model the gain is designed for: transition, measurement, process and measurement
+        covariances (state ``[q_i, q̇_i, d]``, measurements ``[s, ṡ, ε]``).
+    innovation : ndarray, shape (n_y,) or None
+        ``y − H z⁻`` of the last update (None before the second).
     """
 
     def __init__(self, model: ControllerModel, sample_time: float, sensors: Sensors,
@@ -173,6 +178,7 @@ class KalmanEstimator:
     def reset(self) -> None:
         """Forget the state (the next update initializes on its measurements, at rest in ``q_e``)."""
         self._z = None
+        self.innovation = None
 
     def update(self, reading: SensorReading, q_i_ddot: np.ndarray | None = None) -> EstimatedState:
         """The estimate at ``reading.t`` from this sample's reading and the model's ``q̈_i`` (m/s²) over the
@@ -203,7 +209,8 @@ class KalmanEstimator:
             z = z.copy()
             z[:n] += T * z[n:2 * n] + 0.5 * T * T * a
             z[n:2 * n] += T * a
-            z += self.gain @ (y - self.H @ z)
+            self.innovation = y - self.H @ z
+            z += self.gain @ self.innovation
         self._z = z
         d = float(z[2 * n]) if self.flexible else 0.0
         return EstimatedState(float(reading.t), z[:n].copy(), z[n:2 * n].copy(), q_e_raw, d)

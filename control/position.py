@@ -89,7 +89,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from control.estimation import Estimator, EstimatorOptions, SensorEstimator
+from control.estimation import Estimator, EstimatorOptions, make_estimator
 from control.feedforward import ElasticFeedforward
 from control.laws import PositionLaw
 from control.models import ControllerModel
@@ -373,7 +373,8 @@ class PositionController:
         Default :func:`default_gains` (for the flexible model computed for the options' output weight).
     options : PositionOptions, optional
     estimator : Estimator, optional
-        Default ``SensorEstimator(model, sample_time, estimator_options)``.
+        Default ``make_estimator(model, sample_time, estimator_options)`` (:class:`SensorEstimator` unless the
+        options name the Kalman filter).
     sample_time : float, optional
         Default ``model.robot.sample_time`` (1 ms).
     estimator_options : EstimatorOptions, optional
@@ -422,7 +423,7 @@ class PositionController:
             feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time,
                                              method=self.options.feedforward_method)
         self.setpoints = LineSetpoints(trajectory, feedforward)
-        self.estimator = estimator or SensorEstimator(self.model, self.sample_time, estimator_options)
+        self.estimator = estimator or make_estimator(self.model, self.sample_time, estimator_options)
         self.state = ControllerState()
 
     @property
