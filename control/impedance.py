@@ -452,6 +452,12 @@ class ImpedanceController:
         prof = self.profile
         return w[0] + prof.ramp, w[0] + prof.ramp + prof.cruise_time
 
+    def end_effector_estimates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The controller's own estimate of the end-effector E at each sample so far: times (s) and positions
+        (m, shape (k, 2))."""
+        log = self.state.log
+        return np.asarray(log["t"], dtype=float), np.asarray(log["E_estimate"], dtype=float).reshape(-1, 2)
+
     def log_arrays(self) -> dict[str, np.ndarray]:
         """The log as arrays (one row per controller sample)."""
         return {k: np.asarray(v) for k, v in self.state.log.items()}

@@ -92,7 +92,7 @@ import scipy.linalg
 from control.estimation import Estimator, EstimatorOptions, make_estimator
 from control.feedforward import ElasticFeedforward
 from control.laws import PositionLaw
-from control.models import ControllerModel
+from control.models import ControllerModel, controller_model
 from control.setpoints import LineSetpoints, Setpoint
 from control.state import ControllerState
 from control.trajectory import LineTrajectory
@@ -469,7 +469,17 @@ class PositionController:
         terms = self.model.evaluate(est.q_i, est.q_i_dot)
         out = self.law(terms, est.q_i, est.q_i_dot, setpoint, est.qe_ddot_error)
         state.estimate, state.terms, state.q_i_ddot = est, terms, out.q_i_ddot
+        state.history.append((est.t, est.q_i))
         return out.u
+
+    def end_effector_estimates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The controller's own estimate of the end-effector E at each sample so far: times (s, shape (k,)) and
+        positions (m, shape (k, 2)), the forward kinematics of the tip (μ = 1) at the estimated ``q_i``."""
+        if not self.state.history:
+            return np.zeros(0), np.zeros((0, 2))
+        tip = controller_model(self.model.robot, self.model.name)
+        t = np.array([h[0] for h in self.state.history])
+        return t, np.array([tip.forward_kinematics(q) for _, q in self.state.history])
 
     def output_target(self, x_d: np.ndarray, qe_d: float) -> np.ndarray:
         """The controlled-output target ``x_μ,d = x_d − (1 − μ) Δ(α1, q_e,d)`` for a desired tip position

@@ -30,11 +30,14 @@ class ControllerState:
     q_i_ddot : tuple of float or None
         The model's ``q̈_i`` (m/s², eq. 6) under the input held since the last sample: the estimator's
         prediction input at the next sample (None before the first sample).
+    history : list of tuple
+        Per sample ``(t, q_i)``: the estimates, for evaluation after the run.
     """
 
     estimate: Any = None
     terms: Any = None
     q_i_ddot: tuple | None = None
+    history: list = field(default_factory=list)
 
 
 #: per-sample log of the impedance controller (:attr:`control.impedance.ImpedanceController.log`)

@@ -74,7 +74,14 @@ from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
 from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
 from studies import metrics
-from studies.line import CONTROLLER_STYLES, REPLAY_SERIES, ScenarioOutcome, _model_robot, _plant_options
+from studies.line import (
+    CONTROLLER_STYLES,
+    REPLAY_SERIES,
+    ScenarioOutcome,
+    _model_robot,
+    _plant_options,
+    effort_metrics,
+)
 from studies.scenarios import register
 
 __all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "contact_task", "known_path", "run_contact",
@@ -362,9 +369,9 @@ def contact_metrics(res, ctrl, scenario: ContactScenario, robot: RobotParameters
     nan = math.nan
     out: dict[str, float] = {"force_nrmse": nan, "force_accuracy": nan, "position_nrmse": nan,
                              "velocity_accuracy": nan, "velocity_accuracy_slide": nan, "force_nrmse_contact": nan}
+    out.update(effort_metrics(res, ctrl))
     if t.size == 0:
-        out.update(contact_losses=0, time_apart_s=nan, first_contact_s=nan, peak_force_n=nan, stop_samples=0,
-                   saturated_samples=int(res.meta.get("saturated_samples", 0)))
+        out.update(contact_losses=0, time_apart_s=nan, first_contact_s=nan, peak_force_n=nan, stop_samples=0)
         return out
     f = res["tool_force"]
     in_contact = np.asarray(res["in_contact"], dtype=bool)
@@ -373,8 +380,6 @@ def contact_metrics(res, ctrl, scenario: ContactScenario, robot: RobotParameters
     out["peak_force_n"] = float(np.max(f))
     out["peak_normal_force_n"] = float(np.nanmax(res["normal_force"]))
     out["stop_samples"] = int(np.sum(res["stop_engaged"]))
-    out["saturated_samples"] = int(res.meta.get("saturated_samples", 0))
-    out["peak_drive_force_n"] = float(np.nanmax(np.abs(res["u_applied"])))
     window, cruise, prof = _windows(ctrl, scenario, task, ev["first_contact"])
     if window is not None:
         slide = (t >= window[0]) & (t <= window[1])

@@ -147,6 +147,20 @@ def line_task(scenario: LineScenario, robot: RobotParameters) -> ControllerTask:
     return ControllerTask("line", start=start, trajectory=traj)
 
 
+def effort_metrics(res, ctrl) -> dict[str, float]:
+    """Control effort (:func:`studies.metrics.control_effort` of the applied drive forces, and the plant's
+    ``saturated_samples``) and, for a controller that reports its estimates (``end_effector_estimates()``),
+    ``tip_estimate_rms_m`` (:func:`studies.metrics.estimate_error` against the true E; NaN otherwise)."""
+    out = metrics.control_effort(res["u_applied"] if res.t.size else np.zeros((0, 2)))
+    out["saturated_samples"] = int(res.meta.get("saturated_samples", 0))
+    estimates = getattr(ctrl, "end_effector_estimates", None)
+    out["tip_estimate_rms_m"] = math.nan
+    if callable(estimates) and res.t.size:
+        t_est, E_est = estimates()
+        out["tip_estimate_rms_m"] = metrics.estimate_error(res.t, res["E"], t_est, E_est)
+    return out
+
+
 def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | None = None,
              controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
              raise_on_failure: bool = False) -> ScenarioOutcome:
@@ -170,8 +184,8 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
     Returns
     -------
     ScenarioOutcome
-        ``metrics``: ``rms_m``, ``max_m``, ``osc_m``, ``nrmse`` (from ground truth E vs x_d),
-        ``peak_force_n`` (largest drive force), ``saturated_samples``; ``result`` with ``x_desired`` added.
+        ``metrics``: ``rms_m``, ``max_m``, ``osc_m``, ``nrmse`` (from ground truth E vs x_d) and
+        :func:`effort_metrics`; ``result`` with ``x_desired`` added.
     """
     robot = robot or load_robot()
     controller_options = dict(controller_options or {})
@@ -196,15 +210,13 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
     res.data["x_desired_dot"] = xd_dot
     t_hold = scenario.t_start + scenario.duration
     m = {"rms": math.nan, "max": math.nan, "osc": math.nan, "nrmse": math.nan}
-    u = np.abs(res["u_applied"]) if res.t.size else np.zeros((1, 2))
     if res.t.size:
         try:
             m = metrics.position_metrics(res.t, res["E"], x_d, t_hold, scenario.length)
         except ValueError:  # a run that failed before the hold: its error, not the metrics', is the news
             if res.meta["status"] == "ok":
                 raise
-    out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"],
-           "peak_drive_force_n": float(np.nanmax(u)), "saturated_samples": int(res.meta.get("saturated_samples", 0))}
+    out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"], **effort_metrics(res, ctrl)}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
             "controller_s": res.meta.get("controller_s", math.nan)}
     return ScenarioOutcome(scenario.name, controller, out, res, info)

@@ -25,6 +25,13 @@ force accuracy
 velocity accuracy
     ``1 − rms(v − v_d) / rms(v_d)`` over the sliding phase, with ``v`` the speed ‖ẋ‖ (or a given scalar
     speed along the surface) in m/s.
+control effort
+    Over the controller samples of the run, both drives: ``drive_force_rms_n`` = ``sqrt(mean(u²))``,
+    ``drive_force_step_rms_n`` = rms of ``u(k) − u(k−1)`` (the change per sample), ``peak_drive_force_n`` =
+    ``max |u|``, with ``u`` the force the drives applied (after saturation) in N (:func:`control_effort`).
+tip estimate error
+    ``tip_estimate_rms_m``: rms over the controller samples of ``‖Ê(t_k) − E(t_k)‖``, the controller's own
+    estimate of the end-effector against the truth, in m (:func:`estimate_error`).
 contact events
     After the first sample in contact: the number of losses (contact → apart transitions) and the total time
     apart (:func:`contact_events`).
@@ -35,6 +42,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "control_effort",
+    "estimate_error",
     "tracking_error",
     "rms_error",
     "max_error",
@@ -270,3 +279,27 @@ def contact_events(t: np.ndarray, in_contact: np.ndarray) -> dict[str, float]:
     losses = int(np.sum(after[:-1] & ~after[1:]))
     dt = float(np.mean(np.diff(t))) if t.size > 1 else 0.0
     return {"first_contact": float(t[i0]), "losses": losses, "time_apart": float(np.sum(~after)) * dt}
+
+
+def control_effort(u: np.ndarray) -> dict[str, float]:
+    """Control effort of a run from the applied drive forces ``u`` (N, shape (k, 2), one row per controller
+    sample): ``drive_force_rms_n``, ``drive_force_step_rms_n``, ``peak_drive_force_n`` (module docstring); NaN
+    for an empty record (and the step rms for a single sample)."""
+    u = np.asarray(u, dtype=float).reshape(-1, 2)
+    if u.shape[0] == 0:
+        return {"drive_force_rms_n": np.nan, "drive_force_step_rms_n": np.nan, "peak_drive_force_n": np.nan}
+    du = np.diff(u, axis=0)
+    return {"drive_force_rms_n": float(np.sqrt(np.mean(u**2))),
+            "drive_force_step_rms_n": float(np.sqrt(np.mean(du**2))) if du.size else np.nan,
+            "peak_drive_force_n": float(np.max(np.abs(u)))}
+
+
+def estimate_error(t: np.ndarray, x: np.ndarray, t_est: np.ndarray, x_est: np.ndarray) -> float:
+    """rms of ``‖x̂ − x‖`` (m) at the estimate's times ``t_est`` (s), with the truth ``x`` (m, shape (n, 2)) at
+    ``t`` taken at the same instants (the nearest recorded sample at or after each); NaN if either is empty."""
+    t, t_est = np.asarray(t, dtype=float), np.asarray(t_est, dtype=float)
+    x, x_est = _as_points(x, "x"), _as_points(x_est, "x_est")
+    if t.size == 0 or t_est.size == 0:
+        return float("nan")
+    idx = np.clip(np.searchsorted(t, t_est - 1e-9), 0, t.size - 1)
+    return float(np.sqrt(np.mean(np.sum((x_est - x[idx]) ** 2, axis=1))))

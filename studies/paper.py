@@ -520,8 +520,11 @@ _METRIC_DISPLAY = (  # column, header, scale
     ("rms_m", "rms (mm)", 1e3), ("max_m", "max (mm)", 1e3), ("osc_m", "osc (mm)", 1e3), ("nrmse", "NRMSE (%)", 100.0),
     ("position_nrmse", "position NRMSE (%)", 100.0), ("force_nrmse", "force NRMSE (%)", 100.0),
     ("force_accuracy", "force accuracy (%)", 100.0), ("velocity_accuracy", "velocity accuracy (%)", 100.0),
+    ("velocity_accuracy_slide", "velocity accuracy, whole slide (%)", 100.0),
     ("contact_losses", "contact losses", 1.0), ("peak_force_n", "peak tool force (N)", 1.0),
-    ("peak_drive_force_n", "peak drive force (N)", 1.0), ("wall_time_s", "wall (s)", 1.0),
+    ("drive_force_rms_n", "drive force rms (N)", 1.0), ("drive_force_step_rms_n", "drive force step rms (N)", 1.0),
+    ("peak_drive_force_n", "peak drive force (N)", 1.0), ("saturated_samples", "saturated samples", 1.0),
+    ("tip_estimate_rms_m", "tip estimate rms (mm)", 1e3), ("wall_time_s", "wall (s)", 1.0),
 )
 
 

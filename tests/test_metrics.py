@@ -95,3 +95,28 @@ def test_position_metrics_dict():
     assert m["nrmse"] == pytest.approx(5e-3)
     # x moves along x_d in the hold window here (x_d is not stopped): osc = half the path length in the window
     assert m["osc"] == pytest.approx(0.5 * 0.1 * 1.0, rel=1e-9)
+
+
+def test_control_effort_of_known_signals():
+    from studies.metrics import control_effort
+
+    k = np.arange(1000)
+    u = np.column_stack([3.0 * np.sin(2 * np.pi * k / 100), np.full(1000, -2.0)])  # whole periods
+    e = control_effort(u)
+    assert e["drive_force_rms_n"] == pytest.approx(np.sqrt((4.5 + 4.0) / 2), rel=1e-9)
+    # the change per sample of A sin(w k) has amplitude 2 A sin(w / 2); the constant drive does not change
+    step = 2 * 3.0 * np.sin(np.pi / 100)
+    assert e["drive_force_step_rms_n"] == pytest.approx(np.sqrt(step**2 / 2 / 2), rel=1e-3)
+    assert e["peak_drive_force_n"] == pytest.approx(3.0, rel=1e-6)
+    assert np.isnan(control_effort(np.zeros((0, 2)))["drive_force_rms_n"])
+
+
+def test_estimate_error_aligns_times():
+    from studies.metrics import estimate_error
+
+    t = np.arange(0, 1.0, 1e-3)
+    x = np.column_stack([t, np.zeros_like(t)])
+    t_est = t[::2]
+    x_est = np.column_stack([t_est + 2e-3, np.full_like(t_est, 1e-3)])  # 2 mm along x, 1 mm along y off
+    assert estimate_error(t, x, t_est, x_est) == pytest.approx(np.hypot(2e-3, 1e-3), rel=1e-9)
+    assert np.isnan(estimate_error(t, x, np.zeros(0), np.zeros((0, 2))))
