@@ -31,6 +31,8 @@ from typing import Any, get_type_hints
 from fem_data.errors import ParameterError
 
 __all__ = [
+    "SENSOR_PRESETS",
+    "sensor_preset",
     "Material",
     "Section",
     "Link",
@@ -523,6 +525,32 @@ def _merge(obj: Any, overrides: Mapping[str, Any], prefix: str) -> Any:
 def robot_from_dict(data: Mapping[str, Any]) -> RobotParameters:
     """Build a :class:`RobotParameters` from a nested dictionary of overrides of the defaults."""
     return _merge(default_robot(), data, "")
+
+
+#: Named sets of sensor noise (``[sensors]`` values; gauge positions and seed are not part of a preset).
+#:
+#: ``ideal``: noise-free sensors (the paper's setting, the default robot).
+#:
+#: ``realistic``: what a lab's λ-robot delivers at the 1 kHz control rate. Encoders: 1 µm resolution
+#: (``encoder_resolution``, quantization) plus a pessimistic 10 µm white position noise (``encoder_noise``:
+#: interpolation error and rail vibration); the carriage velocity signal, derived from the encoder in the drive
+#: electronics, 1 mm/s rms (``encoder_velocity_noise``). Strain-gauge bridges: 2 µε rms per sample
+#: (``strain_noise``), the noise of a full bridge with its instrumentation amplifier at 1 kHz bandwidth; the
+#: line-slow signals are only about 10 µε, so the gauges are noise-dominated there. Tool force sensor 0.02 N rms
+#: (``force_noise``).
+SENSOR_PRESETS: dict[str, dict[str, float]] = {
+    "ideal": {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "encoder_resolution": 0.0,
+              "strain_noise": 0.0, "force_noise": 0.0},
+    "realistic": {"encoder_noise": 1e-5, "encoder_velocity_noise": 1e-3, "encoder_resolution": 1e-6,
+                  "strain_noise": 2e-6, "force_noise": 0.02},
+}
+
+
+def sensor_preset(name: str) -> dict[str, float]:
+    """The ``[sensors]`` noise values of the preset ``name`` (:data:`SENSOR_PRESETS`), a new dict."""
+    if not isinstance(name, str) or name not in SENSOR_PRESETS:
+        raise ParameterError("sensors", name, f"a sensor preset ({', '.join(sorted(SENSOR_PRESETS))})")
+    return dict(SENSOR_PRESETS[name])
 
 
 def load_robot(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> RobotParameters:

@@ -71,7 +71,7 @@ from typing import Any
 
 from control.registry import check_controller
 from fem_data.errors import ParameterError
-from fem_data.parameters import default_robot, load_robot, robot_to_dict
+from fem_data.parameters import default_robot, load_robot, robot_to_dict, sensor_preset
 
 __all__ = [
     "FrozenDict",
@@ -94,7 +94,7 @@ __all__ = [
 STUDY_DIR = Path(__file__).resolve().parent
 
 #: top-level fields of a scenario configuration a dotted path may start with
-_LEAF_FIELDS = ("scenario", "controller", "seed")
+_LEAF_FIELDS = ("scenario", "controller", "seed", "sensors")
 _TABLE_FIELDS = ("scenario_options", "controller_options", "robot", "plant")
 _ALIASES = {"scenario": "scenario_options", "controller": "controller_options"}
 
@@ -283,6 +283,10 @@ class ScenarioConfig:
         Plant options, e.g. ``step_size`` in s.
     seed : int
         Seed of every random number used by the run (>= 0).
+    sensors : str or None
+        A sensor preset (:data:`fem_data.parameters.SENSOR_PRESETS`: ``"ideal"``, ``"realistic"``) applied to
+        the robot's ``[sensors]`` before :attr:`robot`'s overrides; None: the robot's own (noise-free by default).
+        Left out of :meth:`to_dict` (and so of the hash) when None.
     """
 
     scenario: str
@@ -292,8 +296,11 @@ class ScenarioConfig:
     robot: FrozenDict = field(default_factory=FrozenDict)
     plant: FrozenDict = field(default_factory=FrozenDict)
     seed: int = 0
+    sensors: str | None = None
 
     def __post_init__(self) -> None:
+        if self.sensors is not None:
+            sensor_preset(self.sensors)
         for name in ("scenario", "controller"):
             value = getattr(self, name)
             if not isinstance(value, str) or not value.strip():
@@ -319,7 +326,10 @@ class ScenarioConfig:
     # -- conversions --------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dictionary (TOML/JSON-able); :meth:`from_dict` inverts it."""
-        return {f.name: thaw(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        out = {f.name: thaw(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        if out["sensors"] is None:
+            del out["sensors"]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], name: str = "base") -> ScenarioConfig:
@@ -355,12 +365,18 @@ class ScenarioConfig:
         return hashlib.sha256(self.canonical_json().encode("ascii")).hexdigest()
 
     def robot_parameters(self):
-        """The robot: :class:`fem_data.parameters.RobotParameters` with :attr:`robot` applied."""
-        return load_robot(None, thaw(self.robot))
+        """The robot: :class:`fem_data.parameters.RobotParameters` with :attr:`sensors` and :attr:`robot`
+        applied."""
+        overrides = thaw(self.robot)
+        if self.sensors is not None:
+            overrides = {**overrides, "sensors": {**sensor_preset(self.sensors), **overrides.get("sensors", {})}}
+        return load_robot(None, overrides)
 
     def flat(self) -> dict[str, Any]:
         """The configuration as ``{dotted path: value}`` (options as ``scenario.<key>``, ...)."""
         out: dict[str, Any] = {"scenario": self.scenario, "controller": self.controller, "seed": self.seed}
+        if self.sensors is not None:
+            out["sensors"] = self.sensors
         for name, prefix in (("scenario_options", "scenario"), ("controller_options", "controller"),
                              ("robot", "robot"), ("plant", "plant")):
             table = getattr(self, name)

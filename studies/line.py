@@ -26,7 +26,7 @@ import numpy as np
 from control.registry import ControllerTask, get_controller
 from control.trajectory import line_trajectory
 from fem_data.errors import ParameterError
-from fem_data.parameters import RobotParameters, load_robot
+from fem_data.parameters import RobotParameters, load_robot, robot_to_dict
 from lambda_exu.kinematics import carriages_for_tip, rigid_pose
 from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
 from lambda_exu.result import SimulationResult
@@ -132,11 +132,14 @@ class ScenarioOutcome:
 
 def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, Any]) -> RobotParameters:
     """The robot the controller's model is built from: the plant's, unless ``model_robot`` overrides are
-    given (applied to the default robot), for model-error studies."""
+    given (applied to the default robot), for model-error studies. The sensors' data sheet (noise levels, gauge
+    positions) is the plant's unless ``model_robot`` overrides ``sensors`` itself: a lab knows its sensors."""
     overrides = controller_options.get("model_robot")
     if overrides is None:
         return plant_robot
-    return load_robot(None, dict(overrides))
+    overrides = dict(overrides)
+    sensors = {**robot_to_dict(plant_robot)["sensors"], **dict(overrides.get("sensors", {}))}
+    return load_robot(None, {**overrides, "sensors": sensors})
 
 
 def line_task(scenario: LineScenario, robot: RobotParameters) -> ControllerTask:

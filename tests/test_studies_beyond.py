@@ -59,8 +59,11 @@ def test_robustness_varies_one_plant_parameter_at_a_time_with_a_nominal_model():
         config = run.config
         plant = config.robot_parameters()
         model = _model_robot(plant, dict(config.controller_options))
-        # the controller's model is the default robot whatever the plant is
-        assert model.to_dict() == robot0.to_dict()
+        # the controller's model is the default robot whatever the plant is; it knows the sensors' data sheet
+        known, nominal = model.to_dict(), robot0.to_dict()
+        assert known.pop("sensors") == plant.to_dict()["sensors"]
+        nominal.pop("sensors")
+        assert known == nominal
         rows.append({"controller": config.controller, "status": "ok", **config.flat()})
         # the short link follows the long link
         assert plant.short_link.material.E == plant.long_link.material.E

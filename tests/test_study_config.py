@@ -234,3 +234,26 @@ def test_scenario_registry():
     with pytest.raises(ParameterError) as err:
         get("no-such-scenario")
     assert err.value.name == "scenario" and "test-poly" in str(err.value)
+
+
+def test_sensor_preset_applies_under_the_robot_overrides():
+    from fem_data.parameters import SENSOR_PRESETS, sensor_preset
+
+    plain = ScenarioConfig("line-fast")
+    assert "sensors" not in plain.to_dict()  # the default leaves the hash of existing runs as it was
+    real = ScenarioConfig("line-fast", sensors="realistic")
+    s = real.robot_parameters().sensors
+    assert (s.encoder_noise, s.encoder_velocity_noise, s.encoder_resolution, s.strain_noise, s.force_noise) == (
+        1e-5, 1e-3, 1e-6, 2e-6, 0.02)
+    assert real.config_hash() != plain.config_hash()
+    assert ScenarioConfig.from_dict(real.to_dict()) == real
+    # an explicit robot override wins over the preset
+    mixed = ScenarioConfig("line-fast", sensors="realistic", robot={"sensors": {"strain_noise": 1e-6}})
+    assert mixed.robot_parameters().sensors.strain_noise == 1e-6
+    assert mixed.robot_parameters().sensors.force_noise == 0.02
+    assert plain.with_value("sensors", "realistic") == real
+    assert set(SENSOR_PRESETS["ideal"].values()) == {0.0}
+    with pytest.raises(ParameterError, match="sensors"):
+        ScenarioConfig("line-fast", sensors="noisy")
+    with pytest.raises(ParameterError, match="sensor preset"):
+        sensor_preset("lab")

@@ -85,6 +85,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c.add_argument("--force", type=float, default=None, help="desired force f_d in N (default 1.0)")
     c.add_argument("--force-noise", type=float, default=None, help="force-sensor noise (std) in N (default 0)")
     p.add_argument("--step", type=float, default=None, help="plant integrator step in s (default 1e-3)")
+    p.add_argument("--sensors", choices=("ideal", "realistic"), default=None,
+                   help="sensor preset (realistic: encoders 1 um resolution, 10 um and 1 mm/s noise; gauges 2 ue; "
+                        "force sensor 0.02 N; default: the robot's own, noise-free)")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="study seed the run's noise seed is derived from (default 0)")
+    p.add_argument("--estimator", choices=("gauge", "kalman"), default=None,
+                   help="estimator of the paper's controllers (default: gauge least squares + rate observer)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="set any value of the run's configuration, repeatable, as in `lambda-exu study --set` "
                         "(controller.kp=400, scenario.hold=0.5, robot.end_effector.mass=0.3)")
@@ -119,6 +126,10 @@ def configs_from_args(args: argparse.Namespace) -> list:
                 config = config.with_value(path, value)
         if args.gains == "lqr":
             config = config.with_value("controller.gains", "lqr")
+        if args.sensors is not None:
+            config = config.with_value("sensors", args.sensors)
+        if args.estimator is not None:
+            config = config.with_value("controller.estimator.kind", args.estimator)
         for key, value in parse_set(args.overrides).items():
             config = config.with_value(key, value)
         describe(config)  # the scenario's own validation, before anything runs
@@ -274,7 +285,9 @@ def run(args: argparse.Namespace) -> int:
     from studies.runner import DEFAULT_RUN_FUNCTION, run_study
 
     configs = configs_from_args(args)
-    study = StudyConfig(name=f"run-{args.scenario}", base=tuple(configs),
+    if args.seed is not None and (isinstance(args.seed, bool) or args.seed < 0):
+        raise ParameterError("--seed", args.seed, "an integer >= 0")
+    study = StudyConfig(name=f"run-{args.scenario}", base=tuple(configs), seed=args.seed or 0,
                         description=f"lambda-exu run {args.scenario} --controller {args.controller}",
                         report=REPORT if args.out else "")
     tmp = None

@@ -42,6 +42,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", metavar="NAME|MODULE:FUNCTION|FILE.py:FUNCTION", default=None,
                    help="run every run with this controller (as --set controller=REF): a registered name (rigid, "
                         "flexible) or a factory 'module:function' / 'path/to/file.py:function'")
+    p.add_argument("--sensors", choices=("ideal", "realistic"), default=None,
+                   help="sensor preset of every run (as --set sensors=NAME; realistic: encoders 1 um / 10 um / "
+                        "1 mm/s, gauges 2 ue, force sensor 0.02 N)")
+    p.add_argument("--estimator", choices=("gauge", "kalman"), default=None,
+                   help="estimator of the paper's controllers in every run (as --set controller.estimator.kind=)")
     p.add_argument("--run-function", metavar="MODULE:FUNCTION", default=None,
                    help="run function called with each configuration (default: the registered scenarios)")
     p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
@@ -70,6 +75,10 @@ def run(args: argparse.Namespace) -> int:
     overrides = parse_set(args.overrides)
     if args.controller is not None:
         overrides["controller"] = args.controller
+    if args.sensors is not None:
+        overrides["sensors"] = args.sensors
+    if args.estimator is not None:
+        overrides["controller.estimator.kind"] = args.estimator
     study = load_study(study_path(args.study), overrides)
     run_function = args.run_function or DEFAULT_RUN_FUNCTION
     missing: list[str] = []
