@@ -50,15 +50,13 @@ from fem_data.parameters import RobotParameters, Wall
 from lambda_exu.contact import _split_overlap, contact_force
 from lambda_exu.ffrf import add_reduced_body, planarize
 from lambda_exu.kinematics import rigid_pose
+from lambda_exu.outputs import N_LIN as _N_LIN
+from lambda_exu.outputs import OutputMap, tool_tip
 from lambda_exu.result import SimulationResult
 from lambda_exu.sensors import Controller, SensorReading
 from reduction import plant_bodies
 
 __all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController"]
-
-# rows of the per-step linear map (LambdaPlant._linear_state); the gauge strains follow at _N_LIN
-_I_S1, _I_XL, _I_RE, _I_RCL, _I_RZ, _I_XS, _I_RCS, _N_LIN = 0, 2, 5, 7, 9, 10, 13, 15
-
 
 class SimulationError(LambdaExuError, RuntimeError):
     """A simulation failed; ``result`` keeps the time series computed up to ``time``.
@@ -323,7 +321,10 @@ class LambdaPlant:
         self._C_short_ref, self._C_short_rows = _point_rows(sb, "C")
         self._E_rz_row = lb.Psi[3 * lb.node_sets["E"] + 2, :]
         self._gauges = np.asarray(lb.gauge_strain_matrix)
-        self._lin_c, self._lin_W = self._linear_state()
+        self.outputs = OutputMap(ref, tuple(self.i_slider_x), self._long_view.frame.start, self._long_view.modal,
+                                 self._short_view.frame.start, self._short_view.modal, (self._E_ref, self._E_rows),
+                                 (self._C_long_ref, self._C_long_rows), (self._C_short_ref, self._C_short_rows),
+                                 self._E_rz_row, self._gauges)
 
     # ------------------------------------------------------------------ info
     @property
@@ -344,93 +345,21 @@ class LambdaPlant:
         """Ground truth from the full ODE2 coordinate and velocity vectors (displacements from reference).
 
         Returns a dictionary with ``s``, ``s_dot`` (2,), ``E``, ``E_dot`` (2,) in m and m/s, ``tip_angle``,
-        ``tip_rate`` (rad, rad/s), ``q_long``, ``q_short`` (elastic coordinates), ``strain`` (gauges),
-        ``loop_residual`` (m, distance of the two C points).
+        ``tip_rate`` (rad, rad/s), ``q_long``, ``q_short``, ``q_long_dot`` (elastic coordinates and rates),
+        ``strain`` (gauges), ``loop_residual`` (m, distance of the two C points), ``alpha1``, ``alpha2``
+        (frame angles, rad).
 
         Notes
         -----
-        Evaluated with one precomputed linear map (:meth:`_linear_state`) and scalar trigonometry;
-        :func:`_truth_reference` is the straightforward numpy version it is tested against.
+        Evaluated by the plant's output map (:meth:`lambda_exu.outputs.OutputMap.truth`): one linear map
+        of the coordinates and scalar trigonometry. ``tests/test_plant_speed_paths.py`` checks it against
+        a straightforward numpy statement of the same kinematics.
         """
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
-        y = self._lin_c + self._lin_W.dot(q)
-        yd = self._lin_W.dot(v)
-        s1, s2, xl, yl, phl, rEx, rEy, rCx, rCy, rz, xs, ys, phs, rCsx, rCsy = y[:_N_LIN].tolist()
-        s1d, s2d, vxl, vyl, wl, vEx, vEy, _, _, rzd = yd[:_I_XS].tolist()
-        ca, sa = math.cos(phl), math.sin(phl)
-        gx, gy = ca * rEx - sa * rEy, sa * rEx + ca * rEy  # R rE
-        cb, sb = math.cos(phs), math.sin(phs)
-        dx = (xl + ca * rCx - sa * rCy) - (xs + cb * rCsx - sb * rCsy)
-        dy = (yl + sa * rCx + ca * rCy) - (ys + sb * rCsx + cb * rCsy)
-        x = self._ref + q
-        lv, sv = self._long_view, self._short_view
-        return {
-            "s": np.array([s1, s2]), "s_dot": np.array([s1d, s2d]), "E": np.array([xl + gx, yl + gy]),
-            "E_dot": np.array([vxl - wl * gy + ca * vEx - sa * vEy, vyl + wl * gx + sa * vEx + ca * vEy]),
-            "tip_angle": phl + rz, "tip_rate": wl + rzd, "q_long": x[lv.modal], "q_short": x[sv.modal],
-            "strain": y[_N_LIN:], "loop_residual": math.sqrt(dx * dx + dy * dy), "alpha1": phl, "alpha2": phs,
-            "q_long_dot": v[lv.modal].copy(),
-        }
-
-    def _linear_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """The linear part of every per-step output: ``y = c + W q`` and ``y_dot = W v``.
-
-        Rows (see the ``_I_*`` constants): s1, s2; long frame x, y, angle; E and C in the long
-        link's frame (reference + modal displacement); tip rotation of E; short frame x, y, angle;
-        C in the short link's frame; then the gauge strains. One matrix-vector product gives all
-        of them, the rest is scalar trigonometry.
-        """
-        n = self.n_ode2
-        lv, sv = self._long_view, self._short_view
-        n_g = self._gauges.shape[0]
-        W = np.zeros((_N_LIN + n_g, n))
-        W[_I_S1, self.i_slider_x[0]] = 1.0
-        W[_I_S1 + 1, self.i_slider_x[1]] = 1.0
-        for row, view in ((_I_XL, lv), (_I_XS, sv)):
-            W[row, view.frame.start + 0] = 1.0
-            W[row + 1, view.frame.start + 1] = 1.0
-            W[row + 2, view.frame.start + 5] = 1.0
-        W[_I_RE:_I_RE + 2, lv.modal] = self._E_rows
-        W[_I_RCL:_I_RCL + 2, lv.modal] = self._C_long_rows
-        W[_I_RZ, lv.modal] = self._E_rz_row
-        W[_I_RCS:_I_RCS + 2, sv.modal] = self._C_short_rows
-        W[_N_LIN:, lv.modal] = self._gauges
-        c = W @ self._ref
-        c[_I_RE:_I_RE + 2] += self._E_ref
-        c[_I_RCL:_I_RCL + 2] += self._C_long_ref
-        c[_I_RCS:_I_RCS + 2] += self._C_short_ref
-        return c, W
+        return self.outputs.truth(q, v)
 
     def _truth_arrays(self, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
-        """:meth:`truth_from_coordinates` for many states at once (rows of ``Q``, ``V``), vectorized.
-
-        Returns the recorded ground-truth series: ``s``, ``s_dot``, ``E``, ``E_dot``, ``tip_angle``,
-        ``tip_rate``, ``q_long``, ``q_short``, ``strain``, ``loop_residual``, ``alpha``.
-        """
-        Q = np.asarray(Q, dtype=float).reshape(-1, self.n_ode2)
-        V = np.asarray(V, dtype=float).reshape(-1, self.n_ode2)
-        Y = self._lin_c + Q @ self._lin_W.T
-        Yd = V @ self._lin_W.T
-        phl, phs = Y[:, _I_XL + 2], Y[:, _I_XS + 2]
-        ca, sa, cb, sb = np.cos(phl), np.sin(phl), np.cos(phs), np.sin(phs)
-        rEx, rEy = Y[:, _I_RE], Y[:, _I_RE + 1]
-        gx, gy = ca * rEx - sa * rEy, sa * rEx + ca * rEy
-        wl, vEx, vEy = Yd[:, _I_XL + 2], Yd[:, _I_RE], Yd[:, _I_RE + 1]
-        rCx, rCy, rCsx, rCsy = Y[:, _I_RCL], Y[:, _I_RCL + 1], Y[:, _I_RCS], Y[:, _I_RCS + 1]
-        dx = (Y[:, _I_XL] + ca * rCx - sa * rCy) - (Y[:, _I_XS] + cb * rCsx - sb * rCsy)
-        dy = (Y[:, _I_XL + 1] + sa * rCx + ca * rCy) - (Y[:, _I_XS + 1] + sb * rCsx + cb * rCsy)
-        X = self._ref + Q
-        return {
-            "s": Y[:, _I_S1:_I_S1 + 2].copy(), "s_dot": Yd[:, _I_S1:_I_S1 + 2].copy(),
-            "E": np.column_stack([Y[:, _I_XL] + gx, Y[:, _I_XL + 1] + gy]),
-            "E_dot": np.column_stack([Yd[:, _I_XL] - wl * gy + ca * vEx - sa * vEy,
-                                      Yd[:, _I_XL + 1] + wl * gx + sa * vEx + ca * vEy]),
-            "tip_angle": phl + Y[:, _I_RZ], "tip_rate": wl + Yd[:, _I_RZ],
-            "q_long": X[:, self._long_view.modal], "q_short": X[:, self._short_view.modal],
-            "strain": Y[:, _N_LIN:].copy(), "loop_residual": np.sqrt(dx * dx + dy * dy),
-            "alpha": np.column_stack([phl, phs]),
-        }
+        """:meth:`truth_from_coordinates` for many states (rows), vectorized (:meth:`.OutputMap.truth_arrays`)."""
+        return self.outputs.truth_arrays(Q, V)
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
         """Mechanical energy in J from the ODE2 coordinates and velocities, computed independently of
@@ -581,8 +510,9 @@ class LambdaPlant:
         sd = mbs.systemData
         get_q, get_v = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t
         set_load = mbs.SetLoadParameter
-        lin_c, lin_dot = self._lin_c, self._lin_W.dot
-        cos, sin, sqrt, isfinite, perf_counter = math.cos, math.sin, math.sqrt, math.isfinite, time.perf_counter
+        lin_c, lin_dot = self.outputs.c, self.outputs.W.dot
+        loop_residual, tool_frame = OutputMap.loop_residual, OutputMap.tool_frame
+        isfinite, perf_counter = math.isfinite, time.perf_counter
         i_ng = _N_LIN
         l0 = tool.free_length
         new_reading = _reading_factory()
@@ -625,15 +555,7 @@ class LambdaPlant:
 
         def evaluate_contact(y: list, yd: list) -> _Contact:
             """Tool and wall at the state ``y``, ``yd`` (the linear map's rows)."""
-            xl, yl, phl, rEx, rEy = y[_I_XL:_I_RE + 2]
-            vxl, vyl, wl, vEx, vEy = yd[_I_XL:_I_RE + 2]
-            ca, sa = cos(phl), sin(phl)
-            gx, gy = ca * rEx - sa * rEy, sa * rEx + ca * rEy
-            phi = phl + y[_I_RZ]
-            dx, dy = cos(phi), sin(phi)
-            rate = wl + yd[_I_RZ]
-            return _contact_scalar(tool, wall, xl + gx, yl + gy, vxl - wl * gy + ca * vEx - sa * vEy,
-                                   vyl + wl * gx + sa * vEx + ca * vEy, dx, dy, -rate * dy, rate * dx)
+            return _contact_scalar(tool, wall, *tool_frame(y, yd))
 
         def store(t: float, q: np.ndarray, v: np.ndarray, reading: SensorReading, contact) -> None:
             r_t.append(t)
@@ -658,7 +580,7 @@ class LambdaPlant:
                     return False
                 y_arr = lin_c + lin_dot(q)
                 y = y_arr.tolist()
-                s1, s2, xl, yl, phl, _, _, rCx, rCy, _, xs, ys, phs, rCsx, rCsy = y[:i_ng]
+                s1, s2 = y[0], y[1]
                 if s1 < r1min or s1 > r1max or s2 < r2min or s2 > r2max:
                     if s1 < r1min or s1 > r1max:
                         i, s_i, lo, hi = 0, s1, r1min, r1max
@@ -667,10 +589,7 @@ class LambdaPlant:
                     error = ("limit hit", t, f"carriage {i + 1} at s{i + 1} = {s_i:.4g} m left the rail "
                              f"[{lo:g}, {hi:g}] m")
                     return False
-                ca, sa, cb, sb = cos(phl), sin(phl), cos(phs), sin(phs)
-                dx = (xl + ca * rCx - sa * rCy) - (xs + cb * rCsx - sb * rCsy)
-                dy = (yl + sa * rCx + ca * rCy) - (ys + sb * rCsx + cb * rCsy)
-                loop = sqrt(dx * dx + dy * dy)
+                loop = loop_residual(y)
                 if loop > tol:
                     error = ("constraint violated", t, f"loop closure at C off by {loop:.3g} m (> {tol:g} m)")
                     return False
@@ -765,8 +684,8 @@ class LambdaPlant:
         U = np.array(r_u, dtype=float).reshape(k, 4)
         tr = self._truth_arrays(Q, V)
         if wall is None:  # no contact: the tool tip is at its free length along the tip direction
-            phi = tr["tip_angle"]
-            tip = tr["E"] + l0 * np.column_stack([np.cos(phi), np.sin(phi)])
+            phi, E = tr["tip_angle"], tr["E"]
+            tip = np.column_stack(tool_tip(E[:, 0], E[:, 1], np.cos(phi), np.sin(phi), l0))
             cf, fn, comp = np.zeros((k, 2)), np.zeros(k), np.zeros(k)
             inc, stop = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
         else:
@@ -997,39 +916,6 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
-
-
-def _truth_reference(self: LambdaPlant, q: np.ndarray, v: np.ndarray) -> dict[str, Any]:
-    """The straightforward numpy version of :meth:`LambdaPlant.truth_from_coordinates` (the test oracle).
-
-    Returns a dictionary with ``s``, ``s_dot`` (2,), ``E``, ``E_dot`` (2,) in m and m/s, ``tip_angle``,
-    ``tip_rate`` (rad, rad/s), ``q_long``, ``q_short`` (elastic coordinates), ``strain`` (gauges),
-    ``loop_residual`` (m, distance of the two C points).
-    """
-    x = self._ref + q
-    s = np.array([x[i] for i in self.i_slider_x])
-    s_dot = np.array([v[i] for i in self.i_slider_x])
-    lv, sv = self._long_view, self._short_view
-    pl, phl = x[lv.frame][[0, 1]], x[lv.frame][5]
-    vl, wl = v[lv.frame][[0, 1]], v[lv.frame][5]
-    ql, qld = x[lv.modal], v[lv.modal]
-    R = _rot(phl)
-    rE = self._E_ref + self._E_rows @ ql
-    E = pl + R @ rE
-    vE_local = self._E_rows @ qld
-    E_dot = vl + wl * np.array([-(R @ rE)[1], (R @ rE)[0]]) + R @ vE_local
-    tip_angle = phl + float(self._E_rz_row @ ql)
-    tip_rate = wl + float(self._E_rz_row @ qld)
-    C_long = pl + R @ (self._C_long_ref + self._C_long_rows @ ql)
-    ps, phs = x[sv.frame][[0, 1]], x[sv.frame][5]
-    qs = x[sv.modal]
-    C_short = ps + _rot(phs) @ (self._C_short_ref + self._C_short_rows @ qs)
-    return {
-        "s": s, "s_dot": s_dot, "E": E, "E_dot": E_dot, "tip_angle": tip_angle, "tip_rate": tip_rate,
-        "q_long": ql.copy(), "q_short": qs.copy(), "strain": self._gauges @ ql,
-        "loop_residual": float(np.linalg.norm(C_long - C_short)), "alpha1": phl, "alpha2": phs,
-        "q_long_dot": qld.copy(),
-    }
 
 
 #: ``contact_force``'s default smallest ``-(d . n)`` (the plant uses the default)

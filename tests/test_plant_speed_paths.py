@@ -5,16 +5,57 @@ No timing here: speed is checked by ``lambda-exu bench --only plant``."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 import lambda_exu.plant as plant_module
 from fem_data.errors import ParameterError
 from fem_data.parameters import Wall, default_robot
-from lambda_exu.plant import HoldController, LambdaPlant, PDController, PlantOptions, _truth_reference
+from lambda_exu.plant import HoldController, LambdaPlant, PDController, PlantOptions
 
 ROBOT = default_robot()
 TOL = 1e-12
+
+
+def _rot(phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def _truth_reference(self: LambdaPlant, q: np.ndarray, v: np.ndarray) -> dict:
+    """The straightforward numpy version of :meth:`LambdaPlant.truth_from_coordinates` (the test oracle),
+    written independently of the plant's output map (:mod:`lambda_exu.outputs`).
+
+    Returns a dictionary with ``s``, ``s_dot`` (2,), ``E``, ``E_dot`` (2,) in m and m/s, ``tip_angle``,
+    ``tip_rate`` (rad, rad/s), ``q_long``, ``q_short`` (elastic coordinates), ``strain`` (gauges),
+    ``loop_residual`` (m, distance of the two C points).
+    """
+    x = self._ref + q
+    s = np.array([x[i] for i in self.i_slider_x])
+    s_dot = np.array([v[i] for i in self.i_slider_x])
+    lv, sv = self._long_view, self._short_view
+    pl, phl = x[lv.frame][[0, 1]], x[lv.frame][5]
+    vl, wl = v[lv.frame][[0, 1]], v[lv.frame][5]
+    ql, qld = x[lv.modal], v[lv.modal]
+    R = _rot(phl)
+    rE = self._E_ref + self._E_rows @ ql
+    E = pl + R @ rE
+    vE_local = self._E_rows @ qld
+    E_dot = vl + wl * np.array([-(R @ rE)[1], (R @ rE)[0]]) + R @ vE_local
+    tip_angle = phl + float(self._E_rz_row @ ql)
+    tip_rate = wl + float(self._E_rz_row @ qld)
+    C_long = pl + R @ (self._C_long_ref + self._C_long_rows @ ql)
+    ps, phs = x[sv.frame][[0, 1]], x[sv.frame][5]
+    qs = x[sv.modal]
+    C_short = ps + _rot(phs) @ (self._C_short_ref + self._C_short_rows @ qs)
+    return {
+        "s": s, "s_dot": s_dot, "E": E, "E_dot": E_dot, "tip_angle": tip_angle, "tip_rate": tip_rate,
+        "q_long": ql.copy(), "q_short": qs.copy(), "strain": self._gauges @ ql,
+        "loop_residual": float(np.linalg.norm(C_long - C_short)), "alpha1": phl, "alpha2": phs,
+        "q_long_dot": qld.copy(),
+    }
 
 
 @pytest.fixture(scope="module")
