@@ -46,8 +46,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from fem_data.parameters import Tool, Wall
+from lambda_exu.outputs import tool_tip
 
-__all__ = ["ContactState", "contact_force", "tool_force_from_compression"]
+__all__ = ["ContactState", "ContactFloats", "ContactLaw", "MIN_COS", "contact_force", "tool_force_from_compression"]
+
+#: smallest ``-(d . n)`` (cosine between the tool axis and the inward normal) for which contact is evaluated
+MIN_COS = 0.2
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,100 @@ def _split_overlap(tool: Tool, k_wall_axis: float, delta: float) -> tuple[float,
     return c, k_wall_axis * (delta - c)
 
 
+class ContactFloats:
+    """One evaluation of :class:`ContactLaw` on Python floats (the fields the plant records and applies).
+
+    Attributes
+    ----------
+    in_contact, compression, sensor_force, normal_force, moment, stop_engaged
+        As in :class:`ContactState`.
+    overlap : float
+        ``delta`` in m; ``-inf`` when the tool is parallel to or turned away from the wall.
+    friction_force : float
+        Tangential force on the tip in N, along the wall tangent ``(-n_y, n_x)``.
+    force, tip : (float, float)
+        Force on the tip (= on E) in N and tool tip position in m.
+    """
+
+    __slots__ = ("in_contact", "overlap", "compression", "sensor_force", "normal_force", "friction_force", "force",
+                 "moment", "tip", "stop_engaged")
+
+    def __init__(self, in_contact, overlap, compression, sensor_force, normal_force, friction_force, force, moment,
+                 tip, stop_engaged):
+        self.in_contact = in_contact
+        self.overlap = overlap
+        self.compression = compression
+        self.sensor_force = sensor_force
+        self.normal_force = normal_force
+        self.friction_force = friction_force
+        self.force = force
+        self.moment = moment
+        self.tip = tip
+        self.stop_engaged = stop_engaged
+
+
+class ContactLaw:
+    """The contact law (module docstring) of one tool against one wall, evaluated on Python floats.
+
+    The one implementation of the law: the plant calls it every step, :func:`contact_force` wraps it
+    for numpy 2-vectors. The wall's unit normal and point are taken once, when the law is made. See
+    docs/decisions/102-contact-law-on-floats.md.
+
+    Parameters
+    ----------
+    tool : Tool
+        Tool parameters (k, l0, stroke, safety stop).
+    wall : Wall
+        The wall.
+    min_cos : float
+        Smallest ``-(d . n)`` for which contact is evaluated.
+    """
+
+    def __init__(self, tool: Tool, wall: Wall, min_cos: float = MIN_COS):
+        self.tool, self.wall, self.min_cos = tool, wall, min_cos
+        self.normal = wall.unit_normal
+        self.point = wall.point
+
+    def __call__(self, Ex: float, Ey: float, Evx: float, Evy: float, dx: float, dy: float, ddx: float,
+                 ddy: float) -> ContactFloats:
+        """Evaluate at the end-effector position ``Ex, Ey`` (m) and velocity ``Evx, Evy`` (m/s), the unit
+        vector of the tool axis ``dx, dy`` and its time derivative ``ddx, ddy`` (1/s)."""
+        tool, wall = self.tool, self.wall
+        n0, n1 = self.normal
+        w0, w1 = self.point
+        l0 = tool.free_length
+        g = (Ex - w0) * n0 + (Ey - w1) * n1
+        cos_a = -(dx * n0 + dy * n1)
+        if not cos_a >= self.min_cos:
+            return ContactFloats(False, -math.inf, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0,
+                                 tool_tip(Ex, Ey, dx, dy, l0), False)
+        delta = l0 - g / cos_a
+        if delta <= 0.0:
+            return ContactFloats(False, delta, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, tool_tip(Ex, Ey, dx, dy, l0),
+                                 False)
+        k_w = wall.stiffness * cos_a * cos_a
+        c, f_axis = _split_overlap(tool, k_w, delta)
+        lc = l0 - c
+        tip_x, tip_y = tool_tip(Ex, Ey, dx, dy, lc)
+        # damping through the series connection, on the overlap rate
+        g_dot = Evx * n0 + Evy * n1
+        cos_dot = -(ddx * n0 + ddy * n1)
+        delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
+        k_t = tool.stiffness if c <= tool.stroke else tool.stiffness + tool.stop_stiffness
+        ratio = k_t / (k_t + k_w)
+        f_axis = max(0.0, f_axis + wall.damping * cos_a * cos_a * ratio * ratio * delta_dot)
+        # the force along the tool axis is the axial part of the wall's normal force: f_axis = F_n cos_a
+        F_n = f_axis / cos_a
+        # friction against the tip's velocity along the tangent t = (-n1, n0)
+        v_t = (Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0
+        F_t = -wall.friction * F_n * math.tanh(v_t / wall.friction_velocity)
+        fx, fy = F_n * n0 + F_t * -n1, F_n * n1 + F_t * n0
+        rx, ry = tip_x - Ex, tip_y - Ey
+        sensor = tool.stiffness * min(c, tool.stroke)
+        return ContactFloats(True, delta, c, sensor, F_n, F_t, (fx, fy), rx * fy - ry * fx, (tip_x, tip_y),
+                             c > tool.stroke)
+
+
 def contact_force(
     tool: Tool,
     wall: Wall | None,
@@ -121,9 +219,9 @@ def contact_force(
     E_dot: np.ndarray,
     d: np.ndarray,
     d_dot: np.ndarray | None = None,
-    min_cos: float = 0.2,
+    min_cos: float = MIN_COS,
 ) -> ContactState:
-    """Evaluate tool and wall at the end-effector state.
+    """Evaluate tool and wall at the end-effector state (:class:`ContactLaw` on 2-vectors).
 
     Parameters
     ----------
@@ -144,43 +242,16 @@ def contact_force(
     -------
     ContactState
     """
-    E = np.asarray(E, dtype=float)
-    d = np.asarray(d, dtype=float)
-    l0 = tool.free_length
-    zero2 = np.zeros(2)
+    Ex, Ey = np.asarray(E, dtype=float).reshape(2).tolist()
+    dx, dy = np.asarray(d, dtype=float).reshape(2).tolist()
     if wall is None:
-        tip = E + l0 * d
+        zero2 = np.zeros(2)
+        tip = np.array(tool_tip(Ex, Ey, dx, dy, tool.free_length))
         return ContactState(False, -math.inf, 0.0, 0.0, 0.0, 0.0, zero2, 0.0, tip, zero2, False)
-    n = np.asarray(wall.unit_normal)
-    t = np.array([-n[1], n[0]])
-    g = float((E - np.asarray(wall.point)) @ n)
-    cos_a = -float(d @ n)
-    if cos_a < min_cos:
-        tip = E + l0 * d
-        return ContactState(False, -math.inf, 0.0, 0.0, 0.0, 0.0, zero2, 0.0, tip, t, False)
-    delta = l0 - g / cos_a
-    if delta <= 0.0:
-        tip = E + l0 * d
-        return ContactState(False, delta, 0.0, 0.0, 0.0, 0.0, zero2, 0.0, tip, t, False)
-    k_w = wall.stiffness * cos_a * cos_a
-    c, f_axis = _split_overlap(tool, k_w, delta)
-    tip = E + (l0 - c) * d
-    # damping through the series connection, on the overlap rate
-    E_dot = np.asarray(E_dot, dtype=float)
-    d_dot = zero2 if d_dot is None else np.asarray(d_dot, dtype=float)
-    g_dot = float(E_dot @ n)
-    cos_dot = -float(d_dot @ n)
-    delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
-    k_t = tool.stiffness if c <= tool.stroke else tool.stiffness + tool.stop_stiffness
-    ratio = k_t / (k_t + k_w)
-    f_axis = max(0.0, f_axis + wall.damping * cos_a * cos_a * ratio * ratio * delta_dot)
-    # the force along the tool axis is the axial part of the wall's normal force: f_axis = F_n cos_a
-    F_n = f_axis / cos_a
-    v_tip = E_dot + (l0 - c) * d_dot
-    v_t = float(v_tip @ t)
-    F_t = -wall.friction * F_n * math.tanh(v_t / wall.friction_velocity)
-    force = F_n * n + F_t * t
-    r = tip - E
-    moment = float(r[0] * force[1] - r[1] * force[0])
-    sensor = tool.stiffness * min(c, tool.stroke)
-    return ContactState(True, delta, c, sensor, F_n, F_t, force, moment, tip, t, c > tool.stroke)
+    Evx, Evy = np.asarray(E_dot, dtype=float).reshape(2).tolist()
+    ddx, ddy = (0.0, 0.0) if d_dot is None else np.asarray(d_dot, dtype=float).reshape(2).tolist()
+    law = ContactLaw(tool, wall, min_cos)
+    c = law(Ex, Ey, Evx, Evy, dx, dy, ddx, ddy)
+    n0, n1 = law.normal
+    return ContactState(c.in_contact, c.overlap, c.compression, c.sensor_force, c.normal_force, c.friction_force,
+                        np.array(c.force), c.moment, np.array(c.tip), np.array([-n1, n0]), c.stop_engaged)

@@ -35,7 +35,6 @@ Newton stops at a relative residual of 1e-5 (:class:`PlantOptions`).
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from dataclasses import dataclass, replace
@@ -47,7 +46,7 @@ import numpy as np
 
 from fem_data.errors import LambdaExuError, ParameterError
 from fem_data.parameters import RobotParameters, Wall
-from lambda_exu.contact import _split_overlap, contact_force
+from lambda_exu.contact import ContactLaw
 from lambda_exu.ffrf import add_reduced_body, planarize
 from lambda_exu.kinematics import rigid_pose
 from lambda_exu.outputs import N_LIN as _N_LIN
@@ -553,9 +552,11 @@ class LambdaPlant:
                 force = force + float(rng.normal(0.0, force_noise))
             return new_reading(t, s, s_dot, strain, float(force))
 
-        def evaluate_contact(y: list, yd: list) -> _Contact:
+        contact_law = ContactLaw(tool, wall) if wall is not None else None
+
+        def evaluate_contact(y: list, yd: list) -> Any:
             """Tool and wall at the state ``y``, ``yd`` (the linear map's rows)."""
-            return _contact_scalar(tool, wall, *tool_frame(y, yd))
+            return contact_law(*tool_frame(y, yd))
 
         def store(t: float, q: np.ndarray, v: np.ndarray, reading: SensorReading, contact) -> None:
             r_t.append(t)
@@ -916,62 +917,6 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
-
-
-#: ``contact_force``'s default smallest ``-(d . n)`` (the plant uses the default)
-_CONTACT_MIN_COS = inspect.signature(contact_force).parameters["min_cos"].default
-
-
-class _Contact:
-    """The fields of :class:`~lambda_exu.contact.ContactState` the plant records and applies."""
-
-    __slots__ = ("in_contact", "compression", "sensor_force", "normal_force", "force", "moment", "tip",
-                 "stop_engaged")
-
-    def __init__(self, in_contact, compression, sensor_force, normal_force, force, moment, tip, stop_engaged):
-        self.in_contact = in_contact
-        self.compression = compression
-        self.sensor_force = sensor_force
-        self.normal_force = normal_force
-        self.force = force
-        self.moment = moment
-        self.tip = tip
-        self.stop_engaged = stop_engaged
-
-
-def _contact_scalar(tool: Any, wall: Wall, Ex: float, Ey: float, Evx: float, Evy: float, dx: float, dy: float,
-                    ddx: float, ddy: float) -> _Contact:
-    """:func:`lambda_exu.contact.contact_force` in scalar arithmetic, for the per-step hook.
-
-    The same formulas in the same order on Python floats (~10x faster than the numpy version on
-    2-vectors); ``contact_force`` stays the definition and the test oracle
-    (``tests/test_plant_speed_paths.py``). Returns the recorded fields only.
-    """
-    n0, n1 = wall.unit_normal
-    w0, w1 = wall.point
-    l0 = tool.free_length
-    g = (Ex - w0) * n0 + (Ey - w1) * n1
-    cos_a = -(dx * n0 + dy * n1)
-    delta = l0 - g / cos_a if cos_a >= _CONTACT_MIN_COS else 0.0
-    if delta <= 0.0:
-        return _Contact(False, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, (Ex + l0 * dx, Ey + l0 * dy), False)
-    k_w = wall.stiffness * cos_a * cos_a
-    c, f_axis = _split_overlap(tool, k_w, delta)
-    lc = l0 - c
-    tip_x, tip_y = Ex + lc * dx, Ey + lc * dy
-    g_dot = Evx * n0 + Evy * n1
-    cos_dot = -(ddx * n0 + ddy * n1)
-    delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
-    k_t = tool.stiffness if c <= tool.stroke else tool.stiffness + tool.stop_stiffness
-    ratio = k_t / (k_t + k_w)
-    f_axis = max(0.0, f_axis + wall.damping * cos_a * cos_a * ratio * ratio * delta_dot)
-    F_n = f_axis / cos_a
-    v_t = (Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0
-    F_t = -wall.friction * F_n * math.tanh(v_t / wall.friction_velocity)
-    fx, fy = F_n * n0 + F_t * -n1, F_n * n1 + F_t * n0
-    rx, ry = tip_x - Ex, tip_y - Ey
-    sensor = tool.stiffness * min(c, tool.stroke)
-    return _Contact(True, c, sensor, F_n, (fx, fy), rx * fy - ry * fx, (tip_x, tip_y), c > tool.stroke)
 
 
 def _reading_factory():

@@ -227,9 +227,8 @@ def test_plant_benchmark_reports_its_keys():
 
 
 def test_scalar_contact_equals_contact_force():
-    """The hook's scalar contact equals lambda_exu.contact.contact_force in every branch."""
-    from lambda_exu.contact import contact_force
-    from lambda_exu.plant import _contact_scalar
+    """The contact law on floats (what the hook calls) equals its numpy wrapper contact_force in every branch."""
+    from lambda_exu.contact import ContactLaw, contact_force
 
     tool = ROBOT.tool
     rng = np.random.default_rng(7)
@@ -247,7 +246,7 @@ def test_scalar_contact_equals_contact_force():
             rate = rng.normal(0.0, 3.0)
             d_dot = rate * np.array([-d[1], d[0]])
             ref = contact_force(tool, wall, E, E_dot, d, d_dot)
-            fast = _contact_scalar(tool, wall, *E, *E_dot, *d, *d_dot)
+            fast = ContactLaw(tool, wall)(*E, *E_dot, *d, *d_dot)
             branches.add((ref.in_contact, ref.stop_engaged, ref.normal_force == 0.0))
             assert fast.in_contact == ref.in_contact and fast.stop_engaged == ref.stop_engaged
             for key in ("compression", "sensor_force", "normal_force", "moment"):
