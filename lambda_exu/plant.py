@@ -52,7 +52,7 @@ from lambda_exu.kinematics import rigid_pose
 from lambda_exu.outputs import N_LIN as _N_LIN
 from lambda_exu.outputs import OutputMap, tool_tip
 from lambda_exu.result import SimulationResult
-from lambda_exu.sensors import Controller, SensorReading
+from lambda_exu.sensors import Controller, SensorModel, SensorReading
 from reduction import plant_bodies
 
 __all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController"]
@@ -493,10 +493,6 @@ class LambdaPlant:
         r_v: list[np.ndarray] = []
         r_contact: list[Any] = []
 
-        sensors = robot.sensors
-        rng = np.random.default_rng(sensors.seed)
-        enc_noise, encv_noise = sensors.encoder_noise, sensors.encoder_velocity_noise
-        enc_res, strain_noise, force_noise = sensors.encoder_resolution, sensors.strain_noise, sensors.force_noise
         lim1, lim2 = float(robot.slider1.force_limit), float(robot.slider2.force_limit)
         r1min, r1max = robot.slider1.x_min, robot.slider1.x_max
         r2min, r2max = robot.slider2.x_min, robot.slider2.x_max
@@ -512,9 +508,7 @@ class LambdaPlant:
         lin_c, lin_dot = self.outputs.c, self.outputs.W.dot
         loop_residual, tool_frame = OutputMap.loop_residual, OutputMap.tool_frame
         isfinite, perf_counter = math.isfinite, time.perf_counter
-        i_ng = _N_LIN
         l0 = tool.free_length
-        new_reading = _reading_factory()
 
         # hook state (closure variables, no dict on the hot path)
         k = 0  # records written
@@ -530,27 +524,9 @@ class LambdaPlant:
         applied = [0.0, 0.0]  # drive loads as set in Exudyn
         was_in_contact = True
 
-        noisy = enc_noise > 0 or encv_noise > 0 or enc_res > 0 or strain_noise > 0 or force_noise > 0
         i_s1, i_s2 = self.i_slider_x
         sdot_index = slice(i_s1, i_s2 + 1, i_s2 - i_s1) if i_s2 > i_s1 else np.array([i_s1, i_s2])
-
-        def read_sensors(t: float, y: np.ndarray, s_dot: np.ndarray, force: float) -> SensorReading:
-            # slices of this step's fresh state and output vectors (nothing else refers to them)
-            s = y[0:2]
-            strain = y[i_ng:]
-            if not noisy:
-                return new_reading(t, s, s_dot, strain, float(force))
-            if enc_noise > 0:
-                s = s + rng.normal(0.0, enc_noise, 2)
-            if encv_noise > 0:
-                s_dot = s_dot + rng.normal(0.0, encv_noise, 2)
-            if enc_res > 0:
-                s = np.round(s / enc_res) * enc_res
-            if strain_noise > 0:
-                strain = strain + rng.normal(0.0, strain_noise, strain.size)
-            if force_noise > 0:
-                force = force + float(rng.normal(0.0, force_noise))
-            return new_reading(t, s, s_dot, strain, float(force))
+        read_sensors = SensorModel(robot.sensors, sdot_index, _N_LIN).read
 
         contact_law = ContactLaw(tool, wall) if wall is not None else None
 
@@ -609,7 +585,7 @@ class LambdaPlant:
                 reading = None
                 if t >= next_sample - eps:
                     # the nominal instant k Ts, not Exudyn's time with its accumulated round-off
-                    reading = read_sensors(next_sample if t - next_sample <= eps else t, y_arr, v[sdot_index],
+                    reading = read_sensors(next_sample if t - next_sample <= eps else t, y_arr, v,
                                            force)
                     if controller is not None:
                         t0 = perf_counter()
@@ -641,7 +617,7 @@ class LambdaPlant:
                 if t >= next_record - eps and k < n_rec:
                     t_rec = next_record if t - next_record <= eps else t
                     if reading is None:
-                        reading = read_sensors(t_rec, y_arr, v[sdot_index], force)
+                        reading = read_sensors(t_rec, y_arr, v, force)
                     store(t_rec, q, v, reading, contact)
                     k += 1
                     next_record = k * rec
@@ -677,7 +653,7 @@ class LambdaPlant:
                 yd_arr = lin_dot(v_fin)
                 contact = evaluate_contact(y_arr.tolist(), yd_arr.tolist()) if wall is not None else None
                 store(t_fin, q_fin, v_fin,
-                      read_sensors(t_fin, y_arr, v_fin[sdot_index], contact.sensor_force if contact else 0.0),
+                      read_sensors(t_fin, y_arr, v_fin, contact.sensor_force if contact else 0.0),
                       contact)
                 k += 1
         Q = np.array(r_q, dtype=float).reshape(k, n)
@@ -917,31 +893,6 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
-
-
-def _reading_factory():
-    """A fast constructor ``(t, s, s_dot, strain, force) -> SensorReading``.
-
-    ``SensorReading`` is a frozen dataclass, whose generated ``__init__`` sets each field through
-    ``object.__setattr__`` (~1.7 us); filling the instance dictionary directly gives the same
-    object (same type, fields and equality) in ~0.5 us. Falls back to the regular constructor if
-    the class ever gets slots or a ``__post_init__``.
-    """
-    if hasattr(SensorReading, "__slots__") or hasattr(SensorReading, "__post_init__"):
-        return lambda t, s, s_dot, strain, force: SensorReading(t=t, s=s, s_dot=s_dot, strain=strain, force=force)
-    new = object.__new__
-
-    def make(t, s, s_dot, strain, force):
-        r = new(SensorReading)
-        d = r.__dict__
-        d["t"] = t
-        d["s"] = s
-        d["s_dot"] = s_dot
-        d["strain"] = strain
-        d["force"] = force
-        return r
-
-    return make
 
 
 def _frame_or_point_marker(mbs: exu.MainSystem, handles: Any, node_name: str) -> int:
