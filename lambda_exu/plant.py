@@ -19,18 +19,25 @@ Assembly (DESIGN_NOTES):
 * the controller: called in the same pre-step hook at its sample time; its output
   is held (zero-order hold).
 
-The generalized coordinates are read once per step with two calls
-(``GetODE2Coordinates`` and ``GetODE2Coordinates_t``); everything else
-(end-effector pose, strain gauges, contact) is computed from them.
+One run (:meth:`LambdaPlant.simulate`) is composed of named parts:
 
-Speed (``lambda-exu bench --only plant``): per step the hook evaluates one precomputed
-linear map of the coordinates (carriages, frames, points C and E in the link frames,
-gauges) with scalar trigonometry for the checks, the contact (only with a wall) and the
-controller's sensors, and appends raw copies of the state at the record instants; the
-recorded ground truth is derived after the run in one vectorized pass. On the compiled
-side the pins A and B sit on the links' frame nodes (cheaper than mesh-point markers,
-identical for a Craig-Bampton basis), the contact loads exist only with a wall, and
-Newton stops at a relative residual of 1e-5 (:class:`PlantOptions`).
+* the **output map** (:class:`lambda_exu.outputs.OutputMap`): carriages, E, joint C, the tool
+  axis and the gauges from the generalized coordinates (one linear map plus planar
+  kinematics, written once, on floats per step and on arrays after the run);
+* the **sensor model** (:class:`lambda_exu.sensors.SensorModel`): encoders, strain gauges and
+  the tool force sensor with seeded noise and quantization, a :class:`SensorReading`;
+* the **contact law** (:class:`lambda_exu.contact.ContactLaw`);
+* the **step hook** (:class:`lambda_exu.step_hook.StepHook`), Exudyn's pre-step function: the
+  two state reads (``GetODE2Coordinates``, ``GetODE2Coordinates_t``), the checks (finite
+  state, rails, loop closure), the contact, the controller at its samples with zero-order
+  hold and raw records at the record instants;
+* the **recorder** (:class:`lambda_exu.recorder.Recorder`): the recorded series, the ground
+  truth of the recorded states in one vectorized pass after the run, status and meta.
+
+On the compiled side the pins A and B sit on the links' frame nodes when the basis keeps
+those nodes at the frame origin (:func:`_frame_or_point_marker`), the contact loads exist
+only with a wall, and Newton stops at a relative residual of 1e-5 (:class:`PlantOptions`).
+See docs/decisions/101-plant-step-fast-paths.md and docs/decisions/103-newton-tolerance.md.
 """
 
 from __future__ import annotations
@@ -44,42 +51,18 @@ import exudyn as exu
 import exudyn.itemInterface as eii
 import numpy as np
 
-from fem_data.errors import LambdaExuError, ParameterError
+from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall
-from lambda_exu.contact import ContactLaw
 from lambda_exu.ffrf import add_reduced_body, planarize
 from lambda_exu.kinematics import rigid_pose
-from lambda_exu.outputs import N_LIN as _N_LIN
-from lambda_exu.outputs import OutputMap, tool_tip
-from lambda_exu.result import SimulationResult
-from lambda_exu.sensors import Controller, SensorModel, SensorReading
+from lambda_exu.outputs import OutputMap
+from lambda_exu.recorder import Recorder
+from lambda_exu.result import SimulationError, SimulationResult
+from lambda_exu.sensors import Controller, SensorReading
+from lambda_exu.step_hook import StepHook
 from reduction import plant_bodies
 
 __all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController"]
-
-class SimulationError(LambdaExuError, RuntimeError):
-    """A simulation failed; ``result`` keeps the time series computed up to ``time``.
-
-    Attributes
-    ----------
-    reason : str
-        What failed: ``"diverged"`` (Newton), ``"constraint violated"``, ``"not finite"``,
-        ``"controller error"``, ``"limit hit"``.
-    time : float
-        Simulation time in s at which it failed.
-    result : SimulationResult or None
-        What was computed before the failure.
-    """
-
-    def __init__(self, reason: str, time: float, detail: str = "", result: SimulationResult | None = None):
-        self.reason = reason
-        self.time = time
-        self.detail = detail
-        self.result = result
-        msg = f"simulation failed ({reason}) at t = {time:.6g} s"
-        if detail:
-            msg += f": {detail}"
-        super().__init__(msg)
 
 
 @dataclass(frozen=True)
@@ -95,14 +78,14 @@ class PlantOptions:
     spectral_radius : float
         Spectral radius at infinity of generalized-alpha (numerical damping of the kHz modes).
     newton_contractivity : float
-        ``newton.modifiedNewtonContractivity`` (DESIGN_NOTES: 0.02 is ~20 % faster).
+        ``newton.modifiedNewtonContractivity``: the largest contractivity (residual after an iteration
+        over the one before) the modified Newton iteration accepts with its kept Jacobian; above it the
+        Jacobian is updated. See docs/decisions/103-newton-tolerance.md.
     newton_relative_tolerance : float
         ``newton.relativeTolerance``: Newton stops when the residual has dropped by this factor from
-        its value at the start of the step (or is below ``newton_absolute_tolerance``). The default
-        1e-5 (Exudyn's 1e-8 before) saves ~1 of ~4 iterations per step and most Jacobian updates;
-        measured against a converged reference (h = 1e-4, tight full Newton) its own effect on the
-        end-effector is <= 4e-8 m, against 8e-6 to 1.3e-4 m of time-discretization error at h = 1e-3
-        (``lambda-exu bench --only plant`` times it).
+        its value at the start of the step (or is below ``newton_absolute_tolerance``). Its effect on the
+        end-effector is far below the time-discretization error at the default step; see
+        docs/decisions/103-newton-tolerance.md.
     newton_absolute_tolerance : float
         ``newton.absoluteTolerance`` (residual norm, N and m mixed as Exudyn does).
     modified_newton : bool
@@ -288,7 +271,7 @@ class LambdaPlant:
         ]
 
         # contact load at E: a force (global) and a torque; only with a wall (without one they are
-        # always zero, and their two markers on E cost ~15 % of every residual evaluation)
+        # always zero; see docs/decisions/101-plant-step-fast-paths.md)
         self.contact_force_load: int | None = None
         self.contact_torque_load: int | None = None
         if self.wall is not None:
@@ -449,17 +432,54 @@ class LambdaPlant:
 
         Notes
         -----
-        The pre-step hook does per step only what the step needs: the two state reads, one
-        matrix-vector product for the carriage positions and the loop closure (plus the
-        end-effector kinematics when there is a wall), the controller at its samples and raw
-        copies of the state at the record instants; the ground truth of the recorded samples
-        (end-effector, tip, strains, ...) is computed afterwards from the recorded coordinates in
-        one vectorized pass (equal to :meth:`truth_from_coordinates`, tested).
+        The run is composed of the :class:`~lambda_exu.step_hook.StepHook` (Exudyn's pre-step
+        function: state reads, checks, contact, the controller at its samples with zero-order hold,
+        raw records) and the :class:`~lambda_exu.recorder.Recorder` (the recorded series, the ground
+        truth of the recorded states from the output map in one vectorized pass after the run, equal
+        to :meth:`truth_from_coordinates`, tested; status and meta). ``meta["wall_s"]`` and
+        ``meta["cpu_s"]`` span the solve and that post-processing.
         """
-        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-            raise ParameterError("t_end", t_end, "a finite number > 0 s")
-        robot, opt = self.robot, self.options
-        h = opt.step_size
+        sample_time, record_period = self._periods(controller, t_end, record_period)
+        self._reset(self._state_vector("initial_coordinates", initial_coordinates),
+                    self._state_vector("initial_velocities", initial_velocities))
+        h = self.options.step_size
+        recorder = Recorder(self.outputs, self.robot.tool.free_length, self.wall is not None, record_period, t_end,
+                            1e-3 * h)
+        hook = StepHook(self, controller, sample_time, recorder)
+        mbs = self.mbs
+        mbs.SetPreStepUserFunction(hook.step)
+        sims = self._settings(t_end)
+        wall_t0, cpu_t0 = time.perf_counter(), time.thread_time()
+        success = True
+        solver_message = ""
+        try:
+            success = bool(exu.SolveDynamic(mbs, sims, solverType=self._solver_type(), showHints=False,
+                                            showCausingItems=False, storeSolver=True))
+        except Exception as err:  # Exudyn raises on a singular Jacobian / Newton failure
+            success = False
+            solver_message = f"{type(err).__name__}: {err}"
+        mbs.SetPreStepUserFunction(0)
+        newton = self._solver_statistics()
+        error = hook.error
+        if error is None and success:
+            hook.record_final()
+        elif error is None:
+            error = ("diverged", hook.last_t, solver_message or "Newton iteration did not converge")
+        run_meta = {
+            "sim_s": float(t_end), "step_size": h, "sample_time": sample_time, "controller_s": hook.controller_s,
+            "saturated_samples": hook.saturated, "samples": hook.samples, "dof": 2 + self.elastic_dof,
+            "exudyn": exu.__version__, **newton,
+        }
+        result, failure = recorder.finalize(error, run_meta, wall_t0, cpu_t0)
+        if failure is not None and raise_on_failure:
+            raise failure
+        return result
+
+    def _periods(self, controller: Controller | None, t_end: float,
+                 record_period: float | None) -> tuple[float, float]:
+        """The controller's sample time and the record period of a run, validated with ``t_end``."""
+        _check_t_end(t_end)
+        h = self.options.step_size
         Ts = float(controller.sample_time) if controller is not None else h
         if not (math.isfinite(Ts) and Ts > 0):
             raise ParameterError("controller.sample_time", Ts, "a finite number > 0 s")
@@ -468,251 +488,22 @@ class LambdaPlant:
         rec = Ts if record_period is None else float(record_period)
         if not rec > 0:
             raise ParameterError("record_period", rec, "> 0 s")
-        q_init = self._state_vector("initial_coordinates", initial_coordinates)
-        v_init = self._state_vector("initial_velocities", initial_velocities)
+        return Ts, rec
+
+    def _reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
+        """Initial state ``q0``, ``v0`` (ODE2 displacements and velocities); drive and contact loads zero."""
         mbs = self.mbs
-        # reset to the initial state
-        mbs.systemData.SetODE2Coordinates(q_init, configuration=exu.ConfigurationType.Initial)
-        mbs.systemData.SetODE2Coordinates_t(v_init, configuration=exu.ConfigurationType.Initial)
+        mbs.systemData.SetODE2Coordinates(q0, configuration=exu.ConfigurationType.Initial)
+        mbs.systemData.SetODE2Coordinates_t(v0, configuration=exu.ConfigurationType.Initial)
         for ld in self.drive_loads:
             mbs.SetLoadParameter(ld, "load", 0.0)
         if self.contact_force_load is not None:
             mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
             mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
 
-        n_rec = int(math.floor(t_end / rec + 1e-9)) + 1
-        n_g = self._gauges.shape[0]
-        n = self.n_ode2
-        tool, wall = robot.tool, self.wall
-        # raw records appended by the hook (lists: cheapest per step); arrays and the ground truth are
-        # derived after the run
-        r_t: list[float] = []
-        r_sensor: list[tuple] = []
-        r_u: list[tuple] = []
-        r_q: list[np.ndarray] = []
-        r_v: list[np.ndarray] = []
-        r_contact: list[Any] = []
-
-        lim1, lim2 = float(robot.slider1.force_limit), float(robot.slider2.force_limit)
-        r1min, r1max = robot.slider1.x_min, robot.slider1.x_max
-        r2min, r2max = robot.slider2.x_min, robot.slider2.x_max
-        tol = opt.loop_tolerance
-        # sample and record instants k*Ts: Exudyn's time drifts by round-off over many steps, so
-        # an instant counts as reached within a small fraction of a step
-        eps = 1e-3 * h
-        drive1, drive2 = self.drive_loads
-        f_load, m_load = self.contact_force_load, self.contact_torque_load
-        sd = mbs.systemData
-        get_q, get_v = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t
-        set_load = mbs.SetLoadParameter
-        lin_c, lin_dot = self.outputs.c, self.outputs.W.dot
-        loop_residual, tool_frame = OutputMap.loop_residual, OutputMap.tool_frame
-        isfinite, perf_counter = math.isfinite, time.perf_counter
-        l0 = tool.free_length
-
-        # hook state (closure variables, no dict on the hot path)
-        k = 0  # records written
-        n_samples = 0
-        next_sample = 0.0
-        next_record = 0.0
-        saturated = 0
-        controller_s = 0.0
-        last_t = 0.0
-        error: tuple[str, float, str] | None = None
-        u_cmd = (0.0, 0.0)
-        u_app = (0.0, 0.0)
-        applied = [0.0, 0.0]  # drive loads as set in Exudyn
-        was_in_contact = True
-
-        i_s1, i_s2 = self.i_slider_x
-        sdot_index = slice(i_s1, i_s2 + 1, i_s2 - i_s1) if i_s2 > i_s1 else np.array([i_s1, i_s2])
-        read_sensors = SensorModel(robot.sensors, sdot_index, _N_LIN).read
-
-        contact_law = ContactLaw(tool, wall) if wall is not None else None
-
-        def evaluate_contact(y: list, yd: list) -> Any:
-            """Tool and wall at the state ``y``, ``yd`` (the linear map's rows)."""
-            return contact_law(*tool_frame(y, yd))
-
-        def store(t: float, q: np.ndarray, v: np.ndarray, reading: SensorReading, contact) -> None:
-            r_t.append(t)
-            r_sensor.append((reading.s, reading.s_dot, reading.strain, reading.force))
-            r_u.append(u_cmd + u_app)
-            r_q.append(q)  # Exudyn returns fresh copies
-            r_v.append(v)
-            r_contact.append(contact)
-
-        def prestep(mbs_, t_exu):
-            nonlocal k, n_samples, next_sample, next_record, saturated, controller_s, last_t, error
-            nonlocal u_cmd, u_app, was_in_contact
-            # Exudyn passes the time at the END of the step about to be computed; the state read
-            # here is the one at its start
-            t = t_exu - h
-            try:
-                q = get_q()
-                v = get_v()
-                last_t = t
-                if not isfinite(q.dot(q) + v.dot(v)) and not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-                    error = ("not finite", t, "coordinates contain NaN or inf")
-                    return False
-                y_arr = lin_c + lin_dot(q)
-                y = y_arr.tolist()
-                s1, s2 = y[0], y[1]
-                if s1 < r1min or s1 > r1max or s2 < r2min or s2 > r2max:
-                    if s1 < r1min or s1 > r1max:
-                        i, s_i, lo, hi = 0, s1, r1min, r1max
-                    else:
-                        i, s_i, lo, hi = 1, s2, r2min, r2max
-                    error = ("limit hit", t, f"carriage {i + 1} at s{i + 1} = {s_i:.4g} m left the rail "
-                             f"[{lo:g}, {hi:g}] m")
-                    return False
-                loop = loop_residual(y)
-                if loop > tol:
-                    error = ("constraint violated", t, f"loop closure at C off by {loop:.3g} m (> {tol:g} m)")
-                    return False
-                contact = None
-                force = 0.0
-                if wall is not None:
-                    contact = evaluate_contact(y, lin_dot(v).tolist())
-                    force = contact.sensor_force
-                    if contact.in_contact:
-                        set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
-                        set_load(m_load, "loadVector", [0.0, 0.0, contact.moment])
-                    elif was_in_contact:
-                        set_load(f_load, "loadVector", [0.0, 0.0, 0.0])
-                        set_load(m_load, "loadVector", [0.0, 0.0, 0.0])
-                    was_in_contact = contact.in_contact
-                reading = None
-                if t >= next_sample - eps:
-                    # the nominal instant k Ts, not Exudyn's time with its accumulated round-off
-                    reading = read_sensors(next_sample if t - next_sample <= eps else t, y_arr, v,
-                                           force)
-                    if controller is not None:
-                        t0 = perf_counter()
-                        out = controller(reading)
-                        controller_s += perf_counter() - t0
-                        if type(out) is np.ndarray and out.shape == (2,):
-                            c1, c2 = out.tolist()
-                            c1, c2 = float(c1), float(c2)
-                        else:
-                            c1, c2 = np.asarray(out, dtype=float).reshape(2).tolist()
-                        if not (isfinite(c1) and isfinite(c2)):
-                            error = ("controller error", t, f"controller returned {np.array([c1, c2])}")
-                            return False
-                    else:
-                        c1 = c2 = 0.0
-                    a1 = min(max(c1, -lim1), lim1)
-                    a2 = min(max(c2, -lim2), lim2)
-                    n_samples += 1
-                    if a1 != c1 or a2 != c2:
-                        saturated += 1
-                    u_cmd, u_app = (c1, c2), (a1, a2)
-                    if a1 != applied[0]:
-                        set_load(drive1, "load", a1)
-                        applied[0] = a1
-                    if a2 != applied[1]:
-                        set_load(drive2, "load", a2)
-                        applied[1] = a2
-                    next_sample = n_samples * Ts
-                if t >= next_record - eps and k < n_rec:
-                    t_rec = next_record if t - next_record <= eps else t
-                    if reading is None:
-                        reading = read_sensors(t_rec, y_arr, v, force)
-                    store(t_rec, q, v, reading, contact)
-                    k += 1
-                    next_record = k * rec
-                return True
-            except Exception as err:  # keep what was computed; report where it failed
-                error = ("controller error" if "controller" in repr(err) else "hook error", t,
-                         f"{type(err).__name__}: {err}")
-                return False
-
-        mbs.SetPreStepUserFunction(prestep)
-        sims = self._settings(t_end)
-        wall_t0, cpu_t0 = time.perf_counter(), time.thread_time()
-        success = True
-        solver_message = ""
-        try:
-            solver_type = (exu.DynamicSolverType.GeneralizedAlpha if opt.integrator == "generalized-alpha"
-                           else exu.DynamicSolverType.TrapezoidalIndex2)
-            success = bool(exu.SolveDynamic(mbs, sims, solverType=solver_type, showHints=False,
-                                            showCausingItems=False, storeSolver=True))
-        except Exception as err:  # Exudyn raises on a singular Jacobian / Newton failure
-            success = False
-            solver_message = f"{type(err).__name__}: {err}"
-        mbs.SetPreStepUserFunction(0)
-        newton = self._solver_statistics()
-        # record the final state if the run completed
-        if error is None and success and k < n_rec:
-            q_fin = np.asarray(sd.GetODE2Coordinates())
-            v_fin = np.asarray(sd.GetODE2Coordinates_t())
-            t_fin = float(sd.GetTime())
-            if t_fin >= next_record - eps:
-                t_fin = next_record if t_fin - next_record <= eps else t_fin
-                y_arr = lin_c + lin_dot(q_fin)
-                yd_arr = lin_dot(v_fin)
-                contact = evaluate_contact(y_arr.tolist(), yd_arr.tolist()) if wall is not None else None
-                store(t_fin, q_fin, v_fin,
-                      read_sensors(t_fin, y_arr, v_fin, contact.sensor_force if contact else 0.0),
-                      contact)
-                k += 1
-        Q = np.array(r_q, dtype=float).reshape(k, n)
-        V = np.array(r_v, dtype=float).reshape(k, n)
-        U = np.array(r_u, dtype=float).reshape(k, 4)
-        tr = self._truth_arrays(Q, V)
-        if wall is None:  # no contact: the tool tip is at its free length along the tip direction
-            phi, E = tr["tip_angle"], tr["E"]
-            tip = np.column_stack(tool_tip(E[:, 0], E[:, 1], np.cos(phi), np.sin(phi), l0))
-            cf, fn, comp = np.zeros((k, 2)), np.zeros(k), np.zeros(k)
-            inc, stop = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
-        else:
-            tip = np.array([c.tip for c in r_contact], dtype=float).reshape(k, 2)
-            cf = np.array([c.force for c in r_contact], dtype=float).reshape(k, 2)
-            fn = np.array([c.normal_force for c in r_contact], dtype=float)
-            comp = np.array([c.compression for c in r_contact], dtype=float)
-            inc = np.array([c.in_contact for c in r_contact], dtype=bool)
-            stop = np.array([c.stop_engaged for c in r_contact], dtype=bool)
-        data = {
-            "t": np.array(r_t, dtype=float),
-            # sensors (what the controller sees)
-            "sensor_s": np.array([r[0] for r in r_sensor], dtype=float).reshape(k, 2),
-            "sensor_s_dot": np.array([r[1] for r in r_sensor], dtype=float).reshape(k, 2),
-            "sensor_strain": np.array([r[2] for r in r_sensor], dtype=float).reshape(k, n_g),
-            "sensor_force": np.array([r[3] for r in r_sensor], dtype=float),
-            # inputs
-            "u_command": U[:, :2].copy(), "u_applied": U[:, 2:].copy(),
-            # ground truth
-            "s": tr["s"], "s_dot": tr["s_dot"], "E": tr["E"], "E_dot": tr["E_dot"], "tip": tip,
-            "tip_angle": tr["tip_angle"], "contact_force": cf, "normal_force": fn, "tool_compression": comp,
-            "in_contact": inc, "stop_engaged": stop, "q_long": tr["q_long"], "q_short": tr["q_short"],
-            "strain": tr["strain"], "loop_residual": tr["loop_residual"], "alpha": tr["alpha"],
-            # all ODE2 coordinates (displacements from the reference) and velocities, for replay
-            "coordinates": Q, "velocities": V,
-        }
-        # the run's time includes deriving the recorded series (work the hook no longer does per step)
-        wall_s, cpu_s = time.perf_counter() - wall_t0, time.thread_time() - cpu_t0
-        status = "ok"
-        failure: SimulationError | None = None
-        if error is not None:
-            reason, t_fail, detail = error
-            status = reason
-            failure = SimulationError(reason, t_fail, detail)
-        elif not success:
-            status = "diverged"
-            failure = SimulationError("diverged", last_t, solver_message or "Newton iteration did not converge")
-        meta = {
-            "status": status, "error": str(failure) if failure else "", "wall_s": wall_s, "cpu_s": cpu_s,
-            "sim_s": float(t_end),
-            "step_size": h, "sample_time": Ts, "controller_s": controller_s,
-            "saturated_samples": saturated, "samples": n_samples,
-            "dof": 2 + self.elastic_dof, "exudyn": exu.__version__, **newton,
-        }
-        result = SimulationResult(data=data, meta=meta)
-        if failure is not None:
-            failure.result = result
-            if raise_on_failure:
-                raise failure
-        return result
+    def _solver_type(self) -> exu.DynamicSolverType:
+        return (exu.DynamicSolverType.GeneralizedAlpha if self.options.integrator == "generalized-alpha"
+                else exu.DynamicSolverType.TrapezoidalIndex2)
 
     def run_compiled(self, t_end: float, initial_coordinates: np.ndarray | None = None,
                      initial_velocities: np.ndarray | None = None) -> dict[str, Any]:
@@ -736,23 +527,15 @@ class LambdaPlant:
             ``jacobians`` and the final ``coordinates``, ``velocities`` and ``truth``
             (:meth:`truth_from_coordinates`).
         """
-        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-            raise ParameterError("t_end", t_end, "a finite number > 0 s")
-        mbs, opt = self.mbs, self.options
+        _check_t_end(t_end)
+        mbs = self.mbs
         sd = mbs.systemData
-        sd.SetODE2Coordinates(self._state_vector("initial_coordinates", initial_coordinates),
-                              configuration=exu.ConfigurationType.Initial)
-        sd.SetODE2Coordinates_t(self._state_vector("initial_velocities", initial_velocities),
-                                configuration=exu.ConfigurationType.Initial)
+        q0 = self._state_vector("initial_coordinates", initial_coordinates)
+        v0 = self._state_vector("initial_velocities", initial_velocities)
         mbs.SetPreStepUserFunction(0)
-        for ld in self.drive_loads:
-            mbs.SetLoadParameter(ld, "load", 0.0)
-        if self.contact_force_load is not None:
-            mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
-            mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
+        self._reset(q0, v0)
         sims = self._settings(t_end)
-        solver_type = (exu.DynamicSolverType.GeneralizedAlpha if opt.integrator == "generalized-alpha"
-                       else exu.DynamicSolverType.TrapezoidalIndex2)
+        solver_type = self._solver_type()
         wall_t0, cpu_t0 = time.perf_counter(), time.thread_time()
         try:
             ok = bool(exu.SolveDynamic(mbs, sims, solverType=solver_type, showHints=False, showCausingItems=False,
@@ -893,6 +676,11 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
+
+
+def _check_t_end(t_end: float) -> None:
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise ParameterError("t_end", t_end, "a finite number > 0 s")
 
 
 def _frame_or_point_marker(mbs: exu.MainSystem, handles: Any, node_name: str) -> int:

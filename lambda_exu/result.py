@@ -1,4 +1,4 @@
-"""Time series of a plant run: sensors, inputs and ground truth, as arrays, DataFrame and files."""
+"""Time series of a plant run (sensors, inputs and ground truth, as arrays, DataFrame and files) and its failure."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["SimulationResult", "SENSOR_KEYS", "INPUT_KEYS", "jsonable"]
+from fem_data.errors import LambdaExuError
+
+__all__ = ["SimulationResult", "SimulationError", "SENSOR_KEYS", "INPUT_KEYS", "jsonable"]
 
 #: what the controller saw
 SENSOR_KEYS = ("sensor_s", "sensor_s_dot", "sensor_strain", "sensor_force")
@@ -82,6 +84,31 @@ class SimulationResult:
         meta_file = d / "meta.json"
         meta = json.loads(meta_file.read_text()) if meta_file.exists() else {}
         return cls(data=data, meta=meta)
+
+
+class SimulationError(LambdaExuError, RuntimeError):
+    """A simulation failed; ``result`` keeps the time series computed up to ``time``.
+
+    Attributes
+    ----------
+    reason : str
+        What failed: ``"diverged"`` (Newton), ``"constraint violated"``, ``"not finite"``,
+        ``"controller error"``, ``"limit hit"``.
+    time : float
+        Simulation time in s at which it failed.
+    result : SimulationResult or None
+        What was computed before the failure.
+    """
+
+    def __init__(self, reason: str, time: float, detail: str = "", result: SimulationResult | None = None):
+        self.reason = reason
+        self.time = time
+        self.detail = detail
+        self.result = result
+        msg = f"simulation failed ({reason}) at t = {time:.6g} s"
+        if detail:
+            msg += f": {detail}"
+        super().__init__(msg)
 
 
 def jsonable(obj: Any) -> Any:
