@@ -54,13 +54,8 @@ class Recorder:
         self.n_max = int(math.floor(t_end / period + 1e-9)) + 1
         self.count = 0
         self.next = 0.0
-        # lists: the cheapest per record; arrays are made by finalize
-        self.t: list[float] = []
-        self.sensor: list[tuple] = []
-        self.u: list[tuple] = []
-        self.q: list[np.ndarray] = []
-        self.v: list[np.ndarray] = []
-        self.contact: list[Any] = []
+        # one tuple per record appended to one list: the cheapest per record; arrays are made by data()
+        self.records: list[tuple] = []
 
     def due(self, t: float) -> float | None:
         """The record instant to use at time ``t`` if the next one is reached, else None."""
@@ -72,31 +67,26 @@ class Recorder:
     def store(self, t: float, q: np.ndarray, v: np.ndarray, reading: Any, contact: Any, u: tuple) -> None:
         """One record at ``t``: the state (fresh copies, kept as they are), the reading, the contact and
         ``u = (commanded F1, F2, applied F1, F2)``."""
-        self.t.append(t)
-        self.sensor.append((reading.s, reading.s_dot, reading.strain, reading.force))
-        self.u.append(u)
-        self.q.append(q)
-        self.v.append(v)
-        self.contact.append(contact)
+        self.records.append((t, reading.s, reading.s_dot, reading.strain, reading.force, u, q, v, contact))
         self.count += 1
         self.next = self.count * self.period
 
     def data(self) -> dict[str, np.ndarray]:
         """The recorded series (the keys of :attr:`SimulationResult.data`)."""
         k, n, n_g = self.count, self.outputs.n_ode2, self.outputs.n_gauges
-        Q = np.array(self.q, dtype=float).reshape(k, n)
-        V = np.array(self.v, dtype=float).reshape(k, n)
-        U = np.array(self.u, dtype=float).reshape(k, 4)
+        t, s, s_dot, strain, force, u, q, v, contacts = zip(*self.records, strict=True) if k else ((),) * 9
+        Q = np.array(q, dtype=float).reshape(k, n)
+        V = np.array(v, dtype=float).reshape(k, n)
+        U = np.array(u, dtype=float).reshape(k, 4)
         tr = self.outputs.truth_arrays(Q, V)
-        contact = self._contact_series(tr)
-        sensor = self.sensor
+        contact = self._contact_series(tr, contacts)
         return {
-            "t": np.array(self.t, dtype=float),
+            "t": np.array(t, dtype=float),
             # sensors (what the controller sees)
-            "sensor_s": np.array([r[0] for r in sensor], dtype=float).reshape(k, 2),
-            "sensor_s_dot": np.array([r[1] for r in sensor], dtype=float).reshape(k, 2),
-            "sensor_strain": np.array([r[2] for r in sensor], dtype=float).reshape(k, n_g),
-            "sensor_force": np.array([r[3] for r in sensor], dtype=float),
+            "sensor_s": np.array(s, dtype=float).reshape(k, 2),
+            "sensor_s_dot": np.array(s_dot, dtype=float).reshape(k, 2),
+            "sensor_strain": np.array(strain, dtype=float).reshape(k, n_g),
+            "sensor_force": np.array(force, dtype=float),
             # inputs
             "u_command": U[:, :2].copy(), "u_applied": U[:, 2:].copy(),
             # ground truth
@@ -110,7 +100,7 @@ class Recorder:
             "coordinates": Q, "velocities": V,
         }
 
-    def _contact_series(self, tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _contact_series(self, tr: dict[str, np.ndarray], cs: tuple) -> dict[str, np.ndarray]:
         k = self.count
         if not self.with_wall:  # no contact: the tool tip is at its free length along the tip direction
             phi = tr["tip_angle"]
@@ -119,7 +109,6 @@ class Recorder:
             return {"tip": tip, "contact_force": np.zeros((k, 2)), "normal_force": np.zeros(k),
                     "tool_compression": np.zeros(k), "in_contact": np.zeros(k, dtype=bool),
                     "stop_engaged": np.zeros(k, dtype=bool)}
-        cs = self.contact
         return {
             "tip": np.array([c.tip for c in cs], dtype=float).reshape(k, 2),
             "contact_force": np.array([c.force for c in cs], dtype=float).reshape(k, 2),
