@@ -108,16 +108,6 @@ def tool_force_from_compression(tool: Tool, c: float) -> float:
     return f
 
 
-def _split_overlap(tool: Tool, k_wall_axis: float, delta: float) -> tuple[float, float]:
-    """Solve ``k_tool(c) = k_wall_axis (delta - c)`` for the compression ``c``; return (c, F)."""
-    k = tool.stiffness
-    c = k_wall_axis * delta / (k + k_wall_axis)
-    if c > tool.stroke:
-        ks = tool.stop_stiffness
-        c = (k_wall_axis * delta + ks * tool.stroke) / (k + ks + k_wall_axis)
-    return c, k_wall_axis * (delta - c)
-
-
 class ContactFloats:
     """One evaluation of :class:`ContactLaw` on Python floats (the fields the plant records and applies).
 
@@ -189,8 +179,14 @@ class ContactLaw:
         if delta <= 0.0:
             return ContactFloats(False, delta, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, tool_tip(Ex, Ey, dx, dy, l0),
                                  False)
+        # series springs: solve k_tool(c) = k_w (delta - c) for the compression c (closed form per branch)
         k_w = wall.stiffness * cos_a * cos_a
-        c, f_axis = _split_overlap(tool, k_w, delta)
+        k = tool.stiffness
+        c = k_w * delta / (k + k_w)
+        if c > tool.stroke:
+            ks = tool.stop_stiffness
+            c = (k_w * delta + ks * tool.stroke) / (k + ks + k_w)
+        f_axis = k_w * (delta - c)
         lc = l0 - c
         tip_x, tip_y = tool_tip(Ex, Ey, dx, dy, lc)
         # damping through the series connection, on the overlap rate
