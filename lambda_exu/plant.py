@@ -149,7 +149,7 @@ def _rot(phi: float) -> np.ndarray:
 
 @dataclass
 class _BodyView:
-    """Where a reduced body's state sits in the ODE2 vector, and its sensor rows."""
+    """Where a reduced body's state sits in the ODE2 vector."""
 
     frame: slice  # 6 coordinates x, y, z, rx, ry, rz of the frame node
     modal: slice
@@ -691,6 +691,7 @@ def _frame_or_point_marker(mbs: exu.MainSystem, handles: Any, node_name: str) ->
     ``MarkerNodePosition`` on the frame node gives the same constraint as a
     ``MarkerSuperElementPosition`` on the mesh point, but is much cheaper to evaluate. Otherwise
     (a free-free modal basis moves the point) the super-element marker is used.
+    See docs/decisions/101-plant-step-fast-paths.md.
     """
     body = handles.body
     p = int(body.node_points[body.node_sets[node_name], 0])
