@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from fem_data.errors import ParameterError
+from lambda_exu._registry import add_unique, import_providers
 
 __all__ = [
     "TASK_KINDS",
@@ -140,22 +141,14 @@ def register_controller(name: str) -> Callable[[ControllerFactory], ControllerFa
         raise ValueError(f"controller name must be a non-empty string without ':', got {name!r}")
 
     def decorator(func: ControllerFactory) -> ControllerFactory:
-        old = _REGISTRY.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (func.__module__, func.__qualname__):
-            raise ValueError(f"controller {name!r} is already registered by {old.__module__}.{old.__qualname__}")
-        _REGISTRY[name] = func
+        add_unique(_REGISTRY, "controller", name, func)
         return func
 
     return decorator
 
 
 def _import_providers() -> None:
-    for module in FACTORY_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as err:
-            if err.name != module:
-                raise
+    import_providers(FACTORY_MODULES)
 
 
 def available_controllers() -> list[str]:

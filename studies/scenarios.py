@@ -28,11 +28,11 @@ configuration; validates the configuration without running it, raising
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from fem_data.errors import ParameterError
+from lambda_exu._registry import add_unique, import_providers
 
 __all__ = ["SCENARIO_MODULES", "ScenarioFunction", "register", "get", "available", "run_scenario", "describe",
            "plot_function"]
@@ -72,10 +72,7 @@ def register(name: str, *, describe: Callable[[Any], Mapping[str, Any]] | None =
         raise ValueError(f"scenario name must be a non-empty string, got {name!r}")
 
     def decorator(func: ScenarioFunction) -> ScenarioFunction:
-        old = _REGISTRY.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (func.__module__, func.__qualname__):
-            raise ValueError(f"scenario {name!r} is already registered by {old.__module__}.{old.__qualname__}")
-        _REGISTRY[name] = func
+        add_unique(_REGISTRY, "scenario", name, func)
         _EXTRAS[name] = {"describe": describe, "plot": plot}
         return func
 
@@ -83,12 +80,7 @@ def register(name: str, *, describe: Callable[[Any], Mapping[str, Any]] | None =
 
 
 def _import_providers() -> None:
-    for module in SCENARIO_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as err:
-            if err.name != module:
-                raise
+    import_providers(SCENARIO_MODULES)
 
 
 def available() -> list[str]:
