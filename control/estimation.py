@@ -279,22 +279,21 @@ class ModalRateObserver:
             self.l3 = 0.0
         self.z: tuple[float, float] | None = None
         self.d = 0.0
-        self.acceleration = 0.0
 
     def reset(self) -> None:
         """Forget the state (the next update initializes at rest on its input)."""
         self.z = None
         self.d = 0.0
-        self.acceleration = 0.0
 
-    def update(self, y: float) -> tuple[float, float]:
-        """Feed the measured ``q_e`` (m) of this sample; return ``(q̂_e, q̂̇_e)`` (m, m/s)."""
+    def update(self, y: float, acceleration: float = 0.0) -> tuple[float, float]:
+        """Feed the measured ``q_e`` (m) of this sample and the model's ``q̈_e`` (m/s²) over the sample that
+        just ended; return ``(q̂_e, q̂̇_e)`` (m, m/s)."""
         y = float(y)
         if self.z is None:
             self.z = (y, 0.0)
             return self.z
         q, qd = self.z
-        T, a = self.T, self.acceleration + self.d
+        T, a = self.T, acceleration + self.d
         qp = q + T * qd + 0.5 * T * T * a
         qdp = qd + T * a
         r = y - qp
@@ -362,8 +361,9 @@ class SensorEstimator:
             raise ParameterError("strain", strain.shape, f"{self._ls_row.size} gauge readings")
         qe = float(self._ls_row @ strain)
         if self._observer:
-            self._rate.acceleration = 0.0 if q_i_ddot is None else float(q_i_ddot[2])
-        qe_f, qe_dot = self._rate.update(qe)
+            qe_f, qe_dot = self._rate.update(qe, 0.0 if q_i_ddot is None else float(q_i_ddot[2]))
+        else:
+            qe_f, qe_dot = self._rate.update(qe)
         qe_use = qe_f if self.options.filter_qe else qe
         d = self._rate.d if self._observer else 0.0
         (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
