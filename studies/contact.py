@@ -106,11 +106,7 @@ class ContactScenario:
     slide_length : float
         Distance slid along the wall in m (0: a static press, no slide).
     ramp : float
-        Duration of each speed ramp in s. The ramps excite the link and caused most of the force error;
-        measured with the former controller defaults (filtered differentiator, 30 Hz force filter, no
-        friction estimate; flexible, paper law, force NRMSE known / unknown): 0.4 s 3.5 % / 3.4 %, 0.5 s
-        2.2 % / 2.6 %, 0.6 s 1.6 % / 2.1 % (0.07 s left at full speed). The current defaults reach 0.55 % /
-        0.69 % with 0.5 s (:mod:`control.impedance`).
+        Duration of each speed ramp in s (see docs/decisions/203-contact-speed-ramps.md).
     gap : float
         Distance of the unloaded tool tip from the wall at the start, along the wall's normal, m.
     tilt_deg : float
