@@ -29,3 +29,21 @@ def test_importing_the_packages_does_not_import_exudyn_or_sympy():
             "print(','.join(m for m in ('exudyn', 'sympy', 'scipy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == ""
+
+
+@pytest.mark.slow
+def test_the_readme_python_example_runs_and_tracks():
+    import re
+    from pathlib import Path
+
+    import numpy as np
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("### From Python", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    env: dict = {}
+    exec(compile(code, "README.md", "exec"), env)  # noqa: S102 - the README's own example
+    res, traj = env["res"], env["traj"]
+    x_d = np.array([traj.sample(t)[0] for t in res.t])
+    # the flexible controller on line-fast: within the paper's 1 % NRMSE of the 0.20 m path
+    assert np.sqrt(np.mean(np.sum((res["E"] - x_d) ** 2, axis=1))) / 0.2 < 0.01
