@@ -129,13 +129,14 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST)
 
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,
                           options: Mapping[str, Any]):
-    from control.estimation import EstimatorOptions
-    from control.impedance import ImpedanceController
+    from dataclasses import replace
+
+    from control.impedance import CONTACT_ESTIMATOR, ImpedanceController
     from control.position import PositionOptions
 
     imp = impedance_options(task.settle, options)
     est = options.get("estimator")
-    est = EstimatorOptions(**dict(est)) if est else None
+    est = replace(CONTACT_ESTIMATOR, **dict(est)) if est else None  # given fields over the contact default
     pos = options.get("position")
     pos = PositionOptions(**dict(pos)) if pos else None
     gains = position_gains(model, robot, options.get("position_gains", "output"),

@@ -91,6 +91,7 @@ __all__ = [
     "ImpedanceOptions",
     "ImpedanceController",
     "contact_force_estimate",
+    "CONTACT_ESTIMATOR",
     "PHASES",
 ]
 
@@ -236,6 +237,11 @@ class ContactDetector:
 
 
 
+#: the estimator of the impedance controller unless told otherwise: the two-state rate observer (no disturbance
+#: state; the contact force is in the acceleration it is given), see the module docstring
+CONTACT_ESTIMATOR = EstimatorOptions(rate="observer", observer_disturbance=False)
+
+
 def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: np.ndarray | None,
                            friction: float, friction_velocity: float) -> np.ndarray:
     """Force of the surface on the tool from the measured (filtered) tool force.
@@ -379,8 +385,7 @@ class ImpedanceController:
             start = rigid_pose(robot, *robot.s_nominal).E
         start = np.asarray(start, dtype=float).reshape(2)
         if estimator_options is None:
-            # the two-state rate observer (contact force in the reported acceleration): see the module docstring
-            estimator_options = EstimatorOptions(rate="observer", observer_disturbance=False)
+            estimator_options = CONTACT_ESTIMATOR
         position_options = position_options or PositionOptions()
         mu = position_options.output_weight
         self.model = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT if mu is None else mu)

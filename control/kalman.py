@@ -57,6 +57,8 @@ class KalmanOptions:
         Standard deviation of the random walk of ``d`` per sample, m/s².
     encoder_floor, velocity_floor, strain_floor : float
         Smallest measurement standard deviations (m, m/s, strain) used whatever the sensor data say.
+    disturbance : bool
+        Estimate ``d``, the error of the model's ``q̈_e`` (flexible model), as a state.
     """
 
     carriage_acceleration: float = 0.2
@@ -65,8 +67,11 @@ class KalmanOptions:
     encoder_floor: float = 1e-6
     velocity_floor: float = 1e-4
     strain_floor: float = 3e-7
+    disturbance: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.disturbance, bool):
+            raise ParameterError("kalman.disturbance", self.disturbance, "true or false")
         for name in ("carriage_acceleration", "elastic_acceleration", "disturbance_rate", "encoder_floor",
                      "velocity_floor", "strain_floor"):
             value = getattr(self, name)
@@ -133,7 +138,8 @@ class KalmanEstimator:
                                  f"{g.size} gauges (the model's)")
         self._g = g
         self._ls_row = g / (g @ g) if self.flexible else g
-        nd = 1 if self.flexible else 0
+        self._disturbance = self.flexible and opt.disturbance
+        nd = 1 if self._disturbance else 0
         nz = 2 * n + nd
         # continuous linearization at the nominal pose at rest: z' = A z (+ the model's acceleration as input)
         A_q, A_v = acceleration_jacobians(model, model.initial_state(model.robot.s_nominal))
@@ -141,7 +147,7 @@ class KalmanEstimator:
         A[:n, n:2 * n] = np.eye(n)
         A[n:2 * n, :n] = A_q
         A[n:2 * n, n:2 * n] = A_v
-        if self.flexible:
+        if self._disturbance:
             A[n + 2, 2 * n] = 1.0  # d acts on q_e's acceleration
         F = scipy.linalg.expm(A * T)
         # process noise: acceleration errors (white per sample) enter like the acceleration input
@@ -150,7 +156,7 @@ class KalmanEstimator:
         G[:n] = 0.5 * T * T * np.eye(n)
         G[n:2 * n] = T * np.eye(n)
         Q = G @ np.diag(np.square(sig)) @ G.T
-        if self.flexible:
+        if self._disturbance:
             Q[2 * n, 2 * n] = opt.disturbance_rate**2
         # measurements: s (2), s_dot (2), strains (n_g)
         ng = g.size
@@ -173,7 +179,7 @@ class KalmanEstimator:
     @property
     def has_disturbance(self) -> bool:
         """Whether :attr:`EstimatedState.qe_ddot_error` is estimated."""
-        return self.flexible
+        return self._disturbance
 
     def reset(self) -> None:
         """Forget the state (the next update initializes on its measurements, at rest in ``q_e``)."""
@@ -203,7 +209,7 @@ class KalmanEstimator:
                 z[2] = q_e_raw
         else:
             a = np.zeros(n) if q_i_ddot is None else np.asarray(q_i_ddot, dtype=float).reshape(n)
-            if self.flexible:
+            if self._disturbance:
                 a = a.copy()
                 a[2] += z[2 * n]
             z = z.copy()
@@ -212,5 +218,5 @@ class KalmanEstimator:
             self.innovation = y - self.H @ z
             z += self.gain @ self.innovation
         self._z = z
-        d = float(z[2 * n]) if self.flexible else 0.0
+        d = float(z[2 * n]) if self._disturbance else 0.0
         return EstimatedState(float(reading.t), z[:n].copy(), z[n:2 * n].copy(), q_e_raw, d)

@@ -373,11 +373,12 @@ class PositionController:
         Default :func:`default_gains` (for the flexible model computed for the options' output weight).
     options : PositionOptions, optional
     estimator : Estimator, optional
-        Default ``make_estimator(model, sample_time, estimator_options)`` (:class:`SensorEstimator` unless the
-        options name the Kalman filter).
+        Default ``make_estimator(model, sample_time, estimator_options)``.
     sample_time : float, optional
         Default ``model.robot.sample_time`` (1 ms).
     estimator_options : EstimatorOptions, optional
+        Default: the Kalman filter (:class:`control.kalman.KalmanEstimator`) for the flexible model, the
+        encoders as they are (:class:`SensorEstimator`) for the rigid one (docs/decisions/015-kalman-filter.md).
 
     Attributes
     ----------
@@ -423,6 +424,8 @@ class PositionController:
             feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time,
                                              method=self.options.feedforward_method)
         self.setpoints = LineSetpoints(trajectory, feedforward)
+        if estimator_options is None:
+            estimator_options = EstimatorOptions(kind="kalman") if self.model.flexible else EstimatorOptions()
         self.estimator = estimator or make_estimator(self.model, self.sample_time, estimator_options)
         self.state = ControllerState()
 

@@ -4,8 +4,8 @@
 
 The estimator socket (:class:`control.Estimator`) takes ``update(reading, q_i_ddot) -> EstimatedState`` and
 ``reset()``. This one needs no model: ``q_e`` by the gauges' least squares, ``q̇_e`` by a backward difference
-low-passed at ``cutoff_hz``. The default :class:`control.SensorEstimator` predicts with the model's
-acceleration (``q_i_ddot``) and so has no lag for what the model knows.
+low-passed at ``cutoff_hz``. The flexible controller's default, a Kalman filter (:mod:`control.kalman`),
+predicts with the model's acceleration (``q_i_ddot``) and so has no lag for what the model knows.
 """
 
 from __future__ import annotations
@@ -54,16 +54,16 @@ def main(argv=None):
     robot = load_robot()
     E0 = rigid_pose(robot, *robot.s_nominal).E
     end = E0 + 0.2 * np.array([math.cos(-math.pi / 4), math.sin(-math.pi / 4)])
-    traj = line_trajectory(robot, E0, end, 0.4)  # line-fast: 0.20 m in 0.4 s, then a 1 s hold
+    traj = line_trajectory(robot, E0, end, 0.4, t_start=0.1)  # line-fast: rest, 0.20 m in 0.4 s, 1 s hold
     model = controller_model(robot, "flexible")
-    estimators = {"default (model-based observer)": None,
+    estimators = {"default (Kalman filter)": None,
                   "low-passed difference": LowPassDifferenceEstimator(model.inertia.mode.gauge_strain, 1e-3)}
     rows, fig = {}, plt.figure(figsize=(6, 3.2))
     for name, estimator in estimators.items():
         ctrl = PositionController(model, traj, estimator=estimator)
-        res = LambdaPlant(robot, s0=carriages_for_tip(robot, E0)).simulate(ctrl, 1.4)
+        res = LambdaPlant(robot, s0=carriages_for_tip(robot, E0)).simulate(ctrl, 1.5)
         x_d = np.array([traj.sample(t)[0] for t in res.t])
-        rows[name] = position_metrics(res.t, res["E"], x_d, 0.4, 0.2)
+        rows[name] = position_metrics(res.t, res["E"], x_d, 0.5, 0.2)
         plt.plot(res.t, 1e3 * np.linalg.norm(res["E"] - x_d, axis=1), label=name)
     print(f"{'estimator':32s} {'NRMSE %':>8s} {'max mm':>8s} {'osc mm':>8s}")
     for name, m in rows.items():

@@ -53,7 +53,10 @@ class LineScenario:
     direction_deg : float
         Direction of the line against +x in degrees.
     t_start : float
-        Start of the motion in s (rest before).
+        Start of the motion in s; the robot is at rest before it, and the flexible controller uses the time to
+        pre-actuate the link (the stable inverse of its non-minimum-phase tip output acts before the motion;
+        :mod:`control.feedforward`). Default 0.1 s (≈ 9 time constants of the tip's zero dynamics); with 0 the
+        feed-forward has to be faded in at the start, which swings the drives (docs/decisions/014-pre-actuation.md).
     """
 
     name: str
@@ -61,7 +64,7 @@ class LineScenario:
     duration: float = 2.0
     hold: float = 1.0
     direction_deg: float = -45.0
-    t_start: float = 0.0
+    t_start: float = 0.1
 
     def __post_init__(self) -> None:
         for key in ("length", "duration"):

@@ -35,7 +35,7 @@ def test_parameter_study_example(tmp_path, capsys):
 @pytest.mark.slow
 def test_custom_estimator_example(tmp_path):
     rows = _load("custom_estimator").main(["--out", str(tmp_path)])
-    default, custom = rows["default (model-based observer)"], rows["low-passed difference"]
+    default, custom = rows["default (Kalman filter)"], rows["low-passed difference"]
     # the example builds line-fast by hand: with the default estimator it is the registered scenario's run
     assert default["nrmse"] == pytest.approx(STORED.loc[("line-fast", "flexible"), "nrmse"], rel=1e-9)
     # the model-free rate lags: worse than the model-based observer, still far better than the rigid model

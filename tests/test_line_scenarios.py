@@ -39,7 +39,7 @@ def test_registered_scenario_runs_from_a_config():
     cfg = ScenarioConfig(scenario="line-fast", controller="rigid", scenario_options={"duration": 1.0, "hold": 0.2})
     row = get("line-fast")(cfg)
     assert row["status"] == "ok" and 0 < row["nrmse"] < 1
-    assert row["t"][-1] == pytest.approx(1.2, abs=1e-9)
+    assert row["t"][-1] == pytest.approx(0.1 + 1.0 + 0.2, abs=1e-9)  # rest (pre-actuation), motion, hold
 
 
 def test_bad_scenario_option_is_refused():

@@ -54,7 +54,7 @@ def test_run_is_a_one_run_study_with_the_same_row(tmp_path, capsys):
                                          controller_options={"gains": "lqr"}))
     for key in ("rms_m", "max_m", "osc_m", "nrmse", "peak_drive_force_n"):
         assert data[key] == direct[key] == table.loc[0, key], key
-    assert data["sim_s"] == pytest.approx(direct["t"][-1]) and data["sim_s"] == pytest.approx(1.4 - 1.0 + 0.2)
+    assert data["sim_s"] == pytest.approx(direct["t"][-1]) and data["sim_s"] == pytest.approx(0.1 + 0.4 + 0.2)
     # run again: it runs again (not resumed) and replaces the row
     assert main(["run", "line-fast", "--controller", "rigid", "--set", "scenario.hold=0.2", "--out", str(out)]) == 0
     assert "line-fast / rigid: ok" in capsys.readouterr().out
