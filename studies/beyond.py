@@ -10,6 +10,8 @@
                    (:func:`convergence_report`)
 ``environment``    wall stiffness, wall tilt and tool stiffness for the contact scenarios
                    (:func:`environment_report`)
+``noise``          the realistic sensor noise x0 .. x4, both controllers, both estimators, on
+                   line-fast and the unknown surface (:func:`noise_report`)
 =================  ===========================================================================
 
 Every report works from the study directory only (``results.csv`` and, where drawn, the time
@@ -44,6 +46,8 @@ __all__ = [
     "robustness_report",
     "convergence_report",
     "environment_report",
+    "noise_table",
+    "noise_report",
 ]
 
 _CONTROLLER_COLORS = {"rigid": "tab:red", "flexible": "tab:blue"}
@@ -537,3 +541,79 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
 
 def _varied(study: StudyConfig) -> set[str]:
     return {p for p, _ in study.grid} | {p for group in study.zips for p, _ in group}
+
+
+# ---------------------------------------------------------------------------------------------
+# sensor noise
+# ---------------------------------------------------------------------------------------------
+#: the realistic preset's strain noise: the noise level of a run is its strain noise over this
+_PRESET_STRAIN_NOISE = 2e-6
+
+
+def noise_table(table: pd.DataFrame) -> pd.DataFrame:
+    """Per scenario, controller, estimator and noise level (× the realistic preset): mean and worst over the
+    seeds of the scenario's headline metric, the drive force's change per sample and its peak."""
+    level = _num(table, "robot.sensors.strain_noise").fillna(0.0) / _PRESET_STRAIN_NOISE
+    kind = table["controller.estimator.kind"] if "controller.estimator.kind" in table else "default"
+    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"], "estimator": kind,
+                         "noise_level": level.round(6), "status": table["status"],
+                         "nrmse": _num(table, "nrmse"), "force_accuracy": _num(table, "force_accuracy"),
+                         "velocity_accuracy_slide": _num(table, "velocity_accuracy_slide"),
+                         "drive_force_step_rms_n": _num(table, "drive_force_step_rms_n"),
+                         "drive_force_rms_n": _num(table, "drive_force_rms_n"),
+                         "peak_drive_force_n": _num(table, "peak_drive_force_n")})
+    rows = []
+    for key, group in data.groupby(["scenario", "controller", "estimator", "noise_level"], sort=True):
+        ok = group[group["status"] == "ok"]
+        row = dict(zip(("scenario", "controller", "estimator", "noise_level"), key, strict=True))
+        row.update(runs=len(group), ok=len(ok))
+        for column, worst in (("nrmse", "max"), ("force_accuracy", "min"), ("velocity_accuracy_slide", "min"),
+                              ("drive_force_step_rms_n", "max"), ("drive_force_rms_n", "max"),
+                              ("peak_drive_force_n", "max")):
+            values = ok[column].dropna()
+            row[f"{column}_mean"] = float(values.mean()) if len(values) else math.nan
+            row[f"{column}_worst"] = float(getattr(values, worst)()) if len(values) else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def noise_report(study: StudyConfig, out_dir: str | Path, run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Sensor-noise sweep: line-fast NRMSE, unknown-surface force accuracy and the drive force's change per
+    sample against the noise level (× the realistic preset), per controller (colour) and estimator (line
+    style), mean over the seeds with the worst as error bar; ``<study>_table`` from :func:`noise_table`."""
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    summary = noise_table(table)
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    panels = ((axes[0], "line-fast", "nrmse", 100.0, "line-fast NRMSE in %"),
+              (axes[1], "unknown-surface", "force_accuracy", 100.0, "unknown surface: force accuracy in %"),
+              (axes[2], None, "drive_force_step_rms_n", 1.0, "drive force change per sample, rms, in N"))
+    styles = {"gauge": "-", "kalman": "--", "default": ":"}
+    for ax, scenario, column, scale, label in panels:
+        sel = summary if scenario is None else summary[summary["scenario"] == scenario]
+        for (scen, controller, estimator), group in sel.groupby(["scenario", "controller", "estimator"]):
+            x = group["noise_level"].to_numpy()
+            mean, worst = group[f"{column}_mean"].to_numpy() * scale, group[f"{column}_worst"].to_numpy() * scale
+            marker = "o" if scen.startswith("line") else "s"
+            ax.errorbar(x, mean, yerr=np.abs(worst - mean), color=_CONTROLLER_COLORS.get(controller, "k"),
+                        ls=styles.get(estimator, "-"), marker=marker, ms=4, capsize=2,
+                        label=f"{controller}, {estimator}" + ("" if scenario else f", {scen}"))
+        ax.set_xlabel("sensor noise (x the realistic preset)")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        if sel.empty:
+            ax.text(0.5, 0.5, f"no {scenario} runs", ha="center", transform=ax.transAxes)
+        else:
+            ax.legend(fontsize=7)
+    axes[0].axhline(0.5, color="0.4", ls="--", lw=1)
+    axes[0].set_yscale("log")
+    axes[1].axhline(99.0, color="0.4", ls="--", lw=1)
+    axes[2].axhline(1.0, color="0.4", ls="--", lw=1)
+    axes[2].set_yscale("log")
+    fig.suptitle(f"{study.name}: noise level x0 .. x{summary['noise_level'].max():g}, "
+                 f"{study.replicates} seeds each (error bar: the worst seed)")
+    fig.tight_layout()
+    return _finish(study, out_dir, fig, summary, "Sensor noise: mean and worst over the seeds")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -235,3 +236,44 @@ def test_robustness_target_verdict_on_synthetic_results(tmp_path):
     assert result["flexible_worst_nrmse_within_10pct"] == pytest.approx(0.009)
     assert result["target_flexible_nrmse_below_1pct_within_10pct"] == "met"
     assert result["rigid_worst_nrmse_within_10pct"] == pytest.approx(0.09)
+
+
+def test_noise_study_runs_the_preset_scaled_with_both_estimators():
+    study = load_study(study_path("noise"))
+    runs = study.expand()
+    assert len(runs) == 5 * 2 * 2 * 3 * 2
+    levels = sorted({r.config.robot_parameters().sensors.strain_noise / 2e-6 for r in runs})
+    assert levels == pytest.approx([0.0, 0.5, 1.0, 2.0, 4.0])
+    # at level 1 the robot's sensors are the realistic preset
+    from fem_data.parameters import sensor_preset
+
+    one = next(r for r in runs if r.config.robot_parameters().sensors.strain_noise == 2e-6)
+    sensors = one.config.robot_parameters().sensors
+    assert {k: getattr(sensors, k) for k in sensor_preset("realistic")} == sensor_preset("realistic")
+
+
+@pytest.mark.slow
+def test_noise_study_end_to_end_reduced(tmp_path):
+    import tomllib
+
+    from studies.beyond import noise_report
+    from studies.config import StudyConfig
+    from studies.runner import run_study
+
+    data = tomllib.loads(study_path("noise").read_text(encoding="utf-8"))
+    data["base"] = [{"scenario": "line-fast"}]
+    data["replicates"] = 1
+    data["grid"]["controller"] = ["flexible"]
+    data["zip"] = [{k: [v[0], v[2]] for k, v in data["zip"][0].items()}]  # noise x0 and x1
+    study = StudyConfig.from_dict(data)
+    run_study(study, "studies.scenarios:run_scenario", tmp_path, backend="serial", progress=False)
+    result = noise_report(study, tmp_path)
+    assert Path(result["figure"]).stat().st_size > 10000
+    table = pd.read_csv(tmp_path / "noise_table.csv").set_index(["estimator", "noise_level"])
+    # noise-free the two estimators track alike; with the realistic noise the Kalman filter's drive forces
+    # change far less per sample than the gauge estimator's (measured 0.44 against 6.8 N)
+    nrmse = table["nrmse_mean"]
+    assert nrmse[("kalman", 0.0)] == pytest.approx(nrmse[("gauge", 0.0)], rel=0.05)
+    step = table["drive_force_step_rms_n_mean"]
+    assert step[("kalman", 1.0)] < 1.0 < step[("gauge", 1.0)]
+    assert step[("kalman", 1.0)] < 0.2 * step[("gauge", 1.0)]
