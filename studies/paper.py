@@ -528,11 +528,20 @@ _METRIC_DISPLAY = (  # column, header, scale
 )
 
 
+def sensor_setting(table: pd.DataFrame) -> pd.Series:
+    """Each row's sensor preset (``"ideal"`` where none was set: the robot's own, noise-free sensors)."""
+    if "sensors" not in table.columns:
+        return pd.Series("ideal", index=table.index, dtype=object)
+    return table["sensors"].where(table["sensors"].notna() & (table["sensors"] != ""), "ideal").astype(str)
+
+
 def metrics_table(table: pd.DataFrame) -> pd.DataFrame:
-    """Per run: scenario, controller, status and the paper's metrics in display units (mm, %, N, s)."""
+    """Per run: scenario, controller, sensors, status and the paper's metrics in display units (mm, %, N, s)."""
     if table.empty:
-        return pd.DataFrame(columns=["scenario", "controller", "status"])
-    out = table[["scenario", "controller", "status"]].copy()
+        return pd.DataFrame(columns=["scenario", "controller", "sensors", "status"])
+    out = table[["scenario", "controller"]].copy()
+    out["sensors"] = sensor_setting(table)
+    out["status"] = table["status"]
     for column, header, scale in _METRIC_DISPLAY:
         name = column if column in table.columns else f"metric.{column}"
         if name in table.columns:
@@ -580,7 +589,11 @@ def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame
                 f"{int((vals == 'not measured').sum())} not measured (of {len(vals)})")
 
     lines += ["## Verdict", "", f"- The paper's claims: {count('paper_met')}.",
-              f"- Our targets: {count('target_met')}.", ""]
+              f"- Our targets: {count('target_met')}."]
+    if "paper_met_realistic" in bench:
+        lines += [f"- With realistic sensors (the same runs, the realistic preset): the paper's claims "
+                  f"{count('paper_met_realistic')}; our targets {count('target_met_realistic')}."]
+    lines.append("")
     for title, verdict in (("Met", "met"), ("Not met", "not met")):
         sel = bench[(bench["paper_met"] == verdict) | (bench["target_met"] == verdict)]
         if sel.empty:
@@ -594,6 +607,12 @@ def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame
                 bounds.append(f"ours: {b['target']}")
             lines.append(f"- {b['claim']}: {b['ours']} ({'; '.join(bounds)})")
         lines.append("")
+    if "paper_met_realistic" in bench:
+        sel = bench[(bench["paper_met_realistic"] == "not met") | (bench["target_met_realistic"] == "not met")]
+        if not sel.empty:
+            lines.append("**Not met with realistic sensors:**")
+            lines += [f"- {b['claim']}: {b['ours_realistic']}" for _, b in sel.iterrows()]
+            lines.append("")
     unmeasured = bench[(bench["paper_met"] == "not measured") | (bench["target_met"] == "not measured")]
     if not unmeasured.empty:
         lines.append("**Not measured** (no number, so no verdict):")
@@ -642,17 +661,29 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     out_dir = Path(out_dir)
     run_info = dict(run_info or {})
     table = study_results(out_dir, study)
-    missing = scenario_status(study, table)
-    figures = draw_figures(out_dir, table, missing=missing)
-    animations = write_animations(out_dir, table)
-    bench = evaluate_benchmarks(table, missing=missing)
+    setting = sensor_setting(table)
+    ideal = table[setting == "ideal"]  # the paper's setting: the figures, the animations and the verdict
+    missing = scenario_status(study, ideal)
+    figures = draw_figures(out_dir, ideal, missing=missing)
+    animations = write_animations(out_dir, ideal)
+    bench = evaluate_benchmarks(ideal, missing=missing)
+    realistic = table[setting == "realistic"]
+    if not realistic.empty:
+        noisy = evaluate_benchmarks(realistic, missing=scenario_status(study, realistic))
+        for column in ("ours", "paper_met", "target_met"):
+            bench[f"{column}_realistic"] = noisy[column].to_numpy()
     files = list(dict.fromkeys(f for rec in figures for f in (*rec["files"], *rec["combined"])))
     files += [rec["file"] for rec in animations if rec["file"]]
     note = ("paper / target: bounds on the flexible-model controller's value (advantage rows: > 0 means flexible "
             "better than rigid; gap rows: advantage on line-fast minus advantage on line-slow). "
             "Values from ground truth of the 11-DOF plant.")
     bench.to_csv(out_dir / "benchmarks.csv", index=False)
-    shown = bench[["claim", "ours", "paper", "paper_met", "target", "target_met", "note"]]
+    columns = ["claim", "ours", "paper", "paper_met", "target", "target_met"]
+    if "ours_realistic" in bench:
+        columns += ["ours_realistic", "paper_met_realistic", "target_met_realistic"]
+        note += (" *_realistic: the same runs with the realistic sensor preset (fem_data.parameters.SENSOR_PRESETS; "
+                 "seeded noise), the noise-free columns are the paper's setting.")
+    shown = bench[columns + ["note"]]
     (out_dir / "benchmarks.md").write_text("# Benchmarks: the paper and our targets beside our numbers\n\n"
                                            + markdown_table(shown) + f"\n{note}\n", encoding="utf-8")
     files += [str(out_dir / "benchmarks.csv"), str(out_dir / "benchmarks.md")]

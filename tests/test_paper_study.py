@@ -26,8 +26,9 @@ REPO = Path(__file__).resolve().parents[1]
 # ---------------------------------------------------------------------------------------------
 def test_paper_toml_runs_the_four_scenarios_with_both_controllers():
     study = load_study(study_path("paper"))
-    pairs = [(r.config.scenario, r.config.controller) for r in study.expand()]
-    assert sorted(pairs) == sorted((s, c) for s in PAPER_SCENARIOS for c in ("rigid", "flexible"))
+    runs = [(r.config.scenario, r.config.controller, r.config.sensors) for r in study.expand()]
+    assert sorted(runs, key=str) == sorted(((s, c, sensors) for s in PAPER_SCENARIOS for c in ("rigid", "flexible")
+                                            for sensors in (None, "realistic")), key=str)
     assert study.report == "studies.paper:report"
     assert study.skip_missing_scenarios is True
     # the figures cover the paper's Figs. 7a..9b, each from one of the study's scenarios
