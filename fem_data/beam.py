@@ -35,7 +35,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from fem_data.errors import ParameterError
-from fem_data.parameters import Material, RobotParameters, Section
+from fem_data.parameters import MAX_ELEMENTS, Material, RobotParameters, Section
 
 __all__ = [
     "DOF_NAMES",
@@ -290,8 +290,8 @@ def mesh_nodes(key_points: Sequence[float], elements: int, name: str = "elements
     pts = np.unique(np.round(np.asarray(key_points, dtype=float), 12))
     seg = np.diff(pts)
     minimum = max(2, seg.size)
-    if isinstance(elements, bool) or not isinstance(elements, (int, np.integer)) or elements < minimum:
-        raise ParameterError(name, elements, f"an integer >= {minimum} (one element per segment between the key "
+    if isinstance(elements, bool) or not isinstance(elements, (int, np.integer)) or elements < minimum or elements > MAX_ELEMENTS:
+        raise ParameterError(name, elements, f"an integer >= {minimum} and <= {MAX_ELEMENTS} (one element per segment between the key "
                                              f"points {[float(p) for p in pts]} m, and at least 2)")
     counts = np.ones(seg.size, dtype=int)
     for _ in range(int(elements) - seg.size):

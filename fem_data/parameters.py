@@ -30,6 +30,11 @@ from typing import Any, get_type_hints
 
 from fem_data.errors import ParameterError
 
+#: most beam elements per link (the FE of one link stays a few thousand DOFs: seconds, not minutes)
+MAX_ELEMENTS = 400
+#: most elastic coordinates of one reduced link (the plant's ODE2 size and the controller model stay small)
+MAX_MODES = 40
+
 __all__ = [
     "SENSOR_PRESETS",
     "sensor_preset",
@@ -51,18 +56,23 @@ __all__ = [
 ]
 
 
+def _number(value: Any) -> bool:
+    """A real number of TOML/Python (a bool is not one: ``mass = true`` is no 1 kg)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _positive(name: str, value: float, unit: str = "") -> None:
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+    if not _number(value) or not math.isfinite(value) or value <= 0:
         raise ParameterError(name, value, f"a finite number > 0{(' ' + unit) if unit else ''}")
 
 
 def _nonnegative(name: str, value: float, unit: str = "") -> None:
-    if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+    if not _number(value) or not math.isfinite(value) or value < 0:
         raise ParameterError(name, value, f"a finite number >= 0{(' ' + unit) if unit else ''}")
 
 
 def _in_open(name: str, value: float, lo: float, hi: float, unit: str = "") -> None:
-    if not isinstance(value, (int, float)) or not (lo < value < hi):
+    if not _number(value) or not math.isfinite(value) or not (lo < value < hi):
         raise ParameterError(name, value, f"in the open interval ({lo:g}, {hi:g}){(' ' + unit) if unit else ''}")
 
 
@@ -157,8 +167,9 @@ class Link:
     def __post_init__(self) -> None:
         _positive("link.length", self.length, "m")
         _nonnegative("link.damping_beta", self.damping_beta, "s")
-        if not isinstance(self.elements, int) or self.elements < 2:
-            raise ParameterError("link.elements", self.elements, "an integer >= 2")
+        if (isinstance(self.elements, bool) or not isinstance(self.elements, int)
+                or not 2 <= self.elements <= MAX_ELEMENTS):
+            raise ParameterError("link.elements", self.elements, f"an integer >= 2 and <= {MAX_ELEMENTS}")
 
     @property
     def mass(self) -> float:
@@ -395,8 +406,9 @@ class ReductionSettings:
         minimum = 2 if self.method == "craig-bampton" else 1
         for name in ("long_modes", "short_modes"):
             v = getattr(self, name)
-            if not isinstance(v, int) or v < minimum:
-                raise ParameterError(f"reduction.{name}", v, f"an integer >= {minimum} for {self.method}")
+            if isinstance(v, bool) or not isinstance(v, int) or not minimum <= v <= MAX_MODES:
+                raise ParameterError(f"reduction.{name}", v,
+                                     f"an integer >= {minimum} and <= {MAX_MODES} for {self.method}")
 
     @property
     def elastic_dof(self) -> int:
@@ -509,6 +521,8 @@ def _merge(obj: Any, overrides: Mapping[str, Any], prefix: str) -> Any:
             cls = next(a for a in getattr(hint, "__args__", (hint,)) if is_dataclass(a))
             changes[key] = _merge(cls(), value, prefix + key + ".")
         else:
+            if isinstance(value, bool) and current is not None and not isinstance(current, bool):
+                raise ParameterError(prefix + key, value, f"a {type(current).__name__}, not a boolean")
             if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
                 value = float(value)
             if isinstance(current, tuple) and isinstance(value, list):
@@ -573,11 +587,15 @@ def load_robot(path: str | Path | None = None, overrides: Mapping[str, Any] | No
         p = Path(path)
         if not p.is_file():
             raise ParameterError("robot file", str(p), "an existing TOML file")
-        with p.open("rb") as fh:
-            try:
+        try:
+            with p.open("rb") as fh:
                 data = tomllib.load(fh)
-            except tomllib.TOMLDecodeError as err:
-                raise ParameterError("robot file", str(p), f"valid TOML ({err})") from None
+        except UnicodeDecodeError as err:
+            raise ParameterError("robot file", str(p), f"a UTF-8 text file ({err.reason} at byte {err.start})") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ParameterError("robot file", str(p), f"valid TOML ({err})") from None
+        except OSError as err:
+            raise ParameterError("robot file", str(p), f"a readable TOML file ({err.strerror})") from None
         robot = _merge(robot, data, "")
     if overrides:
         robot = _merge(robot, overrides, "")
