@@ -12,6 +12,10 @@ A file that cannot be read, whose checksum or key does not match, is treated as
 missing: the body is rebuilt and the file overwritten. Writes go to a temporary file in
 the same directory followed by an atomic ``os.replace``, so parallel workers never see
 a partial file (the last writer wins, with identical content).
+
+A cache directory that cannot be written (no permission, a read-only file system, or
+``$LAMBDA_EXU_CACHE`` naming a file) does not stop anything: :func:`store` says so once on
+stderr and returns None, and the bodies are built without caching.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -89,19 +94,41 @@ def load_cached(key: str) -> ReducedBody | None:
     return body if body.key == key else None
 
 
-def store(body: ReducedBody) -> Path:
-    """Write ``body`` atomically to its file ``<key>.npz``; returns the path."""
+_WARNED: set[str] = set()
+
+
+def _warn_unwritable(directory: Path, err: OSError) -> None:
+    """One line on stderr per cache directory that cannot be written (per process)."""
+    if str(directory) in _WARNED:
+        return
+    _WARNED.add(str(directory))
+    reason = err.strerror or type(err).__name__
+    print(f"lambda-exu: warning: reduced-body cache {directory} cannot be written ({reason}); "
+          f"going on without caching (set {ENV_VAR} to a writable directory)", file=sys.stderr)
+
+
+def store(body: ReducedBody) -> Path | None:
+    """Write ``body`` atomically to its file ``<key>.npz``; returns the path, or None (after one warning on
+    stderr) if the cache directory cannot be written."""
     directory = cache_dir()
-    directory.mkdir(parents=True, exist_ok=True)
     arrays = body.to_arrays()
     arrays[_CHECKSUM] = np.array(_checksum(arrays))
-    fd, tmp = tempfile.mkstemp(prefix=f".{body.key[:16]}.", suffix=".tmp", dir=directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{body.key[:16]}.", suffix=".tmp", dir=directory)
+    except OSError as err:
+        _warn_unwritable(directory, err)
+        return None
     try:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, cache_path(body.key))
+    except OSError as err:
+        Path(tmp).unlink(missing_ok=True)
+        _warn_unwritable(directory, err)
+        return None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -129,7 +156,10 @@ def get_or_build(key: str, build: Callable[[], ReducedBody], use_cache: bool = T
     """
     if not use_cache:
         return build(), "off"
-    existed = cache_path(key).is_file()
+    try:
+        existed = cache_path(key).is_file()
+    except OSError:  # e.g. a cache "directory" that is a file
+        existed = False
     body = load_cached(key)
     if body is not None:
         return body, "hit"
