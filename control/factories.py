@@ -19,7 +19,11 @@ known / unknown surface
     four Bryson scales of the ``"output"`` design (default :data:`OUTPUT_COST`); ``estimator``: of
     :class:`~control.estimation.EstimatorOptions`; ``position``: of :class:`~control.position.PositionOptions`.
 
-Other keys (e.g. ``model_robot``, which the scenario applies to the robot it gives) are ignored here.
+both
+    ``model_robot`` (which the scenario applies to the robot it gives) and ``estimator``.
+
+Any other key is refused (:func:`check_options`: a :class:`~fem_data.errors.ParameterError` naming
+``controller.<key>``), not ignored: a misspelt option must not leave the default silently in place.
 """
 
 from __future__ import annotations
@@ -34,12 +38,55 @@ from control.registry import ControllerTask, register_controller
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters
 
-__all__ = ["OUTPUT_COST", "rigid", "flexible", "paper_controller", "impedance_options", "position_gains"]
+__all__ = ["OUTPUT_COST", "rigid", "flexible", "paper_controller", "impedance_options", "position_gains",
+           "accepted_options", "check_options"]
 
 #: Bryson weights of the flexible position controller's LQR on the controlled output (0.5 mm, 30 mm/s on
 #: x_μ and its rate; 10 mm, 30 mm/s on q_e and its rate): the design the contact scenarios were tuned with
 #: (the position controller's former default has 1 mm; the stiffer loop halves the force error in the ramps)
 OUTPUT_COST = (0.5e-3, 3e-2, 1e-2, 3e-2)
+
+
+#: options of the paper's controllers for every task (model_robot: read by the scenario)
+_COMMON_OPTIONS = ("model_robot", "estimator")
+#: options of the line task besides the fields of PositionOptions
+_LINE_OPTIONS = ("gains",)
+#: options of the contact tasks
+_CONTACT_OPTIONS = ("impedance", "position_gains", "position_cost", "position")
+
+
+def accepted_options(task_kind: str | None = None) -> list[str]:
+    """The ``controller_options`` keys the paper's controllers read for a task of ``task_kind`` (``"line"``,
+    ``"known-surface"``, ``"unknown-surface"``; None: for any task), sorted."""
+    from control.position import PositionOptions
+
+    line = {*_LINE_OPTIONS, *(f.name for f in fields(PositionOptions))}
+    keys = set(_COMMON_OPTIONS)
+    if task_kind in (None, "line"):
+        keys |= line
+    if task_kind != "line":
+        keys |= set(_CONTACT_OPTIONS)
+    return sorted(keys)
+
+
+def check_options(options: Mapping[str, Any], task_kind: str | None = None, controller: str = "paper") -> None:
+    """Refuse a ``controller_options`` key the paper's controllers do not read for ``task_kind`` (None: for any
+    task), and ``gains`` other than ``"default"``/``"lqr"``.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``controller.<key>``, its value and the accepted keys.
+    """
+    accepted = accepted_options(task_kind)
+    for key in sorted(options or {}):
+        if key not in accepted:
+            task = f" for a {task_kind} task" if task_kind else ""
+            raise ParameterError(f"controller.{key}", options[key],
+                                 f"an option of the {controller} controller{task} (one of {', '.join(accepted)})")
+    gains = (options or {}).get("gains")
+    if gains is not None and gains not in ("default", "lqr"):
+        raise ParameterError("controller.gains", gains, "'default' or 'lqr'")
 
 
 @register_controller("rigid")
@@ -64,6 +111,7 @@ def paper_controller(robot: RobotParameters, model_kind: str, task: ControllerTa
         raise ParameterError("controller", model_kind, "'rigid' or 'flexible'")
     task.require("line", "known-surface", "unknown-surface", controller=f"the {model_kind} controller")
     options = dict(options or {})
+    check_options(options, task.kind, model_kind)
     model = controller_model(robot, model_kind)
     if task.kind == "line":
         return _position_controller(model, task, sample_time, options)
