@@ -55,7 +55,10 @@ import json
 import math
 import multiprocessing
 import os
+import re
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -162,7 +165,8 @@ def make_executor(backend: str = "process", workers: int | None = None) -> Execu
         return SerialExecutor()
     if backend == "process":
         return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
-                                   mp_context=multiprocessing.get_context("spawn"))
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_end_with_parent, initargs=(os.getpid(),))
     try:
         from mpi4py.futures import MPIPoolExecutor
     except ImportError as err:
@@ -171,6 +175,30 @@ def make_executor(backend: str = "process", workers: int | None = None) -> Execu
             "`pip install 'lambda-exu[mpi]' mpich` (or use --backend process)") from None
     # the workers import run functions by name; they need not (and must not) run the main script
     return MPIPoolExecutor(max_workers=workers, main=False)
+
+
+def _end_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
+    """Worker initializer: the worker ends when the study's process is gone, even when that was killed
+    (SIGKILL leaves no chance to shut the pool down). On Linux the kernel sends SIGKILL at the parent's death
+    (``prctl(PR_SET_PDEATHSIG)``); everywhere a daemon thread checks the parent pid every ``poll_s`` seconds."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl: the thread below does it
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="lambda-exu-parent-watch", daemon=True).start()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -281,12 +309,36 @@ def execute_run(function_ref: str, spec: RunSpec) -> dict[str, Any]:
     return record
 
 
+#: a simulation error's message: "simulation failed (<reason>) at t = <time> s[: <detail>]"
+_SIMULATION_FAILED = re.compile(r"simulation failed \((?P<reason>[^)]*)\) at t = (?P<time>[-+0-9.eE]+) s(?:: |$)")
+
+
+def _partial_series(err: BaseException) -> dict[str, np.ndarray]:
+    """The time series a failed simulation computed before it failed (``err.result.data``), or ``{}``."""
+    data = getattr(getattr(err, "result", None), "data", None)
+    if not isinstance(data, Mapping):
+        return {}
+    return {str(k): np.asarray(v) for k, v in data.items() if isinstance(v, np.ndarray) and v.ndim >= 1}
+
+
 def _failure(err: BaseException, note: str = "") -> dict[str, Any]:
+    """The record of a failed run: the error's type and message (a simulation error that wraps the plant's own
+    message is given once, the innermost, with its time), ``failed_at_s`` (the simulated time it failed at, from
+    the innermost message or the error's ``time``) and the partial time series it carries."""
     message = " ".join(str(err).split())
     failed_at = getattr(err, "time", None)
     if isinstance(failed_at, bool) or not isinstance(failed_at, (int, float)):
         failed_at = None
-    return {"status": "failed", "metrics": {}, "series": {},
+    while True:  # "simulation failed (x) at t = 0.44 s: simulation failed (x) at t = 0.45 s: why" -> the inner one
+        outer = _SIMULATION_FAILED.match(message)
+        inner = _SIMULATION_FAILED.match(message, outer.end()) if outer else None
+        if inner is None:
+            break
+        message = message[outer.end():]
+    found = _SIMULATION_FAILED.match(message)
+    if found is not None and failed_at is not None:
+        failed_at = float(found["time"])
+    return {"status": "failed", "metrics": {}, "series": _partial_series(err),
             "error": f"{type(err).__name__}: {message}{note}", "failed_at_s": failed_at,
             "traceback": "".join(traceback.format_exception(type(err), err, err.__traceback__))}
 
@@ -578,11 +630,11 @@ def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend
     specs = list(_unique(study.expand()))
     wanted = {spec.config_hash for spec in specs}
 
-    existing = _read_rows(csv_path)
-    if existing and not {"config_hash", "status"} <= set(existing[0]):
-        raise ParameterError("out_dir", str(out), f"a study directory ({csv_path} has no config_hash/status "
-                                                  "columns: not written by the study runner)")
-    done = {row["config_hash"] for row in existing if row.get("status") == "ok"}
+    existing = _existing_rows(csv_path)
+    _check_same_study(out, study, existing)
+    # an ok run whose time series file is gone is run again (its report would fail without it)
+    done = {row["config_hash"] for row in existing if row.get("status") == "ok"
+            and (not row.get("series_file") or (out / row["series_file"]).is_file())}
     redo = wanted - done if retry_failed else wanted - {row.get("config_hash") for row in existing}
     kept = [row for row in existing if row.get("config_hash") not in redo]
     pending = [spec for spec in specs if spec.config_hash in redo]
@@ -641,6 +693,45 @@ def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend
     table.attrs["csv"] = str(csv_path)
     table.attrs["out_dir"] = str(out)
     return table
+
+
+def _existing_rows(csv_path: Path) -> list[dict[str, str]]:
+    """The rows of an existing results file; a file the study runner did not write (not UTF-8 text, no
+    ``run_id``/``status``/``config_hash`` columns) is refused, never replaced."""
+    if not csv_path.exists():
+        return []
+    what = "a results.csv written by the study runner (move it away or choose another output directory)"
+    if not csv_path.is_file():
+        raise ParameterError("out_dir", str(csv_path), what)
+    try:
+        with csv_path.open(encoding="utf-8", newline="") as fh:
+            header = next(csv.reader(fh), None)
+        rows = _read_rows(csv_path)
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise ParameterError("out_dir", str(csv_path), f"{what}; it is not CSV text ({err})") from None
+    if header is None:  # an empty file (killed before the header was written)
+        return []
+    if not {"run_id", "status", "config_hash"} <= set(header):
+        raise ParameterError("out_dir", str(csv_path),
+                             f"{what}; its header has no run_id/status/config_hash columns")
+    return rows
+
+
+def _check_same_study(out: Path, study: StudyConfig, rows: Sequence[Mapping[str, str]]) -> None:
+    """Refuse to add the runs of one study to the results of another (resuming the same study is fine)."""
+    names = {row.get("study", "") for row in rows} - {""}
+    study_file = out / "study.json"
+    if study_file.is_file():
+        try:
+            found = json.loads(study_file.read_text(encoding="utf-8")).get("name", "")
+        except (OSError, ValueError, AttributeError):
+            found = ""
+        if found and rows:
+            names.add(str(found))
+    others = sorted(names - {study.name})
+    if others:
+        raise ParameterError("out_dir", str(out), f"the directory of the study {study.name!r} or a new one (it holds "
+                                                f"the results of the study {others[0]!r}; choose another directory)")
 
 
 class _Pool:
