@@ -88,6 +88,9 @@ __all__ = [
     "STUDY_DIR",
     "available_studies",
     "study_path",
+    "MAX_SIMULATED_S",
+    "check_run",
+    "check_plant_options",
 ]
 
 #: where the named studies (``paper.toml``, ``speed.toml``, ...) live
@@ -320,8 +323,8 @@ class ScenarioConfig:
             object.__setattr__(self, name, freeze(value))
         step = self.plant.get("step_size")
         if step is not None and (isinstance(step, bool) or not isinstance(step, (int, float))
-                                 or not math.isfinite(step) or step <= 0):
-            raise ParameterError("plant.step_size", step, "a finite number > 0 s")
+                                 or not math.isfinite(step) or step <= 0 or step > 0.1):
+            raise ParameterError("plant.step_size", step, "a finite number > 0 s and <= 0.1 s")
 
     # -- conversions --------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -625,6 +628,9 @@ class StudyConfig:
         try:
             with p.open("rb") as fh:
                 data = tomllib.load(fh)
+        except UnicodeDecodeError as err:
+            raise ParameterError("study file", str(p),
+                                 f"a UTF-8 text file ({err.reason} at byte {err.start})") from None
         except tomllib.TOMLDecodeError as err:
             raise ParameterError("study file", str(p), f"valid TOML ({err})") from None
         return cls.from_dict(data, default_name=p.stem)
@@ -771,6 +777,65 @@ def parse_set(items: Iterable[str] | None) -> dict[str, Any]:
             raise ParameterError("--set", item, "of the form key=value, e.g. plant.step_size=1e-4")
         out[key] = parse_value(text.strip())
     return out
+
+
+#: longest simulated time of one run in s (a run's arrays grow with it: longer is a mistake, not a study)
+MAX_SIMULATED_S = 600.0
+
+
+def check_plant_options(plant: Mapping[str, Any]) -> None:
+    """Refuse a ``plant.<key>`` that is no field of :class:`lambda_exu.plant.PlantOptions` or a value it
+    refuses, as a :class:`~fem_data.errors.ParameterError` naming ``plant.<key>``."""
+    if not plant:
+        return
+    from lambda_exu.plant import PlantOptions
+
+    names = sorted(f.name for f in dataclasses.fields(PlantOptions))
+    for key in sorted(plant):
+        if key not in names:
+            raise ParameterError(f"plant.{key}", plant[key], f"a plant option (one of {', '.join(names)})")
+    try:
+        PlantOptions(**thaw(plant))
+    except ParameterError as err:
+        name = err.name if err.name.startswith("plant.") else f"plant.{err.name}"
+        raise ParameterError(name, err.value, err.limit) from None
+
+
+def _task_kind(described: Mapping[str, Any]) -> str | None:
+    """The controller task of a scenario from its :func:`studies.scenarios.describe` (None: not known)."""
+    if "known" in described:
+        return "known-surface" if described["known"] else "unknown-surface"
+    if "duration" in described and "length" in described:
+        return "line"
+    return None
+
+
+def check_run(config: ScenarioConfig) -> dict[str, Any]:
+    """Validate one run's configuration without running it: the scenario's options
+    (:func:`studies.scenarios.describe`), the simulated time (<= :data:`MAX_SIMULATED_S`), the plant options,
+    the controller reference (imported: a missing file or function) and, for the paper's controllers, their
+    options. Returns the scenario's resolved parameters.
+
+    Raises
+    ------
+    ParameterError
+        Naming the offending parameter.
+    """
+    from control.registry import get_controller
+    from studies.scenarios import describe
+
+    described = describe(config)
+    t_end = described.get("t_end")
+    if isinstance(t_end, (int, float)) and not (math.isfinite(t_end) and t_end <= MAX_SIMULATED_S):
+        raise ParameterError(f"{config.scenario} end time t_end", t_end,
+                             f"<= {MAX_SIMULATED_S:g} s of simulated time (shorten scenario.duration / hold)")
+    check_plant_options(config.plant)
+    get_controller(config.controller)
+    if config.controller in ("rigid", "flexible"):
+        from control.factories import check_options
+
+        check_options(config.controller_options, _task_kind(described), config.controller)
+    return described
 
 
 def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> StudyConfig:
