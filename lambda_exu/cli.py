@@ -2,8 +2,8 @@
 
 Each subcommand is a module in :mod:`lambda_exu.commands` exposing ``NAME``,
 ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``. User errors
-(:class:`~fem_data.errors.LambdaExuError`) print one line on stderr and exit with
-code 2, without a traceback.
+(:class:`~fem_data.errors.LambdaExuError`) and argument errors print one line on stderr
+and exit with code 2, without a traceback.
 """
 
 from __future__ import annotations
@@ -32,8 +32,16 @@ COMMAND_MODULES = (
 )
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (``lambda-exu CMD: error: ...``, code 2), like
+    every other user error; ``--help`` gives the usage."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="lambda-exu",
         description=(
             "Flexible parallel lambda-robot on Exudyn: beam FE of the links, Craig-Bampton reduction, "

@@ -22,7 +22,14 @@ from __future__ import annotations
 
 import argparse
 
-from lambda_exu.commands._common import add_robot_argument, emit_json
+from lambda_exu.commands._common import (
+    IMAGE_SUFFIXES,
+    add_robot_argument,
+    check_output_file,
+    check_range,
+    emit_json,
+    finite_float,
+)
 from lambda_exu.commands.draw import add_wall_arguments, wall_from_args
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
@@ -45,12 +52,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--viewer", action="store_true",
                    help="replay the run in Exudyn's renderer (SolutionViewer; needs a display) instead of --out")
     p.add_argument("--max-frames", type=int, default=150, help="largest number of frames (default 150)")
-    p.add_argument("--fps", type=float, default=None,
+    p.add_argument("--fps", type=finite_float, default=None,
                    help="frames per second (default: real time, clipped to [2, 30])")
-    p.add_argument("--frame", type=int, default=-1, help="the frame of a still image (default -1: the last)")
-    p.add_argument("--amplify", type=float, default=1.0,
+    p.add_argument("--frame", type=int, default=None,
+                   help="the frame of a still image (.png/.pdf/.svg only), 0 .. frames-1 or negative from the end "
+                        "(default -1: the last)")
+    p.add_argument("--amplify", type=finite_float, default=1.0,
                    help="factor on the drawn elastic deformation (default 1: true scale)")
-    p.add_argument("--force-scale", type=float, default=None,
+    p.add_argument("--force-scale", type=finite_float, default=None,
                    help="contact force arrow length in m per N (default: the largest force is 0.1 m long)")
     p.add_argument("--dpi", type=int, default=80, help="dots per inch of the 8-inch-wide frames (default 80)")
     p.add_argument("--title", default=None,
@@ -73,7 +82,23 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--max-frames", args.max_frames, "an integer >= 1")
     if (args.out is None) == (not args.viewer):
         raise ParameterError("--out", args.out, "given (FILE.gif/.mp4/.png), or --viewer instead, not both")
+    check_range("--fps", args.fps, 0.0, 120.0, "frames per second", lo_open=True)
+    check_range("--amplify", args.amplify, 0.0, 1e4)
+    check_range("--force-scale", args.force_scale, 0.0, 100.0, "m/N", lo_open=True)
+    still = args.out is not None and Path(args.out).suffix.lower() in IMAGE_SUFFIXES
+    if args.out is not None:
+        check_output_file("--out", args.out, (".gif", ".mp4", *IMAGE_SUFFIXES))
+    if args.frame is not None and not still:
+        raise ParameterError("--frame", args.frame, "given only with a still image --out FILE.png/.pdf/.svg")
     result = load_result(args.result_dir)
+    if still:
+        from lambda_exu.animation import frame_indices
+
+        n = len(frame_indices(result.t.size, args.max_frames))
+        frame = -1 if args.frame is None else args.frame
+        if not -n <= frame < n:
+            raise ParameterError("--frame", frame, f"in [-{n}, {n - 1}] (the run's {n} frames at --max-frames "
+                                                   f"{args.max_frames})")
     robot = load_robot(args.robot) if args.robot else None
     if args.viewer:  # pragma: no cover (needs a display)
         from lambda_exu.animation import replay_in_exudyn
@@ -83,10 +108,10 @@ def run(args: argparse.Namespace) -> int:
     wall = wall_from_args(args)
     out = Path(args.out)
     if out.suffix.lower() in (".png", ".pdf", ".svg"):
-        path = render_frame(result, out, frame=args.frame, robot=robot, wall=wall, dpi=args.dpi,
+        path = render_frame(result, out, frame=frame, robot=robot, wall=wall, dpi=args.dpi,
                             amplify=args.amplify, max_frames=args.max_frames, force_scale=args.force_scale,
                             title=args.title)
-        res = {"out": str(path), "frames": 1, "frame": args.frame}
+        res = {"out": str(path), "frames": 1, "frame": frame}
     else:
         res = animate_result(result, out, robot=robot, wall=wall, max_frames=args.max_frames, fps=args.fps,
                              dpi=args.dpi, amplify=args.amplify, force_scale=args.force_scale, title=args.title)

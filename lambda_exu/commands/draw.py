@@ -16,9 +16,12 @@ from __future__ import annotations
 import argparse
 
 from lambda_exu.commands._common import (
+    IMAGE_SUFFIXES,
     add_pose_arguments,
     add_robot_argument,
+    check_output_file,
     emit_json,
+    finite_float,
     pose_from_args,
     robot_from_args,
 )
@@ -37,9 +40,9 @@ DESCRIPTION = (
 
 def add_wall_arguments(p: argparse.ArgumentParser) -> None:
     """``--wall-point X Y`` and ``--wall-normal NX NY`` (m, outward normal toward the robot)."""
-    p.add_argument("--wall-point", type=float, nargs=2, default=None, metavar=("X", "Y"),
+    p.add_argument("--wall-point", type=finite_float, nargs=2, default=None, metavar=("X", "Y"),
                    help="a point on the wall surface in m (draws the wall)")
-    p.add_argument("--wall-normal", type=float, nargs=2, default=None, metavar=("NX", "NY"),
+    p.add_argument("--wall-normal", type=finite_float, nargs=2, default=None, metavar=("NX", "NY"),
                    help="the wall's outward normal (toward the robot; default 0 -1 with --wall-point)")
 
 
@@ -60,8 +63,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_pose_arguments(p)
     p.add_argument("--out", required=True, metavar="FILE.png", help="output image (.png, .pdf or .svg)")
     add_wall_arguments(p)
-    p.add_argument("--width", type=float, default=10.0, help="figure width in inches (default 10)")
-    p.add_argument("--height", type=float, default=6.5, help="figure height in inches (default 6.5)")
+    p.add_argument("--width", type=finite_float, default=10.0, help="figure width in inches (default 10)")
+    p.add_argument("--height", type=finite_float, default=6.5, help="figure height in inches (default 6.5)")
     p.add_argument("--dpi", type=int, default=120, help="dots per inch (default 120)")
     add_robot_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (file, pixel size, pose)")
@@ -74,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     from lambda_exu.drawing import draw_configuration, save_figure
     from lambda_exu.kinematics import rigid_pose
 
+    check_output_file("--out", args.out, IMAGE_SUFFIXES)
     robot = robot_from_args(args)
     s1, s2 = pose_from_args(args, robot)
     for name, v in (("--width", args.width), ("--height", args.height)):

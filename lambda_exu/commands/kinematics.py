@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from lambda_exu.commands._common import add_robot_argument, emit_json, robot_from_args
+from lambda_exu.commands._common import add_robot_argument, emit_json, finite_float, robot_from_args
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "add_arguments", "run"]
 
@@ -20,9 +20,10 @@ DESCRIPTION = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--s1", type=float, metavar="S1", help="carriage 1 position in m (with --s2)")
-    g.add_argument("--tip", type=float, nargs=2, metavar=("X", "Y"), help="tip position E in m (inverse kinematics)")
-    p.add_argument("--s2", type=float, metavar="S2", help="carriage 2 position in m")
+    g.add_argument("--s1", type=finite_float, metavar="S1", help="carriage 1 position in m (with --s2)")
+    g.add_argument("--tip", type=finite_float, nargs=2, metavar=("X", "Y"),
+                   help="tip position E in m (inverse kinematics)")
+    p.add_argument("--s2", type=finite_float, metavar="S2", help="carriage 2 position in m (with --s1, not --tip)")
     add_robot_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
@@ -31,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     from fem_data.errors import ParameterError
     from lambda_exu.kinematics import carriages_for_tip, rigid_pose
 
+    if args.tip is not None and args.s2 is not None:
+        raise ParameterError("--s2", args.s2, "absent when --tip is given (the inverse kinematics solves s1 and s2)")
     robot = robot_from_args(args)
     if args.tip is not None:
         s1, s2 = carriages_for_tip(robot, args.tip)

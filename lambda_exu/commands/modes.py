@@ -24,8 +24,14 @@ import numpy as np
 
 from fem_data.beam import FORMULATIONS, analytic_eb_frequencies_hz, link_fe
 from fem_data.errors import ParameterError
-from fem_data.parameters import RobotParameters
-from lambda_exu.commands._common import add_robot_argument, emit_json, robot_from_args
+from fem_data.parameters import MAX_ELEMENTS, MAX_MODES, RobotParameters
+from lambda_exu.commands._common import (
+    IMAGE_SUFFIXES,
+    add_robot_argument,
+    check_output_file,
+    emit_json,
+    robot_from_args,
+)
 from reduction import PLANT_INTERFACES, craig_bampton, modal_reduction
 from reduction.body import ReducedBody, lowest_eigh
 
@@ -48,9 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--link", choices=("long", "short"), default="long", help="which link (default long)")
     p.add_argument("--bc", choices=BOUNDARIES, default="clamped-free", help="boundary condition (default clamped-free)")
     p.add_argument("--n", type=int, default=None,
-                   help="number of modes (default 4; craig-bampton: reduced coordinates incl. the 2 static modes, "
+                   help=f"number of modes, 1 .. {MAX_MODES} and at most the FE's free DOFs (default 4; craig-bampton: "
+                        "reduced coordinates incl. the 2 static modes, "
                         "default robot.reduction.long_modes / short_modes)")
-    p.add_argument("--elements", type=int, default=None, help="beam elements (default from the robot parameters)")
+    p.add_argument("--elements", type=int, default=None,
+                   help=f"beam elements, 2 .. {MAX_ELEMENTS} (default from the robot parameters)")
     p.add_argument("--payload", action="store_true", help="include bracket at C and end-effector at E (long link)")
     p.add_argument("--formulation", choices=FORMULATIONS, default="euler-bernoulli", help="bending theory")
     p.add_argument("--no-rotary-inertia", dest="rotary_inertia", action="store_false",
@@ -109,6 +117,12 @@ def compute_modes(robot: RobotParameters, link: str, bc: str, n: int | None = No
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.n is not None and args.n > MAX_MODES:  # n < 1 or more than the FE has: named by the reduction
+        raise ParameterError("--n", args.n, f"an integer <= {MAX_MODES} (fem_data.parameters.MAX_MODES)")
+    if args.elements is not None and not 2 <= args.elements <= MAX_ELEMENTS:
+        raise ParameterError("--elements", args.elements, f"an integer in [2, {MAX_ELEMENTS}]")
+    if args.plot:
+        check_output_file("--plot", args.plot, IMAGE_SUFFIXES)
     robot = robot_from_args(args)
     res, body = compute_modes(robot, args.link, args.bc, args.n, args.elements, args.payload, args.formulation,
                               args.rotary_inertia, return_body=True)

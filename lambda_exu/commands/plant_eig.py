@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 
 from lambda_exu.commands._common import (
+    IMAGE_SUFFIXES,
     add_pose_arguments,
     add_robot_argument,
+    check_output_file,
     emit_json,
     pose_from_args,
     robot_from_args,
@@ -34,13 +36,17 @@ def run(args: argparse.Namespace) -> int:
     from fem_data.errors import ParameterError
     from lambda_exu.plant import LambdaPlant, PlantOptions
 
+    if args.n is not None and not 1 <= args.n <= 200:
+        raise ParameterError("--n", args.n, "an integer in [1, 200] (at most the plant's DOF are printed)")
+    if args.plot:
+        check_output_file("--plot", args.plot, IMAGE_SUFFIXES)
     robot = robot_from_args(args)
     s0 = pose_from_args(args, robot)
-    if args.n is not None and args.n < 1:
-        raise ParameterError("--n", args.n, "an integer >= 1")
     plant = LambdaPlant(robot, s0=s0, options=PlantOptions(lock_sliders=args.lock_sliders))
     dof = plant.degrees_of_freedom()
     eig = plant.eigenfrequencies()
+    if args.n is not None and args.n > len(eig["frequencies_hz"]):
+        raise ParameterError("--n", args.n, f"<= {len(eig['frequencies_hz'])} (the plant's eigenfrequencies here)")
     f = eig["frequencies_hz"][: args.n] if args.n else eig["frequencies_hz"]
     out = {"s1": s0[0], "s2": s0[1], "lock_sliders": args.lock_sliders, "dof": dof["dof"],
            "redundant_constraints": dof["redundant_constraints"], "elastic_dof": plant.elastic_dof,

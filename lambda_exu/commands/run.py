@@ -20,7 +20,13 @@ from pathlib import Path
 from typing import Any
 
 from fem_data.errors import LambdaExuError, ParameterError
-from lambda_exu.commands._common import add_robot_argument, emit_json, robot_overrides_from_args
+from lambda_exu.commands._common import (
+    add_robot_argument,
+    check_output_dir,
+    emit_json,
+    finite_float,
+    robot_overrides_from_args,
+)
 
 __all__ = ["NAME", "HELP", "DESCRIPTION", "FLAG_PATHS", "add_arguments", "configs_from_args", "report", "run"]
 
@@ -72,19 +78,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the controller: rigid, flexible, both (rigid and flexible, one figure), or a factory "
                         "'module:function' / 'path/to/file.py:function' (default: flexible)")
     p.add_argument("--gains", choices=("default", "lqr"), default="default",
-                   help="position-controller gains (line scenarios; sets controller.gains)")
-    p.add_argument("--duration", type=float, default=None, help="line scenarios: override the motion time in s")
+                   help="position-controller gains of the rigid or flexible controller (line scenarios only; sets "
+                        "controller.gains; a contact scenario refuses it)")
+    p.add_argument("--duration", type=finite_float, default=None,
+                   help="line scenarios: override the motion time in s (a contact scenario refuses it)")
     c = p.add_argument_group("contact scenarios")
     c.add_argument("--force-law", choices=("paper", "jung"), default=None,
                    help="force law of the impedance part: the paper's eqs. (15)/(17) or the Jung-Hsia-Bonitz "
                         "(2004) adaptive impedance baseline (default: paper)")
-    c.add_argument("--wall-stiffness", type=float, default=None, help="wall penalty stiffness in N/m (default 1e5)")
-    c.add_argument("--tilt", type=float, default=None, help="wall tilt in degrees (default 0)")
-    c.add_argument("--tool-stiffness", type=float, default=None, help="tool spring k in N/m (default 100)")
-    c.add_argument("--speed", type=float, default=None, help="sliding speed v_d in m/s (default 0.3)")
-    c.add_argument("--force", type=float, default=None, help="desired force f_d in N (default 1.0)")
-    c.add_argument("--force-noise", type=float, default=None, help="force-sensor noise (std) in N (default 0)")
-    p.add_argument("--step", type=float, default=None, help="plant integrator step in s (default 1e-3)")
+    c.add_argument("--wall-stiffness", type=finite_float, default=None,
+                   help="wall penalty stiffness in N/m (default 1e5)")
+    c.add_argument("--tilt", type=finite_float, default=None, help="wall tilt in degrees (default 0)")
+    c.add_argument("--tool-stiffness", type=finite_float, default=None, help="tool spring k in N/m (default 100)")
+    c.add_argument("--speed", type=finite_float, default=None, help="sliding speed v_d in m/s (default 0.3)")
+    c.add_argument("--force", type=finite_float, default=None, help="desired force f_d in N (default 1.0)")
+    c.add_argument("--force-noise", type=finite_float, default=None, help="force-sensor noise (std) in N (default 0)")
+    p.add_argument("--step", type=finite_float, default=None,
+                   help="plant integrator step in s, (0, 0.1] (default 1e-3)")
     p.add_argument("--sensors", choices=("ideal", "realistic"), default=None,
                    help="sensor preset (realistic: encoders 1 um resolution, 10 um and 1 mm/s noise; gauges 2 ue; "
                         "force sensor 0.02 N; default: the robot's own, noise-free)")
@@ -107,9 +117,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def configs_from_args(args: argparse.Namespace) -> list:
     """One :class:`studies.config.ScenarioConfig` per controller from the flags (validated, also against the
     scenario's options and the controller reference: a :class:`~fem_data.errors.ParameterError` otherwise)."""
-    from control.registry import get_controller
-    from studies.config import ScenarioConfig, parse_set
-    from studies.scenarios import describe, get
+    from studies.config import ScenarioConfig, check_run, parse_set
+    from studies.scenarios import get
 
     if args.scenario is None:
         from studies.scenarios import available
@@ -132,8 +141,9 @@ def configs_from_args(args: argparse.Namespace) -> list:
             config = config.with_value("controller.estimator.kind", args.estimator)
         for key, value in parse_set(args.overrides).items():
             config = config.with_value(key, value)
-        describe(config)  # the scenario's own validation, before anything runs
-        get_controller(config.controller)  # a missing file or function is a user error too
+        # the scenario's own validation, the plant options, the controller (a missing file or function) and the
+        # paper controllers' options, before anything runs
+        check_run(config)
         configs.append(config)
     return configs
 
@@ -284,6 +294,8 @@ def run(args: argparse.Namespace) -> int:
     from studies.report import study_results
     from studies.runner import DEFAULT_RUN_FUNCTION, run_study
 
+    if args.out:  # before any work: a file, or a directory that cannot be written, would lose the run's result
+        check_output_dir("--out", args.out)
     configs = configs_from_args(args)
     if args.seed is not None and (isinstance(args.seed, bool) or args.seed < 0):
         raise ParameterError("--seed", args.seed, "an integer >= 0")

@@ -7,7 +7,10 @@ import argparse
 from lambda_exu.commands._common import (
     add_pose_arguments,
     add_robot_argument,
+    check_output_dir,
+    check_range,
     emit_json,
+    finite_float,
     pose_from_args,
     robot_from_args,
 )
@@ -18,12 +21,12 @@ HELP = "simulate the plant (free, or carriages PD-held) and write its time serie
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_pose_arguments(p)
-    p.add_argument("--t-end", type=float, required=True, help="simulated time in s")
+    p.add_argument("--t-end", type=finite_float, required=True, help="simulated time in s, (0, 3600]")
     p.add_argument("--hold", choices=("free", "pd"), default="pd",
                    help="free: zero drive forces; pd: carriages held at the start by a joint PD (default)")
-    p.add_argument("--push", type=float, nargs=2, default=None, metavar=("F1", "F2"),
+    p.add_argument("--push", type=finite_float, nargs=2, default=None, metavar=("F1", "F2"),
                    help="extra constant drive forces in N during the first 0.1 s (excites the links)")
-    p.add_argument("--step", type=float, default=1e-3, help="integrator step in s (default 1e-3)")
+    p.add_argument("--step", type=finite_float, default=1e-3, help="integrator step in s, (0, 0.1] (default 1e-3)")
     p.add_argument("--out", default=None, help="directory for timeseries.npz/.csv and meta.json")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_robot_argument(p)
@@ -48,6 +51,12 @@ def run(args: argparse.Namespace) -> int:
 
     from lambda_exu.plant import LambdaPlant, PDController, PlantOptions
 
+    check_range("--t-end", args.t_end, 0.0, 3600.0, "s", lo_open=True)
+    check_range("--step", args.step, 0.0, 0.1, "s", lo_open=True)
+    for value in args.push or ():
+        check_range("--push", value, -1e3, 1e3, "N")
+    if args.out:
+        check_output_dir("--out", args.out)
     robot = robot_from_args(args)
     s0 = pose_from_args(args, robot)
     plant = LambdaPlant(robot, s0=s0, options=PlantOptions(step_size=args.step))

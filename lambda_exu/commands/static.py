@@ -7,19 +7,24 @@ import argparse
 from lambda_exu.commands._common import (
     add_pose_arguments,
     add_robot_argument,
+    check_range,
     emit_json,
+    finite_float,
     pose_from_args,
     robot_from_args,
 )
 
 NAME = "static"
+#: largest force component in N (the linear static solution of links that weigh grams)
+MAX_FORCE = 1e4
 HELP = "linear static displacement of the end-effector under a force at E (locked sliders)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_pose_arguments(p)
     p.add_argument("--lock-sliders", action="store_true", help="fix both carriages (required: else a mechanism)")
-    p.add_argument("--force", type=float, nargs=2, metavar=("FX", "FY"), required=True, help="force at E in N")
+    p.add_argument("--force", type=finite_float, nargs=2, metavar=("FX", "FY"), required=True,
+                   help=f"force at E in N (each |F| <= {MAX_FORCE:g} N)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_robot_argument(p)
 
@@ -27,6 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from lambda_exu.plant import LambdaPlant, PlantOptions
 
+    for name, value in zip(("--force FX", "--force FY"), args.force, strict=True):
+        check_range(name, value, -MAX_FORCE, MAX_FORCE, "N")
     robot = robot_from_args(args)
     s0 = pose_from_args(args, robot)
     plant = LambdaPlant(robot, s0=s0, options=PlantOptions(lock_sliders=args.lock_sliders))

@@ -89,6 +89,18 @@ def run(args: argparse.Namespace) -> int:
         if missing:
             study = study.without_scenarios(missing)
             print(f"study {study.name}: left out {', '.join(missing)} (not registered)", file=sys.stderr)
+    if args.workers is not None and not 1 <= args.workers <= 4096:
+        from fem_data.errors import ParameterError
+
+        raise ParameterError("--workers", args.workers, "an integer in [1, 4096]")
+    if run_function == DEFAULT_RUN_FUNCTION:  # every run's configuration, before any run (and for --dry-run)
+        from studies.config import check_run
+
+        seen: set[str] = set()
+        for spec in study.expand():
+            if spec.config_hash not in seen:
+                seen.add(spec.config_hash)
+                check_run(spec.config)
     if args.dry_run:
         runs = study.expand()
         if args.json:
@@ -104,14 +116,9 @@ def run(args: argparse.Namespace) -> int:
         from fem_data.errors import ParameterError
 
         raise ParameterError("--out", None, "given: the output directory of the study")
-    if run_function == DEFAULT_RUN_FUNCTION:  # an unknown scenario is a user error, not N failed runs
-        from control.registry import get_controller
-        from studies.scenarios import get
+    from lambda_exu.commands._common import check_output_dir
 
-        for name in sorted({run.config.scenario for run in study.expand()}):
-            get(name)
-        for ref in sorted({run.config.controller for run in study.expand()}):
-            get_controller(ref)  # a missing file or function: a user error, before any run
+    check_output_dir("--out", args.out)
     table = run_study(study, run_function, args.out, backend=args.backend, workers=args.workers,
                       progress=not args.no_progress)
     counts = table.attrs["counts"]
