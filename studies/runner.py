@@ -596,8 +596,9 @@ def run_study(
     ref = function_reference(run_function)
     _check_backend(backend, workers)  # before anything is written
     out = Path(out_dir)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
     csv_path = out / RESULTS_FILE
+    _check_same_study(out, study, _existing_rows(csv_path))  # before anything is written (again under the lock)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
     lock = _lock_directory(out)
     start = time.perf_counter()
     try:

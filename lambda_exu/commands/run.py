@@ -294,9 +294,9 @@ def run(args: argparse.Namespace) -> int:
     from studies.report import study_results
     from studies.runner import DEFAULT_RUN_FUNCTION, run_study
 
+    configs = configs_from_args(args)
     if args.out:  # before any work: a file, or a directory that cannot be written, would lose the run's result
         check_output_dir("--out", args.out)
-    configs = configs_from_args(args)
     if args.seed is not None and (isinstance(args.seed, bool) or args.seed < 0):
         raise ParameterError("--seed", args.seed, "an integer >= 0")
     study = StudyConfig(name=f"run-{args.scenario}", base=tuple(configs), seed=args.seed or 0,
