@@ -298,7 +298,10 @@ def test_cli_study_json_and_errors(tmp_path, capsys):
     assert "no-such-study" in capsys.readouterr().err
     assert main([*args, "--set", "robot.long_link.length=-1"]) == 2
     assert "robot.long_link.length" in capsys.readouterr().err
-    assert main(["study", str(path), "--dry-run", "--json"]) == 0
+    # --dry-run validates every run as the run function would (the default one knows no scenario "poly")
+    assert main(["study", str(path), "--dry-run", "--json"]) == 2
+    assert "parameter scenario = 'poly'" in capsys.readouterr().err
+    assert main(["study", str(path), "--dry-run", "--json", "--run-function", "study_functions:failing"]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert [r["scenario.x"] for r in listed["runs"]] == [0, 3, 5]
     assert [r["run_id"] for r in listed["runs"]] == [r.run_id for r in StudyConfig.from_toml(path).expand()]

@@ -89,6 +89,10 @@ def run(args: argparse.Namespace) -> int:
         if missing:
             study = study.without_scenarios(missing)
             print(f"study {study.name}: left out {', '.join(missing)} (not registered)", file=sys.stderr)
+    if not args.out and not args.dry_run:
+        from fem_data.errors import ParameterError
+
+        raise ParameterError("--out", None, "given: the output directory of the study")
     if args.workers is not None and not 1 <= args.workers <= 4096:
         from fem_data.errors import ParameterError
 
@@ -112,10 +116,6 @@ def run(args: argparse.Namespace) -> int:
                 varied = ", ".join(f"{k}={v!r}" for k, v in r.varied.items())
                 print(f"  {r.run_id}  {r.config.scenario:16s} {r.config.controller:10s} seed={r.seed:<10d} {varied}")
         return 0
-    if not args.out:
-        from fem_data.errors import ParameterError
-
-        raise ParameterError("--out", None, "given: the output directory of the study")
     from lambda_exu.commands._common import check_output_dir
 
     check_output_dir("--out", args.out)
