@@ -290,8 +290,10 @@ def mesh_nodes(key_points: Sequence[float], elements: int, name: str = "elements
     pts = np.unique(np.round(np.asarray(key_points, dtype=float), 12))
     seg = np.diff(pts)
     minimum = max(2, seg.size)
-    if isinstance(elements, bool) or not isinstance(elements, (int, np.integer)) or elements < minimum or elements > MAX_ELEMENTS:
-        raise ParameterError(name, elements, f"an integer >= {minimum} and <= {MAX_ELEMENTS} (one element per segment between the key "
+    if (isinstance(elements, bool) or not isinstance(elements, (int, np.integer)) or elements < minimum
+            or elements > MAX_ELEMENTS):
+        raise ParameterError(name, elements, f"an integer >= {minimum} and <= {MAX_ELEMENTS} (one element per "
+                                             f"segment between the key "
                                              f"points {[float(p) for p in pts]} m, and at least 2)")
     counts = np.ones(seg.size, dtype=int)
     for _ in range(int(elements) - seg.size):

@@ -591,7 +591,8 @@ def load_robot(path: str | Path | None = None, overrides: Mapping[str, Any] | No
             with p.open("rb") as fh:
                 data = tomllib.load(fh)
         except UnicodeDecodeError as err:
-            raise ParameterError("robot file", str(p), f"a UTF-8 text file ({err.reason} at byte {err.start})") from None
+            raise ParameterError("robot file", str(p),
+                                 f"a UTF-8 text file ({err.reason} at byte {err.start})") from None
         except tomllib.TOMLDecodeError as err:
             raise ParameterError("robot file", str(p), f"valid TOML ({err})") from None
         except OSError as err:
