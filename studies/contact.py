@@ -18,8 +18,10 @@ penalty and the tool spring k (the controller uses the tool's k, which it knows)
 * unknown-surface (Fig. 9): the controller is given only ``v_d`` = 0.3 m/s and ``f_d``; it approaches along the
   tool axis at 0.05 m/s until the force sensor shows contact, presses 0.3 s, then slides 0.20 m (initial guess
   of the direction +x, then θ from the measured motion, eq. 13), holds 0.2 s. Metrics: ``force_accuracy`` over
-  the slide, ``velocity_accuracy`` = 1 − rms(v − v_d)/v_d with v the ground-truth contact-point speed along
-  the wall over the constant-speed part of the slide.
+  the slide, ``velocity_accuracy_slide`` = 1 − rms(v − v_plan)/rms(v_plan) with v the ground-truth contact-point speed
+  along the wall and v_plan the scenario's speed profile, over the whole slide (the asserted one), and
+  ``velocity_accuracy`` = 1 − rms(v − v_d)/v_d over the profile's constant-speed part. The slide starts at the
+  ground-truth first contact + ``settle`` (the scenario's window, not the controller's detection).
 
 The force is the tool's spring force along its axis, what the force sensor measures (``k`` × true
 compression: ground truth without the sensor noise); f_d = 1.0 N. Both scenarios also give the contact
@@ -48,8 +50,9 @@ contact point against the desired path on the undeformed wall).
 The controller is the configuration's (``config.controller``: ``"rigid"`` / ``"flexible"``, the impedance
 controller on that model, or a user's factory; :mod:`control.registry`), given a
 :class:`~control.registry.ControllerTask` (:func:`contact_task`). The metrics' windows (the slide, its
-constant-speed part) come from the controller where it provides them (ours), else from the scenario
-(:func:`contact_metrics`).
+constant-speed part) and the planned speed profile are the scenario's, for every controller
+(:func:`contact_metrics`): the known path's slide; on the unknown surface the ground-truth first contact +
+``settle``, with ``SpeedProfile(speed, slide_length, ramp)``.
 
 ``run_contact(scenario, controller, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw
 the figures from several outcomes (rigid vs flexible).
@@ -333,19 +336,15 @@ def _attach_log(res, ctrl, robot: RobotParameters, geo: dict[str, np.ndarray], t
         res.data["tangential_speed"] = np.zeros(n)
 
 
-def _windows(ctrl, scenario: ContactScenario, task: ControllerTask, first_contact: float):
-    """The slide window, its constant-speed part and the slide's speed profile.
+def _windows(scenario: ContactScenario, task: ControllerTask, first_contact: float):
+    """The slide window, its constant-speed part and the slide's planned speed profile, all from the scenario
+    (SPEC section 7: windows belong to the scenario, never to the controller under test).
 
-    From the controller where it provides them (``slide_window()``, ``cruise_window()``, ``profile``: ours);
-    else the scenario's: the known path's slide, or on the unknown surface the ground-truth first contact +
-    ``scenario.settle``, with the scenario's :class:`~control.impedance.SpeedProfile`. (A later change moves
-    every window to the scenario.)
+    Known surface: the known path's slide ``t_slide`` .. ``t_slide_end``. Unknown surface: from the ground-truth
+    first contact + ``scenario.settle`` for the duration of the scenario's
+    :class:`~control.impedance.SpeedProfile` ``(speed, slide_length, ramp)``; no window without a contact. The
+    profile is the scenario's (unshaped) one for every controller, whatever the controller plans internally.
     """
-    if callable(getattr(ctrl, "slide_window", None)):
-        window = ctrl.slide_window()
-        profile = getattr(ctrl, "profile", None)
-        cruise = ctrl.cruise_window() if window is not None else None
-        return window, cruise, profile
     profile = _profile(scenario)
     if task.known_path is not None:
         window = (task.known_path.t_slide, task.known_path.t_slide_end)
@@ -359,8 +358,12 @@ def _windows(ctrl, scenario: ContactScenario, task: ControllerTask, first_contac
 
 def contact_metrics(res, ctrl, scenario: ContactScenario, robot: RobotParameters, geo: dict[str, np.ndarray],
                     task: ControllerTask) -> dict[str, float]:
-    """The contact-scenario metrics from ground truth (``math.nan`` where a window is empty); the windows are
-    :func:`_windows`."""
+    """The contact-scenario metrics from ground truth (``math.nan`` where a window is empty); the windows are the
+    scenario's (:func:`_windows`), the same for every controller.
+
+    ``velocity_accuracy_slide`` (the asserted velocity accuracy) compares the contact point's speed along the
+    wall with the planned profile over the whole slide; ``velocity_accuracy`` compares it with ``v_d`` over the
+    profile's constant-speed part only."""
     t = res.t
     nan = math.nan
     out: dict[str, float] = {"force_nrmse": nan, "force_accuracy": nan, "position_nrmse": nan,
@@ -376,7 +379,7 @@ def contact_metrics(res, ctrl, scenario: ContactScenario, robot: RobotParameters
     out["peak_force_n"] = float(np.max(f))
     out["peak_normal_force_n"] = float(np.nanmax(res["normal_force"]))
     out["stop_samples"] = int(np.sum(res["stop_engaged"]))
-    window, cruise, prof = _windows(ctrl, scenario, task, ev["first_contact"])
+    window, cruise, prof = _windows(scenario, task, ev["first_contact"])
     if window is not None:
         slide = (t >= window[0]) & (t <= window[1])
         if slide.any() and scenario.slide_length > 0:
