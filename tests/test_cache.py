@@ -173,3 +173,16 @@ def test_parallel_workers_share_the_cache_safely(cache):
     assert {r[1] for r in results} <= {"hit", "miss"}
     assert [p.name for p in cache.iterdir()] == [f"{results[0][0]}.npz"]  # no temporary files left
     assert _cb()[1] == "hit"
+
+
+def test_tests_never_use_the_users_cache(session_cache_dir):
+    """tests/conftest.py points the cache at a temporary directory for the session, seen by subprocesses too."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    assert cache_dir() == session_cache_dir
+    assert cache_dir() != Path.home() / ".cache" / "lambda_exu"
+    out = subprocess.run([sys.executable, "-c", "from reduction.cache import cache_dir; print(cache_dir())"],
+                         capture_output=True, text=True, check=True)
+    assert Path(out.stdout.strip()) == session_cache_dir
