@@ -2,9 +2,9 @@
 
 A body's key is the sha256 of a canonical JSON text of its *spec*: the FE description
 (link geometry, section, material, payloads, mesh, formulation, gauge positions), the
-reduction method and its boundary conditions / interfaces and mode counts, and
-:data:`CODE_VERSION`. A changed input gives another key, so a stale entry is never
-found.
+reduction method and its boundary conditions / interfaces and mode counts, and the
+sha256 of the source files that build a body (:func:`source_hash`). A changed input or
+an edit of that code gives another key, so a stale entry is never found.
 
 Files live in ``$LAMBDA_EXU_CACHE`` (default ``~/.cache/lambda_exu``) as
 ``<key>.npz``: the body's arrays, a JSON header and a sha256 checksum over all arrays.
@@ -28,10 +28,28 @@ import numpy as np
 
 from reduction.body import ReducedBody
 
-__all__ = ["CODE_VERSION", "ENV_VAR", "cache_dir", "spec_key", "cache_path", "load_cached", "store", "get_or_build"]
+__all__ = ["CODE_VERSION", "SOURCE_FILES", "source_hash", "ENV_VAR", "cache_dir", "spec_key", "cache_path",
+           "load_cached", "store", "get_or_build"]
 
-#: bump whenever a change of the FE, reduction or bridge code changes a body's numbers
-CODE_VERSION = "reduction-3"
+#: the source files whose code builds a body's numbers (parameters and their derived section values, FE, reduction,
+#: the bridge to Exudyn's arrays, the body), relative to the project root
+SOURCE_FILES = ("fem_data/parameters.py", "fem_data/beam.py", "reduction/body.py", "reduction/bridge.py",
+                "reduction/craig_bampton.py", "reduction/modal.py")
+
+
+def source_hash() -> str:
+    """sha256 hex digest of the source of the modules that build a body (:data:`SOURCE_FILES`): any edit of
+    them gives every body another key, so no body built by older code is ever found."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for rel in SOURCE_FILES:
+        h.update(rel.encode())
+        h.update(hashlib.sha256((root / rel).read_bytes()).digest())
+    return h.hexdigest()
+
+
+#: the code part of every key (:func:`source_hash` at import; formerly a hand-bumped version string)
+CODE_VERSION = source_hash()
 #: environment variable naming the cache directory
 ENV_VAR = "LAMBDA_EXU_CACHE"
 _CHECKSUM = "__checksum__"
@@ -44,8 +62,8 @@ def cache_dir() -> Path:
 
 
 def spec_key(spec: Mapping[str, Any]) -> str:
-    """sha256 hex digest of the canonical JSON of ``spec`` plus :data:`CODE_VERSION`."""
-    text = json.dumps({"code_version": CODE_VERSION, "spec": spec}, sort_keys=True, separators=(",", ":"))
+    """sha256 hex digest of the canonical JSON of ``spec`` plus :func:`source_hash` of the body-building code."""
+    text = json.dumps({"code": source_hash(), "spec": spec}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 

@@ -175,6 +175,70 @@ def test_parallel_workers_share_the_cache_safely(cache):
     assert _cb()[1] == "hit"
 
 
+def _project_imports(rel: str, root) -> set[str]:
+    """Project modules (as files relative to ``root``) imported by the file ``rel``, transitively."""
+    import ast
+
+    seen: set[str] = set()
+    todo = [rel]
+    while todo:
+        cur = todo.pop()
+        if cur in seen:
+            continue
+        seen.add(cur)
+        for node in ast.walk(ast.parse((root / cur).read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module] if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 else []
+            for name in names:
+                path = name.replace(".", "/")
+                for cand in (f"{path}.py", f"{path}/__init__.py"):
+                    if (root / cand).is_file():
+                        todo.append(cand)
+    return seen
+
+
+def test_key_covers_the_source_of_every_module_that_builds_a_body():
+    """Second method: the project modules the reduction imports (parsed from their source) are all hashed,
+    except the cache itself and the error class (no numbers)."""
+    from pathlib import Path
+
+    import reduction.cache as rc
+
+    root = Path(rc.__file__).resolve().parents[1]
+    used = set()
+    for rel in ("reduction/craig_bampton.py", "reduction/modal.py"):
+        used |= _project_imports(rel, root)
+    missing = used - set(rc.SOURCE_FILES) - {"reduction/cache.py", "fem_data/errors.py", "reduction/__init__.py",
+                                             "fem_data/__init__.py"}
+    assert missing == set()
+
+
+def test_an_edit_of_body_building_code_changes_every_key(tmp_path, monkeypatch):
+    """The key's code part is the sha256 of the source files (no hand-bumped version): a copy of the sources gives
+    the same key, a one-character edit of any of them another key."""
+    import shutil
+    from pathlib import Path
+
+    import reduction.cache as rc
+
+    root = Path(rc.__file__).resolve().parents[1]
+    spec = {"method": "craig-bampton", "n": 3}
+    original = rc.spec_key(spec)
+    for rel in rc.SOURCE_FILES + ("reduction/cache.py",):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(root / rel, tmp_path / rel)
+    monkeypatch.setattr(rc, "__file__", str(tmp_path / "reduction" / "cache.py"))
+    assert rc.spec_key(spec) == original
+    keys = {original}
+    for rel in rc.SOURCE_FILES:
+        text = (tmp_path / rel).read_text()
+        (tmp_path / rel).write_text(text + "\n#\n")
+        keys.add(rc.spec_key(spec))
+        (tmp_path / rel).write_text(text)
+        assert rc.spec_key(spec) == original
+    assert len(keys) == len(rc.SOURCE_FILES) + 1
+
+
 def test_tests_never_use_the_users_cache(session_cache_dir):
     """tests/conftest.py points the cache at a temporary directory for the session, seen by subprocesses too."""
     import subprocess
