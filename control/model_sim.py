@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from control.models import ControllerModel
+from fem_data.errors import LambdaExuError
 from lambda_exu.sensors import Controller, SensorReading
 
 __all__ = ["ModelSimulation", "simulate_on_model"]
@@ -33,6 +34,11 @@ class ModelSimulation:
         End-effector position of the simulated model in m.
     u : ndarray, shape (k, 2)
         Input held from each sample in N (after saturation).
+    stop : str
+        Why the record ends: ``"end"`` (reached ``t_end``), ``"divergence"`` (the carriages moved more than
+        ``divergence`` from the start, or the state is not finite), ``"unreachable pose"`` (the model's loop
+        closure failed, :class:`~fem_data.errors.LambdaExuError`) or ``"integrator: <message>"`` (``solve_ivp``
+        gave up).
     """
 
     t: np.ndarray
@@ -40,6 +46,7 @@ class ModelSimulation:
     q_i_dot: np.ndarray
     x: np.ndarray
     u: np.ndarray
+    stop: str = "end"
 
 
 def simulate_on_model(controller: Controller, model: ControllerModel, q_i0: np.ndarray, t_end: float,
@@ -63,7 +70,9 @@ def simulate_on_model(controller: Controller, model: ControllerModel, q_i0: np.n
         Symmetric saturation of the inputs in N.
     divergence : float
         Stop early (record truncated) when the carriages move more than this (m) from their start, or the
-        pose becomes unreachable: an unstable loop ends quickly instead of failing.
+        pose becomes unreachable: an unstable loop ends quickly instead of failing. ``stop`` of the result says
+        which; any other exception (of the controller, the model, the integrator) is raised, never taken for a
+        stop.
     rtol, atol : float
         Tolerances of ``solve_ivp`` (RK45) over each sample.
 
@@ -78,6 +87,7 @@ def simulate_on_model(controller: Controller, model: ControllerModel, q_i0: np.n
     steps = int(round(t_end / dt))
     rec_t, rec_q, rec_qd, rec_x, rec_u = [], [], [], [], []
     s0 = y[:2].copy()
+    stop = "end"
     for k in range(steps + 1):
         t = k * dt
         qe = y[2] if model.flexible else 0.0
@@ -87,14 +97,18 @@ def simulate_on_model(controller: Controller, model: ControllerModel, q_i0: np.n
             u = np.clip(u, -force_limit, force_limit)
         try:
             x = model.forward_kinematics(y[:n_i])
-        except Exception:  # unreachable pose: the loop diverged
+        except LambdaExuError:  # unreachable pose: the loop diverged
+            stop = "unreachable pose"
             break
         rec_t.append(t)
         rec_q.append(y[:n_i].copy())
         rec_qd.append(y[n_i:].copy())
         rec_x.append(x)
         rec_u.append(u)
-        if k == steps or np.max(np.abs(y[:2] - s0)) > divergence or not np.all(np.isfinite(y)):
+        if k == steps:
+            break
+        if np.max(np.abs(y[:2] - s0)) > divergence or not np.all(np.isfinite(y)):
+            stop = "divergence"
             break
 
         def rhs(_t, z, u=u):
@@ -102,10 +116,12 @@ def simulate_on_model(controller: Controller, model: ControllerModel, q_i0: np.n
 
         try:
             sol = solve_ivp(rhs, (t, t + dt), y, method="RK45", rtol=rtol, atol=atol)
-        except Exception:
+        except LambdaExuError:  # the loop closure failed inside the step: unreachable pose
+            stop = "unreachable pose"
             break
         if not sol.success:
+            stop = f"integrator: {sol.message}"
             break
         y = sol.y[:, -1]
     return ModelSimulation(t=np.array(rec_t), q_i=np.array(rec_q), q_i_dot=np.array(rec_qd), x=np.array(rec_x),
-                           u=np.array(rec_u))
+                           u=np.array(rec_u), stop=stop)

@@ -47,7 +47,7 @@ def test_controller_satisfies_protocol_and_returns_two_forces():
 def test_stable_law_converges_from_offset(model):
     c = PositionController(model, HOLD)
     sim = simulate_on_model(c, model, _initial(model), 1.0)
-    assert sim.t[-1] == pytest.approx(1.0)
+    assert sim.stop == "end" and sim.t[-1] == pytest.approx(1.0)
     err = np.linalg.norm(sim.x - E0, axis=1)
     assert err[0] > 2e-3
     assert err[-1] < 1e-2 * err[0]
@@ -59,8 +59,12 @@ def test_stable_law_converges_from_offset(model):
 def test_printed_sign_is_unstable(model):
     c = PositionController(model, HOLD, options=PositionOptions(sign="paper"))
     sim = simulate_on_model(c, model, _initial(model), 1.0, divergence=0.05)
-    err = np.linalg.norm(sim.x - E0, axis=1)
-    assert err.max() > 5 * err[0] or sim.t[-1] < 1.0
+    # diverged: the carriages run away from a 3 mm offset past the 5 cm bound within 0.1 s (measured: rigid
+    # 63 ms, flexible 28 ms), a documented stop, never an exception; the stable sign from the same start ends at
+    # 1 s with the error below 1 % of its start (test above)
+    assert sim.stop in ("divergence", "unreachable pose")
+    assert sim.t[-1] < 0.1
+    assert np.max(np.abs(sim.q_i[-1, :2] - sim.q_i[0, :2])) > 10 * 3e-3
 
 
 def test_printed_sign_rigid_error_dynamics_have_unstable_root():
@@ -357,3 +361,18 @@ def test_disturbance_compensation_is_a_q_e_row_force_in_both_paths():
     np.testing.assert_allclose(terms.J @ q_dd + terms.J_dot_q_dot, v, atol=1e-9)
     assert q_dd[2] == pytest.approx(terms.q_i_ddot(ref)[2] + 3.0, rel=1e-9)
     assert np.linalg.norm(ref - off.law.input_for(terms, v, d)) > 1e-3
+
+
+def test_model_simulation_raises_what_is_not_a_divergence():
+    """A crash is never counted as an unstable loop: only the documented stops end a run early."""
+
+    class Broken:
+        sample_time = ROBOT.sample_time
+
+        def __call__(self, reading):
+            if reading.t > 0.01:
+                raise ZeroDivisionError("a bug in the controller")
+            return np.zeros(2)
+
+    with pytest.raises(ZeroDivisionError, match="a bug"):
+        simulate_on_model(Broken(), RIGID, _initial(RIGID), 0.1)
