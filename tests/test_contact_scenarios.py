@@ -168,18 +168,26 @@ def test_default_flexible_meets_the_targets(default_runs):
     kn, un = default_runs["known-surface"].metrics, default_runs["unknown-surface"].metrics
     assert kn["force_nrmse"] <= 0.02  # ours (paper: 5 %)
     assert kn["position_nrmse"] <= 0.01  # paper
-    assert un["force_accuracy"] > 0.99  # paper (ours: 99.5 %, not met: 99.3 %)
-    assert un["velocity_accuracy"] >= 0.95  # ours (paper: 88 %)
+    assert un["force_accuracy"] > 0.99  # paper (measured 99.28 %; ours 99.5 % is not met: tests/test_claims.py)
+    # the paper's 88 % over the whole slide against the scenario's planned profile (measured 88.45 %); ours (95 %)
+    # holds only over the constant-speed part (measured 99.6 %)
+    assert un["velocity_accuracy_slide"] >= 0.88
+    assert un["velocity_accuracy"] >= 0.95
     assert kn["contact_losses"] == 0 and un["contact_losses"] == 0
     assert kn["saturated_samples"] == 0 and un["saturated_samples"] == 0
 
 
-@pytest.mark.parametrize("change", [{"wall_stiffness": 1e3}, {"tilt_deg": 10.0}, {"tilt_deg": -10.0}],
-                         ids=["soft-wall", "tilt+10", "tilt-10"])
+_TILT_UP = pytest.mark.xfail(strict=True, reason="the paper's force accuracy > 99 % is not met on a wall rising by "
+                             "10 degrees: measured 97.70 %")
+
+
+@pytest.mark.parametrize("change", [{"wall_stiffness": 1e3}, pytest.param({"tilt_deg": 10.0}, marks=_TILT_UP),
+                                    {"tilt_deg": -10.0}], ids=["soft-wall", "tilt+10", "tilt-10"])
 def test_unknown_surface_robust_worst_cases(change):
-    # the worst cases of the robustness table (studies.contact): force accuracy >= 98 %, no contact loss
+    # the worst cases of the robustness table (studies.contact) against the paper's nominal claim, force accuracy
+    # > 99 % (measured: soft wall 99.24 %, tilt -10 degrees 99.08 %), no contact loss, no stop
     oc = run_contact(replace(UNKNOWN, **change), "flexible")
     assert oc.info["status"] == "ok"
-    assert oc.metrics["force_accuracy"] >= 0.98
     assert oc.metrics["contact_losses"] == 0
     assert oc.metrics["stop_samples"] == 0
+    assert oc.metrics["force_accuracy"] > 0.99

@@ -196,7 +196,8 @@ def paper_run(tmp_path_factory):
     proc = subprocess.run([sys.executable, "-m", "lambda_exu", "study", str(toml), "--out", str(out),
                            "--workers", "2", "--json", "--no-progress"],
                           capture_output=True, text=True, cwd=REPO, timeout=240)
-    assert proc.returncode in (0, 1), proc.stderr
+    # every run must succeed: exit code 1 (a failed run) is a failure here, not an accepted outcome
+    assert proc.returncode == 0, proc.stderr
     return {"out": out, "json": json.loads(proc.stdout), "stderr": proc.stderr, "scenarios": scenarios,
             "returncode": proc.returncode}
 
@@ -222,8 +223,9 @@ def test_paper_study_writes_every_figure_its_scenarios_allow(paper_run):
             assert rec["reason"]
             if spec.scenario not in registered:
                 assert "not registered" in rec["reason"]
-    # the line scenarios are always there
-    assert {"line-slow", "line-fast"} <= ok
+    # all eight runs (four scenarios, both controllers) ran to the end
+    assert len(results) == 8 and (results["status"] == "ok").all(), results[["scenario", "controller", "error"]]
+    assert ok == set(PAPER_SCENARIOS) and data["missing_scenarios"] == []
     assert (out / "figures" / "fig7a_line_slow.png").is_file()
 
 
