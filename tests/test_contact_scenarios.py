@@ -21,6 +21,8 @@ from studies.config import ScenarioConfig
 from studies.contact import CONTACT_SCENARIOS, run_contact, wall_for
 from studies.scenarios import get
 
+pytestmark = pytest.mark.slow  # simulations of the scenarios on the plant
+
 KNOWN = CONTACT_SCENARIOS["known-surface"]
 UNKNOWN = CONTACT_SCENARIOS["unknown-surface"]
 

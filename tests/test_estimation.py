@@ -134,6 +134,7 @@ def test_observer_rate_of_an_oscillation_with_the_model_acceleration_has_no_lag(
     assert st.q_i_dot[2] == pytest.approx(0.2, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_estimated_end_effector_on_a_quasi_static_move_against_plant_truth():
     """Noise off, line-slow on the 11-DOF plant with the flexible controller: the controller's estimate of E
     (forward kinematics of the flexible model, μ = 1, at the estimated ``q_i``: encoders + gauge fit) against

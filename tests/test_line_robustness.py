@@ -39,6 +39,8 @@ import pytest
 from fem_data.parameters import default_robot, load_robot
 from studies.line import LINE_SCENARIOS, run_line
 
+pytestmark = pytest.mark.slow  # simulations of the scenarios on the plant
+
 NOMINAL = default_robot()
 
 

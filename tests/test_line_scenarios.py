@@ -13,6 +13,8 @@ from studies.config import ScenarioConfig
 from studies.line import LINE_SCENARIOS, LineScenario, run_line
 from studies.scenarios import get
 
+pytestmark = pytest.mark.slow  # simulations of the scenarios on the plant
+
 
 @pytest.fixture(scope="module")
 def slow_flexible():

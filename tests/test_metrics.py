@@ -44,6 +44,7 @@ def test_sine_offset_rms_and_osc():
     assert residual_oscillation(t, hold, 2.0) == pytest.approx(A, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_circular_oscillation_osc_is_radius():
     A = 1e-3
     x = np.column_stack([0.9 + A * np.cos(7 * t), 0.4 + A * np.sin(7 * t)])

@@ -202,6 +202,7 @@ def paper_run(tmp_path_factory):
             "returncode": proc.returncode}
 
 
+@pytest.mark.slow
 def test_paper_study_writes_every_figure_its_scenarios_allow(paper_run):
     out, data = paper_run["out"], paper_run["json"]
     registered = set(available())
@@ -229,6 +230,7 @@ def test_paper_study_writes_every_figure_its_scenarios_allow(paper_run):
     assert (out / "figures" / "fig7a_line_slow.png").is_file()
 
 
+@pytest.mark.slow
 def test_paper_study_table_holds_the_runs_numbers(paper_run):
     out = paper_run["out"]
     bench = pd.read_csv(out / "benchmarks.csv", keep_default_na=False)
@@ -250,6 +252,7 @@ def test_paper_study_table_holds_the_runs_numbers(paper_run):
     assert len(metrics) == len(results)
 
 
+@pytest.mark.slow
 def test_paper_study_summary_is_honest_about_missing_scenarios(paper_run):
     out = paper_run["out"]
     summary = (out / "summary.md").read_text()
@@ -264,6 +267,7 @@ def test_paper_study_summary_is_honest_about_missing_scenarios(paper_run):
     assert report["benchmarks"]["paper"]["met"] == n_met
 
 
+@pytest.mark.slow
 def test_paper_study_animates_each_scenario_of_the_flexible_controller(paper_run):
     """One GIF per scenario (issue: pictures), from the saved runs: its frames show the recorded motion."""
     from PIL import Image

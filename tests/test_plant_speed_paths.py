@@ -226,6 +226,7 @@ def test_plant_benchmark_reports_its_keys():
     assert res["newton_iterations_per_step"] == pytest.approx(res["cpp_newton_iterations_per_step"], rel=0.05)
 
 
+@pytest.mark.slow
 def test_scalar_contact_equals_contact_force():
     """The contact law on floats (what the hook calls) equals its numpy wrapper contact_force in every branch."""
     from lambda_exu.contact import ContactLaw, contact_force

@@ -132,6 +132,7 @@ def test_flexible_error_dynamics_tip_is_non_minimum_phase_and_lqr_stabilizes():
     assert np.linalg.eigvals(A7 - B7 @ g.K).real.max() < -1.0
 
 
+@pytest.mark.slow
 def test_flexible_controller_tracks_line_better_than_rigid_on_flexible_model():
     traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.02)
     rms = {}
@@ -147,6 +148,7 @@ def test_flexible_controller_tracks_line_better_than_rigid_on_flexible_model():
     assert rms["flexible"] < rms_noff < 0.6 * rms["rigid"]
 
 
+@pytest.mark.slow
 def test_elastic_feedforward_matches_model_response_on_slow_motion():
     """Quasi-static q_e,d vs the flexible model's own q_e under the controller on a slow line (2 s)."""
     traj = line_trajectory(ROBOT, E0, E0 + [0.14, -0.14], 2.0)
@@ -285,6 +287,7 @@ def test_dynamic_feedforward_is_the_stable_tip_inverse_of_the_model():
         PositionOptions(feedforward_method="exact")
 
 
+@pytest.mark.slow
 def test_dynamic_feedforward_and_rate_observer_track_a_fast_line_on_the_model():
     """On the flexible model itself (0.4 s, 0.2 m at -45°, the line-fast motion): the default controller
     (dynamic table, rate observer) beats the quasi-static table and the filtered differentiator."""

@@ -95,6 +95,7 @@ def test_failed_runs_are_recorded_and_the_study_goes_on(tmp_path):
     assert (table["config_hash"].str.len() == 64).all()
 
 
+@pytest.mark.slow
 def test_a_dying_worker_fails_its_runs_and_the_study_goes_on(tmp_path):
     study = _study(range(8))
     table = run_study(study, "study_functions:crashing", tmp_path, backend="process", workers=2, progress=False)
@@ -156,6 +157,7 @@ def test_columns_that_appear_later_widen_the_file(tmp_path):
     assert not (tmp_path / "results.csv.tmp").exists()
 
 
+@pytest.mark.slow
 def test_csv_valid_after_kill_and_resume_equals_uninterrupted(tmp_path):
     calls = tmp_path / "calls"
     out = tmp_path / "out"

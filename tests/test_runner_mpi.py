@@ -14,7 +14,7 @@ import pytest
 from studies.config import ScenarioConfig, StudyConfig
 from studies.runner import read_results, run_study
 
-pytestmark = pytest.mark.mpi
+pytestmark = [pytest.mark.mpi, pytest.mark.slow]
 
 HERE = Path(__file__).resolve().parent
 

@@ -122,6 +122,7 @@ def test_environment_varies_wall_and_tool_one_at_a_time_around_the_spec_defaults
     assert set(study.scenarios()) == {"known-surface", "unknown-surface"}
 
 
+@pytest.mark.slow
 def test_environment_study_end_to_end_when_the_contact_scenarios_exist(tmp_path, capsys):
     study = load_study(study_path("environment"))
     missing = [s for s in study.scenarios() if s not in available()]
@@ -160,6 +161,7 @@ hold = 0.05
 # ---------------------------------------------------------------------------------------------
 # the speed study, test-sized, end to end through the command (serial, in this process)
 # ---------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_speed_study_end_to_end_with_its_figure(tmp_path, capsys):
     from lambda_exu.cli import main
 
@@ -194,6 +196,7 @@ def _fake_results(out, study, metric_of) -> None:
     pd.DataFrame(rows).to_csv(out / "results.csv", index=False)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tilted_accuracy, tool_accuracy, verdict", [(0.97, 0.99, "not met"), (0.981, 0.5, "met")])
 def test_environment_target_verdict_on_synthetic_results(tmp_path, tilted_accuracy, tool_accuracy, verdict):
     from studies.beyond import environment_report
@@ -216,6 +219,7 @@ def test_environment_target_verdict_on_synthetic_results(tmp_path, tilted_accura
     assert (tmp_path / "figures" / "environment.png").is_file()
 
 
+@pytest.mark.slow
 def test_robustness_target_verdict_on_synthetic_results(tmp_path):
     from studies.beyond import robustness_report
 
