@@ -197,11 +197,13 @@ def paper_run(tmp_path_factory):
     proc = subprocess.run([sys.executable, "-m", "lambda_exu", "study", str(toml), "--out", str(out),
                            "--workers", "2", "--json", "--no-progress"],
                           capture_output=True, text=True, cwd=REPO, timeout=240)
-    assert proc.returncode in (0, 1), proc.stderr
+    # every run must succeed: exit code 1 (a failed run) is a failure here, not an accepted outcome
+    assert proc.returncode == 0, proc.stderr
     return {"out": out, "json": json.loads(proc.stdout), "stderr": proc.stderr, "scenarios": scenarios,
             "returncode": proc.returncode}
 
 
+@pytest.mark.slow
 def test_paper_study_writes_every_figure_its_scenarios_allow(paper_run):
     out, data = paper_run["out"], paper_run["json"]
     registered = set(available())
@@ -223,11 +225,13 @@ def test_paper_study_writes_every_figure_its_scenarios_allow(paper_run):
             assert rec["reason"]
             if spec.scenario not in registered:
                 assert "not registered" in rec["reason"]
-    # the line scenarios are always there
-    assert {"line-slow", "line-fast"} <= ok
+    # all eight runs (four scenarios, both controllers) ran to the end
+    assert len(results) == 8 and (results["status"] == "ok").all(), results[["scenario", "controller", "error"]]
+    assert ok == set(PAPER_SCENARIOS) and data["missing_scenarios"] == []
     assert (out / "figures" / "fig7a_line_slow.png").is_file()
 
 
+@pytest.mark.slow
 def test_paper_study_table_holds_the_runs_numbers(paper_run):
     out = paper_run["out"]
     bench = pd.read_csv(out / "benchmarks.csv", keep_default_na=False)
@@ -249,6 +253,7 @@ def test_paper_study_table_holds_the_runs_numbers(paper_run):
     assert len(metrics) == len(results)
 
 
+@pytest.mark.slow
 def test_paper_study_summary_is_honest_about_missing_scenarios(paper_run):
     out = paper_run["out"]
     summary = (out / "summary.md").read_text()
@@ -263,6 +268,7 @@ def test_paper_study_summary_is_honest_about_missing_scenarios(paper_run):
     assert report["benchmarks"]["paper"]["met"] == n_met
 
 
+@pytest.mark.slow
 def test_paper_study_animates_each_scenario_of_the_flexible_controller(paper_run):
     """One GIF per scenario (issue: pictures), from the saved runs: its frames show the recorded motion."""
     from PIL import Image

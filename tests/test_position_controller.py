@@ -47,7 +47,7 @@ def test_controller_satisfies_protocol_and_returns_two_forces():
 def test_stable_law_converges_from_offset(model):
     c = PositionController(model, HOLD)
     sim = simulate_on_model(c, model, _initial(model), 1.0)
-    assert sim.t[-1] == pytest.approx(1.0)
+    assert sim.stop == "end" and sim.t[-1] == pytest.approx(1.0)
     err = np.linalg.norm(sim.x - E0, axis=1)
     assert err[0] > 2e-3
     assert err[-1] < 1e-2 * err[0]
@@ -59,8 +59,12 @@ def test_stable_law_converges_from_offset(model):
 def test_printed_sign_is_unstable(model):
     c = PositionController(model, HOLD, options=PositionOptions(sign="paper"))
     sim = simulate_on_model(c, model, _initial(model), 1.0, divergence=0.05)
-    err = np.linalg.norm(sim.x - E0, axis=1)
-    assert err.max() > 5 * err[0] or sim.t[-1] < 1.0
+    # diverged: the carriages run away from a 3 mm offset past the 5 cm bound within 0.1 s (measured: rigid
+    # 63 ms, flexible 28 ms), a documented stop, never an exception; the stable sign from the same start ends at
+    # 1 s with the error below 1 % of its start (test above)
+    assert sim.stop in ("divergence", "unreachable pose")
+    assert sim.t[-1] < 0.1
+    assert np.max(np.abs(sim.q_i[-1, :2] - sim.q_i[0, :2])) > 10 * 3e-3
 
 
 def test_printed_sign_rigid_error_dynamics_have_unstable_root():
@@ -128,6 +132,7 @@ def test_flexible_error_dynamics_tip_is_non_minimum_phase_and_lqr_stabilizes():
     assert np.linalg.eigvals(A7 - B7 @ g.K).real.max() < -1.0
 
 
+@pytest.mark.slow
 def test_flexible_controller_tracks_line_better_than_rigid_on_flexible_model():
     traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.02)
     rms = {}
@@ -143,6 +148,7 @@ def test_flexible_controller_tracks_line_better_than_rigid_on_flexible_model():
     assert rms["flexible"] < rms_noff < 0.6 * rms["rigid"]
 
 
+@pytest.mark.slow
 def test_elastic_feedforward_matches_model_response_on_slow_motion():
     """Quasi-static q_e,d vs the flexible model's own q_e under the controller on a slow line (2 s)."""
     traj = line_trajectory(ROBOT, E0, E0 + [0.14, -0.14], 2.0)
@@ -281,6 +287,7 @@ def test_dynamic_feedforward_is_the_stable_tip_inverse_of_the_model():
         PositionOptions(feedforward_method="exact")
 
 
+@pytest.mark.slow
 def test_dynamic_feedforward_and_rate_observer_track_a_fast_line_on_the_model():
     """On the flexible model itself (0.4 s, 0.2 m at -45°, the line-fast motion): the default controller
     (dynamic table, rate observer) beats the quasi-static table and the filtered differentiator."""
@@ -357,3 +364,18 @@ def test_disturbance_compensation_is_a_q_e_row_force_in_both_paths():
     np.testing.assert_allclose(terms.J @ q_dd + terms.J_dot_q_dot, v, atol=1e-9)
     assert q_dd[2] == pytest.approx(terms.q_i_ddot(ref)[2] + 3.0, rel=1e-9)
     assert np.linalg.norm(ref - off.law.input_for(terms, v, d)) > 1e-3
+
+
+def test_model_simulation_raises_what_is_not_a_divergence():
+    """A crash is never counted as an unstable loop: only the documented stops end a run early."""
+
+    class Broken:
+        sample_time = ROBOT.sample_time
+
+        def __call__(self, reading):
+            if reading.t > 0.01:
+                raise ZeroDivisionError("a bug in the controller")
+            return np.zeros(2)
+
+    with pytest.raises(ZeroDivisionError, match="a bug"):
+        simulate_on_model(Broken(), RIGID, _initial(RIGID), 0.1)
