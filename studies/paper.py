@@ -186,13 +186,14 @@ BENCHMARKS: tuple[Benchmark, ...] = (
     Benchmark("unknown-surface.force_accuracy", "unknown surface: flexible force accuracy", "unknown-surface",
               "force_accuracy", "%", paper=Threshold(">", 0.99), target=Threshold(">=", 0.995),
               lower_is_better=False),
-    Benchmark("unknown-surface.velocity_accuracy", "unknown surface: flexible velocity accuracy", "unknown-surface",
-              "velocity_accuracy", "%", paper=Threshold(">=", 0.88), target=Threshold(">=", 0.95),
-              lower_is_better=False),
+    Benchmark("unknown-surface.velocity_accuracy", "unknown surface: flexible velocity accuracy (whole slide)",
+              "unknown-surface", "velocity_accuracy_slide", "%", paper=Threshold(">=", 0.88),
+              target=Threshold(">=", 0.95), lower_is_better=False),
     Benchmark("unknown-surface.contact_losses", "unknown surface: no contact loss after first contact (flexible)",
               "unknown-surface", "contact_losses", "", target=Threshold("<=", 0.0)),
     *_advantages("unknown-surface", [("force_accuracy", "force accuracy", "%", False),
-                                     ("velocity_accuracy", "velocity accuracy", "%", False)]),
+                                     ("velocity_accuracy_slide", "velocity accuracy (whole slide)", "%",
+                                      False)]),
 )
 
 

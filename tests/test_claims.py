@@ -32,11 +32,12 @@ CONTROLLERS = ("rigid", "flexible")
 
 @pytest.fixture(scope="module")
 def paper_runs():
-    """``{(scenario, controller): row}`` of the paper study's eight runs."""
+    """``{(scenario, controller): row}`` of the paper study's eight noise-free runs (the paper's setting)."""
     rows = {}
     for run in load_study(study_path("paper")).expand():
         cfg = run.config
-        rows[(cfg.scenario, cfg.controller)] = run_scenario(cfg)
+        if cfg.sensors is None:
+            rows[(cfg.scenario, cfg.controller)] = run_scenario(cfg)
     return rows
 
 
@@ -181,7 +182,7 @@ _NOT_CONVERGED = {  # measured relative changes (base -> refined)
 def refined_runs():
     """``{(variant, scenario): row}`` of the flexible controller's paper runs on the refined plants."""
     configs = {r.config.scenario: r.config for r in load_study(study_path("paper")).expand()
-               if r.config.controller == "flexible"}
+               if r.config.controller == "flexible" and r.config.sensors is None}
     rows = {}
     for variant, change in REFINED.items():
         for scenario, cfg in configs.items():

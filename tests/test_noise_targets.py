@@ -79,9 +79,9 @@ def test_contact_drive_force_change_per_sample():
             assert _run(scenario, "flexible", sensors)["drive_force_step_rms_n"] <= 2.0
 
 
-@pytest.mark.xfail(strict=True, reason="not met: unknown surface with realistic sensors, force accuracy 99.0 % "
-                                       "(target 99 %), whole-slide velocity accuracy 93.8 % (target 95 %); "
-                                       "noise-free force accuracy 99.31 % (target 99.5 %)")
+@pytest.mark.xfail(strict=True, reason="not met: unknown surface with realistic sensors, force accuracy 98.9 % "
+                                       "(target 99 %), whole-slide velocity accuracy 87.7 % (target 95 %; "
+                                       "88.4 % noise-free); noise-free force accuracy 99.28 % (target 99.5 %)")
 def test_unknown_surface_force_and_velocity_targets():
     noisy = _run("unknown-surface", "flexible", "realistic")
     clean = _run("unknown-surface", "flexible", None)

@@ -118,8 +118,9 @@ def test_line_benchmarks_on_synthetic_rows():
 def test_contact_benchmarks_directions_failures_and_missing():
     table = _rows(known_surface__rigid={"position_nrmse": 0.02, "force_nrmse": 0.10, "contact_losses": 3},
                   known_surface__flexible={"position_nrmse": 0.01, "force_nrmse": 0.03, "contact_losses": 0},
-                  unknown_surface__rigid={"force_accuracy": 0.995, "velocity_accuracy": 0.80, "contact_losses": 1},
-                  unknown_surface__flexible={"force_accuracy": 0.99, "velocity_accuracy": 0.95, "contact_losses": 0},
+                  unknown_surface__rigid={"force_accuracy": 0.995, "velocity_accuracy_slide": 0.80, "contact_losses": 1},
+                  unknown_surface__flexible={"force_accuracy": 0.99, "velocity_accuracy_slide": 0.95,
+                                             "contact_losses": 0},
                   line_fast__flexible={"status": "failed"})
     bench = evaluate_benchmarks(table, missing={"line-slow": "scenario 'line-slow' is not registered"})
     assert _verdict(bench, "known-surface.position_nrmse") == ("met", "")          # 1 % ≤ 1 %
@@ -129,8 +130,8 @@ def test_contact_benchmarks_directions_failures_and_missing():
     assert _verdict(bench, "unknown-surface.velocity_accuracy") == ("met", "met")        # 95 % ≥ 88 %, ≥ 95 %
     # higher is better for accuracies: flexible 99.0 % vs rigid 99.5 % is worse, 95 % vs 80 % better
     assert _verdict(bench, "unknown-surface.force_accuracy.flexible_better") == ("not met", "")
-    assert _verdict(bench, "unknown-surface.velocity_accuracy.flexible_better") == ("met", "")
-    assert bench.set_index("key").loc["unknown-surface.velocity_accuracy.flexible_better", "value"] == \
+    assert _verdict(bench, "unknown-surface.velocity_accuracy_slide.flexible_better") == ("met", "")
+    assert bench.set_index("key").loc["unknown-surface.velocity_accuracy_slide.flexible_better", "value"] == \
         pytest.approx(0.15)
     # a failed run gives no number and says why; a missing scenario too
     failed = bench.set_index("key").loc["line-fast.nrmse"]
