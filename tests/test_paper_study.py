@@ -118,7 +118,8 @@ def test_line_benchmarks_on_synthetic_rows():
 def test_contact_benchmarks_directions_failures_and_missing():
     table = _rows(known_surface__rigid={"position_nrmse": 0.02, "force_nrmse": 0.10, "contact_losses": 3},
                   known_surface__flexible={"position_nrmse": 0.01, "force_nrmse": 0.03, "contact_losses": 0},
-                  unknown_surface__rigid={"force_accuracy": 0.995, "velocity_accuracy_slide": 0.80, "contact_losses": 1},
+                  unknown_surface__rigid={"force_accuracy": 0.995, "velocity_accuracy_slide": 0.80,
+                                          "contact_losses": 1},
                   unknown_surface__flexible={"force_accuracy": 0.99, "velocity_accuracy_slide": 0.95,
                                              "contact_losses": 0},
                   line_fast__flexible={"status": "failed"})
