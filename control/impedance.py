@@ -146,8 +146,8 @@ class ImpedanceOptions:
         (:meth:`control.laws.PositionLaw.contact_compensation`); False: eq. (10) as is.
     friction_estimate : float
         ``μ̂``, the Coulomb coefficient assumed for the surface in the contact-force estimate
-        (:func:`contact_force_estimate`); 0: frictionless. Default 0.1, the SPEC wall's (see
-        docs/decisions/006-contact-force-estimate.md).
+        (:func:`contact_force_estimate`); 0 (the default): frictionless. A lab does not know its wall's friction;
+        the former default 0.1 was the simulated wall's (see docs/decisions/006-contact-force-estimate.md).
     friction_velocity : float
         Regularization speed ``v_reg`` in m/s of the assumed friction, ``tanh(|v_p| / v_reg)`` of the planned
         contact-point speed ``v_p`` (docs/decisions/006-contact-force-estimate.md).
@@ -157,6 +157,9 @@ class ImpedanceOptions:
         docs/decisions/008-slide-feedforward-and-input-shaping.md).
     slide_shaper_hz : float
         Frequency in Hz the shaper cancels.
+    contact_onset : bool
+        Time the unknown surface's press and slide from the contact's estimated onset
+        (:attr:`ContactDetector.onset`) instead of the moment it is declared.
     """
 
     force_filter_hz: float = 100.0
@@ -178,11 +181,12 @@ class ImpedanceOptions:
     compensate_contact_force: bool = True
     elastic_rate: bool = True
     elastic_feedforward: bool = False
-    friction_estimate: float = 0.1
+    friction_estimate: float = 0.0
     friction_velocity: float = 0.003
     detector_filter_hz: float = 30.0
     slide_shaper: str = "none"
     slide_shaper_hz: float = 5.0
+    contact_onset: bool = True
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -203,7 +207,10 @@ class ContactDetector:
     """Contact from the measured tool force, with hysteresis and a persistence count (robust to noise).
 
     Contact is declared when the (low-passed) force exceeds ``on`` for ``samples`` consecutive samples and
-    released when it stays below ``off`` for as many.
+    released when it stays below ``off`` for as many. The declaration comes late by the persistence, the time
+    the force needs to rise to ``on`` and the filter's lag; :attr:`onset` estimates when the contact began: the
+    force's rise from the last sample below ``off`` to the declaration extrapolated back to zero, minus the
+    filter's time constant ``lag``.
 
     Parameters
     ----------
@@ -212,28 +219,47 @@ class ContactDetector:
         above zero (defaults 0.1 N / 0.05 N: for a 1 N task and up to ~0.03 N sensor noise).
     samples : int
         Persistence in samples.
+    lag : float
+        Time constant in s of the low-pass the force has been through (0: unfiltered).
     """
 
-    def __init__(self, on: float = 0.1, off: float = 0.05, samples: int = 5):
+    def __init__(self, on: float = 0.1, off: float = 0.05, samples: int = 5, lag: float = 0.0):
         if not 0.0 < off < on:
             raise ParameterError("contact.off", off, f"in (0, on = {on:g}) N")
         if not (isinstance(samples, int) and samples >= 1):
             raise ParameterError("contact.samples", samples, "an integer >= 1")
-        self.on, self.off, self.samples = float(on), float(off), samples
+        if not lag >= 0:
+            raise ParameterError("contact.lag", lag, ">= 0 s")
+        self.on, self.off, self.samples, self.lag = float(on), float(off), samples, float(lag)
         self.reset()
 
     def reset(self) -> None:
         self.in_contact = False
         self._count = 0
+        self._quiet: tuple[float, float] | None = None  # (t, f) of the last sample below `off` while apart
+        self.onset: float | None = None
 
-    def update(self, f: float) -> bool:
-        """Feed one filtered force sample (N); returns whether the tool is in contact."""
+    def update(self, f: float, t: float | None = None) -> bool:
+        """Feed one filtered force sample (N) at time ``t`` (s; needed for :attr:`onset`); returns whether the tool
+        is in contact."""
         crossing = (f < self.off) if self.in_contact else (f > self.on)
         self._count = self._count + 1 if crossing else 0
+        if not self.in_contact and f <= self.off and t is not None:
+            self._quiet = (t, f)
         if self._count >= self.samples:
             self.in_contact = not self.in_contact
             self._count = 0
+            if self.in_contact and t is not None:
+                self.onset = self._onset(f, t)
         return self.in_contact
+
+    def _onset(self, f: float, t: float) -> float:
+        if self._quiet is None:
+            return t
+        t_q, f_q = self._quiet
+        slope = (f - f_q) / (t - t_q) if t > t_q else 0.0
+        start = t_q - max(f_q, 0.0) / slope if slope > 0 else t_q
+        return min(start - self.lag, t_q)
 
 
 
@@ -399,7 +425,8 @@ class ImpedanceController:
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         self._a_force = _lowpass_coefficient(opt.force_filter_hz, dt)
         self._a_detect = _lowpass_coefficient(opt.detector_filter_hz, dt)
-        self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples)
+        self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples,
+                                        lag=1.0 / (2.0 * math.pi * opt.detector_filter_hz))
         if self.known:
             self.setpoints = KnownSurfaceSetpoints(known_path, known_normal, self.f_d, self.model, self.force_law,
                                                    opt, dt)
@@ -505,9 +532,10 @@ class ImpedanceController:
         st.f_detect += self._a_detect * (f_raw - st.f_detect)
         f = st.f
         was = self.detector.in_contact
-        contact = self.detector.update(st.f_detect)
+        contact = self.detector.update(st.f_detect, t)
         if contact and not was and st.t_contact is None:
-            st.t_contact = t
+            # the contact began before it was declared: the slide is timed from the estimated onset
+            st.t_contact = self.detector.onset if self.options.contact_onset else t
             self.setpoints.on_contact(st, t)
         beta = tool_angle_beta(alpha1, q_e, self.r)
         d = direction(beta)

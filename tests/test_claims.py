@@ -99,14 +99,14 @@ def test_flexible_effort_has_margin_in_every_scenario(paper_runs):
 
 
 @pytest.mark.xfail(strict=True, reason="our target force accuracy >= 99.5 % on the unknown surface is not met: "
-                   "measured 99.28 % (force NRMSE 0.72 %)")
+                   "measured 99.08 % (force NRMSE 0.92 %; the wall's friction is not known to the controller)")
 def test_our_unknown_surface_force_accuracy_target(paper_runs):
     assert _m(paper_runs, "unknown-surface", "flexible", "force_accuracy") >= 0.995
 
 
 @pytest.mark.xfail(strict=True, reason="our target velocity accuracy >= 95 % over the whole slide is not met: "
-                   "measured 88.45 %; the controller detects contact 28 ms after the true first contact and so "
-                   "starts its slide that much after the scenario's plan (over the constant-speed part: 99.6 %)")
+                   "measured 94.35 % (timed from the contact's estimated onset; 88.45 % when timed from the "
+                   "declaration, 28 ms after the true first contact; over the constant-speed part 99.5 %)")
 def test_our_unknown_surface_velocity_accuracy_target(paper_runs):
     assert _m(paper_runs, "unknown-surface", "flexible", "velocity_accuracy_slide") >= 0.95
 
@@ -174,7 +174,11 @@ _NOT_CONVERGED = {  # measured relative changes (base -> refined)
     ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00301 -> 0.00391 % (+30 %): the 6 um rms error "
                                           "is set by the modes the plant resolves",
     ("modes-12-6", "line-fast", "osc_m"): "line-fast osc 0.295 -> 0.310 mm (+5.0 %)",
-    ("modes-12-6", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.716 -> 0.699 % (-2.5 %)",
+    ("modes-12-6", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.898 % (-2.1 %)",
+    ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.943 % (+2.8 %)",
+    ("step-0.25ms", "unknown-surface", "velocity_accuracy_slide"): "unknown-surface whole-slide velocity error "
+                                                                   "5.65 -> 5.85 % (+3.5 %)",
+    ("modes-12-6", "known-surface", "position_nrmse"): "known-surface position NRMSE 0.496 -> 0.484 % (-2.2 %)",
 }
 
 

@@ -170,24 +170,30 @@ def test_default_flexible_meets_the_targets(default_runs):
     kn, un = default_runs["known-surface"].metrics, default_runs["unknown-surface"].metrics
     assert kn["force_nrmse"] <= 0.02  # ours (paper: 5 %)
     assert kn["position_nrmse"] <= 0.01  # paper
-    assert un["force_accuracy"] > 0.99  # paper (measured 99.28 %; ours 99.5 % is not met: tests/test_claims.py)
-    # the paper's 88 % over the whole slide against the scenario's planned profile (measured 88.45 %); ours (95 %)
-    # holds only over the constant-speed part (measured 99.6 %)
+    assert un["force_accuracy"] > 0.99  # paper (measured 99.08 %; ours 99.5 % is not met: tests/test_claims.py)
+    # the paper's 88 % over the whole slide against the scenario's planned profile (measured 94.35 %); ours (95 %)
+    # holds only over the constant-speed part (measured 99.5 %)
     assert un["velocity_accuracy_slide"] >= 0.88
     assert un["velocity_accuracy"] >= 0.95
     assert kn["contact_losses"] == 0 and un["contact_losses"] == 0
     assert kn["saturated_samples"] == 0 and un["saturated_samples"] == 0
 
 
-_TILT_UP = pytest.mark.xfail(strict=True, reason="the paper's force accuracy > 99 % is not met on a wall rising by "
-                             "10 degrees: measured 97.70 %")
+def _not_met(measured: str):
+    return pytest.mark.xfail(strict=True, reason=f"the paper's force accuracy > 99 % is not met: measured {measured} "
+                             "(the wall's friction is not known to the controller; with the former assumed mu 0.1, "
+                             "the simulated wall's: 99.24 / 98.08 / 99.07 %)")
 
 
-@pytest.mark.parametrize("change", [{"wall_stiffness": 1e3}, pytest.param({"tilt_deg": 10.0}, marks=_TILT_UP),
-                                    {"tilt_deg": -10.0}], ids=["soft-wall", "tilt+10", "tilt-10"])
+_WORST = [pytest.param({"wall_stiffness": 1e3}, marks=_not_met("98.99 % on a soft wall")),
+          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.00 % on a wall rising 10 deg")),
+          pytest.param({"tilt_deg": -10.0}, marks=_not_met("98.88 % on a wall falling 10 deg"))]
+
+
+@pytest.mark.parametrize("change", _WORST, ids=["soft-wall", "tilt+10", "tilt-10"])
 def test_unknown_surface_robust_worst_cases(change):
     # the worst cases of the robustness table (studies.contact) against the paper's nominal claim, force accuracy
-    # > 99 % (measured: soft wall 99.24 %, tilt -10 degrees 99.08 %), no contact loss, no stop
+    # > 99 %, no contact loss, no stop
     oc = run_contact(replace(UNKNOWN, **change), "flexible")
     assert oc.info["status"] == "ok"
     assert oc.metrics["contact_losses"] == 0
