@@ -78,6 +78,7 @@ from control.setpoints import (
     Setpoint,
     SpeedProfile,
     UnknownSurfaceSetpoints,
+    lowpass_coefficient,
 )
 from control.state import ImpedanceState
 from fem_data.errors import ParameterError
@@ -315,11 +316,6 @@ def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: 
     return np.array([scale * g0, scale * g1])
 
 
-def _lowpass_coefficient(hz: float, dt: float) -> float:
-    """Exact discretization of a first-order low-pass: ``y ← y + a (u − y)``, ``a = 1 − exp(−2π f dt)``."""
-    return 1.0 - math.exp(-2.0 * math.pi * hz * dt)
-
-
 class ImpedanceController:
     """Hybrid force/position controller: the impedance part in front of the position law (Fig. 4).
 
@@ -423,8 +419,8 @@ class ImpedanceController:
         self.estimator = make_estimator(self.model, dt, estimator_options)
         self.r = float(self.model.inertia.mode.tip_slope) if self.flexible else 0.0
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
-        self._a_force = _lowpass_coefficient(opt.force_filter_hz, dt)
-        self._a_detect = _lowpass_coefficient(opt.detector_filter_hz, dt)
+        self._a_force = lowpass_coefficient(opt.force_filter_hz, dt)
+        self._a_detect = lowpass_coefficient(opt.detector_filter_hz, dt)
         self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples,
                                         lag=1.0 / (2.0 * math.pi * opt.detector_filter_hz))
         if self.known:

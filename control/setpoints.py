@@ -289,7 +289,7 @@ class LineSetpoints:
         return Setpoint(x_d, xd_dot, xd_ddot, 0.0, 0.0)
 
 
-def _lowpass_coefficient(hz: float, dt: float) -> float:
+def lowpass_coefficient(hz: float, dt: float) -> float:
     """Exact discretization of a first-order low-pass: ``y ← y + a (u − y)``, ``a = 1 − exp(−2π f dt)``."""
     return 1.0 - math.exp(-2.0 * math.pi * hz * dt)
 
@@ -321,8 +321,8 @@ class SurfaceSetpoints:
         mode = model.inertia.mode
         self._k_e = mode.modal_stiffness
         self._d_e = self.robot.long_link.damping_beta * self._k_e
-        self._a_qe = _lowpass_coefficient(options.qe_filter_hz, dt)
-        self._a_static = _lowpass_coefficient(20.0, dt)
+        self._a_qe = lowpass_coefficient(options.qe_filter_hz, dt)
+        self._a_static = lowpass_coefficient(20.0, dt)
         self._a_theta = 1.0 - math.exp(-dt / options.theta_time_constant)
 
     def start(self, state) -> None:
