@@ -10,7 +10,9 @@ Options (the run's ``controller_options``):
 line
     any field of :class:`~control.position.PositionOptions` (``inverse``, ``output_weight``, ``feedforward``,
     ``feedforward_method``, ...) passes through; ``gains = "lqr"``: the LQR gains of
-    :func:`~control.position.lqr_gains` at the line's start instead of the default gains; ``estimator``: of
+    :func:`~control.position.lqr_gains` at the line's start instead of the default gains (``"lqr-output"``: with
+    the former ``cost="output"``; ``"pd"``: :meth:`~control.position.PositionGains.hand_tuned`, the paper's
+    K_P, K_D without q_e feedback, the rigid model's default); ``estimator``: of
     :class:`~control.estimation.EstimatorOptions` (``kind = "kalman"`` for the Kalman filter).
 known / unknown surface
     ``impedance``: overrides of :class:`~control.impedance.ImpedanceOptions` (nested ``known_gains``,
@@ -18,9 +20,19 @@ known / unknown surface
     ``position_gains``: ``"output"`` (default) or ``"default"`` (:func:`position_gains`); ``position_cost``: the
     four Bryson scales of the ``"output"`` design (default :data:`OUTPUT_COST`); ``estimator``: of
     :class:`~control.estimation.EstimatorOptions`; ``position``: of :class:`~control.position.PositionOptions`.
+    ``position_gains = "pd"``: the hand-tuned PD of the paper's eq. (10), no q_e feedback (ablation).
 
 both
     ``model_robot`` (which the scenario applies to the robot it gives) and ``estimator``.
+
+Presets (:data:`DEPARTURES`, :func:`preset_options`): ``flexible-paper`` is the flexible controller as the
+paper prints it, with only the changes it cannot run without (the stable sign of eq. 10, f̄ from eq. 4, the
+rotation of eqs. 16/18, the incremental eq. 15, the slide integrated across the tool axis); ``flexible-printed``
+is it with the printed sign of eq. (10) too (unstable); ``flexible-paper+<k>-<key>`` adds the first k
+departures of :data:`DEPARTURES` in their order (k = 11 is ``flexible``), ``flexible-no-<key>`` is ``flexible``
+without one; ``rigid-paper``, ``rigid-paper+<k>-<key>`` and ``rigid-no-<key>`` the same for the departures
+that apply to the rigid model.
+A user's options are merged over a preset's (theirs win). See studies/ablation.py for the measurements.
 
 Any other key is refused (:func:`check_options`: a :class:`~fem_data.errors.ParameterError` naming
 ``controller.<key>``), not ignored: a misspelt option must not leave the default silently in place.
@@ -29,7 +41,7 @@ Any other key is refused (:func:`check_options`: a :class:`~fem_data.errors.Para
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -39,7 +51,8 @@ from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters
 
 __all__ = ["OUTPUT_COST", "rigid", "flexible", "paper_controller", "impedance_options", "position_gains",
-           "accepted_options", "check_options"]
+           "accepted_options", "check_options", "Departure", "DEPARTURES", "PRINTED_SIGN", "preset_options",
+           "merge_options", "PRESETS"]
 
 #: Bryson weights of the flexible position controller's LQR on the controlled output (0.5 mm, 30 mm/s on
 #: x_μ and its rate; 10 mm, 30 mm/s on q_e and its rate): the design the contact scenarios were tuned with
@@ -53,6 +66,8 @@ _COMMON_OPTIONS = ("model_robot", "estimator")
 _LINE_OPTIONS = ("gains",)
 #: options of the contact tasks
 _CONTACT_OPTIONS = ("impedance", "position_gains", "position_cost", "position")
+#: the line task's ``gains`` choices
+_GAIN_CHOICES = ("default", "lqr", "lqr-output", "pd")
 
 
 def accepted_options(task_kind: str | None = None) -> list[str]:
@@ -85,8 +100,8 @@ def check_options(options: Mapping[str, Any], task_kind: str | None = None, cont
             raise ParameterError(f"controller.{key}", options[key],
                                  f"an option of the {controller} controller{task} (one of {', '.join(accepted)})")
     gains = (options or {}).get("gains")
-    if gains is not None and gains not in ("default", "lqr"):
-        raise ParameterError("controller.gains", gains, "'default' or 'lqr'")
+    if gains is not None and gains not in _GAIN_CHOICES:
+        raise ParameterError("controller.gains", gains, "one of " + ", ".join(repr(g) for g in _GAIN_CHOICES))
 
 
 @register_controller("rigid")
@@ -120,17 +135,19 @@ def paper_controller(robot: RobotParameters, model_kind: str, task: ControllerTa
 
 def _position_controller(model, task: ControllerTask, sample_time: float, options: Mapping[str, Any]):
     from control.estimation import EstimatorOptions
-    from control.position import PositionController, PositionOptions, lqr_gains
+    from control.position import PositionController, PositionGains, PositionOptions, lqr_gains
     from lambda_exu.kinematics import carriages_for_tip
 
     names = {f.name for f in fields(PositionOptions)}
     opts = {k: v for k, v in options.items() if k in names}
     est = options.get("estimator")
+    choice = options.get("gains")
     ctrl = PositionController(model, task.trajectory, options=PositionOptions(**opts) if opts else None,
+                              gains=PositionGains.hand_tuned() if choice == "pd" else None,
                               sample_time=sample_time, estimator_options=EstimatorOptions(**dict(est)) if est else None)
-    if options.get("gains") == "lqr" and ctrl.gains is not None:
+    if choice in ("lqr", "lqr-output") and ctrl.gains is not None:
         q0 = ctrl.model.initial_state(carriages_for_tip(model.robot, task.trajectory.sample(0.0)[0]))
-        ctrl.gains = lqr_gains(ctrl.model, q0)
+        ctrl.gains = lqr_gains(ctrl.model, q0, cost="tip" if choice == "lqr" else "output")
     return ctrl
 
 
@@ -161,12 +178,17 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST)
 
     ``"output"`` (default): the LQR with ``cost`` (default :data:`OUTPUT_COST`, the Bryson scales
     ``e_p, e_v, q_p, q_v`` in m, m/s) on the flexible model at ``robot.s_nominal`` (rigid: the position
-    controller's default); ``"default"``: the position controller's current default.
+    controller's default); ``"default"``: the position controller's current default; ``"pd"``: the hand-tuned
+    PD (:meth:`~control.position.PositionGains.hand_tuned`, no q_e feedback; the rigid model's default).
     """
+    if choice not in ("output", "default", "pd"):
+        raise ParameterError("controller.position_gains", choice, "'output', 'default' or 'pd'")
     if choice == "default" or not model.flexible:
         return None
-    if choice != "output":
-        raise ParameterError("controller.position_gains", choice, "'output' or 'default'")
+    if choice == "pd":
+        from control.position import PositionGains
+
+        return PositionGains.hand_tuned()
     from control.position import DEFAULT_OUTPUT_WEIGHT, lqr_gains
 
     ep, ev, qp, qv = (float(v) for v in cost)
@@ -196,3 +218,138 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
         return ImpedanceController(model, task.f_d, known_path=task.known_path, **common)
     return ImpedanceController(model, task.f_d, v_d=task.v_d, slide_length=task.slide_length,
                                slide_ramp=task.slide_ramp, slide_direction=task.slide_direction, **common)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# presets: the paper's controller as printed, and our departures from it one at a time (studies/ablation.py)
+# ---------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Departure:
+    """One of our departures from the paper's controller as printed, as the options that switch it off.
+
+    Attributes
+    ----------
+    key : str
+        Short name (``"dynamic-inverse"``), used in the preset names.
+    title : str
+        What the departure is, in words.
+    decision : str
+        The decision record(s) under docs/decisions/ with its reasons.
+    line, contact : mapping
+        The ``controller_options`` that give the paper's choice instead, for the line task and for the contact
+        tasks (empty: the departure does not exist for that task, or the default already is the paper's).
+    rigid : bool
+        Whether it applies to the rigid-model controller too.
+    """
+
+    key: str
+    title: str
+    decision: str
+    line: Mapping[str, Any]
+    contact: Mapping[str, Any]
+    rigid: bool = False
+
+
+#: our departures, in the order the ablation adds them to the paper's controller as printed (flexible-paper);
+#: with all of them the options are empty: the default flexible controller. Where two switch the same option,
+#: the earlier one's paper value holds while it is off (without q_e feedback there is no LQR cost to choose)
+DEPARTURES: tuple[Departure, ...] = (
+    Departure("mu", "controlled output x_μ at μ = 0.7 instead of the tip E (μ = 1)", "001",
+              {"output_weight": 1.0}, {"position": {"output_weight": 1.0}}),
+    Departure("lqr", "LQR gains with state feedback K_E of q_e, q̇_e instead of the PD K_P, K_D of eq. (10)", "004",
+              {"gains": "pd"}, {"position_gains": "pd"}),
+    Departure("dynamic-inverse", "dynamic left inverse of B̄ instead of the Moore-Penrose inverse", "010",
+              {"inverse": "moore-penrose"}, {"position": {"inverse": "moore-penrose"}}),
+    Departure("accel-ff", "ẍ_d feed-forward in eq. (10) (the printed law has K_P e + K_D ė only)", "—",
+              {"feedforward": False}, {"position": {"feedforward": False}}, rigid=True),
+    Departure("observer", "model-based q̇_e (rate observer) instead of differentiating the gauges' q_e", "003",
+              {"estimator": {"kind": "gauge", "rate": "differentiator"}}, {"estimator": {"rate": "differentiator"}}),
+    Departure("kalman", "Kalman filter instead of the gauges' least squares and the observer (line)", "015",
+              {"estimator": {"kind": "gauge"}}, {}),
+    Departure("disturbance-comp", "the estimated q_e disturbance compensated in f̄ (line)", "005",
+              {"disturbance_compensation": False}, {}),
+    Departure("tip-cost", "the tip error in the LQR cost instead of the controlled output's (line)", "004",
+              {"gains": "lqr-output"}, {}),
+    Departure("elastic-ff", "dynamic elastic feed-forward by stable inversion, with pre-actuation (line)", "002, 014",
+              {"elastic_feedforward": False}, {}),
+    Departure("contact-comp", "the estimated contact force in the model of eq. (6) (contact)", "006",
+              {}, {"impedance": {"compensate_contact_force": False}}, rigid=True),
+    Departure("friction", "assumed wall friction μ̂ = 0.1 in the contact-force estimate (contact)", "006",
+              {}, {"impedance": {"friction_estimate": 0.0}}, rigid=True),
+)
+
+#: the printed sign of eq. (10) (unstable; the one change the paper's controller cannot run without)
+PRINTED_SIGN: Mapping[str, Mapping[str, Any]] = {"line": {"sign": "paper"}, "contact": {"position": {"sign": "paper"}}}
+
+
+def merge_options(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` merged on top (nested tables merged key by key, ``over`` wins)."""
+    out = {k: (merge_options({}, v) if isinstance(v, Mapping) else v) for k, v in (base or {}).items()}
+    for key, value in (over or {}).items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge_options(out[key], value)
+        else:
+            out[key] = merge_options({}, value) if isinstance(value, Mapping) else value
+    return out
+
+
+def preset_options(task_kind: str, off: tuple[str, ...] | list[str], model_kind: str = "flexible",
+                   printed_sign: bool = False) -> dict[str, Any]:
+    """The ``controller_options`` of the default controller with the departures named in ``off`` switched off
+    (the paper's choice), for a task of ``task_kind``; for the rigid model only the departures that apply to it.
+
+    Raises
+    ------
+    ParameterError
+        For a key not in :data:`DEPARTURES`.
+    """
+    keys = {d.key for d in DEPARTURES}
+    for key in off:
+        if key not in keys:
+            raise ParameterError("departure", key, f"one of {', '.join(d.key for d in DEPARTURES)}")
+    part = "line" if task_kind == "line" else "contact"
+    options: dict[str, Any] = {}
+    for dep in reversed(DEPARTURES):  # earlier departures merged last: their paper values hold
+        if dep.key in off and (model_kind == "flexible" or dep.rigid):
+            options = merge_options(options, getattr(dep, part))
+    if printed_sign:
+        options = merge_options(options, PRINTED_SIGN[part])
+    return options
+
+
+def _preset(model_kind: str, off: tuple[str, ...], printed_sign: bool = False):
+    def make(robot: RobotParameters, task: ControllerTask, sample_time: float, options: Mapping[str, Any]):
+        opts = merge_options(preset_options(task.kind, off, model_kind, printed_sign), options or {})
+        return paper_controller(robot, model_kind, task, sample_time, opts)
+
+    return make
+
+
+def _register_presets() -> dict[str, tuple[str, tuple[str, ...], bool]]:
+    """Register the presets (module docstring); returns name -> (model kind, departures off, printed sign)."""
+    every = tuple(d.key for d in DEPARTURES)
+    presets: dict[str, tuple[str, tuple[str, ...], bool]] = {
+        "flexible-paper": ("flexible", every, False),
+        "flexible-printed": ("flexible", every, True),
+        "rigid-paper": ("rigid", tuple(d.key for d in DEPARTURES if d.rigid), False),
+    }
+    for k in range(1, len(DEPARTURES)):
+        presets[f"flexible-paper+{k}-{DEPARTURES[k - 1].key}"] = ("flexible", every[k:], False)
+    rigid_keys = tuple(d.key for d in DEPARTURES if d.rigid)
+    for k in range(1, len(rigid_keys)):
+        presets[f"rigid-paper+{k}-{rigid_keys[k - 1]}"] = ("rigid", rigid_keys[k:], False)
+    for dep in DEPARTURES:
+        presets[f"flexible-no-{dep.key}"] = ("flexible", (dep.key,), False)
+        if dep.rigid:
+            presets[f"rigid-no-{dep.key}"] = ("rigid", (dep.key,), False)
+    for name, (kind, off, sign) in presets.items():
+        factory = _preset(kind, off, sign)
+        factory.__name__ = factory.__qualname__ = "preset_" + name.replace("-", "_").replace("+", "_")
+        factory.__doc__ = (f"The {kind} controller with {'no departure' if not off else ', '.join(off)} of "
+                           f"DEPARTURES switched off{' and the printed sign' if sign else ''}.")
+        register_controller(name)(factory)
+    return presets
+
+
+#: the registered presets: name -> (model kind, the departures switched off, printed sign of eq. 10)
+PRESETS = _register_presets()

@@ -79,7 +79,7 @@ def test_file_and_module_references(factory_file, tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("ref, words", [
-    ("nothing", "registered controller (flexible, rigid"),
+    ("nothing", "registered controller (flexible, flexible-no-"),  # the names, presets among them
     ("missing_file.py:make", "existing Python file"),
     ("{file}:absent", "has no 'absent'"),
     ("{file}:not_callable", "callable"),
