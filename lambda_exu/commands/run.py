@@ -180,6 +180,7 @@ def summary(out_dir: str | Path, row) -> dict[str, Any]:
     error = row.get("error", "")
     out = {"scenario": str(row["scenario"]), "controller": str(row["controller"]), "run_id": str(row["run_id"]),
            **metrics, "status": str(row["status"]), "error": error if isinstance(error, str) else "",
+           "failed_at_s": None if ok else sim_s,
            "wall_s": _num(row["wall_time_s"]), "sim_s": sim_s, "controller_s": extra.get("controller_s", math.nan)}
     config = ScenarioConfig.from_dict(json.loads(row["config"]), "config")
     described = describe(config)
@@ -206,7 +207,8 @@ def _text(out: dict[str, Any]) -> str:
                 f"{out['velocity_accuracy'] * 100:.2f} %, contact losses {out['contact_losses']}, peak force "
                 f"{out['peak_force_n']:.3f} N")
     else:
-        skip = {"scenario", "controller", "run_id", "status", "error", "wall_s", "sim_s", "controller_s"}
+        skip = {"scenario", "controller", "run_id", "status", "error", "wall_s", "sim_s", "controller_s",
+                "failed_at_s"}
         body = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                          for k, v in out.items() if k not in skip)
     return f"{head}; {body}{tail}"
