@@ -552,7 +552,7 @@ def metrics_table(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame, figures: list[dict[str, Any]],
-             missing: Mapping[str, str], run_info: Mapping[str, Any]) -> str:
+             missing: Mapping[str, str], run_info: Mapping[str, Any], ablation: Sequence[Path] = ()) -> str:
     from studies.runner import package_versions
 
     versions = package_versions()
@@ -620,6 +620,9 @@ def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame
         for note, group in unmeasured.groupby("note", sort=False):
             lines.append(f"- {'; '.join(group['claim'])} — because {note}")
         lines.append("")
+    from studies.ablation import paper_summary_lines  # what the claims depend on (the ablation study)
+
+    lines += paper_summary_lines(ablation)
     lines += ["## Metrics per run", "", markdown_table(metrics_table(table).drop(columns=["error"], errors="ignore"),
                                                        digits=3), ""]
     lines += ["## Figures", ""]
@@ -691,7 +694,8 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     files += [str(p) for p in write_table(metrics_table(table), out_dir / "metrics",
                                           title="Metrics per run (display units)")]
     summary = out_dir / "summary.md"
-    summary.write_text(_summary(study, table, bench, figures, missing, run_info), encoding="utf-8")
+    ablation = (out_dir / "ablation_needs.csv", out_dir.parent / "ablation")  # an ablation study's table, if any
+    summary.write_text(_summary(study, table, bench, figures, missing, run_info, ablation), encoding="utf-8")
     files.append(str(summary))
 
     def counts(col: str) -> dict[str, int]:
