@@ -141,7 +141,7 @@ def failure_cause(error: Any) -> str:
     if "left the rail" in error:
         return "a carriage left the rail"
     if "joint C is unreachable" in error:
-        return "carriages too close: joint C unreachable"
+        return "joint C unreachable (s2 − s1 out of its range)"
     text = error.replace("SimulationError: simulation failed ", "").replace("\n", " ")
     return text if len(text) <= 80 else text[:79] + "…"
 
@@ -270,7 +270,7 @@ def _figure(rows: pd.DataFrame, title: str):
         right = max(float(vals.max()) if len(vals) else bound, bound) * 3
         for _, r in sel[sel["status"] != "ok"].iterrows():
             ax.plot([right / 1.5], [y[r["variant"]]], "x", color="k", ms=7, mew=2)
-            ax.text(right / 1.7, y[r["variant"]], f"failed at {r['failed_at_s']:.3g} s ", ha="right",
+            ax.text(right / 1.7, y[r["variant"]], f"failed at {r['failed_at_s']:.4g} s ", ha="right",
                     va="center", fontsize=7)
         ax.set_xlim(right=right)
         ax.set_xlabel(label)

@@ -119,8 +119,7 @@ def test_switches_change_only_what_they_name():
 
 @pytest.mark.slow
 def test_line_only_departures_leave_contact_runs_identical():
-    kw = {"slide_length": 0.05}
-    _same(_run("known-surface", "flexible-no-kalman", **kw), _run("known-surface", "flexible", **kw))
+    _same(_run("known-surface", "flexible-no-kalman"), _run("known-surface", "flexible"))
     _same(_run("unknown-surface", "flexible-paper", {"impedance": {"friction_estimate": 0.0}}),
           _run("unknown-surface", "flexible-paper"))
 
@@ -146,7 +145,7 @@ def test_reduced_study_end_to_end(tmp_path):
     assert default["status"] == "ok" and default["nrmse"] < 0.005
     needs = pd.read_csv(out / "ablation_needs.csv", keep_default_na=False)
     assert len(needs) == 18
-    assert needs.set_index("key").loc["line-fast.nrmse", "as_printed"] == "not met"
+    assert needs.set_index("key").loc["line-fast.nrmse", "as_printed"] == "not met (run failed)"
     assert needs.set_index("key").loc["line-fast.nrmse", "default"] == "met"
     assert (out / "figures" / "ablation.png").is_file()
     assert json.loads((out / "report.json").read_text())["counts"]["total"] == 16
