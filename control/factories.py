@@ -274,8 +274,8 @@ DEPARTURES: tuple[Departure, ...] = (
               {"elastic_feedforward": False}, {}),
     Departure("contact-comp", "the estimated contact force in the model of eq. (6) (contact)", "006",
               {}, {"impedance": {"compensate_contact_force": False}}, rigid=True),
-    Departure("friction", "assumed wall friction μ̂ = 0.1 in the contact-force estimate (contact)", "006",
-              {}, {"impedance": {"friction_estimate": 0.0}}, rigid=True),
+    Departure("contact-onset", "the unknown surface's press and slide timed from the contact's estimated onset "
+              "instead of its declaration (contact)", "016", {}, {"impedance": {"contact_onset": False}}, rigid=True),
 )
 
 #: the printed sign of eq. (10) (unstable; the one change the paper's controller cannot run without)

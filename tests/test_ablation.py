@@ -51,7 +51,7 @@ def test_presets_are_the_options_they_name():
     assert preset_options("known-surface", every) == {
         "position": {"output_weight": 1.0, "inverse": "moore-penrose", "feedforward": False},
         "position_gains": "pd", "estimator": {"rate": "differentiator"},
-        "impedance": {"compensate_contact_force": False, "friction_estimate": 0.0}}
+        "impedance": {"compensate_contact_force": False, "contact_onset": False}}
     # without q_e feedback there is no LQR cost to choose: the earlier departure's paper value holds
     assert preset_options("line", ("lqr", "tip-cost"))["gains"] == "pd"
     assert preset_options("line", ("tip-cost",))["gains"] == "lqr-output"
@@ -120,6 +120,7 @@ def test_switches_change_only_what_they_name():
 @pytest.mark.slow
 def test_line_only_departures_leave_contact_runs_identical():
     _same(_run("known-surface", "flexible-no-kalman"), _run("known-surface", "flexible"))
+    # the paper's controller assumes no wall friction, as the default now does: the option is a no-op on it
     _same(_run("unknown-surface", "flexible-paper", {"impedance": {"friction_estimate": 0.0}}),
           _run("unknown-surface", "flexible-paper"))
 
