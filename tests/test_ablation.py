@@ -108,6 +108,7 @@ def test_as_printed_fails_on_line_fast_and_the_printed_sign_earlier():
     assert printed["status"] == "failed" and printed["failed_at_s"] == pytest.approx(0.276, abs=2e-3)
 
 
+@pytest.mark.slow
 def test_switches_change_only_what_they_name():
     # a departure switched on explicitly is the default; a preset is the options it names
     _same(_run("line-fast", "flexible", {"elastic_feedforward": True}), _run("line-fast", "flexible"))

@@ -110,8 +110,38 @@ ROWS = [
 ]
 
 
+def _cli_in_process(argv, cwd: Path, monkeypatch, capsys) -> tuple[int, str, float]:
+    """The command line's ``main`` in this process (no interpreter start-up): exit code, stderr, seconds."""
+    from lambda_exu.cli import main
+
+    monkeypatch.chdir(cwd)
+    capsys.readouterr()
+    start = time.perf_counter()
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own exit
+        code = exc.code
+    elapsed = time.perf_counter() - start
+    return code, capsys.readouterr().err, elapsed
+
+
 @pytest.mark.parametrize("argv, words", ROWS, ids=[" ".join(r[0]) for r in ROWS])
-def test_bad_input_is_refused_before_any_work(work, argv, words):
+def test_bad_input_is_refused_before_any_work(work, argv, words, monkeypatch, capsys):
+    before = _files(work)
+    code, err, elapsed = _cli_in_process(argv, work, monkeypatch, capsys)
+    lines = err.strip().splitlines()
+    assert code == 2, (code, err)
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    assert _files(work) == before, "a refused input wrote files"
+    assert elapsed < QUICK_S
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("argv, words", ROWS[:3] + ROWS[-3:], ids=[" ".join(r[0]) for r in ROWS[:3] + ROWS[-3:]])
+def test_bad_input_is_refused_by_the_installed_command(work, argv, words):
+    # the same refusals as a real process: exit code 2 and one line on stderr
     before = _files(work)
     proc, elapsed = _cli(argv, work, work / "cache")
     lines = proc.stderr.strip().splitlines()
@@ -131,6 +161,7 @@ def test_an_unwritable_cache_is_warned_about_once_and_the_command_goes_on(work):
     assert len(warnings) == 1 and "afile" in warnings[0] and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_failed_run_keeps_its_cause_its_time_and_its_partial_series(work):
     (work / "ts.toml").write_text("sample_time = 0.02\n")
     out = work / "failed"
@@ -188,6 +219,7 @@ def _children(pid: int) -> list[tuple[int, str]]:
     return found
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_process_workers_and_the_resource_tracker_end_when_the_study_is_killed(tmp_path):
     calls = tmp_path / "calls"

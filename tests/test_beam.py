@@ -298,6 +298,7 @@ def test_timoshenko_cantilever_static_tip_deflection_is_exact():
     assert u[fe.dof("C", "uy")] == pytest.approx(P * L**3 / (3 * fe.EI) + P * L / kGA, rel=1e-10)
 
 
+@pytest.mark.slow
 def test_timoshenko_thick_strip_matches_analytic_and_is_softer():
     robot = ROBOT.replace(short_link={"section": {"thickness": 0.03}})  # L / t = 10
     fe_t = link_fe(robot, "short", elements=96, payload=False, formulation="timoshenko")

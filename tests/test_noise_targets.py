@@ -53,6 +53,7 @@ def _check_line_targets(seeds: int) -> None:
                     assert flex[key] < rig[key], (scenario, key)
 
 
+@pytest.mark.slow
 def test_line_targets_with_realistic_sensors():
     _check_line_targets(SEEDS_FAST)
 
@@ -62,6 +63,7 @@ def test_line_targets_with_realistic_sensors_five_seeds():
     _check_line_targets(SEEDS_FULL)
 
 
+@pytest.mark.slow
 def test_the_noise_reaches_the_controller():
     # the realistic preset is on: the noisy run differs from the noise-free one, and seeds differ
     clean, a, b = (_run("line-fast", "flexible", None), _run("line-fast", "flexible", "realistic", 0),
@@ -73,6 +75,7 @@ def test_the_noise_reaches_the_controller():
 @pytest.mark.xfail(strict=True, reason="not met: in contact the drive force changes by 2.6 (unknown) / 2.9 N "
                                        "(known) rms per sample noise-free and 7.4 / 11.9 N with realistic sensors "
                                        "(target 2 N); the Kalman filter is not tuned for contact")
+@pytest.mark.slow
 def test_contact_drive_force_change_per_sample():
     for scenario in ("known-surface", "unknown-surface"):
         for sensors in (None, "realistic"):
@@ -82,6 +85,7 @@ def test_contact_drive_force_change_per_sample():
 @pytest.mark.xfail(strict=True, reason="not met: unknown surface with realistic sensors, force accuracy 98.9 % "
                                        "(target 99 %), whole-slide velocity accuracy 87.7 % (target 95 %; "
                                        "88.4 % noise-free); noise-free force accuracy 99.28 % (target 99.5 %)")
+@pytest.mark.slow
 def test_unknown_surface_force_and_velocity_targets():
     noisy = _run("unknown-surface", "flexible", "realistic")
     clean = _run("unknown-surface", "flexible", None)

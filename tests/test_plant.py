@@ -52,6 +52,7 @@ def test_locked_frequencies_match_unreduced_fe(locked, full_fe):
     assert np.all(f_plant >= f_fe * (1 - 1e-9))
 
 
+@pytest.mark.slow
 def test_locked_frequencies_converge_with_modes(full_fe):
     f_fe = full_fe.frequencies_hz(5)
     errors = []

@@ -38,6 +38,7 @@ def _comparable(table: pd.DataFrame) -> pd.DataFrame:
     return table.drop(columns=["wall_time_s"])
 
 
+@pytest.mark.slow
 def test_serial_and_process_rows_identical(tmp_path):
     study = _study(range(6))
     serial = run_study(study, "study_functions:failing", tmp_path / "serial", backend="serial", progress=False)
@@ -60,6 +61,7 @@ def test_serial_and_process_rows_identical(tmp_path):
         np.testing.assert_array_equal(a["signal"], b["signal"])
 
 
+@pytest.mark.slow
 def test_exudyn_in_worker_processes(tmp_path):
     """Each worker builds its own SystemContainer; the results are the serial ones and near the analytic ones."""
     study = StudyConfig("exu", ScenarioConfig("mass-spring"), grid={"scenario.k": [50.0, 100.0, 400.0]})
@@ -117,6 +119,7 @@ def test_broken_run_functions_are_failures_too(tmp_path):
     assert (table["status"] == "ok").all() and (table["ordinary"] == 1.5).all()
 
 
+@pytest.mark.slow
 def test_resume_skips_done_runs(tmp_path):
     calls = tmp_path / "calls"
     out = tmp_path / "out"
