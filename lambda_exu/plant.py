@@ -52,7 +52,7 @@ import exudyn.itemInterface as eii
 import numpy as np
 
 from fem_data.errors import ParameterError
-from fem_data.parameters import RobotParameters, Wall
+from fem_data.parameters import MAX_ELEMENTS, RobotParameters, Wall
 from lambda_exu.ffrf import add_reduced_body, planarize
 from lambda_exu.kinematics import rigid_pose
 from lambda_exu.outputs import OutputMap
@@ -62,7 +62,10 @@ from lambda_exu.sensors import Controller, SensorReading
 from lambda_exu.step_hook import StepHook
 from reduction import plant_bodies
 
-__all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController"]
+__all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController", "FORMULATIONS"]
+
+#: plant formulations: the reduced FFRF links, or geometrically exact beams (lambda_exu.nonlinear)
+FORMULATIONS = ("ffrf", "nonlinear")
 
 
 @dataclass(frozen=True)
@@ -107,6 +110,14 @@ class PlantOptions:
         and as a continuous-time reference. ``None``: off.
     solution_file : str or None
         Write an Exudyn solution file there (replay with ``exudyn.interactive.SolutionViewer``).
+    formulation : str
+        ``"ffrf"`` (default): the reduced links as ``ObjectFFRFreducedOrder`` bodies, linear in their
+        modal coordinates; ``"nonlinear"``: both links as geometrically exact beams
+        (:class:`lambda_exu.nonlinear.NonlinearPlant`, same interface). See
+        docs/decisions/110-nonlinear-plant-beam-element.md.
+    beam_elements : (int, int) or None
+        Elements of the (long, short) link of the nonlinear plant; ``None``: its converged default.
+        Not used by the FFRF plant.
     """
 
     step_size: float = 1e-3
@@ -122,8 +133,19 @@ class PlantOptions:
     lock_sliders: bool = False
     carriage_pd: tuple[float, float] | None = None
     solution_file: str | None = None
+    formulation: str = "ffrf"
+    beam_elements: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
+        if self.formulation not in FORMULATIONS:
+            raise ParameterError("formulation", self.formulation, f"one of {', '.join(map(repr, FORMULATIONS))}")
+        if self.beam_elements is not None:
+            counts = tuple(self.beam_elements) if isinstance(self.beam_elements, (list, tuple)) else ()
+            if (len(counts) != 2 or not all(isinstance(n, int) and not isinstance(n, bool) for n in counts)
+                    or not 4 <= counts[0] <= MAX_ELEMENTS or not 2 <= counts[1] <= MAX_ELEMENTS):
+                raise ParameterError("beam_elements", self.beam_elements,
+                                     f"None or (long, short) integers in [4, {MAX_ELEMENTS}] and [2, {MAX_ELEMENTS}]")
+            object.__setattr__(self, "beam_elements", counts)
         if not (isinstance(self.step_size, (int, float)) and math.isfinite(self.step_size) and self.step_size > 0):
             raise ParameterError("step_size", self.step_size, "a finite number > 0 s")
         if self.integrator not in ("generalized-alpha", "trapezoidal"):
@@ -176,7 +198,19 @@ class LambdaPlant:
     -----
     A plant holds one Exudyn ``SystemContainer``; :meth:`simulate` can be called
     several times, each run starting again from the initial state.
+
+    With ``options.formulation == "nonlinear"`` the constructor returns a
+    :class:`lambda_exu.nonlinear.NonlinearPlant` (a subclass: the same interface, geometrically exact
+    beam links; ``bodies`` is not used).
     """
+
+    def __new__(cls, robot: RobotParameters, s0: tuple[float, float] | None = None, wall: Wall | None = None,
+                options: PlantOptions | None = None, bodies: tuple[Any, Any] | None = None):
+        if cls is LambdaPlant and options is not None and options.formulation == "nonlinear":
+            from lambda_exu.nonlinear import NonlinearPlant
+
+            return super().__new__(NonlinearPlant)
+        return super().__new__(cls)
 
     def __init__(
         self,
