@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_pose_arguments(p)
     p.add_argument("--lock-sliders", action="store_true", help="fix both carriages to the rail")
     p.add_argument("--n", type=int, default=None, help="print only the first N frequencies")
+    p.add_argument("--plant", choices=("ffrf", "nonlinear"), default="ffrf",
+                   help="plant formulation: ffrf (reduced FFRF links, default) or nonlinear "
+                        "(geometrically exact beams)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", default=None,
                    help="also draw the first N modes (default 4): deformed over undeformed, amplified")
@@ -42,13 +45,13 @@ def run(args: argparse.Namespace) -> int:
         check_output_file("--plot", args.plot, IMAGE_SUFFIXES)
     robot = robot_from_args(args)
     s0 = pose_from_args(args, robot)
-    plant = LambdaPlant(robot, s0=s0, options=PlantOptions(lock_sliders=args.lock_sliders))
+    plant = LambdaPlant(robot, s0=s0, options=PlantOptions(lock_sliders=args.lock_sliders, formulation=args.plant))
     dof = plant.degrees_of_freedom()
     eig = plant.eigenfrequencies()
     if args.n is not None and args.n > len(eig["frequencies_hz"]):
         raise ParameterError("--n", args.n, f"<= {len(eig['frequencies_hz'])} (the plant's eigenfrequencies here)")
     f = eig["frequencies_hz"][: args.n] if args.n else eig["frequencies_hz"]
-    out = {"s1": s0[0], "s2": s0[1], "lock_sliders": args.lock_sliders, "dof": dof["dof"],
+    out = {"s1": s0[0], "s2": s0[1], "plant": args.plant, "lock_sliders": args.lock_sliders, "dof": dof["dof"],
            "redundant_constraints": dof["redundant_constraints"], "elastic_dof": plant.elastic_dof,
            "mechanism_modes": eig["mechanism_modes"], "frequencies_hz": f}
     if args.plot:

@@ -56,6 +56,7 @@ FLAG_PATHS = (
     ("force", "scenario.f_d"),
     ("force_noise", "robot.sensors.force_noise"),
     ("step", "plant.step_size"),
+    ("plant", "plant.formulation"),
 )
 
 #: what ``--controller both`` runs
@@ -95,6 +96,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c.add_argument("--force-noise", type=finite_float, default=None, help="force-sensor noise (std) in N (default 0)")
     p.add_argument("--step", type=finite_float, default=None,
                    help="plant integrator step in s, (0, 0.1] (default 1e-3)")
+    p.add_argument("--plant", choices=("ffrf", "nonlinear"), default=None,
+                   help="plant formulation: ffrf (reduced FFRF links, default) or nonlinear "
+                        "(geometrically exact beams); as --set plant.formulation=")
     p.add_argument("--sensors", choices=("ideal", "realistic"), default=None,
                    help="sensor preset (realistic: encoders 1 um resolution, 10 um and 1 mm/s noise; gauges 2 ue; "
                         "force sensor 0.02 N; default: the robot's own, noise-free)")

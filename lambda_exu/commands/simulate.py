@@ -28,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="extra constant drive forces in N during the first 0.1 s (excites the links)")
     p.add_argument("--step", type=finite_float, default=1e-3, help="integrator step in s, (0, 0.1] (default 1e-3)")
     p.add_argument("--out", default=None, help="directory for timeseries.npz/.csv and meta.json")
+    p.add_argument("--plant", choices=("ffrf", "nonlinear"), default="ffrf",
+                   help="plant formulation: ffrf (reduced FFRF links, default) or nonlinear "
+                        "(geometrically exact beams)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_robot_argument(p)
 
@@ -59,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_dir("--out", args.out)
     robot = robot_from_args(args)
     s0 = pose_from_args(args, robot)
-    plant = LambdaPlant(robot, s0=s0, options=PlantOptions(step_size=args.step))
+    plant = LambdaPlant(robot, s0=s0, options=PlantOptions(step_size=args.step, formulation=args.plant))
     ctrl = PDController(s0, sample_time=robot.sample_time) if args.hold == "pd" else None
     if args.push is not None:
         ctrl = _PushThenHold(ctrl, args.push)

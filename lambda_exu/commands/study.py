@@ -45,6 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sensors", choices=("ideal", "realistic"), default=None,
                    help="sensor preset of every run (as --set sensors=NAME; realistic: encoders 1 um / 10 um / "
                         "1 mm/s, gauges 2 ue, force sensor 0.02 N)")
+    p.add_argument("--plant", choices=("ffrf", "nonlinear"), default=None,
+                   help="plant formulation of every run: ffrf or nonlinear (as --set plant.formulation=)")
     p.add_argument("--estimator", choices=("gauge", "kalman"), default=None,
                    help="estimator of the paper's controllers in every run (as --set controller.estimator.kind=)")
     p.add_argument("--run-function", metavar="MODULE:FUNCTION", default=None,
@@ -79,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         overrides["sensors"] = args.sensors
     if args.estimator is not None:
         overrides["controller.estimator.kind"] = args.estimator
+    if args.plant is not None:
+        overrides["plant.formulation"] = args.plant
     study = load_study(study_path(args.study), overrides)
     run_function = args.run_function or DEFAULT_RUN_FUNCTION
     missing: list[str] = []
