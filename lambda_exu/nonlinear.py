@@ -54,7 +54,7 @@ __all__ = ["NonlinearPlant", "BeamOutputMap", "BeamChain", "add_beam_chain", "be
            "DEFAULT_ELEMENT_LENGTH"]
 
 #: default element length of the beam meshes in m: the line-fast metrics change < 1 % under one
-#: refinement (docs/decisions/111-nonlinear-plant-convergence.md)
+#: refinement (docs/decisions/110-nonlinear-plant-beam-element.md)
 DEFAULT_ELEMENT_LENGTH = 0.70 / 56
 #: Newton's absolute tolerance of the beam plant (see :meth:`NonlinearPlant._settings`)
 ABSOLUTE_TOLERANCE = 1e-6
@@ -323,7 +323,7 @@ class NonlinearPlant(LambdaPlant):
         The beams' axial stiffness puts the residual's round-off floor near 1e-7 (N, per coordinate), so
         Exudyn's default absolute tolerance (1e-10, the FFRF plant's) cannot be met: left at that default,
         :data:`ABSOLUTE_TOLERANCE` is used, times ``(n_long / 56)^2`` on finer meshes (an explicitly
-        different value is used as given). See docs/decisions/111-nonlinear-plant-convergence.md.
+        different value is used as given). See docs/decisions/110-nonlinear-plant-beam-element.md.
         """
         sims = super()._settings(t_end)
         sims.linearSolver.solverType = exu.LinearSolverType.EigenSparse
