@@ -12,6 +12,8 @@
                    (:func:`environment_report`)
 ``noise``          the realistic sensor noise x0 .. x4, both controllers, both estimators, on
                    line-fast and the unknown surface (:func:`noise_report`)
+``fidelity``       the FFRF plant against the geometrically nonlinear one: line speeds and the
+                   contact scenarios, both controllers (:func:`fidelity_report`)
 =================  ===========================================================================
 
 Every report works from the study directory only (``results.csv`` and, where drawn, the time
@@ -48,6 +50,8 @@ __all__ = [
     "environment_report",
     "noise_table",
     "noise_report",
+    "fidelity_table",
+    "fidelity_report",
 ]
 
 _CONTROLLER_COLORS = {"rigid": "tab:red", "flexible": "tab:blue"}
@@ -617,3 +621,101 @@ def noise_report(study: StudyConfig, out_dir: str | Path, run_info: Mapping[str,
                  f"{study.replicates} seeds each (error bar: the worst seed)")
     fig.tight_layout()
     return _finish(study, out_dir, fig, summary, "Sensor noise: mean and worst over the seeds")
+
+
+# ---------------------------------------------------------------------------------------------
+# plant fidelity
+# ---------------------------------------------------------------------------------------------
+#: per scenario: the metrics compared between the plants (the paper's headline ones)
+_FIDELITY_METRICS = {"line": ("nrmse", "osc_m", "max_m"), "known-surface": ("force_nrmse", "position_nrmse"),
+                     "unknown-surface": ("force_accuracy", "velocity_accuracy_slide")}
+
+
+def _peak_deflection(out_dir: Path, row: pd.Series) -> float:
+    """Largest elastic displacement of E in m: the true E against the rigid links' E at the measured carriages."""
+    from fem_data.parameters import load_robot
+    from lambda_exu.kinematics import rigid_pose
+    from studies.report import load_series
+
+    try:
+        series = load_series(out_dir, row)
+    except FileNotFoundError:
+        return math.nan
+    if "s" not in series or "E" not in series:
+        return math.nan
+    robot = load_robot()
+    rigid = np.array([rigid_pose(robot, s1, s2).E for s1, s2 in series["s"]])
+    return float(np.max(np.linalg.norm(series["E"] - rigid, axis=1)))
+
+
+def fidelity_table(table: pd.DataFrame, out_dir: Path | None = None, tolerance: float = 0.05) -> pd.DataFrame:
+    """Per scenario (lines by duration), controller and metric: the value on the FFRF and on the nonlinear plant,
+    their relative difference (of the error part for accuracies) and whether the FFRF plant is within
+    ``tolerance``; with ``out_dir``, the peak elastic deflection of E on the nonlinear plant."""
+    formulation = table["plant.formulation"] if "plant.formulation" in table else pd.Series("ffrf", index=table.index)
+    duration = _num(table, "scenario.duration")
+    rows = []
+    for (scenario, controller), group in table.groupby(["scenario", "controller"], sort=False):
+        kind = "line" if scenario.startswith("line") else scenario
+        for dur in sorted(set(duration[group.index].fillna(-1.0))):
+            sel = group[duration[group.index].fillna(-1.0) == dur]
+            ffrf = sel[formulation[sel.index] == "ffrf"]
+            nonlin = sel[formulation[sel.index] == "nonlinear"]
+            if ffrf.empty or nonlin.empty:
+                continue
+            a, b = ffrf.iloc[0], nonlin.iloc[0]
+            peak = _peak_deflection(out_dir, b) if out_dir is not None and kind == "line" else math.nan
+            for metric in _FIDELITY_METRICS[kind]:
+                ok = a["status"] == "ok" and b["status"] == "ok"
+                va = float(pd.to_numeric(a.get(metric), errors="coerce")) if ok else math.nan
+                vb = float(pd.to_numeric(b.get(metric), errors="coerce")) if ok else math.nan
+                accuracy = metric.endswith("accuracy") or metric.startswith("velocity_accuracy")
+                ea, eb = (1 - va, 1 - vb) if accuracy else (va, vb)
+                rel = (eb - ea) / ea if ok and ea else math.nan
+                rows.append({"scenario": scenario, "duration_s": None if dur < 0 else dur, "controller": controller,
+                             "metric": metric, "ffrf": va, "nonlinear": vb, "relative_difference": rel,
+                             "peak_deflection_mm": peak * 1e3,
+                             "ffrf_good_enough": (abs(rel) <= tolerance) if math.isfinite(rel) else None,
+                             "status": f"{a['status']}/{b['status']}"})
+    return pd.DataFrame(rows)
+
+
+def fidelity_report(study: StudyConfig, out_dir: str | Path,
+                    run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """FFRF vs nonlinear plant: the relative difference of each headline metric against the line's mean speed
+    (and the peak elastic deflection), per controller, the 5 % band drawn; the contact scenarios as points;
+    ``<study>_table`` from :func:`fidelity_table`."""
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    data = fidelity_table(table, out_dir)
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    lines = data[data["scenario"].str.startswith("line")].copy()
+    lines["speed"] = 0.20 / lines["duration_s"].astype(float)
+    for (controller, metric), group in lines.groupby(["controller", "metric"]):
+        style = {"nrmse": "o-", "osc_m": "s--", "max_m": "^:"}[metric]
+        color = _CONTROLLER_COLORS.get(controller, "k")
+        g = group.sort_values("speed")
+        axes[0].plot(g["speed"], 100 * g["relative_difference"], style, color=color, label=f"{controller} {metric}")
+        axes[1].plot(g["peak_deflection_mm"], 100 * g["relative_difference"], style, color=color,
+                     label=f"{controller} {metric}")
+    contact = data[~data["scenario"].str.startswith("line")]
+    labels = [f"{r.scenario}\n{r.metric}" for r in contact.itertuples()]
+    for i, r in enumerate(contact.itertuples()):
+        axes[2].bar(i, 100 * r.relative_difference, color=_CONTROLLER_COLORS.get(r.controller, "k"))
+    axes[2].set_xticks(range(len(labels)), labels, rotation=60, fontsize=6)
+    for ax in axes:
+        ax.axhspan(-5, 5, color="0.9", zorder=0)
+        ax.axhline(0, color="0.4", lw=0.8)
+        ax.set_ylabel("nonlinear vs FFRF plant: error difference in %")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_xscale("log")
+    axes[0].set_xlabel("mean speed of the 0.20 m line in m/s")
+    axes[1].set_xlabel("peak elastic deflection of E on the nonlinear plant in mm")
+    axes[0].legend(fontsize=7)
+    axes[2].set_title("contact scenarios (red rigid, blue flexible)", fontsize=9)
+    fig.suptitle(f"{study.name}: where the linear FFRF plant is good enough (grey band: within 5 %)")
+    fig.tight_layout()
+    return _finish(study, out_dir, fig, data, "Plant fidelity: FFRF vs geometrically nonlinear plant")

@@ -281,3 +281,31 @@ def test_noise_study_end_to_end_reduced(tmp_path):
     step = table["drive_force_step_rms_n_mean"]
     assert step[("kalman", 1.0)] < 1.0 < step[("gauge", 1.0)]
     assert step[("kalman", 1.0)] < 0.2 * step[("gauge", 1.0)]
+
+
+def test_fidelity_study_pairs_every_run_on_both_plants():
+    study = load_study(study_path("fidelity"))
+    runs = study.expand()
+    assert len(runs) == (7 + 2) * 2 * 2
+    pairs = {}
+    for r in runs:
+        key = (r.config.scenario, r.config.scenario_options.get("duration"), r.config.controller)
+        pairs.setdefault(key, set()).add(r.config.plant.get("formulation"))
+    assert all(v == {"ffrf", "nonlinear"} for v in pairs.values())
+
+
+def test_fidelity_table_on_synthetic_rows():
+    from studies.beyond import fidelity_table
+
+    rows = []
+    for plant, nrmse, acc in (("ffrf", 0.002, 0.99), ("nonlinear", 0.003, 0.985)):
+        rows.append({"scenario": "line-fast", "controller": "flexible", "status": "ok", "plant.formulation": plant,
+                     "scenario.duration": 0.4, "nrmse": nrmse, "osc_m": 3e-4, "max_m": 1.2e-3})
+        rows.append({"scenario": "unknown-surface", "controller": "flexible", "status": "ok",
+                     "plant.formulation": plant, "force_accuracy": acc, "velocity_accuracy_slide": 0.95})
+    t = fidelity_table(pd.DataFrame(rows)).set_index(["scenario", "metric"])
+    assert t.loc[("line-fast", "nrmse"), "relative_difference"] == pytest.approx(0.5)
+    assert t.loc[("line-fast", "osc_m"), "ffrf_good_enough"]
+    # accuracies compare their error part: 1.5 % against 1 % is 50 % more error
+    assert t.loc[("unknown-surface", "force_accuracy"), "relative_difference"] == pytest.approx(0.5)
+    assert not t.loc[("unknown-surface", "force_accuracy"), "ffrf_good_enough"]
