@@ -306,6 +306,27 @@ def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     return out
 
 
+@register("formulations", "line-fast with the flexible controller on the FFRF and on the geometrically nonlinear "
+                          "plant, interleaved: real-time factors and their ratio")
+def _bench_formulations(robot: RobotParameters, repeat: int) -> dict[str, Any]:
+    from lambda_exu.plant import PlantOptions
+    from studies.line import LINE_SCENARIOS, run_line
+
+    sc = LINE_SCENARIOS["line-fast"]
+    walls: dict[str, list[float]] = {"ffrf": [], "nonlinear": []}
+    for _ in range(max(1, int(repeat))):
+        for formulation in walls:  # interleaved, so a drift of the machine's speed hits both alike
+            oc = run_line(sc, "flexible", robot, plant_options=PlantOptions(formulation=formulation))
+            walls[formulation].append(oc.info["wall_s"])
+    out: dict[str, Any] = {}
+    for formulation, w in walls.items():
+        out[f"{formulation}/wall_s"] = statistics.median(w)
+        out[f"{formulation}/realtime_factor"] = sc.t_end / statistics.median(w)
+    out["nonlinear_over_ffrf_wall"] = statistics.median(
+        [n / f for n, f in zip(walls["nonlinear"], walls["ffrf"], strict=True)])
+    return out
+
+
 @register("throughput", "study throughput (runs per second) with 1 and 2 process workers, a 4-run line study")
 def _bench_throughput(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     from studies.config import ScenarioConfig, StudyConfig
