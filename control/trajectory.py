@@ -17,10 +17,22 @@ velocities and accelerations from the rigid model's ``J``, ``J̇`` (eq. 8): ``�
 :func:`check_feasibility` refuses (raises :class:`TrajectoryError`, a
 :class:`~fem_data.errors.ParameterError`) before any simulation a request that leaves the workspace, hits
 the rail limits, exceeds ``robot.slider*.speed_limit`` or needs more than ``robot.slider*.force_limit``.
+
+Drive-force need of the flexible controller (:func:`drive_need`, :func:`check_drive_need`,
+:func:`shortest_feasible_duration`, :func:`plan_line`): the rigid inverse dynamics above is not what the flexible
+controller asks of the drives. Its feed-forward follows the elastic feed-forward table
+(:class:`control.feedforward.ElasticFeedforward`: the stable inverse of the tip output, ``q_e,d(t)``, with
+pre-actuation before ``t_start``); the drive forces of that motion are the flexible model's inverse dynamics
+(eq. 6, :meth:`ControllerModel.inverse_dynamics`) along ``q_i,d = [s_d, q_e,d]`` with the tip at ``x_d``. The
+need is that feed-forward's peak plus a stated feedback margin (:data:`FEEDBACK_MARGIN` of it); a task whose
+need exceeds :data:`DRIVE_FRACTION` (80 %) of a drive's limit is refused, naming the limit, the need and the
+shortest feasible duration (bisection on the duration), or stretched to that duration on request. See
+docs/decisions/501-drive-need-feasibility.md for the margin and its measurements.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +49,14 @@ __all__ = [
     "joint_trajectory",
     "check_feasibility",
     "line_trajectory",
+    "DRIVE_FRACTION",
+    "FEEDBACK_MARGIN",
+    "DriveNeed",
+    "feedforward_drive_forces",
+    "drive_need",
+    "check_drive_need",
+    "shortest_feasible_duration",
+    "plan_line",
 ]
 
 _BLEND_PEAKS = (1.0, 35.0 / 16.0, 7.5132, 52.5)
@@ -290,3 +310,277 @@ def line_trajectory(robot: RobotParameters, start: np.ndarray | tuple[float, flo
     if check:
         check_feasibility(robot, traj)
     return traj
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the flexible controller's drive-force need (module docstring; docs/decisions/501-drive-need-feasibility.md)
+# ---------------------------------------------------------------------------------------------------------------
+#: fraction of a drive's force limit a planned task may need (SPEC section 7: a design that uses more than 80 %
+#: of the limit has no margin)
+DRIVE_FRACTION = 0.8
+
+#: the flexible controller's feedback on top of its feed-forward, as a fraction of the feed-forward's peak
+#: (measured: docs/decisions/501-drive-need-feasibility.md)
+FEEDBACK_MARGIN = 0.25
+
+#: grid step of the feed-forward table in the check, s (the table converges: 1 ms vs 2 ms differ by < 0.3 %)
+_CHECK_STEP = 2e-3
+
+
+@dataclass(frozen=True, eq=False)
+class DriveNeed:
+    """What a line asks of the drives under the flexible controller, against the allowed part of the limits.
+
+    Attributes
+    ----------
+    duration : float
+        Motion time of the trajectory checked, s.
+    feedforward_n : ndarray, shape (2,)
+        Peak ``|F_k|`` of the feed-forward (inverse dynamics along the elastic feed-forward table), N.
+    rigid_n : ndarray, shape (2,)
+        Peak ``|F_k|`` of the rigid model's inverse dynamics (:func:`joint_trajectory`), N.
+    need_n : ndarray, shape (2,)
+        ``max(feedforward_n, rigid_n) · (1 + margin)``, N.
+    limit_n : ndarray, shape (2,)
+        ``fraction · force_limit`` per drive, N.
+    force_limit_n : ndarray, shape (2,)
+        The drives' limits, N.
+    margin, fraction : float
+        The feedback margin and the allowed fraction of the limit used.
+    """
+
+    duration: float
+    feedforward_n: np.ndarray
+    rigid_n: np.ndarray
+    need_n: np.ndarray
+    limit_n: np.ndarray
+    force_limit_n: np.ndarray
+    margin: float
+    fraction: float
+
+    @property
+    def worst(self) -> int:
+        """Index (0, 1) of the drive with the largest need relative to its allowed force."""
+        return int(np.argmax(self.need_n / self.limit_n))
+
+    @property
+    def ratio(self) -> float:
+        """Largest ``need / allowed`` over the drives (≤ 1: feasible)."""
+        return float(np.max(self.need_n / self.limit_n))
+
+    @property
+    def feasible(self) -> bool:
+        return self.ratio <= 1.0
+
+    @property
+    def peak_need_n(self) -> float:
+        """The need of the worst drive, N."""
+        return float(self.need_n[self.worst])
+
+    def as_dict(self) -> dict[str, float]:
+        """Scalars for a results row: ``drive_need_n``, ``drive_feedforward_n``, ``drive_allowed_n``."""
+        k = self.worst
+        return {"drive_need_n": float(self.need_n[k]), "drive_feedforward_n": float(self.feedforward_n[k]),
+                "drive_allowed_n": float(self.limit_n[k])}
+
+
+def feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,
+                             dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The flexible controller's feed-forward drive forces along a line: the flexible model's inverse dynamics
+    (eq. 6) along its elastic feed-forward table.
+
+    The table (:class:`control.feedforward.ElasticFeedforward`, the controller's defaults: dynamic inverse,
+    μ = :data:`control.position.DEFAULT_OUTPUT_WEIGHT`, pre-actuation) gives ``q_e,d(t)``; the carriages
+    ``s_d(t)`` put the deflected tip at ``x_d(t)`` (Newton on the flexible model's kinematics); the rates come
+    from central differences on the grid; ``u = B̄⁺ (M̄ q̈_i,d − f̄)``.
+
+    Parameters
+    ----------
+    robot : RobotParameters
+    trajectory : LineTrajectory
+    dt : float, optional
+        Grid step in s (default 2 ms, or finer for a short motion).
+
+    Returns
+    -------
+    t : ndarray, shape (k,)
+        Grid times in s (from the pre-actuation to the table's tail).
+    u : ndarray, shape (k, 2)
+        Drive forces in N.
+    """
+    from control.feedforward import ElasticFeedforward
+    from control.models import flexible_model
+    from control.position import DEFAULT_OUTPUT_WEIGHT
+
+    if dt is None:
+        dt = min(_CHECK_STEP, trajectory.duration / 100.0)
+    model = flexible_model(robot)
+    ff = ElasticFeedforward(model.with_output_weight(DEFAULT_OUTPUT_WEIGHT), trajectory, DEFAULT_OUTPUT_WEIGHT,
+                            dt)
+    t = ff.t
+    x_d = np.asarray(trajectory.sample(t)[0], dtype=float)
+    q_e = ff.q_e
+    n = len(t)
+    S = np.zeros((n, 2))
+    try:
+        s = np.asarray(carriages_for_tip(robot, x_d[0]), dtype=float)
+    except ParameterError as err:
+        raise TrajectoryError(err.name, err.value, err.limit, float(t[0])) from None
+    zero = np.zeros(3)
+    for k in range(n):
+        for _ in range(12):  # the deflected tip at x_d (warm-started Newton on the carriages)
+            terms = model.evaluate(np.array([s[0], s[1], q_e[k]]), zero)
+            ds = np.linalg.solve(terms.J[:, :2], terms.x - x_d[k])
+            s = s - ds
+            if abs(ds[0]) + abs(ds[1]) < 1e-11:
+                break
+        S[k] = s
+    S_dot = np.gradient(S, dt, axis=0)
+    S_ddot = np.gradient(S_dot, dt, axis=0)
+    qe_dot = np.gradient(q_e, dt)
+    qe_ddot = np.gradient(qe_dot, dt)
+    u = np.array([model.inverse_dynamics(np.r_[S[k], q_e[k]], np.r_[S_dot[k], qe_dot[k]],
+                                         np.r_[S_ddot[k], qe_ddot[k]]) for k in range(n)])
+    return t, u
+
+
+def drive_need(robot: RobotParameters, trajectory: LineTrajectory, margin: float = FEEDBACK_MARGIN,
+               fraction: float = DRIVE_FRACTION) -> DriveNeed:
+    """The drive-force need of a line under the flexible controller (module docstring).
+
+    ``need = max(peak |F_k| of the feed-forward, peak |F_k| of the rigid inverse dynamics) · (1 + margin)`` per
+    drive, against ``fraction · force_limit``. Also raises what :func:`check_feasibility` raises (workspace,
+    rails, carriage speed, the rigid need above the full limit).
+    """
+    if not (math.isfinite(margin) and margin >= 0):
+        raise ParameterError("feasibility.margin", margin, "a finite number >= 0")
+    if not (0 < fraction <= 1):
+        raise ParameterError("feasibility.fraction", fraction, "in (0, 1]")
+    jt = check_feasibility(robot, trajectory)
+    _, u = feedforward_drive_forces(robot, trajectory)
+    ff = np.abs(u).max(axis=0)
+    rigid = np.abs(jt.u).max(axis=0)
+    limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
+    return DriveNeed(duration=float(trajectory.duration), feedforward_n=ff, rigid_n=rigid,
+                     need_n=np.maximum(ff, rigid) * (1.0 + margin), limit_n=fraction * limits,
+                     force_limit_n=limits, margin=float(margin), fraction=float(fraction))
+
+
+def _with_duration(trajectory: LineTrajectory, duration: float) -> LineTrajectory:
+    return LineTrajectory(trajectory.start, trajectory.end, float(duration), trajectory.t_start)
+
+
+def _feasible(robot: RobotParameters, trajectory: LineTrajectory, margin: float, fraction: float) -> bool:
+    try:
+        return drive_need(robot, trajectory, margin, fraction).feasible
+    except TrajectoryError as err:
+        if err.name.startswith("slider") and err.name.endswith(("speed_limit", "force_limit")):
+            return False  # too fast for the carriages or the full limit: a longer duration may do
+        raise
+
+
+def shortest_feasible_duration(robot: RobotParameters, trajectory: LineTrajectory, margin: float = FEEDBACK_MARGIN,
+                               fraction: float = DRIVE_FRACTION, rtol: float = 2e-3,
+                               max_duration: float = 60.0) -> float:
+    """The shortest motion time of ``trajectory``'s line (same ends and start) whose :func:`drive_need` is feasible,
+    by bisection on the duration (the need falls as the line slows; rtol relative on the duration).
+
+    Returns the feasible end of the final bracket (feasible at it, infeasible ``rtol`` below).
+
+    Raises
+    ------
+    TrajectoryError
+        If the line is infeasible for a reason time does not cure (workspace, rails), or still infeasible at
+        ``max_duration``.
+    """
+    lo = float(trajectory.duration)
+    if _feasible(robot, trajectory, margin, fraction):
+        hi = lo
+        lo = hi / 2.0
+        while _feasible(robot, _with_duration(trajectory, lo), margin, fraction):
+            hi, lo = lo, lo / 2.0
+            if lo < 1e-3:
+                return hi
+    else:
+        hi = 2.0 * lo
+        while not _feasible(robot, _with_duration(trajectory, hi), margin, fraction):
+            lo, hi = hi, 2.0 * hi
+            if hi > max_duration:
+                raise TrajectoryError("duration", hi, f"a feasible duration <= {max_duration:g} s (the drives' "
+                                      "need does not fall below the allowed force)")
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if _feasible(robot, _with_duration(trajectory, mid), margin, fraction):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def check_drive_need(robot: RobotParameters, trajectory: LineTrajectory, margin: float = FEEDBACK_MARGIN,
+                     fraction: float = DRIVE_FRACTION) -> DriveNeed:
+    """Refuse a line whose :func:`drive_need` exceeds ``fraction`` of a drive's limit, before any simulation.
+
+    Returns
+    -------
+    DriveNeed
+        If feasible.
+
+    Raises
+    ------
+    TrajectoryError
+        ``slider{k}.force_limit`` with the need as its value; the message names the drive limit, the allowed
+        part of it, the feed-forward and the margin, and the shortest feasible duration (or why there is none).
+    """
+    try:
+        need = drive_need(robot, trajectory, margin, fraction)
+    except TrajectoryError as err:
+        if not (err.name.startswith("slider") and err.name.endswith(("speed_limit", "force_limit"))):
+            raise
+        shortest = _shortest_text(robot, trajectory, margin, fraction)
+        raise TrajectoryError(err.name, err.value, f"{err.limit}; {shortest}") from None
+    if need.feasible:
+        return need
+    k = need.worst
+    shortest = _shortest_text(robot, trajectory, margin, fraction)
+    raise TrajectoryError(
+        f"slider{k + 1}.force_limit", round(need.peak_need_n, 3),
+        f"a need of at most {100 * fraction:g} % of the drive limit {need.force_limit_n[k]:g} N "
+        f"(= {need.limit_n[k]:.4g} N): the flexible controller needs {need.peak_need_n:.4g} N for this "
+        f"{trajectory.duration:.4g} s line (feed-forward {max(need.feedforward_n[k], need.rigid_n[k]):.4g} N + "
+        f"{100 * margin:g} % feedback margin); {shortest}")
+
+
+def _shortest_text(robot, trajectory, margin, fraction) -> str:
+    try:
+        T = shortest_feasible_duration(robot, trajectory, margin, fraction)
+    except TrajectoryError as err:
+        return f"no feasible duration ({err})"
+    return (f"shortest feasible duration {T:.4g} s (time scale {T / trajectory.duration:.4g}; "
+            "scenario.time_scale = 'auto' stretches the task to it)")
+
+
+def plan_line(robot: RobotParameters, trajectory: LineTrajectory, stretch: bool = False,
+              margin: float = FEEDBACK_MARGIN, fraction: float = DRIVE_FRACTION) -> tuple[LineTrajectory, DriveNeed]:
+    """The line as it will be run: ``trajectory`` if its :func:`drive_need` is feasible; else refused
+    (:func:`check_drive_need`), or with ``stretch`` the same line at its :func:`shortest_feasible_duration`.
+
+    Returns
+    -------
+    trajectory : LineTrajectory
+        The given one, or the stretched one (same ends and start, a longer duration).
+    need : DriveNeed
+        Of the returned trajectory.
+    """
+    if not stretch:
+        return trajectory, check_drive_need(robot, trajectory, margin, fraction)
+    try:
+        need = drive_need(robot, trajectory, margin, fraction)
+        if need.feasible:
+            return trajectory, need
+    except TrajectoryError as err:
+        if not (err.name.startswith("slider") and err.name.endswith(("speed_limit", "force_limit"))):
+            raise
+    T = shortest_feasible_duration(robot, trajectory, margin, fraction)
+    stretched = _with_duration(trajectory, T)
+    return stretched, drive_need(robot, stretched, margin, fraction)

@@ -17,14 +17,14 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from control.registry import ControllerTask, get_controller
-from control.trajectory import line_trajectory
+from control.trajectory import DriveNeed, line_trajectory, plan_line
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, load_robot, robot_to_dict
 from lambda_exu.kinematics import carriages_for_tip, rigid_pose
@@ -33,8 +33,8 @@ from lambda_exu.result import SimulationResult
 from studies import metrics
 from studies.scenarios import register
 
-__all__ = ["LineScenario", "LINE_SCENARIOS", "CONTROLLER_STYLES", "ScenarioOutcome", "line_task", "run_line",
-           "describe_line", "line_slow", "line_fast", "plot_lines"]
+__all__ = ["LineScenario", "LINE_SCENARIOS", "CONTROLLER_STYLES", "ScenarioOutcome", "line_task", "plan_task",
+           "run_line", "describe_line", "line_slow", "line_fast", "plot_lines"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,12 @@ class LineScenario:
         pre-actuate the link (the stable inverse of its non-minimum-phase tip output acts before the motion;
         :mod:`control.feedforward`). Default 0.1 s (≈ 9 time constants of the tip's zero dynamics); with 0 the
         feed-forward has to be faded in at the start, which swings the drives (docs/decisions/014-pre-actuation.md).
+    time_scale : float or "auto"
+        The motion time run is ``time_scale · duration`` (a number > 0; default 1). Every line is checked before
+        the run against the flexible controller's drive-force need (:func:`control.trajectory.plan_line`: more
+        than 80 % of a drive's limit is refused, naming the need and the shortest feasible duration);
+        ``"auto"`` stretches a refused line to that shortest feasible duration instead (a feasible one is run
+        as it is). The row reports ``duration_s`` and ``time_scale`` as run.
     """
 
     name: str
@@ -65,6 +71,7 @@ class LineScenario:
     hold: float = 1.0
     direction_deg: float = -45.0
     t_start: float = 0.1
+    time_scale: float | str = 1.0
 
     def __post_init__(self) -> None:
         for key in ("length", "duration"):
@@ -72,10 +79,19 @@ class LineScenario:
                 raise ParameterError(f"scenario.{key}", getattr(self, key), "> 0")
         if not self.hold >= 0:
             raise ParameterError("scenario.hold", self.hold, ">= 0 s")
+        if self.time_scale != "auto" and not (isinstance(self.time_scale, (int, float))
+                                              and not isinstance(self.time_scale, bool)
+                                              and math.isfinite(self.time_scale) and self.time_scale > 0):
+            raise ParameterError("scenario.time_scale", self.time_scale, "a number > 0 or 'auto'")
+
+    @property
+    def planned_duration(self) -> float:
+        """The motion time before the drive-need check: ``time_scale · duration`` ("auto": ``duration``), s."""
+        return self.duration * (1.0 if self.time_scale == "auto" else float(self.time_scale))
 
     @property
     def t_end(self) -> float:
-        return self.t_start + self.duration + self.hold
+        return self.t_start + self.planned_duration + self.hold
 
     def endpoints(self, robot: RobotParameters) -> tuple[np.ndarray, np.ndarray]:
         """Start and end of the line in m (start: the nominal pose's end-effector)."""
@@ -145,12 +161,33 @@ def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, 
     return load_robot(None, {**overrides, "sensors": sensors})
 
 
-def line_task(scenario: LineScenario, robot: RobotParameters) -> ControllerTask:
-    """What the line scenario gives the controller: ``kind="line"``, the start (E at the nominal pose) and the
-    line's trajectory."""
+def plan_task(scenario: LineScenario, robot: RobotParameters,
+              planning_robot: RobotParameters | None = None) -> tuple[LineScenario, ControllerTask, DriveNeed]:
+    """The line as it will be run: the scenario with the duration run (``time_scale`` applied, ``"auto"``
+    resolved to the shortest feasible duration when the line is refused), its task and its drive need.
+
+    The drive need is the flexible controller's (:func:`control.trajectory.plan_line`), computed on
+    ``planning_robot`` (the robot the controller knows; default ``robot``) for every controller, so that all
+    controllers run the same task.
+
+    Raises
+    ------
+    TrajectoryError
+        The line is infeasible (workspace, rails, carriage speed) or, without ``"auto"``, needs more than 80 %
+        of a drive's limit (the message names the limit, the need and the shortest feasible duration).
+    """
     start, end = scenario.endpoints(robot)
-    traj = line_trajectory(robot, start, end, scenario.duration, t_start=scenario.t_start)
-    return ControllerTask("line", start=start, trajectory=traj)
+    traj = line_trajectory(robot, start, end, scenario.planned_duration, t_start=scenario.t_start, check=False)
+    traj, need = plan_line(planning_robot or robot, traj, stretch=scenario.time_scale == "auto")
+    run_as = replace(scenario, duration=traj.duration, time_scale=1.0)
+    return run_as, ControllerTask("line", start=start, trajectory=traj), need
+
+
+def line_task(scenario: LineScenario, robot: RobotParameters,
+              planning_robot: RobotParameters | None = None) -> ControllerTask:
+    """What the line scenario gives the controller: ``kind="line"``, the start (E at the nominal pose) and the
+    line's trajectory, checked (and with ``time_scale = "auto"`` stretched) by :func:`plan_task`."""
+    return plan_task(scenario, robot, planning_robot)[1]
 
 
 def effort_metrics(res, ctrl) -> dict[str, float]:
@@ -195,11 +232,12 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
     """
     robot = robot or load_robot()
     controller_options = dict(controller_options or {})
-    task = line_task(scenario, robot)
+    model_robot = _model_robot(robot, controller_options)
+    requested = scenario
+    scenario, task, need = plan_task(scenario, robot, model_robot)
     traj = task.trajectory
     factory = get_controller(controller)
-    ctrl = factory(_model_robot(robot, controller_options), task, robot.sample_time,
-                   MappingProxyType(controller_options))
+    ctrl = factory(model_robot, task, robot.sample_time, MappingProxyType(controller_options))
     s0 = carriages_for_tip(robot, task.start)
     plant = LambdaPlant(robot, s0=s0, options=plant_options)
     t0 = time.perf_counter()
@@ -222,7 +260,9 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
         except ValueError:  # a run that failed before the hold: its error, not the metrics', is the news
             if res.meta["status"] == "ok":
                 raise
-    out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"], **effort_metrics(res, ctrl)}
+    out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"], **effort_metrics(res, ctrl),
+           # the task as run (a stretched line: a longer duration) and its planned drive need
+           "duration_s": traj.duration, "time_scale": traj.duration / requested.duration, **need.as_dict()}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
             "controller_s": res.meta.get("controller_s", math.nan)}
     return ScenarioOutcome(scenario.name, controller, out, res, info)
@@ -230,13 +270,20 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
 
 def _scenario_from_config(name: str, options: Mapping[str, Any]) -> LineScenario:
     base = LINE_SCENARIOS[name]
-    known = {"length", "duration", "hold", "direction_deg", "t_start"}
+    known = {"length", "duration", "hold", "direction_deg", "t_start", "time_scale"}
     unknown = set(options) - known
     if unknown:
         raise ParameterError(f"scenario.{sorted(unknown)[0]}", options[sorted(unknown)[0]],
                              f"a known option of {name} (one of {sorted(known)})")
-    kw = {k: float(v) for k, v in options.items()}
+    kw = {k: (v if k == "time_scale" and v == "auto" else _number(f"scenario.{k}", v)) for k, v in options.items()}
     return LineScenario(name, **{**{k: getattr(base, k) for k in known}, **kw})
+
+
+def _number(name: str, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "a number" + (" or 'auto'" if name.endswith("time_scale") else "")) from None
 
 
 def _plant_options(plant: Mapping[str, Any]) -> PlantOptions | None:
