@@ -48,6 +48,7 @@ DESCRIPTION = (
 #: flags that set a value of the run's configuration: (argparse dest, dotted path of ScenarioConfig)
 FLAG_PATHS = (
     ("duration", "scenario.duration"),
+    ("time_scale", "scenario.time_scale"),
     ("force_law", "scenario.force_law"),
     ("wall_stiffness", "scenario.wall_stiffness"),
     ("tilt", "scenario.tilt_deg"),
@@ -82,6 +83,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "controller.gains; a contact scenario refuses it)")
     p.add_argument("--duration", type=finite_float, default=None,
                    help="line scenarios: override the motion time in s (a contact scenario refuses it)")
+    p.add_argument("--time-scale", type=_time_scale, default=None, metavar="FACTOR|auto",
+                   help="line scenarios: run the motion in FACTOR x its duration; 'auto': a line the drives cannot "
+                        "do within 80 %% of their limit (the flexible controller's need) is stretched to the "
+                        "shortest feasible duration instead of refused (sets scenario.time_scale)")
     c = p.add_argument_group("contact scenarios")
     c.add_argument("--force-law", choices=("paper", "jung"), default=None,
                    help="force law of the impedance part: the paper's eqs. (15)/(17) or the Jung-Hsia-Bonitz "
@@ -114,6 +119,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- configuration
+def _time_scale(text: str) -> float | str:
+    """``--time-scale``: ``auto`` or a finite number (the scenario checks it is > 0)."""
+    return "auto" if text.strip().lower() == "auto" else finite_float(text)
+
+
 def configs_from_args(args: argparse.Namespace) -> list:
     """One :class:`studies.config.ScenarioConfig` per controller from the flags (validated, also against the
     scenario's options and the controller reference: a :class:`~fem_data.errors.ParameterError` otherwise)."""
