@@ -1,0 +1,151 @@
+"""The robot zoo (studies/zoo.toml, studies.zoo): its expansion, every variant's robot valid, a reduced zoo run
+through the runner and the report (one variant per robot parameter, line-fast, the flexible controller, plus a
+variant the line refuses: a row with the reason), and the full zoo under ``slow`` with our targets."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from fem_data.parameters import load_robot, robot_to_dict
+from studies.config import StudyConfig, check_run, load_study, study_path
+from studies.runner import run_study
+from studies.zoo import report, variant_label, zoo_table
+
+ZOO = load_study(study_path("zoo"))
+
+
+def test_zoo_expands_to_21_valid_variants_times_two_controllers_times_four_scenarios():
+    specs = ZOO.expand()
+    assert len(specs) == 21 * 2 * 4
+    labels = {}
+    for spec in specs:
+        robot = spec.config.robot_parameters()  # validated (fem_data): a bad variant raises here
+        check_run(spec.config)
+        labels.setdefault(variant_label(spec.config.flat()), robot)
+    assert len(labels) == 21 and "nominal" in labels
+    assert robot_to_dict(labels["nominal"]) == robot_to_dict(load_robot())
+    assert {(s.config.scenario, s.config.controller) for s in specs} == {
+        (sc, c) for sc in ("line-slow", "line-fast", "known-surface", "unknown-surface") for c in ("rigid", "flexible")}
+    # the variants of issue 17: long link +-7/+-15 % with C at its middle and with C at 0.35 m, ...
+    assert labels["long link 0.595 m (-15 %), C at middle"].joint_c.position_on_long == pytest.approx(0.2975)
+    assert labels["long link 0.805 m (+15 %), C at 0.35 m"].joint_c.position_on_long == pytest.approx(0.35)
+    for label in ("thickness 1.2 mm (-20 %)", "thickness 1.65 mm (+10 %)", "end-effector 0.15 kg (-40 %)",
+                  "end-effector 0.3 kg (+20 %)", "carriages 2 kg (-33 %)", "carriages 4 kg (+33 %)",
+                  "tool k 50 N/m (-50 %)", "tool k 200 N/m (+100 %)"):
+        assert label in labels
+    assert labels["thickness 1.2 mm (-20 %)"].short_link.section.thickness == pytest.approx(1.2e-3)
+
+
+def _reduced_study(columns: list[int], extra_force_limit: bool = True) -> StudyConfig:
+    data = tomllib.loads(study_path("zoo").read_text(encoding="utf-8"))
+    data["base"] = [{"scenario": "line-fast", "scenario_options": {"hold": 0.5}}]
+    data["grid"] = {"controller": ["flexible"]}
+    zip_ = {k: [v[i] for i in columns] for k, v in data["zip"][0].items()}
+    if extra_force_limit:  # a variant the line refuses: drives of 50 N (80 %: 40 N, below the ~45 N need)
+        for k, v in data["zip"][0].items():
+            zip_[k].append(v[0])  # the nominal robot
+        zip_["robot.slider1.force_limit"] = [150.0] * len(columns) + [50.0]
+        zip_["robot.slider2.force_limit"] = [150.0] * len(columns) + [50.0]
+    data["zip"] = [zip_]
+    return StudyConfig.from_dict(data)
+
+
+def test_reduced_zoo_runs_and_reports(tmp_path):
+    # one variant per robot parameter the line sees: long link -15 % (C at middle), long link +7 % (C at
+    # 0.35 m), thickness -10 %, end-effector +40 %, carriages 4 kg; and the refused one
+    study = _reduced_study([1, 7, 10, 16, 18])
+    run_study(study, "studies.scenarios:run_scenario", tmp_path, backend="serial", progress=False)
+    result = report(study, tmp_path)
+    assert Path(result["figure"]).stat().st_size > 10000
+    table = pd.read_csv(tmp_path / "zoo_table.csv")
+    assert len(table) == 6 and (tmp_path / "zoo_table.md").is_file()
+    refused = table[table["status"] == "refused"]
+    assert len(refused) == 1 and refused["flexible_target"].iloc[0] == "refused"
+    assert "drive limit 50 N" in refused["reason"].iloc[0] and "shortest feasible duration" in refused["reason"].iloc[0]
+    ok = table[table["status"] == "ok"]
+    assert len(ok) == 5 and (ok["duration_s"] == 0.4).all()
+    # the planned need covers what the closed loop used, and no drive saturated
+    assert (ok["peak_drive_force_n"] <= ok["drive_need_n"]).all()
+    assert (ok["saturated_samples"] == 0).all() and (ok["drive_need_n"] <= ok["drive_allowed_n"]).all()
+    # line-fast NRMSE below 1 % (the paper's bound) on every variant; our 0.5 % target: the full zoo
+    assert (ok["value"] < 1.0).all()
+
+
+def test_zoo_table_from_rows():
+    rows = pd.DataFrame([
+        {"scenario": "line-fast", "controller": "flexible", "status": "ok", "error": "", "nrmse": 0.002,
+         "osc_m": 2e-4, "peak_drive_force_n": 40.0, "saturated_samples": 0, "robot.long_link.length": 0.7},
+        {"scenario": "unknown-surface", "controller": "flexible", "status": "ok", "error": "", "force_accuracy": 0.98,
+         "peak_drive_force_n": 60.0, "saturated_samples": 0, "contact_losses": 0, "robot.end_effector.mass": 0.35},
+        {"scenario": "line-slow", "controller": "flexible", "status": "failed", "robot.slider1.mass": 4.0,
+         "error": "TrajectoryError: parameter slider2.force_limit = 130 is invalid: must be ..."},
+        {"scenario": "known-surface", "controller": "rigid", "status": "failed", "error": "SimulationError: x",
+         "robot.tool.stiffness": 200.0}])
+    t = zoo_table(rows)
+    assert list(t["variant"]) == ["nominal", "end-effector 0.35 kg (+40 %)", "carriages 4 kg (+33 %)",
+                                  "tool k 200 N/m (+100 %)"]
+    assert list(t["status"]) == ["ok", "ok", "refused", "failed"]
+    assert t["value"].iloc[0] == pytest.approx(0.2) and t["value"].iloc[1] == pytest.approx(2.0)
+    assert list(t["flexible_target"]) == ["met", "not met", "refused", ""]
+
+
+#: the flexible controller's zoo runs that miss our targets (studies.zoo.TARGETS), as measured (headline metric in
+#: the table's unit, peak drive force, saturated samples); the gains are the nominal robot's point design
+NOT_MET = {
+    ("long link 0.805 m (+15 %), C at middle", "line-slow"): "NRMSE 0.072 %, 150 N, 146 saturated",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "line-slow"): "NRMSE 0.70 %, osc 2.2 mm, 1837 saturated",
+    ("long link 0.805 m (+15 %), C at middle", "line-fast"): "NRMSE 0.65 %, osc 1.8 mm, 586 saturated",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "line-fast"): "NRMSE 0.73 %, osc 2.2 mm, 767 saturated",
+    ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.75 %, osc 1.3 mm, 96 N",
+    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 22 %, 1436 saturated",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "known-surface"): "force NRMSE 23 %, 419 saturated",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 54 %, 1443 saturated, 9 losses",
+    ("thickness 1.2 mm (-20 %)", "known-surface"): "failed: carriage 2 left the rail at 1.38 s",
+    ("long link 0.749 m (+7 %), C at middle", "unknown-surface"): "force error 2.0 %",
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 57 %, 1630 saturated, 8 losses",
+    ("long link 0.651 m (-7 %), C at 0.35 m", "unknown-surface"): "force error 1.007 %",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 17 %, 260 saturated",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 88 %, 1589 saturated, 19 losses",
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "failed: joint C unreachable at 1.10 s",
+    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 7.3 %, 6 saturated",
+    ("end-effector 0.35 kg (+40 %)", "unknown-surface"): "force error 1.03 %",
+    ("tool k 50 N/m (-50 %)", "unknown-surface"): "force error 0.50 %, 11 saturated",
+    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.72 %",
+}
+
+_CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
+
+
+@pytest.fixture(scope="module")
+def full_zoo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("zoo")
+    run_study(ZOO, "studies.scenarios:run_scenario", out, backend="process", workers=2, progress=False)
+    report(ZOO, out)
+    return pd.read_csv(out / "zoo_table.csv")
+
+
+@pytest.mark.slow
+def test_full_zoo(full_zoo):
+    table = full_zoo
+    assert len(table) == 168 and set(table["status"]) <= {"ok", "refused", "failed"}
+    flex = table[table["controller"] == "flexible"]
+    nominal = flex[(flex["variant"] == "nominal") & (flex["scenario"] == "line-fast")].iloc[0]
+    assert nominal["status"] == "ok" and nominal["value"] < 0.5 and nominal["saturated_samples"] == 0
+    # no line of the zoo needs more than 80 % of the drives (measured: at most 77 N of 120 N allowed)
+    lines = flex[flex["scenario"].str.startswith("line")]
+    assert (lines["status"] == "ok").all() and (lines["drive_need_n"] <= lines["drive_allowed_n"]).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", [
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=NOT_MET[c])) if c in NOT_MET else c
+    for c in _CASES], ids=[f"{v}-{s}" for v, s in _CASES])
+def test_flexible_controller_meets_the_zoo_targets(full_zoo, case):
+    variant, scenario = case
+    row = full_zoo[(full_zoo["controller"] == "flexible") & (full_zoo["variant"] == variant)
+                   & (full_zoo["scenario"] == scenario)].iloc[0]
+    assert row["flexible_target"] == "met", (row["value"], row["peak_drive_force_n"], row["saturated_samples"])
