@@ -1,9 +1,11 @@
 """The robot zoo (studies/zoo.toml, studies.zoo): its expansion, every variant's robot valid, a reduced zoo run
 through the runner and the report (one variant per robot parameter, line-fast, the flexible controller, plus a
-variant the line refuses: a row with the reason), and the full zoo under ``slow`` with our targets."""
+variant the line refuses: a row with the reason), and the full zoo under ``slow`` with our targets (only with
+``LAMBDA_EXU_FULL_ZOO=1``: 168 runs)."""
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -120,6 +122,11 @@ NOT_MET = {
 _CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
 
 
+#: the full zoo (168 runs, ~25 min on 2 cores) only when asked for: ``slow`` tests run by default in this suite
+FULL = pytest.mark.skipif(not os.environ.get("LAMBDA_EXU_FULL_ZOO"),
+                          reason="the full zoo (168 runs): set LAMBDA_EXU_FULL_ZOO=1")
+
+
 @pytest.fixture(scope="module")
 def full_zoo(tmp_path_factory):
     out = tmp_path_factory.mktemp("zoo")
@@ -129,6 +136,7 @@ def full_zoo(tmp_path_factory):
 
 
 @pytest.mark.slow
+@FULL
 def test_full_zoo(full_zoo):
     table = full_zoo
     assert len(table) == 168 and set(table["status"]) <= {"ok", "refused", "failed"}
@@ -141,6 +149,7 @@ def test_full_zoo(full_zoo):
 
 
 @pytest.mark.slow
+@FULL
 @pytest.mark.parametrize("case", [
     pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=NOT_MET[c])) if c in NOT_MET else c
     for c in _CASES], ids=[f"{v}-{s}" for v, s in _CASES])
