@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "simulate",
     "run",
     "study",
+    "calibrate",
     "bench",
     "draw",
     "animate",
