@@ -91,6 +91,7 @@ __all__ = [
     "MAX_SIMULATED_S",
     "check_run",
     "check_plant_options",
+    "read_model",
 ]
 
 #: where the named studies (``paper.toml``, ``speed.toml``, ...) live
@@ -584,7 +585,7 @@ class StudyConfig:
     def from_dict(cls, data: Mapping[str, Any], default_name: str = "study") -> StudyConfig:
         """Build from the tables of a study file (see the module docstring)."""
         known = {"name", "description", "seed", "replicates", "base", "grid", "zip", "report",
-                 "skip_missing_scenarios"}
+                 "skip_missing_scenarios", "model"}
         for key in data:
             if key not in known:
                 raise ParameterError(key, data[key], f"a known study key (one of {sorted(known)})")
@@ -597,6 +598,8 @@ class StudyConfig:
             bases = tuple(ScenarioConfig.from_dict(b, f"base[{i}]") for i, b in enumerate(raw_base))
         else:
             raise ParameterError("base", raw_base, "a table or an array of tables")
+        if data.get("model") is not None:
+            bases = _with_model(bases, data["model"])
         grid: dict[str, Any] = {}
         raw_grid = data.get("grid", {})
         if not isinstance(raw_grid, Mapping):
@@ -633,6 +636,9 @@ class StudyConfig:
                                  f"a UTF-8 text file ({err.reason} at byte {err.start})") from None
         except tomllib.TOMLDecodeError as err:
             raise ParameterError("study file", str(p), f"valid TOML ({err})") from None
+        model = data.get("model")
+        if isinstance(model, str) and not Path(model).is_absolute():  # relative to the study file
+            data = {**data, "model": str(p.parent / model)}
         return cls.from_dict(data, default_name=p.stem)
 
     def to_dict(self) -> dict[str, Any]:
@@ -836,6 +842,49 @@ def check_run(config: ScenarioConfig) -> dict[str, Any]:
 
         check_options(config.controller_options, _task_kind(described), config.controller)
     return described
+
+
+def _with_model(bases: Sequence[ScenarioConfig], model: Any) -> tuple[ScenarioConfig, ...]:
+    """The bases with ``controller_options.model_robot`` read from the study's ``model = "FILE.toml"``; a base
+    that sets ``model_robot`` itself keeps its own keys on top of the file's."""
+    if not isinstance(model, str) or not model:
+        raise ParameterError("model", model, "the path of a controller-model TOML file (a string)")
+    table = read_model(model, "model")
+    out = []
+    for base in bases:
+        own = thaw(base.controller_options.get("model_robot", {}))
+        merged = _merge_tables(table, own) if isinstance(own, Mapping) else own
+        out.append(base.with_value("controller.model_robot", merged))
+    return tuple(out)
+
+
+def _merge_tables(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(a)
+    for key, value in b.items():
+        out[key] = _merge_tables(out[key], value) if isinstance(value, Mapping) and isinstance(
+            out.get(key), Mapping) else value
+    return out
+
+
+def read_model(path: str | Path, name: str = "model") -> dict[str, Any]:
+    """The robot overrides of a controller-model TOML file (``--model FILE.toml``, a study's ``model = "FILE.toml"``),
+    validated as a robot file (:func:`fem_data.parameters.load_robot`): what ``controller_options.model_robot``
+    takes (applied to the default robot; the plant's sensors unless the file has ``[sensors]``).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``name`` and the file for a missing, unreadable or invalid file.
+    """
+    p = Path(path)
+    try:
+        load_robot(p)
+    except ParameterError as err:
+        if err.name == "robot file":
+            raise ParameterError(name, str(p), err.limit) from None
+        raise ParameterError(f"{name} ({p}): {err.name}", err.value, err.limit) from None
+    with p.open("rb") as fh:
+        return tomllib.load(fh)
 
 
 def load_study(path: str | Path, overrides: Mapping[str, Any] | None = None) -> StudyConfig:

@@ -33,6 +33,25 @@ def robot_overrides_from_args(args: argparse.Namespace) -> dict[str, Any]:
         return tomllib.load(fh)
 
 
+def add_model_argument(parser: argparse.ArgumentParser) -> None:
+    """``--model FILE.toml``: the robot the controller believes (kept apart from the plant's ``--robot``)."""
+    parser.add_argument("--model", metavar="FILE.toml", default=None,
+                        help="TOML file of the robot the controller's model is built from (a subset of "
+                             "fem_data/default_robot.toml's keys, the default robot where it is silent; e.g. what "
+                             "`lambda-exu calibrate --out FILE.toml` identified); default: the plant's robot")
+
+
+def model_overrides_from_args(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The ``--model FILE.toml`` overrides (None without ``--model``), validated (:func:`studies.config.read_model`):
+    what ``controller_options.model_robot`` takes."""
+    path = getattr(args, "model", None)
+    if path is None:
+        return None
+    from studies.config import read_model
+
+    return read_model(path, "--model")
+
+
 def emit_json(obj: dict[str, Any]) -> None:
     """Print one JSON object on stdout (numpy values converted, non-finite floats as null)."""
     print(json.dumps(jsonable(obj)))

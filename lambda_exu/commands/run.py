@@ -21,10 +21,12 @@ from typing import Any
 
 from fem_data.errors import LambdaExuError, ParameterError
 from lambda_exu.commands._common import (
+    add_model_argument,
     add_robot_argument,
     check_output_dir,
     emit_json,
     finite_float,
+    model_overrides_from_args,
     robot_overrides_from_args,
 )
 
@@ -111,6 +113,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="print one JSON object (several controllers: an object with 'runs', one entry each)")
     p.add_argument("--list", action="store_true", help="list the registered scenarios and controllers, then exit")
     add_robot_argument(p)
+    add_model_argument(p)
 
 
 # ---------------------------------------------------------------------------------------------- configuration
@@ -126,6 +129,7 @@ def configs_from_args(args: argparse.Namespace) -> list:
         raise ParameterError("SCENARIO", None, f"given: one of {', '.join(available())}")
     get(args.scenario)
     controllers = BOTH if args.controller == "both" else (args.controller,)
+    model = model_overrides_from_args(args)
     configs = []
     for ref in controllers:
         config = ScenarioConfig(args.scenario, controller=ref, robot=robot_overrides_from_args(args))
@@ -133,6 +137,8 @@ def configs_from_args(args: argparse.Namespace) -> list:
             value = getattr(args, dest)
             if value is not None:
                 config = config.with_value(path, value)
+        if model is not None:
+            config = config.with_value("controller.model_robot", model)
         if args.gains == "lqr":
             config = config.with_value("controller.gains", "lqr")
         if args.sensors is not None:

@@ -47,6 +47,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "1 mm/s, gauges 2 ue, force sensor 0.02 N)")
     p.add_argument("--estimator", choices=("gauge", "kalman"), default=None,
                    help="estimator of the paper's controllers in every run (as --set controller.estimator.kind=)")
+    p.add_argument("--model", metavar="FILE.toml", default=None,
+                   help="the robot every run's controller believes (as the study's model = \"FILE.toml\": "
+                        "controller.model_robot from the file; e.g. what `lambda-exu calibrate` wrote)")
     p.add_argument("--run-function", metavar="MODULE:FUNCTION", default=None,
                    help="run function called with each configuration (default: the registered scenarios)")
     p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
@@ -80,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
     if args.estimator is not None:
         overrides["controller.estimator.kind"] = args.estimator
     study = load_study(study_path(args.study), overrides)
+    if args.model is not None:
+        from studies.config import read_model
+
+        study = study.with_overrides({"controller.model_robot": read_model(args.model, "--model")})
     run_function = args.run_function or DEFAULT_RUN_FUNCTION
     missing: list[str] = []
     if run_function == DEFAULT_RUN_FUNCTION and study.skip_missing_scenarios:
