@@ -74,7 +74,8 @@ class ExperimentOptions:
     amplitude : float
         Peak of each carriage's multisine excitation force in N (>= 0; 0 excites nothing and is refused).
     f_min, f_max : float
-        Band of the multisine in Hz (its lines are multiples of ``1/excitation_s`` in the band).
+        Band of the multisine in Hz (its lines are the multiples of ``1/excitation_s`` in the band, at least one
+        period).
     excitation_s, decay_s : float
         Duration of the excitation and of the free decay after it (PD hold only), s.
     kp, kd : float
@@ -115,8 +116,6 @@ class ExperimentOptions:
         check("max_residual", self.max_residual > 0, "a finite number > 0")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError("seed", self.seed, "an integer >= 0")
-        if self.f_min * self.excitation_s < 1.0 - 1e-9:
-            raise ParameterError("f_min", self.f_min, f">= 1/excitation_s = {1 / self.excitation_s:g} Hz")
 
     @property
     def t_end(self) -> float:
@@ -130,7 +129,7 @@ def multisine(options: ExperimentOptions, sample_time: float) -> np.ndarray:
     n = int(round(options.t_end / sample_time)) + 1
     t = np.arange(n) * sample_time
     T = options.excitation_s
-    k = np.arange(math.ceil(options.f_min * T - 1e-9), math.floor(options.f_max * T + 1e-9) + 1)
+    k = np.arange(max(1, math.ceil(options.f_min * T - 1e-9)), math.floor(options.f_max * T + 1e-9) + 1)
     rng = np.random.default_rng(options.seed)
     out = np.zeros((n, 2))
     on = t < T - 1e-12
@@ -301,7 +300,7 @@ def _simulate_model(robot: RobotParameters, rec: Recording, s0) -> tuple[np.ndar
     plant = LambdaPlant(_quiet(robot), s0=tuple(s0), options=PlantOptions(newton_relative_tolerance=1e-8))
     replay = _Replay(rec.u, rec.sample_time)
     try:
-        plant.simulate(replay, float(rec.t[-1]) + 0.5 * rec.sample_time, raise_on_failure=True)
+        plant.simulate(replay, float(rec.t[-1]) + rec.sample_time, raise_on_failure=True)
     except SimulationError as err:
         raise CalibrationError(f"the model's simulation failed at these parameters: {err}") from None
     n = len(rec.t)
@@ -421,7 +420,7 @@ def identify(recording: Recording, nominal: RobotParameters, options: Experiment
     lo = np.log([b[0] for b in _BOUNDS])
     hi = np.log([b[1] for b in _BOUNDS])
     fit = least_squares(residual, np.zeros(4), bounds=(lo, hi), method="trf", diff_step=3e-3, x_scale=1.0,
-                        xtol=1e-5, ftol=1e-8, gtol=1e-8, max_nfev=max_evaluations)
+                        xtol=1e-4, ftol=1e-6, gtol=1e-8, max_nfev=max_evaluations)
     x = fit.x
     r = fit.fun
     J = fit.jac
