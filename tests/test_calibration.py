@@ -3,8 +3,8 @@ the controller's model from a file (``--model``, a study's ``model = "FILE.toml"
 
 Truth is computed from the plant's own parameters: ``EI = E h t³/12`` of its long link, its end-effector mass,
 its ``β``. Measured (noise-free sensors, the default experiment: 60 N multisine 0.5-20 Hz for 2 s, 1.5 s decay;
-docs/decisions/401-calibration.md): each identified within 0.01 % of the truth; line-fast NRMSE with the
-nominal model / the calibrated one: thickness −10 % 2.60 / 0.34 %, E +20 % 1.23 / 0.13 %, end-effector mass
+docs/decisions/401-calibration.md): each identified within 0.02 % of the truth (realistic sensors: within
+1.2 %); line-fast NRMSE with the nominal model / the calibrated one: thickness −10 % 2.60 / 0.34 %, E +20 % 1.23 / 0.13 %, end-effector mass
 +20 % 1.29 / 0.25 %.
 """
 
