@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import inspect
 import json
-from argparse import Namespace
 
 import numpy as np
 import pytest
@@ -145,21 +144,24 @@ def test_run_model_flag_sets_the_controllers_robot_and_not_the_plants(tmp_path):
     model = _model_file(tmp_path, {"end_effector": {"mass": 0.3}})
     plant = tmp_path / "plant.toml"
     plant.write_text("[long_link.material]\nE = 2.472e11\n")
-    base = dict(scenario="line-fast", controller="flexible", gains="default", duration=None, force_law=None,
-                wall_stiffness=None, tilt=None, tool_stiffness=None, speed=None, force=None, force_noise=None,
-                step=None, sensors=None, seed=None, estimator=None, overrides=[], robot=str(plant))
-    (config,) = configs_from_args(Namespace(**base, model=str(model)))
+    from lambda_exu.cli import build_parser
+
+    def args(*extra):  # the run command's real parser, so every flag it has gets its default
+        argv = ["run", "line-fast", "--controller", "flexible", "--robot", str(plant), *extra]
+        return build_parser().parse_args(argv)
+
+    (config,) = configs_from_args(args("--model", str(model)))
     assert dict(config.controller_options)["model_robot"] == {"end_effector": {"mass": 0.3}}
     plant_robot = config.robot_parameters()
     assert plant_robot.long_link.material.E == 2.472e11 and plant_robot.end_effector.mass == 0.25
     believed = _model_robot(plant_robot, dict(config.controller_options))
     assert believed.end_effector.mass == 0.3 and believed.long_link.material.E == NOMINAL.long_link.material.E
     # without --model: no key, so the configuration (and its hash) is what it was before
-    (plain,) = configs_from_args(Namespace(**base, model=None))
+    (plain,) = configs_from_args(args())
     assert "model_robot" not in plain.controller_options
     assert "model" not in plain.to_dict()
     with pytest.raises(ParameterError, match="--model"):
-        configs_from_args(Namespace(**base, model=str(tmp_path / "missing.toml")))
+        configs_from_args(args("--model", str(tmp_path / "missing.toml")))
 
 
 def test_study_model_key_sets_every_runs_controller_robot(tmp_path):
