@@ -240,32 +240,8 @@ class NonlinearPlant(LambdaPlant):
         mGroundCoord = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
         self._ground_coord_marker = mGroundCoord
 
-        # carriages: the FFRF plant's (lambda_exu.plant.LambdaPlant._build)
-        self.slider_nodes, self.drive_loads, self.slider_x_markers = [], [], []
-        for i, (slider, s) in enumerate(((robot.slider1, self.s0[0]), (robot.slider2, self.s0[1]))):
-            n = mbs.AddNode(eii.NodePoint2D(referenceCoordinates=[s, 0.0], initialCoordinates=[0, 0],
-                                            initialVelocities=[0, 0], name=f"slider{i + 1}"))
-            mbs.AddObject(eii.MassPoint2D(mass=slider.mass, nodeNumber=n))
-            mx = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=n, coordinate=0))
-            my = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=n, coordinate=1))
-            mbs.AddObject(eii.CoordinateConstraint(markerNumbers=[mGroundCoord, my]))
-            if opt.lock_sliders:
-                mbs.AddObject(eii.CoordinateConstraint(markerNumbers=[mGroundCoord, mx]))
-            if opt.friction and slider.coulomb > 0:
-                mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamperExt(
-                    markerNumbers=[mGroundCoord, mx], stiffness=0.0, damping=0.0,
-                    dynamicFrictionForce=slider.coulomb, frictionProportionalZone=slider.coulomb_velocity,
-                    viscousFrictionFactor=slider.viscous))
-            elif opt.friction and slider.viscous > 0:
-                mbs.AddObject(eii.CoordinateSpringDamper(markerNumbers=[mGroundCoord, mx], stiffness=0.0,
-                                                         damping=slider.viscous))
-            if opt.carriage_pd is not None:
-                kp, kd = opt.carriage_pd
-                mbs.AddObject(eii.CoordinateSpringDamper(markerNumbers=[mGroundCoord, mx], stiffness=float(kp),
-                                                         damping=float(kd)))
-            self.drive_loads.append(mbs.AddLoad(eii.LoadCoordinate(markerNumber=mx, load=0.0)))
-            self.slider_nodes.append(n)
-            self.slider_x_markers.append(mx)
+        # carriages: the FFRF plant's
+        self._add_carriages(mbs, robot, opt, mGroundCoord)
 
         # links
         beta_l = robot.long_link.damping_beta if opt.structural_damping else 0.0
