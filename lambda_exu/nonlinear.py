@@ -233,15 +233,7 @@ class NonlinearPlant(LambdaPlant):
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
         robot, opt, pose = self.robot, self.options, self.pose
-        self.SC = exu.SystemContainer()
-        mbs = self.SC.AddSystem()
-        self.mbs = mbs
-        ground = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0, 0, 0]))
-        mGroundCoord = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
-        self._ground_coord_marker = mGroundCoord
-
-        # carriages: the FFRF plant's
-        self._add_carriages(mbs, robot, opt, mGroundCoord)
+        mbs, mGroundCoord = self._start_system()  # ground and carriages: the FFRF plant's
 
         # links
         beta_l = robot.long_link.damping_beta if opt.structural_damping else 0.0
@@ -389,13 +381,7 @@ class NonlinearPlant(LambdaPlant):
         mbs.SetPreStepUserFunction(0)
         self._reset(np.zeros(self.n_ode2), np.zeros(self.n_ode2))
         mbs.SetLoadParameter(self._tip_load, "loadVector", [float(F[0]), float(F[1]), 0.0])
-        sims = exu.SimulationSettings()
-        sims.staticSolver.numberOfLoadSteps = int(load_steps)
-        sims.staticSolver.newton.relativeTolerance = 1e-10
-        sims.staticSolver.newton.absoluteTolerance = ABSOLUTE_TOLERANCE
-        sims.staticSolver.verboseMode = 0
-        sims.linearSolver.solverType = exu.LinearSolverType.EXUdense
-        sims.solution.file.write = False
+        sims = _static_settings(load_steps)
         try:
             ok = bool(exu.SolveStatic(mbs, sims, showHints=False, showCausingItems=False))
         except Exception:  # Exudyn raises when Newton fails
@@ -436,6 +422,17 @@ def cantilever_tip(link: Link, elements: int, load_parameter: float, load_steps:
     mtip = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=chain.nodes[-1]))
     mbs.AddLoad(eii.LoadForceVector(markerNumber=mtip, loadVector=[0.0, P, 0.0]))
     mbs.Assemble()
+    sims = _static_settings(load_steps)
+    if not exu.SolveStatic(mbs, sims, showHints=False, showCausingItems=False):
+        raise RuntimeError("cantilever static solution did not converge")
+    u = mbs.GetNodeOutput(chain.nodes[-1], exu.OutputVariableType.Displacement)
+    th = mbs.GetNodeOutput(chain.nodes[-1], exu.OutputVariableType.Rotation)
+    return {"u": -float(u[0]) / link.length, "v": float(u[1]) / link.length, "theta": float(np.ravel(th)[-1])}
+
+
+def _static_settings(load_steps: int) -> exu.SimulationSettings:
+    """Exudyn's static solver as the nonlinear plant uses it: ``load_steps`` load steps, tight relative Newton
+    tolerance, the beams' absolute tolerance, dense solver, no solution file."""
     sims = exu.SimulationSettings()
     sims.staticSolver.numberOfLoadSteps = int(load_steps)
     sims.staticSolver.newton.relativeTolerance = 1e-10
@@ -443,8 +440,4 @@ def cantilever_tip(link: Link, elements: int, load_parameter: float, load_steps:
     sims.staticSolver.verboseMode = 0
     sims.linearSolver.solverType = exu.LinearSolverType.EXUdense
     sims.solution.file.write = False
-    if not exu.SolveStatic(mbs, sims, showHints=False, showCausingItems=False):
-        raise RuntimeError("cantilever static solution did not converge")
-    u = mbs.GetNodeOutput(chain.nodes[-1], exu.OutputVariableType.Displacement)
-    th = mbs.GetNodeOutput(chain.nodes[-1], exu.OutputVariableType.Rotation)
-    return {"u": -float(u[0]) / link.length, "v": float(u[1]) / link.length, "theta": float(np.ravel(th)[-1])}
+    return sims

@@ -244,14 +244,7 @@ class LambdaPlant:
 
     def _build(self) -> None:
         robot, opt, pose = self.robot, self.options, self.pose
-        self.SC = exu.SystemContainer()
-        mbs = self.SC.AddSystem()
-        self.mbs = mbs
-        ground = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0, 0, 0]))
-        mGroundCoord = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
-        self._ground_coord_marker = mGroundCoord
-
-        self._add_carriages(mbs, robot, opt, mGroundCoord)
+        mbs, mGroundCoord = self._start_system()
 
         # links
         beta_l = robot.long_link.damping_beta if opt.structural_damping else 0.0
@@ -288,6 +281,18 @@ class LambdaPlant:
 
         mbs.Assemble()
         self._index_state()
+
+    def _start_system(self) -> tuple[exu.MainSystem, int]:
+        """A new system with the ground (its coordinate marker in :attr:`_ground_coord_marker`) and the carriages,
+        what every plant formulation starts from; returns the system and the ground marker."""
+        self.SC = exu.SystemContainer()
+        mbs = self.SC.AddSystem()
+        self.mbs = mbs
+        ground = mbs.AddNode(eii.NodePointGround(referenceCoordinates=[0, 0, 0]))
+        mGroundCoord = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
+        self._ground_coord_marker = mGroundCoord
+        self._add_carriages(mbs, self.robot, self.options, mGroundCoord)
+        return mbs, mGroundCoord
 
     def _add_carriages(self, mbs: exu.MainSystem, robot, opt: PlantOptions, ground_marker: int) -> None:
         """The two carriages: point masses on the rail (a constraint on y), friction, the optional PD hold, the
