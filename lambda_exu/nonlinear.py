@@ -51,14 +51,25 @@ from lambda_exu.outputs import I_RCL, I_RCS, I_RE, I_RZ, I_S1, N_LIN, OutputMap
 from lambda_exu.plant import LambdaPlant, PlantOptions
 
 __all__ = ["NonlinearPlant", "BeamOutputMap", "BeamChain", "add_beam_chain", "beam_mesh", "cantilever_tip",
-           "DEFAULT_ELEMENT_LENGTH"]
+           "DEFAULT_ELEMENT_LENGTH", "absolute_tolerance"]
 
-#: default element length of the beam meshes in m: the line-fast metrics change < 1 % under one
-#: refinement (docs/decisions/110-nonlinear-plant-beam-element.md)
-DEFAULT_ELEMENT_LENGTH = 0.70 / 56
-#: Newton's absolute tolerance of the beam plant (see :meth:`NonlinearPlant._settings`)
+#: default element length of the beam meshes in m (112 elements on the 0.70 m long link, 48 on the short one):
+#: with the default step (:data:`lambda_exu.plant.DEFAULT_STEP_SIZES`) one refinement (elements x 2, step / 2)
+#: changes the line-fast and known-surface metrics < 1 % (docs/decisions/111-nonlinear-plant-convergence.md)
+DEFAULT_ELEMENT_LENGTH = 0.70 / 112
+#: Newton's absolute tolerance of the beam plant with elements of 0.70/56 m (see :func:`absolute_tolerance`)
 ABSOLUTE_TOLERANCE = 1e-6
 _FFRF_ABS_TOL = PlantOptions().newton_absolute_tolerance
+
+
+def absolute_tolerance(element_length: float) -> float:
+    """Newton's absolute tolerance (residual norm) of beam elements of ``element_length`` m (the robot's section).
+
+    The residual's round-off floor grows with the element stiffness ``EA / L_e`` (measured: from 56 to 112
+    elements on the 0.70 m link x 4), so :data:`ABSOLUTE_TOLERANCE` (elements of 0.70/56 m) times
+    ``max(1, (0.70/56) / element_length)^2``.
+    """
+    return ABSOLUTE_TOLERANCE * max(1.0, (0.70 / 56) / float(element_length)) ** 2
 
 
 @dataclass(frozen=True)
@@ -290,14 +301,14 @@ class NonlinearPlant(LambdaPlant):
 
         The beams' axial stiffness puts the residual's round-off floor near 1e-7 (N, per coordinate), so
         Exudyn's default absolute tolerance (1e-10, the FFRF plant's) cannot be met: left at that default,
-        :data:`ABSOLUTE_TOLERANCE` is used, times ``(n_long / 56)^2`` on finer meshes (an explicitly
-        different value is used as given). See docs/decisions/110-nonlinear-plant-beam-element.md.
+        :func:`absolute_tolerance` of the long link's elements is used (an explicitly different value is used
+        as given). See docs/decisions/110-nonlinear-plant-beam-element.md.
         """
         sims = super()._settings(t_end)
         sims.linearSolver.solverType = exu.LinearSolverType.EigenSparse
         tol = self.options.newton_absolute_tolerance
-        if tol == _FFRF_ABS_TOL:  # the floor grows with the element stiffness EA / L_e (measured: 56 -> 112: x4)
-            tol = ABSOLUTE_TOLERANCE * max(1.0, self.beam_elements[0] / 56) ** 2
+        if tol == _FFRF_ABS_TOL:
+            tol = absolute_tolerance(self.robot.long_link.length / self.beam_elements[0])
         sims.timeIntegration.newton.absoluteTolerance = tol
         return sims
 
@@ -381,7 +392,7 @@ class NonlinearPlant(LambdaPlant):
         mbs.SetPreStepUserFunction(0)
         self._reset(np.zeros(self.n_ode2), np.zeros(self.n_ode2))
         mbs.SetLoadParameter(self._tip_load, "loadVector", [float(F[0]), float(F[1]), 0.0])
-        sims = _static_settings(load_steps)
+        sims = _static_settings(load_steps, absolute_tolerance(self.robot.long_link.length / self.beam_elements[0]))
         try:
             ok = bool(exu.SolveStatic(mbs, sims, showHints=False, showCausingItems=False))
         except Exception:  # Exudyn raises when Newton fails
@@ -422,7 +433,7 @@ def cantilever_tip(link: Link, elements: int, load_parameter: float, load_steps:
     mtip = mbs.AddMarker(eii.MarkerNodePosition(nodeNumber=chain.nodes[-1]))
     mbs.AddLoad(eii.LoadForceVector(markerNumber=mtip, loadVector=[0.0, P, 0.0]))
     mbs.Assemble()
-    sims = _static_settings(load_steps)
+    sims = _static_settings(load_steps, absolute_tolerance(link.length / elements))
     if not exu.SolveStatic(mbs, sims, showHints=False, showCausingItems=False):
         raise RuntimeError("cantilever static solution did not converge")
     u = mbs.GetNodeOutput(chain.nodes[-1], exu.OutputVariableType.Displacement)
@@ -430,13 +441,13 @@ def cantilever_tip(link: Link, elements: int, load_parameter: float, load_steps:
     return {"u": -float(u[0]) / link.length, "v": float(u[1]) / link.length, "theta": float(np.ravel(th)[-1])}
 
 
-def _static_settings(load_steps: int) -> exu.SimulationSettings:
+def _static_settings(load_steps: int, tolerance: float) -> exu.SimulationSettings:
     """Exudyn's static solver as the nonlinear plant uses it: ``load_steps`` load steps, tight relative Newton
-    tolerance, the beams' absolute tolerance, dense solver, no solution file."""
+    tolerance, the beams' absolute ``tolerance`` (:func:`absolute_tolerance`), dense solver, no solution file."""
     sims = exu.SimulationSettings()
     sims.staticSolver.numberOfLoadSteps = int(load_steps)
     sims.staticSolver.newton.relativeTolerance = 1e-10
-    sims.staticSolver.newton.absoluteTolerance = ABSOLUTE_TOLERANCE
+    sims.staticSolver.newton.absoluteTolerance = float(tolerance)
     sims.staticSolver.verboseMode = 0
     sims.linearSolver.solverType = exu.LinearSolverType.EXUdense
     sims.solution.file.write = False

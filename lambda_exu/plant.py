@@ -62,10 +62,15 @@ from lambda_exu.sensors import Controller, SensorReading
 from lambda_exu.step_hook import StepHook
 from reduction import plant_bodies
 
-__all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController", "FORMULATIONS"]
+__all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController", "FORMULATIONS",
+           "DEFAULT_STEP_SIZES"]
 
 #: plant formulations: the reduced FFRF links, or geometrically exact beams (lambda_exu.nonlinear)
 FORMULATIONS = ("ffrf", "nonlinear")
+#: the integrator step of each formulation when ``PlantOptions.step_size`` is None, in s: one refinement
+#: (step / 2, and for the nonlinear plant elements x 2) changes the line-fast and known-surface metrics
+#: < 1 % (docs/decisions/111-nonlinear-plant-convergence.md)
+DEFAULT_STEP_SIZES = {"ffrf": 1e-3, "nonlinear": 5e-4}
 
 
 @dataclass(frozen=True)
@@ -74,8 +79,10 @@ class PlantOptions:
 
     Attributes
     ----------
-    step_size : float
-        Integrator step in s (one Newton-solved step of the implicit integrator).
+    step_size : float or None
+        Integrator step in s (one Newton-solved step of the implicit integrator); ``None``: the
+        formulation's default (:data:`DEFAULT_STEP_SIZES`: 1 ms FFRF, 0.5 ms nonlinear), read as
+        :attr:`step`.
     integrator : str
         ``"generalized-alpha"`` or ``"trapezoidal"`` (Exudyn's TrapezoidalIndex2).
     spectral_radius : float
@@ -120,7 +127,7 @@ class PlantOptions:
         Not used by the FFRF plant.
     """
 
-    step_size: float = 1e-3
+    step_size: float | None = None
     integrator: str = "generalized-alpha"
     spectral_radius: float = 0.8
     newton_contractivity: float = 0.02
@@ -146,8 +153,10 @@ class PlantOptions:
                 raise ParameterError("beam_elements", self.beam_elements,
                                      f"None or (long, short) integers in [4, {MAX_ELEMENTS}] and [2, {MAX_ELEMENTS}]")
             object.__setattr__(self, "beam_elements", counts)
-        if not (isinstance(self.step_size, (int, float)) and math.isfinite(self.step_size) and self.step_size > 0):
-            raise ParameterError("step_size", self.step_size, "a finite number > 0 s")
+        if self.step_size is not None and (isinstance(self.step_size, bool)
+                                           or not isinstance(self.step_size, (int, float))
+                                           or not math.isfinite(self.step_size) or self.step_size <= 0):
+            raise ParameterError("step_size", self.step_size, "None or a finite number > 0 s")
         if self.integrator not in ("generalized-alpha", "trapezoidal"):
             raise ParameterError("integrator", self.integrator, "'generalized-alpha' or 'trapezoidal'")
         if not 0.0 <= self.spectral_radius <= 1.0:
@@ -162,6 +171,11 @@ class PlantOptions:
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
                 raise ParameterError(name, val, "a finite number > 0")
+
+    @property
+    def step(self) -> float:
+        """The integrator step in s: :attr:`step_size`, or the formulation's default where it is None."""
+        return float(self.step_size) if self.step_size is not None else DEFAULT_STEP_SIZES[self.formulation]
 
 
 def _rot(phi: float) -> np.ndarray:
@@ -426,9 +440,9 @@ class LambdaPlant:
     def _settings(self, t_end: float) -> exu.SimulationSettings:
         opt = self.options
         sims = exu.SimulationSettings()
-        n_steps = max(1, int(round(t_end / opt.step_size)))
+        n_steps = max(1, int(round(t_end / opt.step)))
         sims.timeIntegration.numberOfSteps = n_steps
-        sims.timeIntegration.endTime = n_steps * opt.step_size
+        sims.timeIntegration.endTime = n_steps * opt.step
         sims.timeIntegration.verboseMode = 0
         sims.show.computationTime = False
         sims.show.statistics = False
@@ -442,7 +456,7 @@ class LambdaPlant:
         if opt.solution_file:
             sims.solution.file.write = True
             sims.solution.file.name = opt.solution_file
-            sims.solution.file.writePeriod = max(opt.step_size, 1e-3)
+            sims.solution.file.writePeriod = max(opt.step, 1e-3)
         else:
             sims.solution.file.write = False
         return sims
@@ -486,7 +500,7 @@ class LambdaPlant:
         sample_time, record_period = self._periods(controller, t_end, record_period)
         self._reset(self._state_vector("initial_coordinates", initial_coordinates),
                     self._state_vector("initial_velocities", initial_velocities))
-        h = self.options.step_size
+        h = self.options.step
         recorder = Recorder(self.outputs, self.robot.tool.free_length, self.wall is not None, record_period, t_end,
                             1e-3 * h)
         hook = StepHook(self, controller, sample_time, recorder)
@@ -523,7 +537,7 @@ class LambdaPlant:
                  record_period: float | None) -> tuple[float, float]:
         """The controller's sample time and the record period of a run, validated with ``t_end``."""
         _check_t_end(t_end)
-        h = self.options.step_size
+        h = self.options.step
         Ts = float(controller.sample_time) if controller is not None else h
         if not (math.isfinite(Ts) and Ts > 0):
             raise ParameterError("controller.sample_time", Ts, "a finite number > 0 s")

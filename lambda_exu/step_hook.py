@@ -64,7 +64,7 @@ class StepHook:
 
     def __init__(self, plant: Any, controller: Controller | None, sample_time: float, recorder: Recorder):
         robot, opt, mbs = plant.robot, plant.options, plant.mbs
-        self.h = opt.step_size
+        self.h = opt.step
         self.controller = controller
         self.recorder = recorder
         outputs = self.outputs = plant.outputs

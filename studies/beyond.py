@@ -47,6 +47,9 @@ __all__ = [
     "speed_report",
     "robustness_report",
     "convergence_report",
+    "refinement_levels",
+    "refinement_table",
+    "CONVERGENCE_CRITERION",
     "environment_report",
     "noise_table",
     "noise_report",
@@ -239,9 +242,10 @@ def _mark_failed(ax, x: Sequence[float], color: str, label: str | None) -> None:
 
 
 def _finish(study: StudyConfig, out_dir: Path, fig, table: pd.DataFrame, title: str,
-            extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+            extra: Mapping[str, Any] | None = None, more_files: Sequence[str] = ()) -> dict[str, Any]:
     files = [str(p) for p in save_figure(fig, out_dir / "figures" / study.name)]
     files += [str(p) for p in write_table(table, out_dir / f"{study.name}_table", title=title)]
+    files += list(more_files)
     counts = {"ok": int((table["status"] == "ok").sum()) if "status" in table else 0, "total": len(table)}
     result = {"files": files, "figure": files[0], "counts": counts, **dict(extra or {})}
     (out_dir / "report.json").write_text(json.dumps(result, indent=2, default=str) + "\n", encoding="utf-8")
@@ -439,66 +443,209 @@ def robustness_report(study: StudyConfig, out_dir: str | Path,
 # ---------------------------------------------------------------------------------------------
 # convergence
 # ---------------------------------------------------------------------------------------------
+#: per scenario kind: the metrics whose change under one refinement the convergence report gives; the first
+#: group is held to :data:`CONVERGENCE_CRITERION` (issue 13: line-fast and known-surface), the rest is shown
+_CONVERGENCE_METRICS = {"line": ("nrmse", "rms_m", "max_m", "osc_m", "peak_drive_force_n"),
+                        "known-surface": ("force_nrmse", "position_nrmse"),
+                        "unknown-surface": ("force_accuracy", "velocity_accuracy_slide")}
+#: the largest relative change of a criterion metric under one refinement of a converged default
+CONVERGENCE_CRITERION = 0.01
+
+
+def _cell_list(value: Any) -> tuple[int, ...] | None:
+    """``(112, 48)`` from a results cell holding a list (``[112, 48]``, ``"[112, 48]"``, ``"(112, 48)"``) or None."""
+    if isinstance(value, (list, tuple)):
+        return tuple(int(v) for v in value)
+    if isinstance(value, str) and value.strip():
+        text = value.strip().replace("(", "[").replace(")", "]")
+        try:
+            return tuple(int(v) for v in json.loads(text))
+        except (ValueError, TypeError):
+            return None
+    return None
+
+
+def refinement_levels(table: pd.DataFrame, study: StudyConfig) -> pd.DataFrame:
+    """Each run's discretization level: the FFRF plant's DOF, or the nonlinear plant's beam mesh and step.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``level`` (a number that grows with the refinement: the DOF; for the nonlinear plant the long link's
+        elements over the step in ms), ``level_label`` (``"11 DOF"``, ``"112/48 el., 0.5 ms"``) and
+        ``is_default`` (the plant's defaults: 11 DOF; :data:`lambda_exu.nonlinear.DEFAULT_ELEMENT_LENGTH` and
+        :data:`lambda_exu.plant.DEFAULT_STEP_SIZES`), indexed like ``table``.
+    """
+    formulation = table["plant.formulation"].fillna("ffrf") if "plant.formulation" in table else None
+    if formulation is None or not (formulation == "nonlinear").any():
+        dof = plant_dof(table, study)
+        default = _default_dof()
+        return pd.DataFrame({"level": dof.astype(float), "level_label": dof.map(lambda d: f"{d} DOF"),
+                             "is_default": dof == default}, index=table.index)
+    if (formulation != "nonlinear").any():
+        raise ValueError("a convergence study is of one plant formulation; this one mixes ffrf and nonlinear runs")
+    from fem_data.parameters import load_robot
+    from lambda_exu.nonlinear import DEFAULT_ELEMENT_LENGTH
+    from lambda_exu.plant import DEFAULT_STEP_SIZES
+
+    robot = load_robot()
+    default_mesh = tuple(max(n, int(math.ceil(link.length / DEFAULT_ELEMENT_LENGTH - 1e-9)))
+                         for n, link in ((4, robot.long_link), (2, robot.short_link)))
+    default_step = DEFAULT_STEP_SIZES["nonlinear"]
+    cells = table["plant.beam_elements"] if "plant.beam_elements" in table else pd.Series(None, index=table.index)
+    mesh = cells.map(lambda v: _cell_list(v) or default_mesh)
+    step = _num(table, "plant.step_size").fillna(default_step)
+    return pd.DataFrame({"level": [m[0] / (h * 1e3) for m, h in zip(mesh, step, strict=True)],
+                         "level_label": [f"{m[0]}/{m[1]} el., {h * 1e3:g} ms" for m, h in zip(mesh, step, strict=True)],
+                         "is_default": [m == default_mesh and abs(h - default_step) < 1e-12 * default_step
+                                        for m, h in zip(mesh, step, strict=True)]}, index=table.index)
+
+
+def _default_dof() -> int:
+    from fem_data.parameters import load_robot
+
+    return 2 + load_robot().reduction.elastic_dof
+
+
+def refinement_table(data: pd.DataFrame, criterion: float = CONVERGENCE_CRITERION) -> pd.DataFrame:
+    """Per scenario, controller, metric and level: the metric there and at the next finer level, and the change.
+
+    Parameters
+    ----------
+    data : pandas.DataFrame
+        One row per run with ``scenario``, ``controller``, ``status``, ``level``, ``level_label``,
+        ``is_default`` and the metric columns (SI).
+    criterion : float
+        The largest relative change under one refinement that counts as converged.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``scenario, controller, metric, level, level_label, is_default, value, refined_label, refined_value,
+        change`` (``(refined − value)/|value|``, for an accuracy of its error part ``1 − accuracy``),
+        ``criterion`` (True for the line and known-surface metrics, which are held to it) and ``converged``
+        (``|change| < criterion``; None without a finer level or a number). Levels whose runs failed have no row.
+    """
+    rows = []
+    for (scenario, controller), group in data.groupby(["scenario", "controller"], sort=False):
+        kind = "line" if str(scenario).startswith("line") else str(scenario)
+        ok = group[group["status"] == "ok"].sort_values("level")
+        levels = list(ok.itertuples(index=False))
+        for metric in _CONVERGENCE_METRICS.get(kind, ()):
+            accuracy = "accuracy" in metric
+            for k, run in enumerate(levels):
+                value = float(getattr(run, metric, math.nan))
+                finer = levels[k + 1] if k + 1 < len(levels) else None
+                refined = float(getattr(finer, metric, math.nan)) if finer is not None else math.nan
+                a, b = (1.0 - value, 1.0 - refined) if accuracy else (value, refined)
+                change = (b - a) / abs(a) if finer is not None and math.isfinite(a) and a != 0 else math.nan
+                rows.append({"scenario": scenario, "controller": controller, "metric": metric, "level": run.level,
+                             "level_label": run.level_label, "is_default": bool(run.is_default), "value": value,
+                             "refined_label": finer.level_label if finer is not None else "",
+                             "refined_value": refined, "change": change,
+                             "criterion": kind in ("line", "known-surface"),
+                             "converged": bool(abs(change) < criterion) if math.isfinite(change) else None})
+    return pd.DataFrame(rows)
+
+
 def convergence_report(study: StudyConfig, out_dir: str | Path,
                        run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Plant convergence: the metrics vs the plant's DOF count, and their change against the finest plant.
+    """Plant convergence: the metrics against the plant's discretization, and their change under one refinement.
 
-    Writes ``figures/<study>.{png,pdf}`` (rms and osc vs DOF, one line per scenario and controller,
-    the default 11 DOF marked) and ``<study>_table.{csv,md}`` with ``rel_change_*`` = ``|m −
-    m_finest| / |m_finest|`` per scenario and controller.
+    The discretization is the FFRF plant's DOF count (``convergence``) or the nonlinear plant's beam mesh and
+    step (``convergence-nonlinear``; :func:`refinement_levels`). Writes ``figures/<study>.{png,pdf}`` (the line
+    metrics, or the contact ones, against the level, the default marked, and the largest change under one
+    refinement with the 1 % criterion), ``<study>_table.{csv,md}`` (one row per run, with ``rel_change_*`` =
+    ``|m − m_finest| / |m_finest|``) and ``<study>_refinement.{csv,md}`` (:func:`refinement_table`).
+    ``report.json`` gives, per scenario and controller, the largest change of the default's criterion metrics
+    under one refinement (``default_refinement_change``) and whether every one is below 1 %.
     """
     out_dir = Path(out_dir)
     table = study_results(out_dir, study)
     if table.empty:
         return _empty_result(out_dir, "no runs in results.csv")
-    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"],
+    levels = refinement_levels(table, study)
+    metrics_ = sorted({m for group in _CONVERGENCE_METRICS.values() for m in group})
+    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"], **levels,
                          "dof": plant_dof(table, study), "status": table["status"],
-                         "rms_m": _num(table, "rms_m"), "max_m": _num(table, "max_m"), "osc_m": _num(table, "osc_m"),
-                         "nrmse": _num(table, "nrmse"), "wall_time_s": _num(table, "wall_time_s"),
-                         "error": table.get("error", "")}).sort_values(["scenario", "controller", "dof"])
+                         **{m: _num(table, m) for m in metrics_}, "wall_time_s": _num(table, "wall_time_s"),
+                         "error": table.get("error", "")}).sort_values(["scenario", "controller", "level"])
     for metric in ("rms_m", "osc_m", "nrmse"):
         rel = pd.Series(np.nan, index=data.index)
         for _, group in data.groupby(["scenario", "controller"]):
             ok = group[(group["status"] == "ok") & np.isfinite(group[metric])]
             if len(ok):
-                finest = ok.loc[ok["dof"].idxmax(), metric]
+                finest = ok.loc[ok["level"].idxmax(), metric]
                 rel.loc[ok.index] = (ok[metric] - finest).abs() / abs(finest) if finest else np.nan
         data[f"rel_change_{metric}"] = rel
+    refinement = refinement_table(data)
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    nonlinear = "el." in str(data["level_label"].iloc[0])
     styles = {name: ls for name, ls in zip(sorted(set(data["scenario"])), ("-", "--", ":", "-."), strict=False)}
+    panels = ((axes[0], "rms_m", "force_nrmse", "line: rms error in mm / contact: force NRMSE in %"),
+              (axes[1], "osc_m", "position_nrmse", "line: osc (hold) in mm / contact: position NRMSE in %"))
     for (scenario, controller), group in data.groupby(["scenario", "controller"], sort=False):
         color = _CONTROLLER_COLORS.get(controller, "k")
         ok = group[group["status"] == "ok"]
-        for ax, metric in zip(axes[:2], ("rms_m", "osc_m"), strict=True):
-            ax.plot(ok["dof"], ok[metric] * 1e3, marker="o", ls=styles.get(scenario, "-"), color=color,
+        line = str(scenario).startswith("line")
+        for ax, line_metric, contact_metric, _ in panels:
+            metric, scale = (line_metric, 1e3) if line else (contact_metric, 100.0)
+            ax.plot(ok["level"], ok[metric] * scale, marker="o", ls=styles.get(scenario, "-"), color=color,
                     label=f"{scenario}, {controller}")
             failed = group[group["status"] != "ok"]
-            _mark_failed(ax, list(failed["dof"]), color, f"{scenario}, {controller}: failed" if len(failed) else None)
-        rel = ok["rel_change_rms_m"]
-        axes[2].plot(ok["dof"], rel.where(rel > 0) * 100, marker="o", ls=styles.get(scenario, "-"), color=color,
-                     label=f"{scenario}, {controller}")
-    for ax, label in zip(axes, ("rms error in mm", "osc (hold) in mm", "rms change vs the finest plant in %"),
+            _mark_failed(ax, list(failed["level"]), color, f"{scenario}, {controller}: failed" if len(failed) else None)
+        sel = refinement[(refinement["scenario"] == scenario) & (refinement["controller"] == controller)
+                         & refinement["change"].notna()]
+        if len(sel):
+            worst = sel.assign(abs_change=sel["change"].abs()).groupby("level")["abs_change"].max()
+            axes[2].plot(worst.index, worst.to_numpy() * 100, marker="o", ls=styles.get(scenario, "-"), color=color,
+                         label=f"{scenario}, {controller}")
+    x_label = ("long-link elements / step in ms (elements x 2 and step / 2 per refinement)" if nonlinear
+               else "plant degrees of freedom (2 rigid + elastic)")
+    default_x = data.loc[data["is_default"], "level"]
+    for ax, label in zip(axes, (panels[0][3], panels[1][3], "largest change under one refinement in %"),
                          strict=True):
-        ax.axvline(11, color="0.5", lw=1, ls=":")
-        ax.set_xlabel("plant degrees of freedom (2 rigid + elastic)")
-        ax.set_ylabel(label)
+        for x in sorted(set(default_x)):
+            ax.axvline(x, color="0.5", lw=1, ls=":")
+        ax.set_xlabel(x_label)
+        ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
+        if nonlinear:
+            ax.set_xscale("log")
+    axes[2].axhline(100 * CONVERGENCE_CRITERION, color="0.4", ls="--", lw=1, label="1 % criterion")
     for ax in axes:
         ax.set_yscale("log")
     axes[0].legend(fontsize=7)
-    axes[0].set_title("rms tracking error")
-    axes[1].set_title("residual oscillation")
-    axes[2].set_title("convergence (finest plant as reference)")
-    fig.suptitle(f"{study.name}: metrics vs the plant's mode count (dotted: the default 11 DOF)")
+    axes[2].legend(fontsize=7)
+    axes[0].set_title("headline error")
+    axes[1].set_title("residual oscillation / position error")
+    axes[2].set_title("change under one refinement (worst metric)")
+    fig.suptitle(f"{study.name}: metrics vs the plant's discretization (dotted: the default)")
     fig.tight_layout()
     shown = data.assign(rms_mm=data["rms_m"] * 1e3, osc_mm=data["osc_m"] * 1e3, nrmse_pct=data["nrmse"] * 100)[
-        ["scenario", "controller", "dof", "status", "rms_mm", "osc_mm", "nrmse_pct", "rel_change_rms_m",
-         "rel_change_osc_m", "rel_change_nrmse", "wall_time_s", "error"]]
-    at_default = data[(data["dof"] == 11) & (data["status"] == "ok")]
-    extra = {"rel_change_rms_at_11_dof": {f"{r.scenario}/{r.controller}": r.rel_change_rms_m
-                                          for r in at_default.itertuples()}}
-    return _finish(study, out_dir, fig, shown.reset_index(drop=True), "Plant convergence: metrics vs DOF", extra)
+        ["scenario", "controller", "level_label", "is_default", "dof", "status", "rms_mm", "osc_mm", "nrmse_pct",
+         "peak_drive_force_n", "force_nrmse", "position_nrmse", "force_accuracy", "velocity_accuracy_slide",
+         "rel_change_rms_m", "rel_change_osc_m", "rel_change_nrmse", "wall_time_s", "error"]]
+    at_default = data[data["is_default"] & (data["status"] == "ok")]
+    extra: dict[str, Any] = {"rel_change_rms_at_default": {f"{r.scenario}/{r.controller}": r.rel_change_rms_m
+                                                           for r in at_default.itertuples()}}
+    held = refinement[refinement["is_default"] & refinement["criterion"] & refinement["change"].notna()]
+    worst_change = {f"{scen}/{ctrl}": float(g["change"].abs().max())
+                    for (scen, ctrl), g in held.groupby(["scenario", "controller"])}
+    extra["default_refinement_change"] = worst_change
+    extra["default_converged"] = (bool(all(v < CONVERGENCE_CRITERION for v in worst_change.values()))
+                                  if worst_change else None)
+    shown_ref = refinement[refinement["refined_label"] != ""]  # the finest level has nothing to compare with
+    shown_ref = shown_ref.assign(change_pct=shown_ref["change"] * 100).drop(columns=["level", "change"])
+    verdict = {True: "met", False: "not met", None: "not measured"}[extra["default_converged"]]
+    files = [str(p) for p in write_table(
+        shown_ref, out_dir / f"{study.name}_refinement",
+        title=f"{study.name}: change of each metric under one refinement",
+        note=("change_pct: (refined - value) / |value| in % (accuracies: of 1 - accuracy). Criterion (issue 13): "
+              f"the default's line-fast and known-surface metrics change < 1 % under one refinement: {verdict}."))]
+    return _finish(study, out_dir, fig, shown.reset_index(drop=True), "Plant convergence: metrics vs discretization",
+                   extra, files)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -144,10 +144,11 @@ def test_small_amplitude_frequencies_equal_fe_and_ffrf():
                                    pose.alpha1, pose.alpha2).frequencies_hz(5)
     f_ffrf = np.array(LambdaPlant(ROBOT, options=PlantOptions(lock_sliders=True)).eigenfrequencies()
                       ["frequencies_hz"][:5])
-    # measured (56/24 elements): vs FE +1.5e-4 ... +3.7e-3 (2.62, 28.3, 38.7, 43.1, 95.7 Hz); vs FFRF |.| <= 1.5e-3
-    np.testing.assert_allclose(f, fe, rtol=5e-3)
-    np.testing.assert_allclose(f, f_ffrf, rtol=5e-3)
-    assert abs(f[0] / fe[0] - 1) < 1e-3
+    # measured (default 112/48 elements): vs FE +3.1e-5 ... +8.9e-4 (2.62, 28.3, 38.7, 43.1, 95.8 Hz); vs FFRF
+    # |.| <= 3.1e-4 on the first four; the FFRF plant's fifth is itself 4.0e-3 above the FE (its reduction)
+    np.testing.assert_allclose(f, fe, rtol=1e-3)  # the issue's 0.1 %
+    np.testing.assert_allclose(f[:4], f_ffrf[:4], rtol=1e-3)
+    np.testing.assert_allclose(f[4], f_ffrf[4], rtol=5e-3)
 
 
 def test_damping_is_beta_k_and_zeta_is_pi_f_beta():
@@ -165,14 +166,17 @@ def test_damping_is_beta_k_and_zeta_is_pi_f_beta():
     beta = ROBOT.long_link.damping_beta
     assert np.abs(Dn - beta * Kn).max() <= 1e-12 * np.abs(beta * Kn).max()
     n = Mn.shape[0]
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(Mn, Kn), -np.linalg.solve(Mn, Dn)]])
-    lam = eig(A, right=False)
+    # the inverse of the state matrix [[0, I], [-M^-1 K, -M^-1 D]]: its largest eigenvalues are 1/λ of the
+    # slowest modes, computed to round-off relative to those (the axial modes' kHz would swamp them in A)
+    Ainv = np.block([[-np.linalg.solve(Kn, Dn), -np.linalg.solve(Kn, Mn)], [np.eye(n), np.zeros((n, n))]])
+    lam = 1.0 / eig(Ainv, right=False)
     lam = lam[lam.imag > 0]
     wn = np.abs(lam)
     order = np.argsort(wn)[:4]
     zeta = -lam.real[order] / wn[order]
     f = wn[order] / (2 * math.pi)
-    np.testing.assert_allclose(zeta, math.pi * f * beta, rtol=1e-5)  # measured <= 1.5e-6 (eig round-off)
+    print(f"zeta / (pi f beta) - 1: {np.abs(zeta / (math.pi * f * beta) - 1).max():.3g}")
+    np.testing.assert_allclose(zeta, math.pi * f * beta, rtol=1e-6)  # measured 5.7e-9 (112/48 elements)
 
 
 # ---------------------------------------------------------------------------------------------- nonlinear statics
@@ -234,3 +238,29 @@ def test_slow_line_matches_ffrf_plant_at_small_amplitude():
     assert dE < 1.5e-5
     assert ds < 1e-5
     assert dstrain < 0.02 * np.abs(ref["sensor_strain"]).max()
+
+
+# ---------------------------------------------------------------------------------------------- convergence
+_CRITERION_METRICS = {"line-fast": ("nrmse", "rms_m", "max_m", "osc_m", "peak_drive_force_n"),
+                      "known-surface": ("force_nrmse", "position_nrmse")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["flexible", "rigid"])
+@pytest.mark.parametrize("scenario", ["line-fast", "known-surface"])
+def test_defaults_are_converged_under_one_refinement(scenario, controller):
+    """Issue 13: one refinement (elements x 2, step / 2) of the default mesh and step changes the line-fast and
+    known-surface metrics < 1 % (measured: docs/decisions/111-nonlinear-plant-convergence.md, at most 0.44 %)."""
+    from lambda_exu.plant import DEFAULT_STEP_SIZES
+    from studies.config import ScenarioConfig
+    from studies.scenarios import run_scenario
+
+    mesh = NonlinearPlant(ROBOT, options=NONLINEAR).beam_elements
+    refined = {"formulation": "nonlinear", "beam_elements": [2 * mesh[0], 2 * mesh[1]],
+               "step_size": DEFAULT_STEP_SIZES["nonlinear"] / 2}
+    base = run_scenario(ScenarioConfig(scenario, controller=controller, plant={"formulation": "nonlinear"}))
+    fine = run_scenario(ScenarioConfig(scenario, controller=controller, plant=refined))
+    assert base["status"] == fine["status"] == "ok"
+    changes = {m: fine[m] / base[m] - 1 for m in _CRITERION_METRICS[scenario]}
+    print(f"{scenario}/{controller}: " + ", ".join(f"{m} {100 * c:+.3f} %" for m, c in changes.items()))
+    assert all(abs(c) < 0.01 for c in changes.values()), changes

@@ -37,7 +37,8 @@ def _expected_runs(name: str) -> int:
     return n
 
 
-@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 52), ("convergence", 20), ("environment", 32)])
+@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 52), ("convergence", 20), ("environment", 32),
+                                        ("convergence-nonlinear", 18)])
 def test_beyond_tomls_load_and_expand(name, runs):
     assert name in available_studies()
     study = load_study(study_path(name))
@@ -309,3 +310,58 @@ def test_fidelity_table_on_synthetic_rows():
     # accuracies compare their error part: 1.5 % against 1 % is 50 % more error
     assert t.loc[("unknown-surface", "force_accuracy"), "relative_difference"] == pytest.approx(0.5)
     assert not t.loc[("unknown-surface", "force_accuracy"), "ffrf_good_enough"]
+
+
+def test_nonlinear_convergence_study_refines_mesh_and_step_together_around_the_default():
+    from lambda_exu.nonlinear import NonlinearPlant
+    from lambda_exu.plant import DEFAULT_STEP_SIZES, PlantOptions
+
+    study = load_study(study_path("convergence-nonlinear"))
+    levels = sorted({(tuple(r.config.plant["beam_elements"]), r.config.plant["step_size"]) for r in study.expand()})
+    assert {r.config.plant["formulation"] for r in study.expand()} == {"nonlinear"}
+    default = (NonlinearPlant(default_robot(), options=PlantOptions(formulation="nonlinear")).beam_elements,
+               DEFAULT_STEP_SIZES["nonlinear"])
+    assert default in levels
+    by_mesh = sorted(levels)
+    for (m0, h0), (m1, h1) in zip(by_mesh, by_mesh[1:], strict=False):  # one refinement: elements x 2, step / 2
+        assert m1 == (2 * m0[0], 2 * m0[1]) and h1 == pytest.approx(h0 / 2)
+    assert by_mesh.index(default) == len(by_mesh) - 2  # one refinement above the default is in the study
+
+
+def test_refinement_table_on_synthetic_rows():
+    from studies.beyond import refinement_levels, refinement_table
+
+    study = load_study(study_path("convergence-nonlinear"))
+    rows = []
+    for mesh, step, osc, force_acc in (([56, 24], 1e-3, 3.0e-4, 0.980), ([112, 48], 5e-4, 2.0e-4, 0.990),
+                                       ([224, 96], 2.5e-4, 2.01e-4, 0.991)):
+        rows.append({"scenario": "line-fast", "controller": "flexible", "status": "ok",
+                     "plant.formulation": "nonlinear", "plant.beam_elements": str(mesh).replace(" ", ""),
+                     "plant.step_size": step, "osc_m": osc})
+        rows.append({"scenario": "unknown-surface", "controller": "flexible", "status": "ok",
+                     "plant.formulation": "nonlinear", "plant.beam_elements": mesh, "plant.step_size": step,
+                     "force_accuracy": force_acc})
+    table = pd.DataFrame(rows)
+    levels = refinement_levels(table, study)
+    assert list(levels["level_label"][:2]) == ["56/24 el., 1 ms", "56/24 el., 1 ms"]
+    assert list(levels["is_default"]) == [False, False, True, True, False, False]
+    data = pd.concat([table, levels], axis=1)
+    t = refinement_table(data).set_index(["scenario", "metric", "level_label"])
+    osc = t.loc[("line-fast", "osc_m", "112/48 el., 0.5 ms")]
+    assert osc["change"] == pytest.approx(0.005) and osc["converged"] and osc["criterion"]
+    assert t.loc[("line-fast", "osc_m", "56/24 el., 1 ms"), "change"] == pytest.approx(-1 / 3)
+    assert not t.loc[("line-fast", "osc_m", "56/24 el., 1 ms"), "converged"]
+    assert t.loc[("line-fast", "osc_m", "224/96 el., 0.25 ms"), "converged"] is None
+    # accuracies: the change of the error part, 1 % -> 0.9 % is -10 %; not a criterion metric
+    acc = t.loc[("unknown-surface", "force_accuracy", "112/48 el., 0.5 ms")]
+    assert acc["change"] == pytest.approx(-0.1) and not acc["criterion"]
+
+
+def test_refinement_levels_of_the_ffrf_convergence_study_are_its_dof():
+    from studies.beyond import refinement_levels
+
+    study = load_study(study_path("convergence"))
+    table = pd.DataFrame([{"status": "ok", **r.config.flat()} for r in study.expand()])
+    levels = refinement_levels(table, study)
+    assert list(levels["level"]) == list(plant_dof(table, study).astype(float))
+    assert set(levels.loc[levels["is_default"], "level_label"]) == {"11 DOF"}

@@ -203,7 +203,7 @@ def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     T = PLANT_SECONDS
 
     def run_py() -> Any:
-        return py.simulate(PDController(py.s0, kp=kp, kd=kd, sample_time=py.options.step_size), T,
+        return py.simulate(PDController(py.s0, kp=kp, kd=kd, sample_time=py.options.step), T,
                            initial_coordinates=q0)
 
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -236,7 +236,7 @@ def _bench_plant(robot: RobotParameters, repeat: int) -> dict[str, Any]:
         "jacobians_per_step": a[0].meta["jacobians"] / steps,
         "cpp_newton_iterations_per_step": b[0]["newton_iterations"] / b[0]["steps"],
         "cpp_jacobians_per_step": b[0]["jacobians"] / b[0]["steps"],
-        "steps": steps, "step_size": py.options.step_size, "simulated_seconds": T,
+        "steps": steps, "step_size": py.options.step, "simulated_seconds": T,
         "newton_relative_tolerance": py.options.newton_relative_tolerance,
         "end_effector_motion_m": float(np.ptp(res["E"], axis=0).max()),
         "final_E_python_vs_cpp_m": float(np.abs(res["E"][-1] - E_ref).max()),

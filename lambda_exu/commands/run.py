@@ -102,7 +102,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c.add_argument("--force", type=finite_float, default=None, help="desired force f_d in N (default 1.0)")
     c.add_argument("--force-noise", type=finite_float, default=None, help="force-sensor noise (std) in N (default 0)")
     p.add_argument("--step", type=finite_float, default=None,
-                   help="plant integrator step in s, (0, 0.1] (default 1e-3)")
+                   help="plant integrator step in s, (0, 0.1] (default: the plant's, 1e-3 ffrf, 5e-4 nonlinear)")
     p.add_argument("--plant", choices=("ffrf", "nonlinear"), default=None,
                    help="plant formulation: ffrf (reduced FFRF links, default) or nonlinear "
                         "(geometrically exact beams); as --set plant.formulation=")

@@ -26,7 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="free: zero drive forces; pd: carriages held at the start by a joint PD (default)")
     p.add_argument("--push", type=finite_float, nargs=2, default=None, metavar=("F1", "F2"),
                    help="extra constant drive forces in N during the first 0.1 s (excites the links)")
-    p.add_argument("--step", type=finite_float, default=1e-3, help="integrator step in s, (0, 0.1] (default 1e-3)")
+    p.add_argument("--step", type=finite_float, default=None,
+                   help="integrator step in s, (0, 0.1] (default: the plant's, 1e-3 ffrf, 5e-4 nonlinear)")
     p.add_argument("--out", default=None, help="directory for timeseries.npz/.csv and meta.json")
     p.add_argument("--plant", choices=("ffrf", "nonlinear"), default="ffrf",
                    help="plant formulation: ffrf (reduced FFRF links, default) or nonlinear "
@@ -55,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     from lambda_exu.plant import LambdaPlant, PDController, PlantOptions
 
     check_range("--t-end", args.t_end, 0.0, 3600.0, "s", lo_open=True)
-    check_range("--step", args.step, 0.0, 0.1, "s", lo_open=True)
+    if args.step is not None:
+        check_range("--step", args.step, 0.0, 0.1, "s", lo_open=True)
     for value in args.push or ():
         check_range("--push", value, -1e3, 1e3, "N")
     if args.out:
