@@ -108,10 +108,20 @@ def plant_for_result(result: SimulationResult, robot: RobotParameters | None = N
     Raises
     ------
     ParameterError
-        The data has no coordinates, or they do not fit the robot's plant (other mode counts or robot).
+        The run is on the nonlinear plant (its coordinates are beam nodes, not the FFRF plant's layout), the data
+        has no coordinates, or they do not fit the robot's plant (other mode counts or robot).
     """
     from lambda_exu.plant import LambdaPlant
 
+    config = result.meta.get("config")
+    plant_options = config.get("plant") if isinstance(config, Mapping) else None
+    formulation = result.meta.get("formulation") or (
+        plant_options.get("formulation") if isinstance(plant_options, Mapping) else None)
+    if formulation not in (None, "ffrf"):
+        raise ParameterError("plant.formulation", formulation,
+                             "'ffrf' for a replay: the drawing rebuilds the FFRF plant from the recorded modal "
+                             "coordinates; a run on the nonlinear plant records beam-node coordinates (its E, tip and "
+                             "gauges are in the time series; rerun with --plant ffrf to animate)")
     data = result.data
     for key in ("coordinates", "s"):
         if key not in data or np.asarray(data[key]).shape[0] == 0:

@@ -524,7 +524,8 @@ class LambdaPlant:
         elif error is None:
             error = ("diverged", hook.last_t, solver_message or "Newton iteration did not converge")
         run_meta = {
-            "sim_s": float(t_end), "step_size": h, "sample_time": sample_time, "controller_s": hook.controller_s,
+            "sim_s": float(t_end), "step_size": h, "formulation": self.options.formulation,
+            "sample_time": sample_time, "controller_s": hook.controller_s,
             "saturated_samples": hook.saturated, "samples": hook.samples, "dof": 2 + self.elastic_dof,
             "exudyn": exu.__version__, **newton,
         }

@@ -465,8 +465,10 @@ def _cell_list(value: Any) -> tuple[int, ...] | None:
     return None
 
 
-def refinement_levels(table: pd.DataFrame, study: StudyConfig) -> pd.DataFrame:
+def refinement_levels(table: pd.DataFrame, study: StudyConfig | None) -> pd.DataFrame:
     """Each run's discretization level: the FFRF plant's DOF, or the nonlinear plant's beam mesh and step.
+
+    ``study`` gives the FFRF plant's nominal mode counts (:func:`plant_dof`); not used for nonlinear-plant rows.
 
     Returns
     -------

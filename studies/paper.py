@@ -2,19 +2,23 @@
 
 ``lambda-exu study paper --out DIR`` runs ``studies/paper.toml`` (line-slow, line-fast,
 known-surface, unknown-surface, each with the rigid-model and the flexible-model controller on
-the 11-DOF plant) and then :func:`report`, which writes from the saved runs only
+the 11-DOF FFRF plant, noise-free and with realistic sensors, and noise-free on the geometrically
+nonlinear plant) and then :func:`report`, which writes from the saved runs only
 (``DIR/results.csv``, ``DIR/runs/*.npz``):
 
 ``DIR/figures/fig7a_line_slow.{png,pdf}`` ... ``fig9b_unknown_surface_velocity.{png,pdf}``
     The paper's Figs. 7a, 7b, 8a, 8b, 9a, 9b, rigid vs flexible, drawn by the scenarios' own plot
-    functions (the ones the ``run`` command uses) from the saved time series.
+    functions (the ones the ``run`` command uses) from the saved time series of the noise-free FFRF runs.
 ``DIR/benchmarks.{csv,md}``
     The paper's benchmark values and our targets beside our numbers, each with met / not met
-    computed from the numbers (:func:`evaluate_benchmarks`).
+    computed from the numbers (:func:`evaluate_benchmarks`): the noise-free FFRF runs, and in
+    ``*_realistic`` and ``*_nonlinear`` columns the same benchmarks with realistic sensors and on the
+    nonlinear plant.
 ``DIR/metrics.{csv,md}``
-    Every run's metrics, one row per scenario and controller.
+    Every run's metrics, one row per scenario, controller, sensors and plant.
 ``DIR/summary.md``
-    One page: what ran, what is met, what is not, what could not be measured and why.
+    One page: what ran, what is met, what is not, what could not be measured and why, and the
+    nonlinear plant's metrics beside the FFRF plant's (:func:`plant_comparison`).
 ``DIR/report.json``
     The same in machine-readable form (files written, missing scenarios, counts of met).
 
@@ -58,6 +62,8 @@ __all__ = [
     "evaluate_benchmarks",
     "scenario_status",
     "draw_figures",
+    "plant_setting",
+    "plant_comparison",
     "report",
 ]
 
@@ -536,12 +542,21 @@ def sensor_setting(table: pd.DataFrame) -> pd.Series:
     return table["sensors"].where(table["sensors"].notna() & (table["sensors"] != ""), "ideal").astype(str)
 
 
+def plant_setting(table: pd.DataFrame) -> pd.Series:
+    """Each row's plant formulation (``"ffrf"`` where none was set: the default plant)."""
+    if "plant.formulation" not in table.columns:
+        return pd.Series("ffrf", index=table.index, dtype=object)
+    column = table["plant.formulation"]
+    return column.where(column.notna() & (column != ""), "ffrf").astype(str)
+
+
 def metrics_table(table: pd.DataFrame) -> pd.DataFrame:
-    """Per run: scenario, controller, sensors, status and the paper's metrics in display units (mm, %, N, s)."""
+    """Per run: scenario, controller, sensors, plant, status and the paper's metrics in display units (mm, %, N, s)."""
     if table.empty:
-        return pd.DataFrame(columns=["scenario", "controller", "sensors", "status"])
+        return pd.DataFrame(columns=["scenario", "controller", "sensors", "plant", "status"])
     out = table[["scenario", "controller"]].copy()
     out["sensors"] = sensor_setting(table)
+    out["plant"] = plant_setting(table)
     out["status"] = table["status"]
     for column, header, scale in _METRIC_DISPLAY:
         name = column if column in table.columns else f"metric.{column}"
@@ -549,6 +564,99 @@ def metrics_table(table: pd.DataFrame) -> pd.DataFrame:
             out[header] = pd.to_numeric(table[name], errors="coerce") * scale
     out["error"] = table["error"] if "error" in table.columns else ""
     return out.reset_index(drop=True)
+
+
+#: per scenario: the metrics the summary shows on both plants (column, header, scale)
+_PLANT_METRICS = {
+    "line-slow": (("nrmse", "NRMSE (%)", 100.0), ("rms_m", "rms (mm)", 1e3), ("max_m", "max (mm)", 1e3),
+                  ("osc_m", "osc (mm)", 1e3), ("peak_drive_force_n", "peak drive force (N)", 1.0)),
+    "line-fast": (("nrmse", "NRMSE (%)", 100.0), ("rms_m", "rms (mm)", 1e3), ("max_m", "max (mm)", 1e3),
+                  ("osc_m", "osc (mm)", 1e3), ("peak_drive_force_n", "peak drive force (N)", 1.0)),
+    "known-surface": (("force_nrmse", "force NRMSE (%)", 100.0), ("position_nrmse", "position NRMSE (%)", 100.0),
+                      ("peak_drive_force_n", "peak drive force (N)", 1.0)),
+    "unknown-surface": (("force_accuracy", "force accuracy (%)", 100.0),
+                        ("velocity_accuracy_slide", "velocity accuracy, whole slide (%)", 100.0),
+                        ("peak_drive_force_n", "peak drive force (N)", 1.0)),
+}
+
+
+def plant_comparison(table: pd.DataFrame) -> pd.DataFrame:
+    """The noise-free runs' metrics on the FFRF and on the nonlinear plant, side by side.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Results rows (``scenario``, ``controller``, ``status``, ``sensors``, ``plant.formulation``, metrics).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per scenario, controller and metric (:data:`_PLANT_METRICS`) with both plants' runs:
+        ``scenario, controller, metric`` (header with unit), ``ffrf``, ``nonlinear`` (display units; NaN for a
+        failed run) and ``difference_pct`` (nonlinear over FFRF − 1, in %; for an accuracy of its error part
+        1 − accuracy). Empty when no nonlinear run is in ``table``.
+    """
+    columns = ["scenario", "controller", "metric", "ffrf", "nonlinear", "difference_pct"]
+    if table.empty:
+        return pd.DataFrame(columns=columns)
+    ideal = table[sensor_setting(table) == "ideal"]
+    plant = plant_setting(ideal)
+    rows = []
+    for scenario, metrics_ in _PLANT_METRICS.items():
+        for controller in ("flexible", "rigid"):
+            runs = {}
+            for name in ("ffrf", "nonlinear"):
+                sel = ideal[(ideal["scenario"] == scenario) & (ideal["controller"] == controller) & (plant == name)]
+                runs[name] = sel.iloc[0] if len(sel) else None
+            if runs["nonlinear"] is None or runs["ffrf"] is None:
+                continue
+            for column, header, scale in metrics_:
+                values = {}
+                for name, run in runs.items():
+                    cell = run.get(column, run.get(f"metric.{column}")) if run["status"] == "ok" else math.nan
+                    values[name] = float(pd.to_numeric(cell, errors="coerce"))
+                a, b = values["ffrf"], values["nonlinear"]
+                if "accuracy" in column:
+                    a, b = 1.0 - a, 1.0 - b
+                diff = 100.0 * (b / a - 1.0) if math.isfinite(a) and math.isfinite(b) and a != 0 else math.nan
+                rows.append({"scenario": scenario, "controller": controller, "metric": header,
+                             "ffrf": values["ffrf"] * scale, "nonlinear": values["nonlinear"] * scale,
+                             "difference_pct": diff})
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _plant_lines(table: pd.DataFrame, bench: pd.DataFrame) -> list[str]:
+    """The summary's section on the nonlinear plant (nothing when the study has no nonlinear run)."""
+    comparison = plant_comparison(table)
+    if comparison.empty:
+        return []
+    from studies.beyond import refinement_levels
+
+    nonlinear = table[plant_setting(table) == "nonlinear"]
+    mesh = ", ".join(sorted(set(refinement_levels(nonlinear, None)["level_label"].str.replace("el.", "elements"))))
+    lines = ["## The nonlinear plant beside the FFRF plant", "",
+             "The same noise-free runs on the geometrically nonlinear plant (`plant.formulation = \"nonlinear\"`: both "
+             f"links as geometrically exact beams, {mesh}; docs/decisions/110 and 111) beside the 11-DOF FFRF plant. "
+             "difference: nonlinear over FFRF − 1 (accuracies: of their error part 1 − accuracy).", ""]
+    if "paper_met_nonlinear" in bench:
+        vals = bench.loc[bench["paper_met_nonlinear"] != "", "paper_met_nonlinear"]
+        tvals = bench.loc[bench["target_met_nonlinear"] != "", "target_met_nonlinear"]
+        lines += [f"On the nonlinear plant the paper's claims: {int((vals == 'met').sum())} met, "
+                  f"{int((vals == 'not met').sum())} not met, {int((vals == 'not measured').sum())} not measured "
+                  f"(of {len(vals)}); our targets: {int((tvals == 'met').sum())} met, "
+                  f"{int((tvals == 'not met').sum())} not met, {int((tvals == 'not measured').sum())} not measured "
+                  f"(of {len(tvals)}).", ""]
+        changed = bench[(bench["paper_met_nonlinear"] != bench["paper_met"])
+                        | (bench["target_met_nonlinear"] != bench["target_met"])]
+        for _, b in changed.iterrows():
+            lines.append(f"- verdict differs: {b['claim']}: FFRF {b['ours']} ({b['paper_met'] or b['target_met']}), "
+                         f"nonlinear {b['ours_nonlinear']} "
+                         f"({b['paper_met_nonlinear'] or b['target_met_nonlinear']})")
+        if len(changed):
+            lines.append("")
+    shown = comparison.rename(columns={"ffrf": "FFRF", "difference_pct": "difference (%)"})
+    lines += [markdown_table(shown, digits=4), ""]
+    return lines
 
 
 def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame, figures: list[dict[str, Any]],
@@ -623,6 +731,7 @@ def _summary(study: StudyConfig | None, table: pd.DataFrame, bench: pd.DataFrame
     from studies.ablation import paper_summary_lines  # what the claims depend on (the ablation study)
 
     lines += paper_summary_lines(ablation)
+    lines += _plant_lines(table, bench)
     lines += ["## Metrics per run", "", markdown_table(metrics_table(table).drop(columns=["error"], errors="ignore"),
                                                        digits=3), ""]
     lines += ["## Figures", ""]
@@ -665,28 +774,34 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     out_dir = Path(out_dir)
     run_info = dict(run_info or {})
     table = study_results(out_dir, study)
-    setting = sensor_setting(table)
-    ideal = table[setting == "ideal"]  # the paper's setting: the figures, the animations and the verdict
+    setting, plant = sensor_setting(table), plant_setting(table)
+    # the paper's setting (noise-free, the FFRF plant): the figures, the animations and the verdict
+    ideal = table[(setting == "ideal") & (plant == "ffrf")]
     missing = scenario_status(study, ideal)
     figures = draw_figures(out_dir, ideal, missing=missing)
     animations = write_animations(out_dir, ideal)
     bench = evaluate_benchmarks(ideal, missing=missing)
-    realistic = table[setting == "realistic"]
-    if not realistic.empty:
-        noisy = evaluate_benchmarks(realistic, missing=scenario_status(study, realistic))
-        for column in ("ours", "paper_met", "target_met"):
-            bench[f"{column}_realistic"] = noisy[column].to_numpy()
+    for suffix, rows in (("realistic", table[(setting == "realistic") & (plant == "ffrf")]),
+                         ("nonlinear", table[(setting == "ideal") & (plant == "nonlinear")])):
+        if not rows.empty:
+            other = evaluate_benchmarks(rows, missing=scenario_status(study, rows))
+            for column in ("ours", "value", "paper_met", "target_met"):
+                bench[f"{column}_{suffix}"] = other[column].to_numpy()
     files = list(dict.fromkeys(f for rec in figures for f in (*rec["files"], *rec["combined"])))
     files += [rec["file"] for rec in animations if rec["file"]]
     note = ("paper / target: bounds on the flexible-model controller's value (advantage rows: > 0 means flexible "
             "better than rigid; gap rows: advantage on line-fast minus advantage on line-slow). "
-            "Values from ground truth of the 11-DOF plant.")
+            "Values from ground truth of the 11-DOF FFRF plant.")
     bench.to_csv(out_dir / "benchmarks.csv", index=False)
     columns = ["claim", "ours", "paper", "paper_met", "target", "target_met"]
     if "ours_realistic" in bench:
         columns += ["ours_realistic", "paper_met_realistic", "target_met_realistic"]
         note += (" *_realistic: the same runs with the realistic sensor preset (fem_data.parameters.SENSOR_PRESETS; "
                  "seeded noise), the noise-free columns are the paper's setting.")
+    if "ours_nonlinear" in bench:
+        columns += ["ours_nonlinear", "paper_met_nonlinear", "target_met_nonlinear"]
+        note += (" *_nonlinear: the noise-free runs on the geometrically nonlinear plant (plant.formulation = "
+                 "\"nonlinear\", lambda_exu.nonlinear).")
     shown = bench[columns + ["note"]]
     (out_dir / "benchmarks.md").write_text("# Benchmarks: the paper and our targets beside our numbers\n\n"
                                            + markdown_table(shown) + f"\n{note}\n", encoding="utf-8")
@@ -705,6 +820,9 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     result = {"files": files, "figures": figures, "animations": animations, "missing": missing,
               "summary": str(summary),
               "benchmarks": {"paper": counts("paper_met"), "target": counts("target_met")}}
+    if "paper_met_nonlinear" in bench:
+        result["benchmarks"].update(paper_nonlinear=counts("paper_met_nonlinear"),
+                                    target_nonlinear=counts("target_met_nonlinear"))
     (out_dir / "report.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     result["files"].append(str(out_dir / "report.json"))
     return result

@@ -36,7 +36,7 @@ def paper_runs():
     rows = {}
     for run in load_study(study_path("paper")).expand():
         cfg = run.config
-        if cfg.sensors is None:
+        if cfg.sensors is None and "formulation" not in cfg.plant:  # noise-free, the FFRF plant
             rows[(cfg.scenario, cfg.controller)] = run_scenario(cfg)
     return rows
 
@@ -186,7 +186,8 @@ _NOT_CONVERGED = {  # measured relative changes (base -> refined)
 def refined_runs():
     """``{(variant, scenario): row}`` of the flexible controller's paper runs on the refined plants."""
     configs = {r.config.scenario: r.config for r in load_study(study_path("paper")).expand()
-               if r.config.controller == "flexible" and r.config.sensors is None}
+               if r.config.controller == "flexible" and r.config.sensors is None
+               and "formulation" not in r.config.plant}
     rows = {}
     for variant, change in REFINED.items():
         for scenario, cfg in configs.items():

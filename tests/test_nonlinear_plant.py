@@ -123,6 +123,36 @@ def test_factory_returns_the_nonlinear_plant_and_ffrf_stays_default():
     assert type(LambdaPlant(ROBOT).with_options(formulation="nonlinear")) is NonlinearPlant
 
 
+def test_failure_modes_give_errors_naming_parameter_value_and_limit():
+    from lambda_exu.animation import plant_for_result
+    from lambda_exu.plant import DEFAULT_STEP_SIZES
+    from lambda_exu.result import SimulationResult
+
+    cases = [
+        (lambda: PlantOptions(formulation="linear"), ["formulation", "'linear'", "'ffrf'", "'nonlinear'"]),
+        (lambda: PlantOptions(formulation="nonlinear", beam_elements=(500, 48)), ["beam_elements", "500", "[4, 400]"]),
+        (lambda: PlantOptions(formulation="nonlinear", beam_elements=(112,)), ["beam_elements", "(long, short)"]),
+        (lambda: PlantOptions(formulation="nonlinear", step_size=True), ["step_size", "True", "> 0 s"]),
+        (lambda: NonlinearPlant(ROBOT, options=PlantOptions()), ["options.formulation", "'ffrf'", "'nonlinear'"]),
+        (lambda: LambdaPlant(ROBOT, options=NONLINEAR).modal_deflection(1e-3), ["modal coordinates", "FFRF"]),
+        (lambda: LambdaPlant(ROBOT, options=NONLINEAR).static_response((1.0, 0.0)), ["lock_sliders", "False"]),
+        (lambda: LambdaPlant(ROBOT, options=LOCKED).static_response((math.nan, 0.0)), ["force", "finite"]),
+        (lambda: plant_for_result(SimulationResult(data={}, meta={"formulation": "nonlinear"})),
+         ["plant.formulation", "'nonlinear'", "'ffrf' for a replay"]),
+    ]
+    for make, words in cases:
+        with pytest.raises(ParameterError) as err:
+            make()
+        for word in words:
+            assert word in str(err.value), (str(err.value), word)
+    with pytest.raises(ParameterError, match="load_steps"):
+        LambdaPlant(ROBOT, options=LOCKED).static_response((1.0, 0.0), load_steps=0)
+    # the step: None is the formulation's default; the FFRF plant keeps 1 ms
+    assert PlantOptions().step == DEFAULT_STEP_SIZES["ffrf"] == 1e-3
+    assert NONLINEAR.step == DEFAULT_STEP_SIZES["nonlinear"] == 5e-4
+    assert PlantOptions(formulation="nonlinear", step_size=1e-3).step == 1e-3
+
+
 def test_recorded_keys_equal_the_ffrf_plants():
     from lambda_exu.plant import PDController
 

@@ -26,9 +26,12 @@ REPO = Path(__file__).resolve().parents[1]
 # ---------------------------------------------------------------------------------------------
 def test_paper_toml_runs_the_four_scenarios_with_both_controllers():
     study = load_study(study_path("paper"))
-    runs = [(r.config.scenario, r.config.controller, r.config.sensors) for r in study.expand()]
-    assert sorted(runs, key=str) == sorted(((s, c, sensors) for s in PAPER_SCENARIOS for c in ("rigid", "flexible")
-                                            for sensors in (None, "realistic")), key=str)
+    runs = [(r.config.scenario, r.config.controller, r.config.sensors, r.config.plant.get("formulation", "ffrf"))
+            for r in study.expand()]
+    expected = [(s, c, sensors, "ffrf") for s in PAPER_SCENARIOS for c in ("rigid", "flexible")
+                for sensors in (None, "realistic")]
+    expected += [(s, c, None, "nonlinear") for s in PAPER_SCENARIOS for c in ("rigid", "flexible")]
+    assert sorted(runs, key=str) == sorted(expected, key=str)
     assert study.report == "studies.paper:report"
     assert study.skip_missing_scenarios is True
     # the figures cover the paper's Figs. 7a..9b, each from one of the study's scenarios
@@ -115,6 +118,27 @@ def test_line_benchmarks_on_synthetic_rows():
     assert bench.set_index("key").loc["line.osc_m.gap", "value"] == pytest.approx(4e-3 - 0.8e-3)
 
 
+def test_plant_comparison_pairs_the_noise_free_runs_of_both_plants():
+    from studies.paper import plant_comparison
+
+    rows = [{"scenario": "line-fast", "controller": "flexible", "status": "ok", "nrmse": 0.002},
+            {"scenario": "line-fast", "controller": "flexible", "status": "ok", "sensors": "realistic", "nrmse": 0.5},
+            {"scenario": "line-fast", "controller": "flexible", "status": "ok", "plant.formulation": "nonlinear",
+             "nrmse": 0.003},
+            {"scenario": "unknown-surface", "controller": "rigid", "status": "ok", "force_accuracy": 0.99},
+            {"scenario": "unknown-surface", "controller": "rigid", "status": "ok", "plant.formulation": "nonlinear",
+             "force_accuracy": 0.985},
+            {"scenario": "known-surface", "controller": "flexible", "status": "ok", "force_nrmse": 0.01}]
+    t = plant_comparison(pd.DataFrame(rows)).set_index(["scenario", "controller", "metric"])
+    nrmse = t.loc[("line-fast", "flexible", "NRMSE (%)")]
+    assert nrmse["ffrf"] == pytest.approx(0.2) and nrmse["nonlinear"] == pytest.approx(0.3)  # not the noisy run
+    assert nrmse["difference_pct"] == pytest.approx(50.0)
+    # an accuracy: the difference of its error part (1.5 % against 1 %)
+    assert t.loc[("unknown-surface", "rigid", "force accuracy (%)"), "difference_pct"] == pytest.approx(50.0)
+    assert "known-surface" not in t.index.get_level_values(0)  # no nonlinear run of it: no row
+    assert plant_comparison(pd.DataFrame(rows[:2])).empty
+
+
 def test_contact_benchmarks_directions_failures_and_missing():
     table = _rows(known_surface__rigid={"position_nrmse": 0.02, "force_nrmse": 0.10, "contact_losses": 3},
                   known_surface__flexible={"position_nrmse": 0.01, "force_nrmse": 0.03, "contact_losses": 0},
@@ -170,7 +194,8 @@ def _toml_value(value) -> str:
 
 
 def _tiny_paper_toml(path: Path) -> list[str]:
-    """The paper study's file with short scenarios; returns the scenarios it has."""
+    """The paper study's file with short scenarios (noise-free; the FFRF and the nonlinear-plant bases); returns the
+    scenarios it has."""
     paper = tomllib.loads(study_path("paper").read_text())
     lines = ['name = "paper-test"', f"seed = {paper['seed']}", f'report = "{paper["report"]}"',
              "skip_missing_scenarios = true", ""]
@@ -180,6 +205,8 @@ def _tiny_paper_toml(path: Path) -> list[str]:
         name = base["scenario"]
         scenarios.append(name)
         lines += ["[[base]]", f'scenario = "{name}"']
+        if base.get("plant"):  # the nonlinear-plant runs
+            lines.append("plant = { " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in base["plant"].items()) + " }")
         options = short.get(name)
         if options:
             lines.append("[base.scenario_options]")
@@ -227,8 +254,9 @@ def test_paper_study_writes_every_figure_its_scenarios_allow(paper_run):
             assert rec["reason"]
             if spec.scenario not in registered:
                 assert "not registered" in rec["reason"]
-    # all eight runs (four scenarios, both controllers) ran to the end
-    assert len(results) == 8 and (results["status"] == "ok").all(), results[["scenario", "controller", "error"]]
+    # all sixteen runs (four scenarios, both controllers, both plants) ran to the end
+    assert len(results) == 16 and (results["status"] == "ok").all(), results[["scenario", "controller", "error"]]
+    assert sorted(results["plant.formulation"].fillna("ffrf")) == ["ffrf"] * 8 + ["nonlinear"] * 8
     assert ok == set(PAPER_SCENARIOS) and data["missing_scenarios"] == []
     assert (out / "figures" / "fig7a_line_slow.png").is_file()
 
@@ -284,3 +312,32 @@ def test_paper_study_animates_each_scenario_of_the_flexible_controller(paper_run
         assert rec["reason"] == "" and rec["file"], rec
         with Image.open(rec["file"]) as gif:
             assert gif.n_frames == rec["frames"] >= 10
+
+
+@pytest.mark.slow
+def test_paper_study_summary_states_the_nonlinear_plant_beside_the_ffrf_plant(paper_run):
+    """Issue 13: the summary's nonlinear column holds the nonlinear runs' numbers: the line-fast flexible NRMSE
+    equals a direct ``lambda-exu run line-fast --plant nonlinear --json`` of the same (test-sized) scenario."""
+    out = paper_run["out"]
+    summary = (out / "summary.md").read_text()
+    assert "## The nonlinear plant beside the FFRF plant" in summary
+    section = summary.split("## The nonlinear plant beside the FFRF plant")[1].split("\n## ")[0]
+    assert "| scenario | controller | metric | FFRF | nonlinear | difference (%) |" in section
+    options = _short_options()["line-fast"]
+    proc = subprocess.run([sys.executable, "-m", "lambda_exu", "run", "line-fast", "--controller", "flexible",
+                           "--plant", "nonlinear", "--duration", str(options["duration"]),
+                           "--set", f"scenario.hold={options['hold']}", "--json"],
+                          capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    direct = json.loads(proc.stdout)
+    bench = pd.read_csv(out / "benchmarks.csv", keep_default_na=False).set_index("key")
+    assert float(bench.loc["line-fast.nrmse", "value_nonlinear"]) == pytest.approx(direct["nrmse"], rel=1e-9)
+    assert float(bench.loc["line-fast.nrmse", "value"]) != pytest.approx(direct["nrmse"], rel=1e-3)  # FFRF differs
+    row = next(line for line in section.splitlines() if line.startswith("| line-fast | flexible | NRMSE (%)"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert float(cells[4]) == pytest.approx(100 * direct["nrmse"], rel=1e-3)  # the table's 4 significant digits
+    ffrf = float(bench.loc["line-fast.nrmse", "value"])
+    assert float(cells[3]) == pytest.approx(100 * ffrf, rel=1e-3)
+    assert float(cells[5]) == pytest.approx(100 * (direct["nrmse"] / ffrf - 1), rel=1e-2, abs=1e-2)
+    metrics = pd.read_csv(out / "metrics.csv")
+    assert sorted(set(metrics["plant"])) == ["ffrf", "nonlinear"]

@@ -24,7 +24,7 @@ _ROWS = pd.read_csv(STORED).to_dict("records")
 
 def _configs():
     return {(r.config.scenario, r.config.controller): r.config for r in load_study(study_path("paper")).expand()
-            if r.config.sensors is None}  # the noise-free runs (the paper's setting)
+            if r.config.sensors is None and "formulation" not in r.config.plant}  # noise-free, FFRF: the paper's
 
 
 @pytest.mark.slow
