@@ -556,9 +556,9 @@ def convergence_report(study: StudyConfig, out_dir: str | Path,
 
     The discretization is the FFRF plant's DOF count (``convergence``) or the nonlinear plant's beam mesh and
     step (``convergence-nonlinear``; :func:`refinement_levels`). Writes ``figures/<study>.{png,pdf}`` (the line
-    metrics, or the contact ones, against the level, the default marked, and the largest change under one
-    refinement with the 1 % criterion), ``<study>_table.{csv,md}`` (one row per run, with ``rel_change_*`` =
-    ``|m − m_finest| / |m_finest|``) and ``<study>_refinement.{csv,md}`` (:func:`refinement_table`).
+    metrics, or the contact ones, against the level, the default marked, and the largest change of a criterion
+    metric under one refinement with the 1 % criterion), ``<study>_table.{csv,md}`` (one row per run, with
+    ``rel_change_*`` = ``|m − m_finest| / |m_finest|``) and ``<study>_refinement.{csv,md}`` (:func:`refinement_table`).
     ``report.json`` gives, per scenario and controller, the largest change of the default's criterion metrics
     under one refinement (``default_refinement_change``) and whether every one is below 1 %.
     """
@@ -598,13 +598,13 @@ def convergence_report(study: StudyConfig, out_dir: str | Path,
             failed = group[group["status"] != "ok"]
             _mark_failed(ax, list(failed["level"]), color, f"{scenario}, {controller}: failed" if len(failed) else None)
         sel = refinement[(refinement["scenario"] == scenario) & (refinement["controller"] == controller)
-                         & refinement["change"].notna()]
+                         & refinement["change"].notna() & refinement["criterion"]]
         if len(sel):
             worst = sel.assign(abs_change=sel["change"].abs()).groupby("level")["abs_change"].max()
             axes[2].plot(worst.index, worst.to_numpy() * 100, marker="o", ls=styles.get(scenario, "-"), color=color,
                          label=f"{scenario}, {controller}")
-    x_label = ("long-link elements / step in ms (elements x 2 and step / 2 per refinement)" if nonlinear
-               else "plant degrees of freedom (2 rigid + elastic)")
+    x_label = "beam elements (long/short link), step" if nonlinear else "plant degrees of freedom (2 rigid + elastic)"
+    ticks = data.drop_duplicates("level").sort_values("level")
     default_x = data.loc[data["is_default"], "level"]
     for ax, label in zip(axes, (panels[0][3], panels[1][3], "largest change under one refinement in %"),
                          strict=True):
@@ -615,6 +615,9 @@ def convergence_report(study: StudyConfig, out_dir: str | Path,
         ax.grid(True, alpha=0.3)
         if nonlinear:
             ax.set_xscale("log")
+            ax.set_xticks(list(ticks["level"]), [str(v).replace(" el.,", ",") for v in ticks["level_label"]],
+                          fontsize=7)
+            ax.minorticks_off()
     axes[2].axhline(100 * CONVERGENCE_CRITERION, color="0.4", ls="--", lw=1, label="1 % criterion")
     for ax in axes:
         ax.set_yscale("log")
@@ -622,7 +625,7 @@ def convergence_report(study: StudyConfig, out_dir: str | Path,
     axes[2].legend(fontsize=7)
     axes[0].set_title("headline error")
     axes[1].set_title("residual oscillation / position error")
-    axes[2].set_title("change under one refinement (worst metric)")
+    axes[2].set_title("change under one refinement (worst line-fast / known-surface metric)", fontsize=9)
     fig.suptitle(f"{study.name}: metrics vs the plant's discretization (dotted: the default)")
     fig.tight_layout()
     shown = data.assign(rms_mm=data["rms_m"] * 1e3, osc_mm=data["osc_m"] * 1e3, nrmse_pct=data["nrmse"] * 100)[

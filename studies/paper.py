@@ -766,7 +766,8 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
     dict
         ``files`` (every path written), ``figures`` (see :func:`draw_figures`), ``missing``
         (scenario: reason), ``benchmarks`` (counts of met / not met / not measured for
-        ``paper`` and ``target``), ``summary`` (path of summary.md).
+        ``paper`` and ``target``, and ``paper_nonlinear``, ``target_nonlinear`` when the study has
+        nonlinear-plant runs), ``summary`` (path of summary.md).
     """
     import matplotlib
 
