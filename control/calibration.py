@@ -47,7 +47,7 @@ from lambda_exu.sensors import SensorReading
 
 __all__ = ["CalibrationError", "ExperimentOptions", "IdentificationExperiment", "Recording", "Calibration",
            "PARAMETERS", "model_robot", "run_experiment", "identify", "calibrate", "model_overrides",
-           "write_model_toml"]
+           "write_model_toml", "CachedCalibration", "calibrate_cached", "calibration_key"]
 
 
 class CalibrationError(LambdaExuError):
@@ -486,6 +486,80 @@ def calibrate(plant_robot: RobotParameters, nominal: RobotParameters,
     """The experiment on the plant (:func:`run_experiment`), then :func:`identify` on its recording alone."""
     rec = run_experiment(plant_robot, options)
     return identify(rec, nominal, options), rec
+
+
+@dataclass(frozen=True)
+class CachedCalibration:
+    """What a calibration leaves for a study (:func:`calibrate_cached`).
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or ``"refused"`` (a :class:`CalibrationError`: then ``error`` says why and ``model`` is empty).
+    model : dict
+        The identified controller model as overrides of the default robot (:func:`model_overrides`).
+    values, std : dict
+        As :attr:`Calibration.values` / :attr:`Calibration.std`.
+    residual : dict
+        As :attr:`Calibration.residual`.
+    error : str
+        The refusal's message ("" for ``"ok"``).
+    hit : bool
+        Whether it was read from the cache.
+    """
+
+    status: str
+    model: dict[str, Any]
+    values: dict[str, float]
+    std: dict[str, float]
+    residual: dict[str, float]
+    error: str = ""
+    hit: bool = False
+
+
+def calibration_key(plant_robot: RobotParameters, nominal: RobotParameters, options: ExperimentOptions) -> str:
+    """sha256 of everything that decides a calibration's outcome: the plant's robot (sensors and noise seed
+    included), the nominal robot, the experiment's options and the source of this module and of the plant."""
+    import hashlib
+    import json
+    from dataclasses import asdict
+    from pathlib import Path
+
+    import lambda_exu.plant as plant_module
+
+    code = hashlib.sha256(Path(__file__).read_bytes() + Path(plant_module.__file__).read_bytes()).hexdigest()
+    text = json.dumps({"plant": robot_to_dict(plant_robot), "nominal": robot_to_dict(nominal),
+                       "options": asdict(options), "code": code}, sort_keys=True, separators=(",", ":"),
+                      default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def calibrate_cached(plant_robot: RobotParameters, nominal: RobotParameters,
+                     options: ExperimentOptions | None = None) -> CachedCalibration:
+    """:func:`calibrate` the plant, or read the outcome of the same calibration from the disk cache.
+
+    The entry's key is :func:`calibration_key`; files are ``calibration-<key>.json`` in the toolkit's cache
+    directory (``$LAMBDA_EXU_CACHE``, :mod:`control.model_cache`), written atomically, so that parallel study
+    workers calibrating the same plant never read a partial file. A refused calibration is stored too (it is
+    as deterministic as an accepted one) and returned with ``status = "refused"``; nothing is raised for it.
+    """
+    from control.model_cache import cache_dir, load_json, store_json
+
+    options = options or ExperimentOptions()
+    key = calibration_key(plant_robot, nominal, options)
+    path = cache_dir() / f"calibration-{key}.json"
+    required = ("status", "model", "values", "std", "residual", "error")
+    entry = load_json(path, key, required)
+    if entry is not None:
+        return CachedCalibration(**{k: entry[k] for k in required}, hit=True)
+    try:
+        cal, _ = calibrate(plant_robot, nominal, options)
+        entry = {"status": "ok", "model": cal.overrides(), "values": cal.values, "std": cal.std,
+                 "residual": cal.residual, "error": ""}
+    except CalibrationError as err:
+        entry = {"status": "refused", "model": {}, "values": {}, "std": {}, "residual": {}, "error": str(err)}
+    store_json(path, key, entry)
+    return CachedCalibration(**entry)
 
 
 def model_overrides(robot: RobotParameters) -> dict[str, Any]:

@@ -23,7 +23,8 @@ known / unknown surface
     ``position_gains = "pd"``: the hand-tuned PD of the paper's eq. (10), no q_e feedback (ablation).
 
 both
-    ``model_robot`` (which the scenario applies to the robot it gives) and ``estimator``.
+    ``model_robot`` and ``calibrate`` (which the scenario applies to the robot it gives:
+    :func:`studies.line.controller_model`) and ``estimator``.
 
 Presets (:data:`DEPARTURES`, :func:`preset_options`): ``flexible-paper`` is the flexible controller as the
 paper prints it, with only the changes it cannot run without (the stable sign of eq. 10, f̄ from eq. 4, the
@@ -60,8 +61,8 @@ __all__ = ["OUTPUT_COST", "rigid", "flexible", "paper_controller", "impedance_op
 OUTPUT_COST = (0.5e-3, 3e-2, 1e-2, 3e-2)
 
 
-#: options of the paper's controllers for every task (model_robot: read by the scenario)
-_COMMON_OPTIONS = ("model_robot", "estimator")
+#: options of the paper's controllers for every task (model_robot, calibrate: read by the scenario)
+_COMMON_OPTIONS = ("model_robot", "calibrate", "estimator")
 #: options of the line task besides the fields of PositionOptions
 _LINE_OPTIONS = ("gains",)
 #: options of the contact tasks

@@ -32,7 +32,7 @@ from typing import Any
 from reduction.cache import ENV_VAR, cache_dir
 
 __all__ = ["ENV_VAR", "FORMAT", "cache_dir", "derivation_hash", "model_key", "cache_path", "load_cached", "store",
-           "get_or_build"]
+           "get_or_build", "load_json", "store_json"]
 
 #: version of the file layout; bump when the stored fields change
 FORMAT = 1
@@ -96,16 +96,8 @@ def load_cached(flexible: bool) -> dict[str, Any] | None:
         ``{"sources": {name: python source}, "sizes": [...], "n": int, ...}``; None if there is no file or it
         is corrupt, truncated, or belongs to another key.
     """
-    path = cache_path(flexible)
-    try:
-        entry = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError):
-        return None
-    if not isinstance(entry, dict) or entry.get("key") != model_key(flexible):
-        return None
-    if entry.get("checksum") != _checksum(entry) or any(k not in entry for k in _REQUIRED):
-        return None
-    if not isinstance(entry["sources"], dict):
+    entry = load_json(cache_path(flexible), model_key(flexible), _REQUIRED)
+    if entry is None or not isinstance(entry["sources"], dict):
         return None
     return entry
 
@@ -113,9 +105,28 @@ def load_cached(flexible: bool) -> dict[str, Any] | None:
 def store(flexible: bool, entry: dict[str, Any]) -> Path | None:
     """Write ``entry`` (with its key and checksum added) atomically; returns the path, or None if the cache
     directory cannot be written."""
-    entry = dict(entry, key=model_key(flexible), flexible=bool(flexible), format=FORMAT)
+    return store_json(cache_path(flexible), model_key(flexible), dict(entry, flexible=bool(flexible)))
+
+
+def load_json(path: Path, key: str, required: tuple[str, ...] = ()) -> dict[str, Any] | None:
+    """A JSON cache entry written by :func:`store_json` under ``key``, or None if the file is absent, corrupt,
+    truncated, of another key or :data:`FORMAT`, or lacks one of ``required``; raises nothing for a bad file."""
+    try:
+        entry = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(entry, dict) or entry.get("key") != key or entry.get("format") != FORMAT:
+        return None
+    if entry.get("checksum") != _checksum(entry) or any(k not in entry for k in required):
+        return None
+    return entry
+
+
+def store_json(path: Path, key: str, entry: dict[str, Any]) -> Path | None:
+    """Write ``entry`` with ``key``, :data:`FORMAT` and a sha256 checksum to ``path`` atomically (a temporary
+    file in the same directory, then ``os.replace``); returns the path, or None if it cannot be written."""
+    entry = dict(entry, key=key, format=FORMAT)
     entry["checksum"] = _checksum(entry)
-    path = cache_path(flexible)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)

@@ -58,6 +58,9 @@ _CONTROLLER_COLORS = {"rigid": "tab:red", "flexible": "tab:blue"}
 _LINESTYLES = ("-", "--", ":", "-.")
 _METRIC_LABELS = {  # column: (axis label, scale)
     "nrmse": ("position NRMSE in %", 100.0),
+    "nrmse_line-slow": ("line-slow NRMSE in %", 100.0),
+    "nrmse_line-fast": ("line-fast NRMSE in %", 100.0),
+    "osc_m_line-fast": ("line-fast osc (hold) in mm", 1e3),
     "osc_m": ("osc (hold) in mm", 1e3),
     "rms_m": ("rms error in mm", 1e3),
     "max_m": ("max error in mm", 1e3),
@@ -366,10 +369,14 @@ def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], m
                 key = key if isinstance(key, tuple) else (key,)
                 attrs = dict(zip(series, key, strict=True))
                 color = _CONTROLLER_COLORS.get(attrs.get("controller"), None)
-                # the other series (noise, scenario): solid for its first value, then dashed with open markers
-                rank = max([levels[k].index(v) for k, v in attrs.items() if k != "controller"], default=0)
+                # the other series (noise, scenario, model): one line style per combination of their values
+                # (mixed radix; solid for the first), open markers for all but the first
+                rank = 0
+                for k, v in attrs.items():
+                    if k != "controller":
+                        rank = rank * len(levels[k]) + levels[k].index(v)
                 style = _LINESTYLES[rank % len(_LINESTYLES)]
-                name = ", ".join(f"noise {v}" if k == "noise" else f"{v}" for k, v in attrs.items())
+                name = ", ".join(f"{k} {v}" if k in ("noise", "model") else f"{v}" for k, v in attrs.items())
                 group = group.sort_values("x")
                 ok = group[(group["status"] == "ok")]
                 y = pd.to_numeric(ok[metric], errors="coerce") * scale
@@ -391,49 +398,104 @@ def _one_at_a_time_figure(data: pd.DataFrame, parameters: Sequence[Parameter], m
     return fig
 
 
+#: issue 12's targets for the flexible controller with a calibrated model (parameter groups and their range)
+CALIBRATED_TARGETS = {"nrmse_line-slow": 5e-4, "nrmse_line-fast": 5e-3, "osc_m_line-fast": 1e-3}
+CALIBRATED_RANGE = {"Young's modulus E (both links)": 0.2, "end-effector mass": 0.2,
+                    "link thickness (both links)": 0.1}
+
+
 def robustness_report(study: StudyConfig, out_dir: str | Path,
                       run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Model mismatch: NRMSE and osc vs the plant's deviation from the controller's model.
+    """Model mismatch: NRMSE and osc vs the plant's deviation from the controller's model, uncalibrated and
+    calibrated side by side.
 
-    Each run changes one plant parameter (:data:`ROBUSTNESS_PARAMETERS`) while the controller's
-    model stays the nominal robot; noise off (solid) and on (dashed), rigid and flexible
-    controller. Writes ``figures/<study>.{png,pdf}`` and ``<study>_table.{csv,md}``.
+    Each run changes one plant parameter (:data:`ROBUSTNESS_PARAMETERS`); the controller's model is either the
+    nominal robot (``model`` "nominal") or identified on that plant by the calibration experiment
+    (``controller.calibrate = true``: ``model`` "calibrated"); noise off and on, rigid and flexible controller,
+    line-slow and line-fast. Writes ``figures/<study>.{png,pdf}`` (rows: line-slow NRMSE, line-fast NRMSE and osc)
+    and ``<study>_table.{csv,md}`` (one row per run, with the calibrated values where calibrated). Verdicts:
+    issue 4's (the nominal model's flexible NRMSE < 1 % within ±10 %) and issue 12's
+    (:data:`CALIBRATED_TARGETS` for the calibrated flexible controller within :data:`CALIBRATED_RANGE`, noise off
+    and on).
     """
     out_dir = Path(out_dir)
     table = study_results(out_dir, study)
     if table.empty:
         return _empty_result(out_dir, "no runs in results.csv")
     classified = classify_one_at_a_time(table, study, ROBUSTNESS_PARAMETERS)
+    calibrated = (table["controller.calibrate"].astype(str).str.lower() == "true"
+                  if "controller.calibrate" in table.columns else pd.Series(False, index=table.index))
     data = pd.DataFrame({"parameter": classified["parameter"], "deviation": classified["deviation"],
-                         "value": classified["value"], "controller": table["controller"],
+                         "value": classified["value"], "scenario": table["scenario"],
+                         "controller": table["controller"], "model": np.where(calibrated, "calibrated", "nominal"),
                          "noise": np.where(_noise_on(table), "on", "off"), "status": table["status"],
                          "nrmse": _num(table, "nrmse"), "osc_m": _num(table, "osc_m"), "rms_m": _num(table, "rms_m"),
-                         "max_m": _num(table, "max_m"), "error": table.get("error", "")})
-    fig = _one_at_a_time_figure(_expand_nominal(data, ROBUSTNESS_PARAMETERS, study), ROBUSTNESS_PARAMETERS,
-                                ("nrmse", "osc_m"), ("controller", "noise"),
-                                f"{study.name}: plant vs controller-model mismatch ({study.base[0].scenario}), "
-                                "noise off (solid) / on (dashed, open markers); shaded: ±10 %", log_y=True)
+                         "max_m": _num(table, "max_m"), "calibrated_EI": _num(table, "calibrated_EI"),
+                         "calibrated_end_effector_mass": _num(table, "calibrated_end_effector_mass"),
+                         "calibrated_damping_beta": _num(table, "calibrated_damping_beta"),
+                         "error": table.get("error", "")})
+    keys = ["parameter", "deviation", "value", "controller", "model", "noise"]
+    wide = None
+    for scenario, columns in (("line-slow", ("nrmse",)), ("line-fast", ("nrmse", "osc_m"))):
+        part = data[data["scenario"] == scenario]
+        if part.empty:
+            continue
+        part = part[keys + ["status", *columns]].rename(columns={c: f"{c}_{scenario}" for c in columns})
+        part = part.rename(columns={"status": f"status_{scenario}"})
+        wide = part if wide is None else wide.merge(part, on=keys, how="outer")
+    metric_cols = [c for c in CALIBRATED_TARGETS if wide is not None and c in wide.columns]
+    if wide is not None and metric_cols:
+        status_cols = [c for c in wide.columns if c.startswith("status_")]
+        wide["status"] = np.where((wide[status_cols] == "ok").all(axis=1), "ok", "failed")
+        fig = _one_at_a_time_figure(_expand_nominal(wide, ROBUSTNESS_PARAMETERS, study), ROBUSTNESS_PARAMETERS,
+                                    metric_cols, ("controller", "model", "noise"),
+                                    f"{study.name}: plant vs controller-model mismatch, nominal model / calibrated "
+                                    "model, noise off / on; shaded: ±10 %", log_y=True)
+        for ax in fig.axes:
+            ax.axvspan(-10, 10, color="0.9", zorder=0)
+    else:
+        fig = _plt().figure()
     shown = data.assign(deviation_pct=data["deviation"] * 100, nrmse_pct=data["nrmse"] * 100,
                         osc_mm=data["osc_m"] * 1e3, rms_mm=data["rms_m"] * 1e3)[
-        ["parameter", "deviation_pct", "controller", "noise", "status", "nrmse_pct", "rms_mm", "osc_mm", "error"]]
-    # issue 4's target: the flexible controller still < 1 % NRMSE with each parameter off by ±10 %
-    for ax in fig.axes[: len(ROBUSTNESS_PARAMETERS)]:
-        ax.axhline(1.0, color="0.4", ls=":", lw=1)
-        ax.axvspan(-10, 10, color="0.9", zorder=0)
-    worst: dict[str, Any] = {}
+        ["parameter", "deviation_pct", "scenario", "controller", "model", "noise", "status", "nrmse_pct", "rms_mm",
+         "osc_mm", "calibrated_EI", "calibrated_end_effector_mass", "calibrated_damping_beta", "error"]]
+    verdicts: dict[str, Any] = {}
+    fast = data[data["scenario"] == "line-fast"]
     for controller in ("rigid", "flexible"):
-        sel = data[(data["controller"] == controller) & (data["status"] == "ok")
-                   & (data["deviation"].abs() <= 0.1 + 1e-12)]
+        sel = fast[(fast["controller"] == controller) & (fast["model"] == "nominal") & (fast["status"] == "ok")
+                   & (fast["deviation"].abs() <= 0.1 + 1e-12)]
         value = float(sel["nrmse"].max()) if len(sel) else None
-        worst[f"{controller}_worst_nrmse_within_10pct"] = value
+        verdicts[f"{controller}_worst_nrmse_within_10pct"] = value
         if controller == "flexible":
-            worst["target_flexible_nrmse_below_1pct_within_10pct"] = (
+            verdicts["target_flexible_nrmse_below_1pct_within_10pct"] = (
                 "not measured" if value is None else ("met" if value < 0.01 else "not met"))
-    title = ("Robustness: plant vs controller-model mismatch\n\nTarget (issue 4): the flexible controller's NRMSE "
-             f"< 1 % with each parameter off by up to ±10 %: {worst['target_flexible_nrmse_below_1pct_within_10pct']}"
-             + (f" (worst {100 * worst['flexible_worst_nrmse_within_10pct']:.3g} %)"
-                if worst["flexible_worst_nrmse_within_10pct"] is not None else ""))
-    return _finish(study, out_dir, fig, shown, title, worst)
+    # issue 12: the calibrated flexible controller, each parameter group within its range, noise off and on
+    worst: dict[str, float] = {}
+    failed = 0
+    if wide is not None:
+        sel = wide[(wide["controller"] == "flexible") & (wide["model"] == "calibrated")]
+        inside = sel["parameter"].map(lambda p: CALIBRATED_RANGE.get(p, 1.0 if p == "nominal" else -1.0))
+        sel = sel[sel["deviation"].fillna(0.0).abs() <= inside + 1e-12]
+        failed = int((sel["status"] != "ok").sum())
+        for col in metric_cols:
+            if len(sel):
+                worst[col] = float(pd.to_numeric(sel[col], errors="coerce").max())
+    met = bool(worst) and failed == 0 and all(worst[c] <= CALIBRATED_TARGETS[c] for c in worst) \
+        and len(worst) == len(CALIBRATED_TARGETS)
+    verdicts["calibrated_flexible_worst"] = worst
+    verdicts["calibrated_flexible_failed_runs"] = failed
+    verdicts["target_calibrated"] = "not measured" if not worst else ("met" if met else "not met")
+    worst_text = ", ".join(f"{c} {v * (1e3 if c.startswith('osc') else 100):.3g}"
+                           f"{' mm' if c.startswith('osc') else ' %'}" for c, v in worst.items())
+    title = ("Robustness: plant vs controller-model mismatch, uncalibrated and calibrated\n\n"
+             "Target (issue 4): the flexible controller's line-fast NRMSE < 1 % with each parameter off by up to "
+             f"±10 % and the nominal model: {verdicts['target_flexible_nrmse_below_1pct_within_10pct']}"
+             + (f" (worst {100 * verdicts['flexible_worst_nrmse_within_10pct']:.3g} %)"
+                if verdicts["flexible_worst_nrmse_within_10pct"] is not None else "")
+             + "\n\nTarget (issue 12): calibrated flexible controller, thickness ±10 %, E ±20 %, end-effector mass "
+               "±20 %, noise off and on: line-slow NRMSE ≤ 0.05 %, line-fast ≤ 0.5 %, osc ≤ 1 mm: "
+             + verdicts["target_calibrated"] + (f" (worst {worst_text}; failed runs {failed})" if worst else ""))
+    return _finish(study, out_dir, fig, shown, title, verdicts)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -30,6 +30,8 @@ A study file (TOML)::
     replicates = 1                # independent repetitions (different seeds) of every point
     report = "studies.beyond:speed_report"   # optional: called after the runs (see StudyConfig.report)
     skip_missing_scenarios = false           # true: leave out bases whose scenario is not registered
+    model = "MODEL.toml"          # optional: every run's controller model (controller.model_robot) from the file
+    calibrate = true              # optional: every run's controller model identified on its plant first
 
     [base]                        # or several [[base]] tables
     scenario = "line-fast"
@@ -585,7 +587,7 @@ class StudyConfig:
     def from_dict(cls, data: Mapping[str, Any], default_name: str = "study") -> StudyConfig:
         """Build from the tables of a study file (see the module docstring)."""
         known = {"name", "description", "seed", "replicates", "base", "grid", "zip", "report",
-                 "skip_missing_scenarios", "model"}
+                 "skip_missing_scenarios", "model", "calibrate"}
         for key in data:
             if key not in known:
                 raise ParameterError(key, data[key], f"a known study key (one of {sorted(known)})")
@@ -600,6 +602,8 @@ class StudyConfig:
             raise ParameterError("base", raw_base, "a table or an array of tables")
         if data.get("model") is not None:
             bases = _with_model(bases, data["model"])
+        if data.get("calibrate") is not None:
+            bases = _with_calibrate(bases, data["calibrate"])
         grid: dict[str, Any] = {}
         raw_grid = data.get("grid", {})
         if not isinstance(raw_grid, Mapping):
@@ -856,6 +860,16 @@ def _with_model(bases: Sequence[ScenarioConfig], model: Any) -> tuple[ScenarioCo
         merged = _merge_tables(table, own) if isinstance(own, Mapping) else own
         out.append(base.with_value("controller.model_robot", merged))
     return tuple(out)
+
+
+def _with_calibrate(bases: Sequence[ScenarioConfig], calibrate: Any) -> tuple[ScenarioConfig, ...]:
+    """The bases with ``controller_options.calibrate`` from the study's ``calibrate = true`` (each plant variant's
+    controller model identified on that plant first: :func:`studies.line.controller_model`); a base that sets
+    ``calibrate`` itself keeps its own value."""
+    if not isinstance(calibrate, bool):
+        raise ParameterError("calibrate", calibrate, "true or false")
+    return tuple(base if "calibrate" in base.controller_options
+                 else base.with_value("controller.calibrate", calibrate) for base in bases)
 
 
 def _merge_tables(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:

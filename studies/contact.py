@@ -81,8 +81,8 @@ from studies.line import (
     CONTROLLER_STYLES,
     REPLAY_SERIES,
     ScenarioOutcome,
-    _model_robot,
     _plant_options,
+    controller_model,
     effort_metrics,
 )
 from studies.scenarios import register
@@ -252,7 +252,7 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     controller : str
         A controller reference (:func:`control.registry.get_controller`): ``"rigid"``, ``"flexible"`` (the
         impedance controller on that model; options in :mod:`control.factories`), ``"module:function"`` or
-        ``"file.py:function"``. Its factory is given the robot of :func:`studies.line._model_robot` with the
+        ``"file.py:function"``. Its factory is given the robot of :func:`studies.line.controller_model` with the
         scenario's tool stiffness, the :func:`contact_task`, ``robot.sample_time`` and ``controller_options``.
     robot : RobotParameters, optional
         The plant's robot (default :func:`fem_data.parameters.load_robot`).
@@ -281,7 +281,8 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     wall, geo = wall_for(scenario, robot)
     task = contact_task(scenario, robot, geo)
     factory = get_controller(controller)
-    ctrl = factory(scenario.robot_for(_model_robot(robot, controller_options)), task, robot.sample_time,
+    model_robot, model_record = controller_model(robot, controller_options)
+    ctrl = factory(scenario.robot_for(model_robot), task, robot.sample_time,
                    MappingProxyType(controller_options))
     plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
     t_end = _t_end(scenario, geo, _approach_options(ctrl))
@@ -294,7 +295,7 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
         res = err.result
     wall_s = time.perf_counter() - t0
     _attach_log(res, ctrl, robot, geo, task)
-    m = contact_metrics(res, ctrl, scenario, robot, geo, task)
+    m = {**contact_metrics(res, ctrl, scenario, robot, geo, task), **model_record}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall_s, "sim_s": t_end,
             "controller_s": res.meta.get("controller_s", math.nan), "force_law": scenario.force_law,
             "known": scenario.known, "tilt_deg": scenario.tilt_deg, "wall_stiffness": wall.stiffness,

@@ -150,15 +150,63 @@ class ScenarioOutcome:
 
 
 def _model_robot(plant_robot: RobotParameters, controller_options: Mapping[str, Any]) -> RobotParameters:
-    """The robot the controller's model is built from: the plant's, unless ``model_robot`` overrides are
-    given (applied to the default robot), for model-error studies. The sensors' data sheet (noise levels, gauge
-    positions) is the plant's unless ``model_robot`` overrides ``sensors`` itself: a lab knows its sensors."""
+    """The robot the controller's model is built from (:func:`controller_model` without its record)."""
+    return controller_model(plant_robot, controller_options)[0]
+
+
+def controller_model(plant_robot: RobotParameters,
+                     controller_options: Mapping[str, Any]) -> tuple[RobotParameters, dict[str, Any]]:
+    """The robot the controller's model is built from, and what the scenario's row records of it.
+
+    * neither ``model_robot`` nor ``calibrate``: the plant's robot (the controller's model = the plant);
+    * ``model_robot`` overrides: applied to the default robot, for model-error studies;
+    * ``calibrate`` (true, or a table of :class:`control.calibration.ExperimentOptions` fields): the model is
+      identified on this plant through its sensors (:func:`control.calibration.calibrate_cached`, cached on
+      disk by the plant's hash), starting from the data sheet: the default robot with the ``model_robot``
+      overrides, if any. One calibration per plant: the experiment's sensor noise is seeded with the
+      experiment's ``seed`` (default 0), not with the run's. The record then holds ``calibrated_<value>`` and
+      ``calibrated_<value>_std`` for ``EI``, ``end_effector_mass``, ``damping_beta``, ``first_mode_damping``, and
+      ``calibration_residual`` (the gauges' residual rms over their signal's rms); a refused calibration raises its
+      :class:`~control.calibration.CalibrationError` (the run fails, naming the cause).
+
+    The sensors' data sheet (noise levels, gauge positions) is the plant's unless ``model_robot`` overrides
+    ``sensors`` itself: a lab knows its sensors.
+    """
     overrides = controller_options.get("model_robot")
-    if overrides is None:
-        return plant_robot
-    overrides = dict(overrides)
-    sensors = {**robot_to_dict(plant_robot)["sensors"], **dict(overrides.get("sensors", {}))}
-    return load_robot(None, {**overrides, "sensors": sensors})
+    calibrate = controller_options.get("calibrate", False)
+    if not isinstance(calibrate, (bool, Mapping)):
+        raise ParameterError("controller.calibrate", calibrate,
+                             "true, false or a table of the calibration experiment's options")
+    plant_sensors = robot_to_dict(plant_robot)["sensors"]
+    if not calibrate:
+        if overrides is None:
+            return plant_robot, {}
+        overrides = dict(overrides)
+        sensors = {**plant_sensors, **dict(overrides.get("sensors", {}))}
+        return load_robot(None, {**overrides, "sensors": sensors}), {}
+    from control.calibration import CalibrationError, ExperimentOptions, calibrate_cached
+
+    sheet = dict(overrides or {})
+    sensors = {**plant_sensors, **dict(sheet.get("sensors", {}))}
+    nominal = load_robot(None, {**sheet, "sensors": sensors})
+    try:
+        options = ExperimentOptions(**dict(calibrate)) if isinstance(calibrate, Mapping) else ExperimentOptions()
+    except TypeError as err:
+        raise ParameterError("controller.calibrate", dict(calibrate),
+                             f"a table of the calibration experiment's options ({err})") from None
+    except ParameterError as err:
+        raise ParameterError(f"controller.calibrate.{err.name}", err.value, err.limit) from None
+    # one calibration per plant, as a lab would do it: the experiment's noise is seeded by the experiment's own
+    # seed, not by the run's (so that every run on this plant, each with its own noise seed, shares it)
+    cal = calibrate_cached(plant_robot.replace(sensors={"seed": options.seed}), nominal, options)
+    if cal.status != "ok":
+        raise CalibrationError(f"controller.calibrate: the calibration on this plant was refused: {cal.error}")
+    record: dict[str, Any] = {}
+    for key in ("EI", "end_effector_mass", "damping_beta", "first_mode_damping"):
+        record[f"calibrated_{key}"] = cal.values[key]
+        record[f"calibrated_{key}_std"] = cal.std[key]
+    record["calibration_residual"] = cal.residual["gauges"]
+    return load_robot(None, {**cal.model, "sensors": sensors}), record
 
 
 def plan_task(scenario: LineScenario, robot: RobotParameters,
@@ -232,7 +280,7 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
     """
     robot = robot or load_robot()
     controller_options = dict(controller_options or {})
-    model_robot = _model_robot(robot, controller_options)
+    model_robot, model_record = controller_model(robot, controller_options)
     requested = scenario
     scenario, task, need = plan_task(scenario, robot, model_robot)
     traj = task.trajectory
@@ -262,7 +310,8 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
                 raise
     out = {"rms_m": m["rms"], "max_m": m["max"], "osc_m": m["osc"], "nrmse": m["nrmse"], **effort_metrics(res, ctrl),
            # the task as run (a stretched line: a longer duration) and its planned drive need
-           "duration_s": traj.duration, "time_scale": traj.duration / requested.duration, **need.as_dict()}
+           "duration_s": traj.duration, "time_scale": traj.duration / requested.duration, **need.as_dict(),
+           **model_record}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
             "controller_s": res.meta.get("controller_s", math.nan)}
     return ScenarioOutcome(scenario.name, controller, out, res, info)

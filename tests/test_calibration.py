@@ -20,6 +20,7 @@ from control.calibration import (
     CalibrationError,
     ExperimentOptions,
     Recording,
+    calibrate_cached,
     derived_values,
     identify,
     model_overrides,
@@ -185,11 +186,14 @@ def test_study_model_key_sets_every_runs_controller_robot(tmp_path):
 # ---------------------------------------------------------------------------------------------- identification
 @pytest.fixture(scope="module")
 def calibrations():
+    """The default experiment and fit on each variant, through the disk cache (the session's: the calibrated
+    runs of tests/test_line_robustness.py and ``controller.calibrate`` find these entries)."""
     out = {}
     for name, overrides in VARIANTS.items():
         plant = load_robot(None, overrides)
-        rec = run_experiment(plant, ExperimentOptions())
-        out[name] = (plant, identify(rec, NOMINAL))
+        cal = calibrate_cached(plant, NOMINAL, ExperimentOptions())
+        assert cal.status == "ok", cal.error
+        out[name] = (plant, cal)
     return out
 
 
@@ -207,6 +211,10 @@ def test_calibration_identifies_the_plants_parameters(calibrations, variant):
     for key in ("EI", "end_effector_mass", "damping_beta"):
         assert 0 < cal.std[key] < 0.01 * abs(cal.values[key])
     assert cal.residual["gauges"] < 0.01
+    # the model the cache holds is the nominal robot with the identified values
+    model = load_robot(None, cal.model)
+    assert model.long_link.material.E * model.long_link.section.I_bending == pytest.approx(cal.values["EI"])
+    assert model.end_effector.mass == pytest.approx(cal.values["end_effector_mass"])
 
 
 @pytest.mark.slow
@@ -216,9 +224,75 @@ def test_calibrated_controller_meets_the_line_fast_target_where_the_nominal_one_
 
     plant, cal = calibrations[variant]
     nominal = run_line(LINE_SCENARIOS["line-fast"], "flexible", plant, {"model_robot": {}})
-    calibrated = run_line(LINE_SCENARIOS["line-fast"], "flexible", plant, {"model_robot": cal.overrides()})
+    calibrated = run_line(LINE_SCENARIOS["line-fast"], "flexible", plant, {"model_robot": cal.model})
     assert nominal.info["status"] == "ok" and calibrated.info["status"] == "ok"
     assert nominal.metrics["nrmse"] > 0.005  # measured 1.2 ... 2.6 %
     assert calibrated.metrics["nrmse"] <= 0.005  # measured 0.13 ... 0.34 %
     assert calibrated.metrics["osc_m"] <= 1e-3  # measured 0.21 ... 0.52 mm
     assert calibrated.metrics["saturated_samples"] == 0
+
+
+# ---------------------------------------------------------------------------------------------- controller.calibrate
+#: an experiment the fit refuses at once (no excitation), cheap enough for the default suite
+_REFUSED = {"amplitude": 0.0, "excitation_s": 1.0, "decay_s": 0.2, "f_min": 1.0}
+
+
+def test_a_refused_calibration_is_cached_and_fails_the_run_naming_the_cause(tmp_path, monkeypatch):
+    from studies.line import LINE_SCENARIOS, controller_model, run_line
+
+    monkeypatch.setenv("LAMBDA_EXU_CACHE", str(tmp_path / "cache"))
+    first = calibrate_cached(NOMINAL, NOMINAL, ExperimentOptions(**_REFUSED))
+    assert first.status == "refused" and "too little excitation" in first.error and not first.hit
+    again = calibrate_cached(NOMINAL, NOMINAL, ExperimentOptions(**_REFUSED))
+    assert again.hit and again.error == first.error
+    # a corrupt entry is not trusted: computed again (and the same)
+    (entry,) = (tmp_path / "cache").glob("calibration-*.json")
+    entry.write_text(entry.read_text()[:-20], encoding="utf-8")
+    third = calibrate_cached(NOMINAL, NOMINAL, ExperimentOptions(**_REFUSED))
+    assert not third.hit and third.error == first.error
+    with pytest.raises(CalibrationError, match="controller.calibrate.*too little excitation"):
+        controller_model(NOMINAL, {"calibrate": _REFUSED})
+    with pytest.raises(CalibrationError, match="too little excitation"):
+        run_line(LINE_SCENARIOS["line-slow"], "flexible", NOMINAL, {"calibrate": _REFUSED})
+
+
+def test_controller_calibrate_bad_values_name_the_option():
+    from studies.line import controller_model
+
+    with pytest.raises(ParameterError, match="controller.calibrate"):
+        controller_model(NOMINAL, {"calibrate": "yes"})
+    with pytest.raises(ParameterError, match="controller.calibrate.amplitude"):
+        controller_model(NOMINAL, {"calibrate": {"amplitude": -1.0}})
+    with pytest.raises(ParameterError, match="controller.calibrate"):
+        controller_model(NOMINAL, {"calibrate": {"amplitud": 10.0}})
+
+
+def test_calibration_key_depends_on_the_plant_and_not_on_the_runs_noise_seed():
+    from control.calibration import calibration_key
+
+    options = ExperimentOptions()
+    thin = load_robot(None, VARIANTS["thickness-10%"])
+    assert calibration_key(NOMINAL, NOMINAL, options) != calibration_key(thin, NOMINAL, options)
+    assert calibration_key(NOMINAL, NOMINAL, options) != calibration_key(NOMINAL, NOMINAL,
+                                                                         ExperimentOptions(seed=1))
+    assert calibration_key(NOMINAL, NOMINAL, options) == calibration_key(default_robot(), default_robot(), options)
+
+
+def test_study_and_run_calibrate_set_every_runs_option(tmp_path):
+    from lambda_exu.cli import build_parser
+    from lambda_exu.commands.run import configs_from_args
+    from studies.config import load_study
+
+    study = tmp_path / "s.toml"
+    study.write_text('calibrate = true\n[base]\nscenario = "line-fast"\n[grid]\ncontroller = ["rigid", '
+                     '"flexible"]\n')
+    runs = load_study(study).expand()
+    assert [dict(r.config.controller_options)["calibrate"] for r in runs] == [True, True]
+    study.write_text('calibrate = "yes"\n[base]\nscenario = "line-fast"\n')
+    with pytest.raises(ParameterError, match="calibrate"):
+        load_study(study)
+    (config,) = configs_from_args(build_parser().parse_args(["run", "line-fast", "--controller", "flexible",
+                                                             "--calibrate"]))
+    assert dict(config.controller_options)["calibrate"] is True
+    (plain,) = configs_from_args(build_parser().parse_args(["run", "line-fast", "--controller", "flexible"]))
+    assert "calibrate" not in plain.controller_options

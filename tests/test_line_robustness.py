@@ -25,11 +25,11 @@ thickness × 1.1   0.16 / 0.12      1.5 / 2.4        2.4 / 5.7
 
 Line-slow meets the target in every case, line-fast with E and the end-effector mass off (E × 0.9 with 11 %
 margin: 0.89 %); the thickness enters the link's stiffness with its cube (−27 % / +33 %) and the gauge
-sensitivity linearly, and line-fast misses the target there (not met; the test below is an expected failure
-so that it flags when it starts passing). The former controller was better at E × 0.9 and mass × 1.1 (it
-relied less on the model: no model acceleration in the rate estimate, a feed-forward that was wrong anyway)
-and worse everywhere else. The tests run test-sized subsets: the worst line-slow case and the worst line-fast
-case that meets the target.
+sensitivity linearly, and line-fast misses the target there with the nominal model; with the model calibrated
+on the plant (``controller.calibrate``; docs/decisions/401) it meets issue 12's 0.5 % (test below). The former
+controller was better at E × 0.9 and mass × 1.1 (it relied less on the model: no model acceleration in the rate
+estimate, a feed-forward that was wrong anyway) and worse everywhere else. The tests run test-sized subsets:
+the worst line-slow case and the worst line-fast case that meets the target.
 """
 
 from __future__ import annotations
@@ -83,7 +83,21 @@ def test_line_fast_with_a_softer_material_meets_the_target():
     assert oc.metrics["saturated_samples"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="not met: line-fast with the plant's links 10 % thinner (NRMSE ~2.6 %)")
-def test_line_fast_with_thinner_links_meets_the_target():
-    oc = _run("line-fast", "thickness", 0.9)
-    assert oc.metrics["nrmse"] < 0.01
+def test_line_fast_with_thinner_links_meets_the_target_once_calibrated():
+    """With the nominal model line-fast misses the 1 % (and issue 12's 0.5 %) target on a plant with 10 % thinner
+    links (measured 2.6 %); with the model calibrated on that plant through its sensors
+    (``controller.calibrate``, the experiment of ``lambda-exu calibrate``) it meets issue 12's 0.5 %
+    (measured 0.34 %, osc 0.52 mm)."""
+    robot = _plant("thickness", 0.9)
+    nominal = _run("line-fast", "thickness", 0.9)
+    calibrated = run_line(LINE_SCENARIOS["line-fast"], "flexible", robot, {"model_robot": {}, "calibrate": True})
+    assert calibrated.info["status"] == "ok"
+    assert nominal.metrics["nrmse"] > 0.01
+    assert calibrated.metrics["nrmse"] <= 0.005
+    assert calibrated.metrics["osc_m"] <= 1e-3
+    assert calibrated.metrics["saturated_samples"] == 0
+    # the model was identified, not taken from the plant: EI within 2 % of the plant's, and not the nominal's
+    ll = robot.long_link
+    true_EI = ll.material.E * ll.section.I_bending
+    assert calibrated.metrics["calibrated_EI"] == pytest.approx(true_EI, rel=0.02)
+    assert abs(calibrated.metrics["calibrated_EI"] / (true_EI / 0.9**3) - 1) > 0.2

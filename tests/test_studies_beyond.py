@@ -37,7 +37,7 @@ def _expected_runs(name: str) -> int:
     return n
 
 
-@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 52), ("convergence", 20), ("environment", 32)])
+@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 208), ("convergence", 20), ("environment", 32)])
 def test_beyond_tomls_load_and_expand(name, runs):
     assert name in available_studies()
     study = load_study(study_path(name))
@@ -52,14 +52,20 @@ def test_speed_study_spans_0p3_to_3_s():
     assert min(durations) == pytest.approx(0.3) and max(durations) == pytest.approx(3.0)
 
 
-def test_robustness_varies_one_plant_parameter_at_a_time_with_a_nominal_model():
+def test_robustness_varies_one_plant_parameter_at_a_time_with_a_nominal_or_calibrated_model():
     study = load_study(study_path("robustness"))
     robot0 = default_robot()
     rows = []
     for run in study.expand():
         config = run.config
         plant = config.robot_parameters()
-        model = _model_robot(plant, dict(config.controller_options))
+        options = dict(config.controller_options)
+        assert options["model_robot"] == {}  # the data sheet: the default robot, whatever the plant is
+        if options["calibrate"]:
+            # calibrated from the nominal robot (not run here: a calibration is a minute of simulation)
+            rows.append({"controller": config.controller, "status": "ok", **config.flat()})
+            continue
+        model = _model_robot(plant, options)
         # the controller's model is the default robot whatever the plant is; it knows the sensors' data sheet
         known, nominal = model.to_dict(), robot0.to_dict()
         assert known.pop("sensors") == plant.to_dict()["sensors"]
@@ -74,10 +80,12 @@ def test_robustness_varies_one_plant_parameter_at_a_time_with_a_nominal_model():
     for p in ROBUSTNESS_PARAMETERS:
         dev = sorted(set(np.round(table.loc[table["parameter"] == p.label, "deviation"], 12)))
         assert dev == [-0.2, -0.1, 0.1, 0.2], p.label
-    # nominal points: 2 controllers x noise off/on
-    assert (table["parameter"] == "nominal").sum() == 4
+    # nominal points: 2 scenarios x 2 controllers x nominal/calibrated model x noise off/on
+    assert (table["parameter"] == "nominal").sum() == 16
     noise = {(r["robot.sensors.encoder_noise"] > 0) for r in rows}
     assert noise == {False, True}
+    assert {r["controller.calibrate"] for r in rows} == {False, True}
+    assert {r["scenario"] for r in rows} == {"line-slow", "line-fast"}
     assert nominal_value(study, "robot.end_effector.mass") == pytest.approx(robot0.end_effector.mass)
 
 
@@ -221,16 +229,27 @@ def test_environment_target_verdict_on_synthetic_results(tmp_path, tilted_accura
 
 
 @pytest.mark.slow
-def test_robustness_target_verdict_on_synthetic_results(tmp_path):
+@pytest.mark.parametrize("thick_fast, verdict", [(0.004, "met"), (0.006, "not met")])
+def test_robustness_target_verdict_on_synthetic_results(tmp_path, thick_fast, verdict):
     from studies.beyond import robustness_report
 
     study = load_study(study_path("robustness"))
-    E0 = 2.06e11
+    E0, t0 = 2.06e11, 1.5e-3
 
     def metric_of(config):
-        # flexible: 0.5 % nominal, 0.9 % at ±10 % E, 3 % at ±20 % (outside the target's range)
-        dev = abs(config.robot["long_link"]["material"]["E"] / E0 - 1) if "long_link" in config.robot else 0.0
+        # nominal model, flexible: 0.5 % nominal, 0.9 % at ±10 % E, 3 % at ±20 % (outside the target's range)
+        robot = config.robot
+        dev = abs(robot["long_link"]["material"]["E"] / E0 - 1) if "long_link" in robot else 0.0
+        dev_t = abs(robot["long_link"]["section"]["thickness"] / t0 - 1) if "long_link" in robot else 0.0
         nrmse = 0.005 if dev < 0.05 else (0.009 if dev < 0.15 else 0.03)
+        if config.controller_options["calibrate"]:
+            # calibrated: within the targets except (with thick_fast) line-fast at ±10 % thickness; ±20 %
+            # thickness is outside the calibrated target's range and fails badly
+            nrmse = 0.0003 if config.scenario == "line-slow" else 0.003
+            if config.scenario == "line-fast" and 0.05 < dev_t < 0.15:
+                nrmse = thick_fast
+            if dev_t > 0.15:
+                nrmse = 0.05
         if config.controller == "rigid":
             nrmse *= 10
         return {"nrmse": nrmse, "osc_m": nrmse / 10, "rms_m": nrmse * 0.2, "max_m": nrmse * 0.4}
@@ -240,6 +259,13 @@ def test_robustness_target_verdict_on_synthetic_results(tmp_path):
     assert result["flexible_worst_nrmse_within_10pct"] == pytest.approx(0.009)
     assert result["target_flexible_nrmse_below_1pct_within_10pct"] == "met"
     assert result["rigid_worst_nrmse_within_10pct"] == pytest.approx(0.09)
+    worst = result["calibrated_flexible_worst"]
+    assert worst["nrmse_line-slow"] == pytest.approx(0.0003)
+    assert worst["nrmse_line-fast"] == pytest.approx(max(0.003, thick_fast))
+    assert result["target_calibrated"] == verdict
+    assert (tmp_path / "figures" / "robustness.png").is_file()
+    text = (tmp_path / "robustness_table.md").read_text()
+    assert "calibrated" in text and "issue 12" in text
 
 
 def test_noise_study_runs_the_preset_scaled_with_both_estimators():

@@ -123,6 +123,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--list", action="store_true", help="list the registered scenarios and controllers, then exit")
     add_robot_argument(p)
     add_model_argument(p)
+    p.add_argument("--calibrate", action="store_true",
+                   help="identify the controller's model on this plant through its sensors first (the experiment "
+                        "of `lambda-exu calibrate`, cached by the plant's hash), starting from the default robot "
+                        "or --model: controller.calibrate = true")
 
 
 # ---------------------------------------------------------------------------------------------- configuration
@@ -153,6 +157,8 @@ def configs_from_args(args: argparse.Namespace) -> list:
                 config = config.with_value(path, value)
         if model is not None:
             config = config.with_value("controller.model_robot", model)
+        if getattr(args, "calibrate", False):
+            config = config.with_value("controller.calibrate", True)
         if args.gains == "lqr":
             config = config.with_value("controller.gains", "lqr")
         if args.sensors is not None:
