@@ -484,11 +484,12 @@ def robustness_report(study: StudyConfig, out_dir: str | Path,
         for col in metric_cols:
             if len(sel):
                 worst[col] = float(pd.to_numeric(sel[col], errors="coerce").max())
-    met = bool(worst) and failed == 0 and all(worst[c] <= CALIBRATED_TARGETS[c] for c in worst) \
-        and len(worst) == len(CALIBRATED_TARGETS)
+    missing = [c for c in CALIBRATED_TARGETS if not math.isfinite(worst.get(c, math.nan))]
+    met = failed == 0 and all(worst[c] <= CALIBRATED_TARGETS[c] for c in worst)
     verdicts["calibrated_flexible_worst"] = worst
     verdicts["calibrated_flexible_failed_runs"] = failed
-    verdicts["target_calibrated"] = "not measured" if not worst else ("met" if met else "not met")
+    verdicts["target_calibrated"] = (f"not measured ({', '.join(missing)} missing)" if missing
+                                     else ("met" if met else "not met"))
     worst_text = ", ".join(f"{c} {v * (1e3 if c.startswith('osc') else 100):.3g}"
                            f"{' mm' if c.startswith('osc') else ' %'}" for c, v in worst.items())
     title = ("Robustness: plant vs controller-model mismatch, uncalibrated and calibrated\n\n"
