@@ -194,7 +194,7 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST)
     ep, ev, qp, qv = (float(v) for v in cost)
     Q = np.diag([1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2])
     m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
-    return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q)
+    return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q, R=np.eye(2))  # a_max = 1 m/s² (contact design)
 
 
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,

@@ -40,7 +40,7 @@ from fem_data.errors import ParameterError
 from fem_data.parameters import Sensors
 from lambda_exu.sensors import SensorReading
 
-__all__ = ["KalmanOptions", "KalmanEstimator", "acceleration_jacobians"]
+__all__ = ["KalmanOptions", "KalmanEstimator", "acceleration_jacobians", "gauge_modal_filter", "higher_mode_strains"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,10 @@ class KalmanOptions:
         Smallest measurement standard deviations (m, m/s, strain) used whatever the sensor data say.
     disturbance : bool
         Estimate ``d``, the error of the model's ``q̈_e`` (flexible model), as a state.
+    ignored_modes : int
+        The long link's next higher modes (2nd, 3rd, ...) the gauges' correction is made blind to (flexible
+        model; :func:`gauge_modal_filter`; 0: the gauges as they are). Default 1: the second mode, the first the
+        one-mode model does not know (docs/decisions/503-gauge-modal-filter.md).
     """
 
     carriage_acceleration: float = 0.2
@@ -68,15 +72,66 @@ class KalmanOptions:
     velocity_floor: float = 1e-4
     strain_floor: float = 3e-7
     disturbance: bool = True
+    ignored_modes: int = 1
 
     def __post_init__(self) -> None:
         if not isinstance(self.disturbance, bool):
             raise ParameterError("kalman.disturbance", self.disturbance, "true or false")
+        if isinstance(self.ignored_modes, bool) or not isinstance(self.ignored_modes, int) or self.ignored_modes < 0:
+            raise ParameterError("kalman.ignored_modes", self.ignored_modes, "an integer >= 0")
         for name in ("carriage_acceleration", "elastic_acceleration", "disturbance_rate", "encoder_floor",
                      "velocity_floor", "strain_floor"):
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"kalman.{name}", value, "a finite number > 0")
+
+
+def higher_mode_strains(robot, n: int) -> np.ndarray:
+    """Bending strain at the gauges of the long link's modes 2 … n + 1 (A pinned, C pinned transversally, the
+    eigenproblem of :func:`control.models.long_link_mode`), each mode scaled to a unit tip deflection; shape
+    (n, n_gauges)."""
+    from fem_data.beam import link_fe
+
+    fe = link_fe(robot, "long", payload=True)
+    M, K = fe.M.toarray(), fe.K.toarray()
+    fixed = [fe.dof("A", "ux"), fe.dof("A", "uy"), fe.dof("C", "uy")]
+    free = np.setdiff1d(np.arange(fe.n_dof), fixed)
+    _, V = scipy.linalg.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)], subset_by_index=[1, n])
+    t = fe.section.thickness
+    rows = []
+    for j in range(n):
+        phi = np.zeros(fe.n_dof)
+        phi[free] = V[:, j]
+        phi = phi / (fe.displacement_rows(fe.length) @ phi)[1]
+        rows.append([0.5 * t * (fe.curvature_row(x) @ phi) for x in robot.sensors.gauge_positions])
+    return np.array(rows, dtype=float).reshape(n, -1)
+
+
+def gauge_modal_filter(robot, gauge_strain: np.ndarray, ignored_modes: int = 1) -> np.ndarray:
+    """The projection ``P = g wᵀ`` of the gauge strains onto the modelled mode's pattern ``g``, with the smallest
+    ``w`` such that ``wᵀ g = 1`` and ``wᵀ g_k = 0`` for the ``ignored_modes`` next modes of the long link
+    (:func:`higher_mode_strains`): a strain pattern of the modelled mode passes unchanged, one of an ignored mode
+    not at all. ``ignored_modes = 0``: the least squares ``w = g / (g·g)``.
+
+    Raises
+    ------
+    ParameterError
+        ``kalman.ignored_modes`` if the gauges cannot separate that many modes (fewer gauges than modes, or
+        patterns that are nearly dependent).
+    """
+    g = np.asarray(gauge_strain, dtype=float)
+    if ignored_modes == 0:
+        return np.outer(g, g / (g @ g))
+    if ignored_modes + 1 > g.size:
+        raise ParameterError("kalman.ignored_modes", ignored_modes,
+                             f"at most {g.size - 1} (the robot's {g.size} gauges must also see the modelled mode)")
+    G = np.vstack([g, higher_mode_strains(robot, ignored_modes)])
+    scaled = G / np.linalg.norm(G, axis=1, keepdims=True)
+    if np.linalg.cond(scaled) > 1e6:
+        raise ParameterError("kalman.ignored_modes", ignored_modes,
+                             "fewer: the gauges' strain patterns of these modes are nearly dependent")
+    w = np.linalg.lstsq(G, np.eye(G.shape[0])[0], rcond=None)[0]
+    return np.outer(g, w)
 
 
 def acceleration_jacobians(model: ControllerModel, q_i: np.ndarray, u: np.ndarray | None = None,
@@ -171,6 +226,11 @@ class KalmanEstimator:
         R = np.diag([enc**2] * 2 + [vel**2] * 2 + [strain**2] * ng)
         P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
         self.gain = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+        if self.flexible:
+            # the gauges' innovation through the modal filter: K [.., P (ε − g q_e)] with P g = g, so the gain
+            # itself takes P and the per-sample update is unchanged
+            self.modal_filter = gauge_modal_filter(model.robot, g, opt.ignored_modes)
+            self.gain[:, 4:] = self.gain[:, 4:] @ self.modal_filter
         self.covariance = P
         self.F, self.H, self.Q, self.R = F, H, Q, R
         self._n, self._nz = n, nz

@@ -109,9 +109,15 @@ __all__ = [
     "tip_output_map",
     "default_gains",
     "DEFAULT_OUTPUT_WEIGHT",
+    "BANDWIDTH_PER_MODE",
+    "loop_bandwidth",
     "line_position_controller",
     "rest_state",
 ]
+
+#: the flexible position loop's rate bandwidth over the robot's first elastic mode (:func:`loop_bandwidth`,
+#: docs/decisions/502-gains-from-the-model.md)
+BANDWIDTH_PER_MODE = 2.0
 
 #: default output weight μ of the flexible controller (module docstring; docs/decisions/001-output-redefinition.md)
 DEFAULT_OUTPUT_WEIGHT = 0.7
@@ -282,6 +288,19 @@ def tip_output_map(model: ControllerModel, q_i: np.ndarray) -> np.ndarray:
     return np.column_stack([np.eye(2), (1.0 - model.output_weight) * d])
 
 
+def loop_bandwidth(model: ControllerModel) -> float:
+    """The flexible position loop's rate bandwidth ``ω_c`` in rad/s: :data:`BANDWIDTH_PER_MODE` times the
+    first elastic mode of the robot's long link (``2π · model.inertia.mode.frequency_hz``, A and C pinned).
+
+    The LQR's input weight follows from it (:func:`lqr_gains`): ``a_max = e_v ω_c``, so that the velocity
+    loop (its fast poles ≈ ``a_max / e_v``) damps the first mode but stays a decade below the link's second
+    mode (≈ 10 ω₁ for this link), which the one-mode model does not know (docs/decisions/502-gains-from-the-model.md).
+    """
+    if not model.flexible:
+        raise ParameterError("model", model.name, "a flexible model (the loop bandwidth is set by its elastic mode)")
+    return BANDWIDTH_PER_MODE * 2.0 * math.pi * float(model.inertia.mode.frequency_hz)
+
+
 def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarray | None = None,
               R: np.ndarray | None = None, cost: str = "tip") -> PositionGains:
     """LQR gains on the linearized error dynamics (:func:`error_dynamics`), ``scipy.linalg.solve_continuous_are``.
@@ -296,7 +315,9 @@ def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarr
         State weight (Bryson's rule); overrides ``cost``. Default: rigid ``diag(1/e_p², 1/e_p², 1/e_v², 1/e_v²)``
         with ``e_p = 1 mm``, ``e_v = 30 mm/s``; flexible see ``cost``.
     R : ndarray, shape (2, 2), optional
-        Input weight on ``v`` (m/s²)⁻²; default ``I / a_max²`` with ``a_max = 1 m/s²``.
+        Input weight on ``v`` (m/s²)⁻²; default ``I / a_max²``: rigid ``a_max = 1 m/s²``; flexible
+        ``a_max = e_v · ω_c`` with the rate-loop bandwidth ``ω_c`` = :data:`BANDWIDTH_PER_MODE` times the
+        robot's first elastic mode (:func:`loop_bandwidth`), ``e_v`` the tip-rate scale of ``cost``.
     cost : {"tip", "output"}
         Flexible model, default ``Q``. ``"tip"`` (default): the error that counts is the tip's,
         ``e_tip = C_tip [e; q_e]`` (:func:`tip_output_map`), so ``Q = C_tipᵀC_tip/e_p² + (same for the rates)/e_v²
@@ -332,7 +353,10 @@ def lqr_gains(model: ControllerModel, q_i: np.ndarray | None = None, Q: np.ndarr
             Q[2, 2] += 1 / qp**2
             Q[5, 5] += 1 / qv**2
     if R is None:
-        R = np.eye(2) / 1.0**2
+        a_max = 1.0
+        if model.flexible:
+            a_max = (1e-2 if cost == "tip" else 3e-2) * loop_bandwidth(model)
+        R = np.eye(2) / a_max**2
     Q = np.asarray(Q, dtype=float)
     R = np.asarray(R, dtype=float)
     if Q.shape != (n, n):
