@@ -21,6 +21,13 @@ with a floor (:class:`KalmanOptions`) so the filter stays well posed on a noise-
 one-mode model cannot represent (the gauges also see the plant's higher modes). The process noise is the
 tuning: white acceleration errors on the carriages and on ``q_e`` and a random walk of ``d``.
 
+The gauges' correction goes through a modal filter designed from the robot's FE model
+(:func:`gauge_modal_filter`, option ``ignored_modes``, default 1): the gain's strain columns are multiplied by
+``P = g wᵀ``, ``w`` the smallest gauge weighting that reads the modelled mode's strain pattern ``g`` as it is
+and the long link's second mode as zero, so that the second mode (which the one-mode model does not know, a
+decade above the first) does not reach ``q̂_e`` and through ``K_E`` the drives (observation spillover;
+docs/decisions/502-gains-from-the-model.md).
+
 This is a linear Kalman filter with a constant linearization (an extended Kalman filter whose Jacobian is
 frozen at the nominal pose), not a time-varying one: the flexible model's linearization changes little over
 the workspace of the paper's tasks (the first mode moves by a few per cent).
@@ -62,7 +69,7 @@ class KalmanOptions:
     ignored_modes : int
         The long link's next higher modes (2nd, 3rd, ...) the gauges' correction is made blind to (flexible
         model; :func:`gauge_modal_filter`; 0: the gauges as they are). Default 1: the second mode, the first the
-        one-mode model does not know (docs/decisions/503-gauge-modal-filter.md).
+        one-mode model does not know (docs/decisions/502-gains-from-the-model.md).
     """
 
     carriage_acceleration: float = 0.2

@@ -78,7 +78,10 @@ Gains: :meth:`PositionGains.hand_tuned` (a critically damped pair per axis, ``K_
 ``K_D = 2ζω I``) or :func:`lqr_gains` (``scipy.linalg.solve_continuous_are``). The flexible model's default
 is LQR with the *tip* error in the cost (``cost="tip"``), since the benchmarks measure the tip and ``x_μ`` is
 only a means to a stable loop: it weights ``e_tip = e_μ + (1 − μ) R(α1) u_E (q_e − q_e,d)`` (1.5 mm, 10 mm/s)
-and only lightly ``q_e`` itself (100 mm, 30 mm/s). See docs/decisions/004-lqr-tip-cost.md.
+and only lightly ``q_e`` itself (100 mm, 30 mm/s). See docs/decisions/004-lqr-tip-cost.md. The input weight
+is the robot's own: ``R = I / a_max²`` with ``a_max = e_v ω_c`` and the rate-loop bandwidth ``ω_c`` =
+:data:`BANDWIDTH_PER_MODE` (2) times the first elastic mode of the robot at hand (:func:`loop_bandwidth`), so the
+loop stays far below the link's second mode on any robot (docs/decisions/502-gains-from-the-model.md).
 """
 
 from __future__ import annotations

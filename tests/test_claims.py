@@ -174,6 +174,7 @@ _NOT_CONVERGED = {  # measured relative changes (base -> refined)
     ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00301 -> 0.00391 % (+30 %): the 6 um rms error "
                                           "is set by the modes the plant resolves",
     ("modes-12-6", "line-fast", "osc_m"): "line-fast osc 0.295 -> 0.310 mm (+5.0 %)",
+    ("step-0.25ms", "line-fast", "osc_m"): "line-fast osc 0.279 -> 0.268 mm (-3.9 %), the 502 design",
     ("modes-12-6", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.898 % (-2.1 %)",
     ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.943 % (+2.8 %)",
     ("step-0.25ms", "unknown-surface", "velocity_accuracy_slide"): "unknown-surface whole-slide velocity error "

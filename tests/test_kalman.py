@@ -27,7 +27,24 @@ def test_gain_is_the_limit_of_the_riccati_recursion():
         P = F @ (P - P @ H.T @ np.linalg.solve(S, H @ P)) @ F.T + Q
     K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
     np.testing.assert_allclose(kf.covariance, P, rtol=1e-6, atol=1e-18)
+    K[:, 4:] = K[:, 4:] @ kf.modal_filter  # the gauges' innovation through the modal filter (docs/decisions/502)
     np.testing.assert_allclose(kf.gain, K, rtol=1e-6, atol=1e-12)
+
+
+def test_modal_filter_passes_the_modelled_mode_and_blocks_the_second():
+    from control.kalman import gauge_modal_filter, higher_mode_strains
+
+    kf = KalmanEstimator(flexible_model(ROBOT), 1e-3, REALISTIC)
+    g = flexible_model(ROBOT).inertia.mode.gauge_strain
+    g2 = higher_mode_strains(ROBOT, 1)[0]
+    P = kf.modal_filter
+    np.testing.assert_allclose(P @ g, g, rtol=1e-9)
+    # least squares reads the second mode as 7.7 times its tip deflection of q_e; the filter as nothing
+    ls = gauge_modal_filter(ROBOT, g, 0)
+    assert abs(g @ (ls @ g2)) / (g @ g) > 5.0
+    assert np.linalg.norm(P @ g2) < 1e-9 * np.linalg.norm(ls @ g2)
+    with pytest.raises(ParameterError, match="kalman.ignored_modes"):
+        gauge_modal_filter(ROBOT, g, 3)
 
 
 def test_linearization_is_the_models_elastic_mode():

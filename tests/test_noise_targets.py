@@ -68,7 +68,9 @@ def test_the_noise_reaches_the_controller():
     # the realistic preset is on: the noisy run differs from the noise-free one, and seeds differ
     clean, a, b = (_run("line-fast", "flexible", None), _run("line-fast", "flexible", "realistic", 0),
                    _run("line-fast", "flexible", "realistic", 1))
-    assert a["drive_force_step_rms_n"] > 1.5 * clean["drive_force_step_rms_n"]
+    # noise-free the ratio is 1; measured with the loop bandwidth of docs/decisions/502 (2 ω₁, slower than
+    # before, so less of the noise reaches the drives): 0.222 / 0.178 N = 1.24
+    assert a["drive_force_step_rms_n"] > 1.1 * clean["drive_force_step_rms_n"]
     assert a["nrmse"] != b["nrmse"]
 
 

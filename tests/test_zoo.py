@@ -42,9 +42,10 @@ def test_zoo_expands_to_21_valid_variants_times_two_controllers_times_four_scena
     assert labels["thickness 1.2 mm (-20 %)"].short_link.section.thickness == pytest.approx(1.2e-3)
 
 
-def _reduced_study(columns: list[int], extra_force_limit: bool = True) -> StudyConfig:
+def _reduced_study(columns: list[int], extra_force_limit: bool = True,
+                   scenarios: tuple[str, ...] = ("line-fast",)) -> StudyConfig:
     data = tomllib.loads(study_path("zoo").read_text(encoding="utf-8"))
-    data["base"] = [{"scenario": "line-fast", "scenario_options": {"hold": 0.5}}]
+    data["base"] = [{"scenario": sc, "scenario_options": {"hold": 0.5}} for sc in scenarios]
     data["grid"] = {"controller": ["flexible"]}
     zip_ = {k: [v[i] for i in columns] for k, v in data["zip"][0].items()}
     if extra_force_limit:  # a variant the line refuses: drives of 50 N (80 %: 40 N, below the ~45 N need)
@@ -77,6 +78,21 @@ def test_reduced_zoo_runs_and_reports(tmp_path):
     assert (ok["value"] < 1.0).all()
 
 
+def test_long_links_meet_the_line_targets_by_design(tmp_path):
+    # the long link +15 % (C at its middle; C at 0.35 m): its first mode 20 % / 29 % below the nominal robot's and
+    # the second at 21.7 / 20.2 Hz instead of 28.3 Hz. With the nominal robot's absolute loop bandwidth (a_max =
+    # 1 m/s²) and the gauges read by least squares they saturated on both lines (line-slow 146 / 1837 saturated
+    # samples, line-fast NRMSE 0.65 / 0.73 %); the loop bandwidth from the robot's own first mode and the gauges
+    # blind to its second mode (docs/decisions/502) meet our targets (studies.zoo.TARGETS) on both lines
+    study = _reduced_study([4, 8], extra_force_limit=False, scenarios=("line-slow", "line-fast"))
+    run_study(study, "studies.scenarios:run_scenario", tmp_path, backend="serial", progress=False)
+    report(study, tmp_path)
+    table = pd.read_csv(tmp_path / "zoo_table.csv")
+    assert len(table) == 4 and (table["status"] == "ok").all()
+    assert (table["saturated_samples"] == 0).all() and (table["peak_drive_force_n"] <= table["drive_need_n"]).all()
+    assert (table["flexible_target"] == "met").all(), table[["variant", "scenario", "value", "osc_mm"]]
+
+
 def test_zoo_table_from_rows():
     rows = pd.DataFrame([
         {"scenario": "line-fast", "controller": "flexible", "status": "ok", "error": "", "nrmse": 0.002,
@@ -96,13 +112,10 @@ def test_zoo_table_from_rows():
 
 
 #: the flexible controller's zoo runs that miss our targets (studies.zoo.TARGETS), as measured (headline metric in
-#: the table's unit, peak drive force, saturated samples); the gains are the nominal robot's point design
+#: the table's unit, peak drive force, saturated samples). Lines: with the design rules of docs/decisions/502; the
+#: contact tasks: the contact controller's gains as they are
 NOT_MET = {
-    ("long link 0.805 m (+15 %), C at middle", "line-slow"): "NRMSE 0.072 %, 150 N, 146 saturated",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "line-slow"): "NRMSE 0.70 %, osc 2.2 mm, 1837 saturated",
-    ("long link 0.805 m (+15 %), C at middle", "line-fast"): "NRMSE 0.65 %, osc 1.8 mm, 586 saturated",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "line-fast"): "NRMSE 0.73 %, osc 2.2 mm, 767 saturated",
-    ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.75 %, osc 1.3 mm, 96 N",
+    ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.70 %, osc 1.06 mm, 57 N, no saturated sample",
     ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 22 %, 1436 saturated",
     ("long link 0.749 m (+7 %), C at 0.35 m", "known-surface"): "force NRMSE 23 %, 419 saturated",
     ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 54 %, 1443 saturated, 9 losses",
