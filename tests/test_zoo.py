@@ -43,9 +43,9 @@ def test_zoo_expands_to_21_valid_variants_times_two_controllers_times_four_scena
 
 
 def _reduced_study(columns: list[int], extra_force_limit: bool = True,
-                   scenarios: tuple[str, ...] = ("line-fast",)) -> StudyConfig:
+                   scenarios: tuple[str, ...] = ("line-fast",), hold: float | None = 0.5) -> StudyConfig:
     data = tomllib.loads(study_path("zoo").read_text(encoding="utf-8"))
-    data["base"] = [{"scenario": sc, "scenario_options": {"hold": 0.5}} for sc in scenarios]
+    data["base"] = [{"scenario": sc, **({"scenario_options": {"hold": hold}} if hold else {})} for sc in scenarios]
     data["grid"] = {"controller": ["flexible"]}
     zip_ = {k: [v[i] for i in columns] for k, v in data["zip"][0].items()}
     if extra_force_limit:  # a variant the line refuses: drives of 50 N (80 %: 40 N, below the ~45 N need)
@@ -83,8 +83,9 @@ def test_long_links_meet_the_line_targets_by_design(tmp_path):
     # the second at 21.7 / 20.2 Hz instead of 28.3 Hz. With the nominal robot's absolute loop bandwidth (a_max =
     # 1 m/s²) and the gauges read by least squares they saturated on both lines (line-slow 146 / 1837 saturated
     # samples, line-fast NRMSE 0.65 / 0.73 %); the loop bandwidth from the robot's own first mode and the gauges
-    # blind to its second mode (docs/decisions/502) meet our targets (studies.zoo.TARGETS) on both lines
-    study = _reduced_study([4, 8], extra_force_limit=False, scenarios=("line-slow", "line-fast"))
+    # blind to its second mode (docs/decisions/502) meet our targets (studies.zoo.TARGETS) on both lines, as the
+    # zoo runs them (the scenarios' own hold: the NRMSE is over the whole run)
+    study = _reduced_study([4, 8], extra_force_limit=False, scenarios=("line-slow", "line-fast"), hold=None)
     run_study(study, "studies.scenarios:run_scenario", tmp_path, backend="serial", progress=False)
     report(study, tmp_path)
     table = pd.read_csv(tmp_path / "zoo_table.csv")
