@@ -113,10 +113,13 @@ def test_zoo_table_from_rows():
 
 
 #: the flexible controller's zoo runs that miss our targets (studies.zoo.TARGETS), as measured (headline metric in
-#: the table's unit, peak drive force, saturated samples). Lines: with the design rules of docs/decisions/502; the
-#: contact tasks: the contact controller's gains as they are
+#: the table's unit, peak drive force, saturated samples). Lines: with the design rules of docs/decisions/502, all
+#: 21 variants x 2 lines x 2 controllers measured (its table): the one miss is the thinner robot's line-fast (the
+#: one-mode model's kinematic residual; it was 0.75 %, osc 1.31 mm, 96 N before 502); the contact tasks: the contact
+#: controller's gains as they are
 NOT_MET = {
-    ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.70 %, osc 1.06 mm, 57 N, no saturated sample",
+    ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
+                                                "no saturated sample",
     ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 22 %, 1436 saturated",
     ("long link 0.749 m (+7 %), C at 0.35 m", "known-surface"): "force NRMSE 23 %, 419 saturated",
     ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 54 %, 1443 saturated, 9 losses",
