@@ -7,8 +7,8 @@ through :func:`studies.scenarios.run_scenario`, the path of a study worker. Ever
 controllers on the same plant; none is set at a measured value. A target we do not meet is a strict xfail that
 gives the measured number (it turns into a failure the day it is met, so the bound gets asserted then).
 
-Measured on the default robot (flexible / rigid): line-slow NRMSE 0.0030 / 0.40 %; line-fast NRMSE 0.189 /
-27.1 %, osc 0.30 / 97 mm; known surface position NRMSE 0.88 / 7.8 %, force NRMSE 0.55 / 15.4 %; unknown surface
+Measured on the default robot (flexible / rigid): line-slow NRMSE 0.0022 / 0.40 %; line-fast NRMSE 0.186 /
+27.1 %, osc 0.28 / 97 mm; known surface position NRMSE 0.88 / 7.8 %, force NRMSE 0.55 / 15.4 %; unknown surface
 force accuracy 99.28 / 92.1 %, velocity accuracy over the whole slide (scenario's window and speed profile)
 88.45 / 53.6 %.
 """
@@ -170,11 +170,15 @@ HEADLINE = [("line-slow", "nrmse"), ("line-fast", "nrmse"), ("line-fast", "osc_m
             ("known-surface", "position_nrmse"), ("known-surface", "force_nrmse"),
             ("unknown-surface", "force_nrmse"), ("unknown-surface", "velocity_accuracy_slide")]
 _NOT_CONVERGED = {  # measured relative changes (base -> refined)
-    ("step-0.25ms", "line-slow", "nrmse"): "line-slow NRMSE 0.00301 -> 0.00309 % (+2.6 %): a 6 um rms error",
-    ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00301 -> 0.00391 % (+30 %): the 6 um rms error "
+    ("step-0.25ms", "line-slow", "nrmse"): "line-slow NRMSE 0.00216 -> 0.00210 % (-2.9 %): a 4 um rms error",
+    ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00216 -> 0.00280 % (+30 %): the 4 um rms error "
                                           "is set by the modes the plant resolves",
-    ("modes-12-6", "line-fast", "osc_m"): "line-fast osc 0.295 -> 0.310 mm (+5.0 %)",
-    ("step-0.25ms", "line-fast", "osc_m"): "line-fast osc 0.279 -> 0.268 mm (-3.9 %), the 502 design",
+    ("modes-12-6", "line-fast", "osc_m"): "line-fast osc 0.279 -> 0.302 mm (+8.1 %)",
+    # the 502 loop (2 w1, 33 rad/s) corrects less of the 1 ms plant's O(h) error than main's 100 rad/s did
+    # (0.295 -> 0.294 mm there); 3 w1 / 4 w1 would give -2.5 / -1.5 % but saturate the long link +15 % (C at its
+    # middle) on both lines: docs/decisions/502-gains-from-the-model.md
+    ("step-0.25ms", "line-fast", "osc_m"): "line-fast osc 0.2793 -> 0.2676 mm (-4.2 %; first order in the plant "
+                                           "step: 0.2715 mm at 0.5 ms, 0.2656 mm at 0.125 ms)",
     ("modes-12-6", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.898 % (-2.1 %)",
     ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.943 % (+2.8 %)",
     ("step-0.25ms", "unknown-surface", "velocity_accuracy_slide"): "unknown-surface whole-slide velocity error "
