@@ -65,12 +65,16 @@ def test_line_targets_with_realistic_sensors_five_seeds():
 
 @pytest.mark.slow
 def test_the_noise_reaches_the_controller():
-    # the realistic preset is on: the noisy run differs from the noise-free one, and seeds differ
-    clean, a, b = (_run("line-fast", "flexible", None), _run("line-fast", "flexible", "realistic", 0),
-                   _run("line-fast", "flexible", "realistic", 1))
-    # noise-free the ratio is 1; measured with the loop bandwidth of docs/decisions/502 (2 ω₁, slower than
-    # before, so less of the noise reaches the drives): 0.222 / 0.178 N = 1.24
-    assert a["drive_force_step_rms_n"] > 1.1 * clean["drive_force_step_rms_n"]
+    # the realistic preset is on: the noisy run differs from the noise-free one, and seeds differ. On the slow
+    # line the noise-free drive force hardly changes from sample to sample (the feed-forward's own change), so
+    # what the noise adds stands out: measured 0.0018 N noise-free, 0.137 N with either seed (x75), and the
+    # controller's tip estimate off by 4 um noise-free, 50-54 um noisy (x13). (On line-fast the trajectory's own
+    # change per sample, 0.178 N, hides most of it: 0.22 N noisy, x1.24.)
+    clean, a, b = (_run("line-slow", "flexible", None), _run("line-slow", "flexible", "realistic", 0),
+                   _run("line-slow", "flexible", "realistic", 1))
+    for noisy in (a, b):
+        assert noisy["drive_force_step_rms_n"] > 10 * clean["drive_force_step_rms_n"]
+        assert noisy["tip_estimate_rms_m"] > 3 * clean["tip_estimate_rms_m"]
     assert a["nrmse"] != b["nrmse"]
 
 
