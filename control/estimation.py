@@ -81,6 +81,11 @@ class EstimatorOptions:
         docs/decisions/003-rate-observer.md).
     observer_disturbance : bool
         Add a constant acceleration error ``d`` (the model's error in ``q̈_e``) as a third observer state.
+    velocity_filter_hz : float
+        ``kind = "gauge"``: bandwidth in Hz of a complementary filter on the carriages' velocity signals, which
+        predicts them with the model's ``q̈_s`` and corrects with the signal, ``v̂ ← v̂⁻ + a (ṡ − v̂⁻)``,
+        ``v̂⁻ = v̂ + T q̈_s``, ``a = 1 − exp(−2π f T)``; 0 (the default): the signals as they are. The contact
+        estimator uses 10 Hz (docs/decisions/017-contact-effort.md).
     """
 
     differentiator_hz: float = 40.0
@@ -91,6 +96,7 @@ class EstimatorOptions:
     observer_disturbance: bool = True
     kind: str = "gauge"
     kalman: Any = None
+    velocity_filter_hz: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kind not in ("gauge", "kalman"):
@@ -115,6 +121,8 @@ class EstimatorOptions:
             raise ParameterError("estimator.differentiator_hz", self.differentiator_hz, "> 0 Hz")
         if not self.differentiator_zeta > 0:
             raise ParameterError("estimator.differentiator_zeta", self.differentiator_zeta, "> 0")
+        if not self.velocity_filter_hz >= 0:
+            raise ParameterError("estimator.velocity_filter_hz", self.velocity_filter_hz, ">= 0 Hz")
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,8 +314,10 @@ class ModalRateObserver:
 class SensorEstimator:
     """The default :class:`Estimator`: ``q_i, q̇_i`` from a :class:`~lambda_exu.sensors.SensorReading`.
 
-    Encoders as they are; ``q_e`` by the gauges' least squares (:func:`modal_coordinate`); ``q̇_e`` by the
-    model-based rate observer or the filtered differentiator (``options.rate``, module docstring).
+    Encoders as they are (the velocity signals through the complementary filter of
+    ``options.velocity_filter_hz`` if set); ``q_e`` by the gauges' least squares (:func:`modal_coordinate`;
+    the observer's ``q̂_e`` with ``options.filter_qe``); ``q̇_e`` by the model-based rate observer or the
+    filtered differentiator (``options.rate``, module docstring).
 
     Parameters
     ----------
@@ -326,6 +336,9 @@ class SensorEstimator:
         g = np.asarray(self.gauge_strain, dtype=float)
         self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
         self._observer = self.options.rate == "observer"
+        hz = self.options.velocity_filter_hz
+        self._a_vel = 1.0 - float(np.exp(-2.0 * np.pi * hz * self.sample_time)) if hz > 0 else 0.0
+        self._v: tuple[float, float] | None = None
         if self._observer:
             self._rate = ModalRateObserver(sample_time, self.options.observer_hz, self.options.observer_disturbance)
         else:
@@ -340,6 +353,7 @@ class SensorEstimator:
     def reset(self) -> None:
         """Reset the filter state."""
         self._rate.reset()
+        self._v = None
 
     def update(self, reading: SensorReading, q_i_ddot: Sequence[float] | None = None) -> EstimatedState:
         """Estimate the independent state at this sample (call once per sample, in time order).
@@ -367,6 +381,15 @@ class SensorEstimator:
         qe_use = qe_f if self.options.filter_qe else qe
         d = self._rate.d if self._observer else 0.0
         (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
+        if self._a_vel > 0.0:
+            if self._v is None or q_i_ddot is None:
+                self._v = (sd0, sd1)
+            else:
+                # the velocity signal low-passed around the model's prediction (complementary filter)
+                a, T = self._a_vel, self.sample_time
+                v0, v1 = self._v[0] + T * float(q_i_ddot[0]), self._v[1] + T * float(q_i_ddot[1])
+                self._v = (v0 + a * (sd0 - v0), v1 + a * (sd1 - v1))
+            sd0, sd1 = self._v
         return EstimatedState(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)
 
 

@@ -276,6 +276,11 @@ DEPARTURES: tuple[Departure, ...] = (
               {}, {"impedance": {"compensate_contact_force": False}}, rigid=True),
     Departure("contact-onset", "the unknown surface's press and slide timed from the contact's estimated onset "
               "instead of its declaration (contact)", "016", {}, {"impedance": {"contact_onset": False}}, rigid=True),
+    Departure("contact-effort", "ramped force reference, Kalman filter of the tool force, 8 Hz observer with "
+              "filtered q_e and velocities, the known path's error integrated (contact)", "017", {},
+              {"impedance": {"contact_ramp": 0.0, "press_ramp": 0.0, "force_estimator": "lowpass",
+                             "tangent_integral": 0.0},
+               "estimator": {"observer_hz": 20.0, "filter_qe": False, "velocity_filter_hz": 0.0}}, rigid=True),
 )
 
 #: the printed sign of eq. (10) (unstable; the one change the paper's controller cannot run without)

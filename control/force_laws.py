@@ -334,17 +334,19 @@ class PaperLaw:
         """Start again: the press depth at the feed-forward ``f_d / k``."""
         self.depth = self.f_d / self.k
 
-    def known_depth(self, f: float) -> float:
-        """One sample of the incremental eq. (15): ``δ ← δ + (P_j/k) f_e``; returns δ in m."""
-        f_e = self.f_d - f
+    def known_depth(self, f: float, f_ref: float | None = None) -> float:
+        """One sample of the incremental eq. (15): ``δ ← δ + (P_j/k) f_e``, ``f_e = f_ref − f`` (``f_ref``
+        default ``f_d``); returns δ in m."""
+        f_e = (self.f_d if f_ref is None else f_ref) - f
         d = self.depth + self.known_gains.gain(f_e) * f_e / self.k
         self.depth = min(max(d, self.depth_limits[0]), self.depth_limits[1])
         return self.depth
 
-    def unknown_step(self, f: float, dt: float) -> tuple[float, float]:
+    def unknown_step(self, f: float, dt: float, f_ref: float | None = None) -> tuple[float, float]:
         """Eq. (17): the displacement ``(P_j/k) f_e`` along the tool axis from the measured position (m), and
-        the press rate along it (0 m/s: eq. 18 has no velocity along the tool axis)."""
-        f_e = self.f_d - f
+        the press rate along it (0 m/s: eq. 18 has no velocity along the tool axis); ``f_e = f_ref − f``
+        (``f_ref`` default ``f_d``)."""
+        f_e = (self.f_d if f_ref is None else f_ref) - f
         return self.unknown_gains.gain(f_e) * f_e / self.k, 0.0
 
     def on_contact(self, approach_speed: float) -> None:
@@ -386,9 +388,9 @@ class JungLaw:
         self.phi = 0.0
         self.adapting = True
 
-    def _advance(self, f: float, dt: float) -> float:
+    def _advance(self, f: float, dt: float, f_ref: float | None = None) -> float:
         p = self.parameters
-        f_e = self.f_d - f
+        f_e = (self.f_d if f_ref is None else f_ref) - f
         # semi-implicit Euler on the damping term (unconditionally stable for any b dt / m)
         rate = (self.rate + dt * (f_e + p.damping * self.phi) / p.mass) / (1.0 + dt * p.damping / p.mass)
         self.rate = min(max(rate, -p.max_rate), p.max_rate)
@@ -397,18 +399,18 @@ class JungLaw:
             self.phi = min(max(self.phi, -p.max_rate), p.max_rate)
         return self.rate * dt
 
-    def known_depth(self, f: float, dt: float = 1e-3) -> float:
+    def known_depth(self, f: float, dt: float = 1e-3, f_ref: float | None = None) -> float:
         """One sample of the admittance on the known surface; returns the press depth δ in m."""
-        d = self.depth + self._advance(f, dt)
+        d = self.depth + self._advance(f, dt, f_ref)
         self.depth = min(max(d, self.depth_limits[0]), self.depth_limits[1])
         if self.depth in self.depth_limits:
             self.rate = 0.0
         return self.depth
 
-    def unknown_step(self, f: float, dt: float) -> tuple[float, float]:
+    def unknown_step(self, f: float, dt: float, f_ref: float | None = None) -> tuple[float, float]:
         """One admittance sample on the unknown surface: no displacement from the set point (0 m) and the press
         rate ``δ̇`` (m/s) along the tool axis, which the impedance part integrates into its set point."""
-        self.depth += self._advance(f, dt)
+        self.depth += self._advance(f, dt, f_ref)
         return 0.0, self.rate
 
     def on_contact(self, approach_speed: float) -> None:

@@ -34,16 +34,25 @@ Additions to the paper (each switchable):
 
 * the contact force in the model of eq. (6): the paper's model has none; we estimate it
   (:func:`contact_force_estimate`) from the measured tool force, the (known or estimated) surface normal and an
-  assumed Coulomb friction ``μ̂`` against the planned sliding motion (``friction_estimate``, default 0.1, the
-  SPEC wall's) and add it in the position law, because without it a 1.4 N tip force leaves a static error of
+  assumed Coulomb friction ``μ̂`` against the planned sliding motion (``friction_estimate``, default 0: a
+  frictionless wall) and add it in the position law, because without it a 1.4 N tip force leaves a static error of
   ≈ 6 mm with the 5 Hz position loop (see docs/decisions/006-contact-force-estimate.md);
 * unknown surface: eq. (17) is applied as printed along the tool axis; across it the set point integrates the
   commanded slide, which removes a drift of several cm/s from steady disturbances (:mod:`control.force_laws`;
   docs/decisions/013-surface-setpoint-anchoring.md);
-* the rate of ``q_e`` comes from the model-based rate observer *without* its disturbance state
-  (``EstimatorOptions(rate="observer", observer_disturbance=False)``), fed with the model's acceleration
-  including the estimated contact force, since the three-state observer sees the contact force as a model
-  error (see docs/decisions/012-observer-in-contact.md).
+* the rate of ``q_e`` comes from the model-based rate observer *without* its disturbance state, fed with the
+  model's acceleration including the estimated contact force, since the three-state observer sees the contact
+  force as a model error (see docs/decisions/012-observer-in-contact.md); at 8 Hz with its filtered ``q̂_e``
+  and the carriages' velocity signals through a 10 Hz complementary filter on the model's acceleration
+  (:data:`CONTACT_ESTIMATOR`), which keeps the gauges' and the encoders' noise out of the drive forces;
+* in contact the tool force comes from a Kalman filter on the motion (:class:`ForceKalman`): with the tip on
+  the surface the end-effector's motion along the normal predicts the force's change, the sensor corrects it
+  at a gain set by its noise;
+* the force law's reference ramps when the law takes over (unknown surface: over ``contact_ramp`` from the
+  contact's declaration, with the approach speed faded out; known surface: over ``press_ramp`` from the start
+  of the press), instead of stepping; the known surface integrates the contact point's error
+  along the path (``tangent_integral``), which leaves no lasting lag from the wall's friction the controller
+  is not told of (docs/decisions/017-contact-effort.md).
 
 The force filter and the ``P_j`` schedules are tuned with these (docs/decisions/007-force-filter-and-force-gains.md).
 The elastic feed-forward of the planned slide and input shaping of its speed ramps are available and off by
@@ -161,6 +170,27 @@ class ImpedanceOptions:
     contact_onset : bool
         Time the unknown surface's press and slide from the contact's estimated onset
         (:attr:`ContactDetector.onset`) instead of the moment it is declared.
+    contact_ramp : float
+        Unknown surface: duration in s of the force law's reference ramp from the contact's declaration (a
+        7th-order blend from the force measured then to ``f_d``, the approach speed faded out over the same
+        time); 0: a step to ``f_d`` and a stop. 0.2 s, within the 0.3 s press (docs/decisions/017-contact-effort.md).
+    press_ramp : float
+        Known surface: the same ramp from the start of the press (the approach's feed-forward depth has brought
+        the force near ``f_d`` by then); 0.1 s.
+    force_estimator : {"kalman", "lowpass"}
+        In contact, the tool force for the force laws and the contact-force estimate: ``"kalman"`` the
+        :class:`ForceKalman` (the motion predicts the force's fast part, the sensor corrects at a gain set by
+        its noise, ``robot.sensors.force_noise``); ``"lowpass"`` the ``force_filter_hz`` low-pass (before
+        the contact both use the low-pass).
+    force_rate_noise, force_bias_noise : float
+        Process noise of :class:`ForceKalman`: N per sample on the force, N/s per sample on its rate bias.
+    force_noise_floor : float
+        Smallest force-sensor noise the filter assumes, N (a noise-free sensor: a gain of 0.96 on the
+        measurement).
+    tangent_integral : float
+        Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
+        added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
+        loop (docs/decisions/017-contact-effort.md).
     """
 
     force_filter_hz: float = 100.0
@@ -188,6 +218,13 @@ class ImpedanceOptions:
     slide_shaper: str = "none"
     slide_shaper_hz: float = 5.0
     contact_onset: bool = True
+    contact_ramp: float = 0.2
+    press_ramp: float = 0.1
+    tangent_integral: float = 3.0
+    force_estimator: str = "kalman"
+    force_rate_noise: float = 5e-4
+    force_bias_noise: float = 0.02
+    force_noise_floor: float = 1e-4
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -198,6 +235,14 @@ class ImpedanceOptions:
             raise ParameterError("impedance.theta_samples", self.theta_samples, "an integer >= 1")
         if not self.settle >= 0:
             raise ParameterError("impedance.settle", self.settle, ">= 0 s")
+        for name in ("contact_ramp", "press_ramp"):
+            if not getattr(self, name) >= 0:
+                raise ParameterError(f"impedance.{name}", getattr(self, name), ">= 0 s")
+        if self.force_estimator not in ("kalman", "lowpass"):
+            raise ParameterError("impedance.force_estimator", self.force_estimator, "'kalman' or 'lowpass'")
+        for name in ("force_rate_noise", "force_bias_noise", "force_noise_floor"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0")
         if not 0.0 <= self.friction_estimate < 1.0:
             raise ParameterError("impedance.friction_estimate", self.friction_estimate, "in [0, 1)")
 
@@ -265,8 +310,11 @@ class ContactDetector:
 
 
 #: the estimator of the impedance controller unless told otherwise: the two-state rate observer (no disturbance
-#: state; the contact force is in the acceleration it is given), see the module docstring
-CONTACT_ESTIMATOR = EstimatorOptions(rate="observer", observer_disturbance=False)
+#: state; the contact force is in the acceleration it is given) at 8 Hz with its q̂_e, and the carriages'
+#: velocity signals through a 10 Hz complementary filter, see the module docstring and
+#: docs/decisions/017-contact-effort.md
+CONTACT_ESTIMATOR = EstimatorOptions(rate="observer", observer_disturbance=False, observer_hz=8.0, filter_qe=True,
+                                     velocity_filter_hz=10.0)
 
 
 def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: np.ndarray | None,
@@ -314,6 +362,65 @@ def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: 
             g0, g1 = n0 + c * t0, n1 + c * t1
     scale = f / max(-(d0 * g0 + d1 * g1), 0.2)
     return np.array([scale * g0, scale * g1])
+
+
+class ForceKalman:
+    """Steady-state Kalman filter of the tool force in contact, the motion as its known input.
+
+    State ``[f, b]``: the axial tool force (N) and a bias ``b`` (N/s) of its predicted rate. With the tip held on
+    the surface (massless tip, SPEC section 2) the tool spring is compressed by the end-effector's motion toward
+    the surface: ``ḟ = k (Ė · n̂) / (n̂ · d)`` (``n̂`` the surface normal toward the robot, ``d`` the tool axis;
+    ``n̂ · d`` bounded above by −0.2 as in :func:`contact_force_estimate`). Per sample ``T``::
+
+        f⁻ = f + T (ḟ − b),   b⁻ = b,   y = f + v   (the force sensor)
+
+    with white errors of standard deviation ``rate_noise`` (N per sample) on ``f`` and ``bias_noise`` (N/s per
+    sample) on ``b``, and the measurement noise ``force_noise`` (the sensors' data, ``robot.sensors``) or
+    ``floor`` if larger. The gain is the steady-state Kalman gain (``scipy.linalg.solve_discrete_are``). With
+    the realistic preset's 0.02 N both error poles lie at about 4 Hz (the sensor's noise is averaged over
+    ~40 ms while the motion carries the fast part of the force); on a noise-free sensor the gain on ``f`` is
+    0.96 (the measurement, nearly unfiltered). The bias state takes up what the rate model misses (the
+    estimated q̇_e's bias, the tool's rotation, a soft wall). See docs/decisions/017-contact-effort.md.
+
+    Parameters
+    ----------
+    k : float
+        Tool stiffness in N/m.
+    sample_time : float
+        In s.
+    force_noise, rate_noise, bias_noise, floor : float
+        Standard deviations (N, N per sample, N/s per sample, N).
+    """
+
+    def __init__(self, k: float, sample_time: float, force_noise: float, rate_noise: float, bias_noise: float,
+                 floor: float):
+        import scipy.linalg
+
+        T = self.sample_time = float(sample_time)
+        self.k = float(k)
+        F = np.array([[1.0, -T], [0.0, 1.0]])
+        H = np.array([[1.0, 0.0]])
+        Q = np.diag([float(rate_noise) ** 2, float(bias_noise) ** 2])
+        R = np.array([[max(float(force_noise), float(floor)) ** 2]])
+        P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
+        K = P @ H.T / float((H @ P @ H.T + R)[0, 0])
+        self.gain = (float(K[0, 0]), float(K[1, 0]))
+        self.bias = 0.0
+
+    def reset(self) -> None:
+        """Forget the bias (the force restarts from the caller's value)."""
+        self.bias = 0.0
+
+    def update(self, f: float, y: float, E_dot: np.ndarray, d: np.ndarray, normal: np.ndarray) -> float:
+        """The force (N) at this sample from the last estimate ``f`` (N), the measurement ``y`` (N), the estimated
+        end-effector velocity ``E_dot`` (m/s), the tool axis ``d`` and the surface normal ``normal``."""
+        n0, n1 = normal.tolist()
+        nd = min(n0 * float(d[0]) + n1 * float(d[1]), -0.2)
+        rate = self.k * (n0 * float(E_dot[0]) + n1 * float(E_dot[1])) / nd
+        pred = f + (rate - self.bias) * self.sample_time
+        e = y - pred
+        self.bias += self.gain[1] * e
+        return pred + self.gain[0] * e
 
 
 class ImpedanceController:
@@ -421,6 +528,9 @@ class ImpedanceController:
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         self._a_force = lowpass_coefficient(opt.force_filter_hz, dt)
         self._a_detect = lowpass_coefficient(opt.detector_filter_hz, dt)
+        self.force_filter = (ForceKalman(self.k, dt, robot.sensors.force_noise, opt.force_rate_noise,
+                                         opt.force_bias_noise, opt.force_noise_floor)
+                             if opt.force_estimator == "kalman" else None)
         self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples,
                                         lag=1.0 / (2.0 * math.pi * opt.detector_filter_hz))
         if self.known:
@@ -458,6 +568,8 @@ class ImpedanceController:
         """Start again (estimator, detector, force law, per-sample state)."""
         self.estimator.reset()
         self.detector.reset()
+        if self.force_filter is not None:
+            self.force_filter.reset()
         self.force_law.reset()
         self.state = ImpedanceState(tips=deque(maxlen=self.options.theta_samples + 1))
         self.setpoints.start(self.state)
@@ -524,18 +636,22 @@ class ImpedanceController:
         st.E_now = E
         # force, contact, tool axis
         f_raw = float(reading.force)
-        st.f += self._a_force * (f_raw - st.f)
+        beta = tool_angle_beta(alpha1, q_e, self.r)
+        d = direction(beta)
+        st.d = d
         st.f_detect += self._a_detect * (f_raw - st.f_detect)
-        f = st.f
         was = self.detector.in_contact
         contact = self.detector.update(st.f_detect, t)
+        if self.force_filter is not None and was:
+            # in contact: the tool force from the Kalman filter on the motion (ForceKalman)
+            st.f = self.force_filter.update(st.f, f_raw, E_dot, d, self.setpoints.normal(st))
+        else:
+            st.f += self._a_force * (f_raw - st.f)
+        f = st.f
         if contact and not was and st.t_contact is None:
             # the contact began before it was declared: the slide is timed from the estimated onset
             st.t_contact = self.detector.onset if self.options.contact_onset else t
             self.setpoints.on_contact(st, t)
-        beta = tool_angle_beta(alpha1, q_e, self.r)
-        d = direction(beta)
-        st.d = d
         # u for the set point computed at the previous sample (x'_d(t) = g(..., t - dt))
         if st.setpoint is None:
             st.setpoint = Setpoint(x_out.copy(), np.zeros(2), np.zeros(2), q_e, 0.0)

@@ -328,6 +328,22 @@ class SurfaceSetpoints:
     def start(self, state) -> None:
         """Initialize ``state`` for a new run (θ, a planned feed-forward)."""
 
+    @property
+    def ramp_time(self) -> float:
+        """Duration in s of the force reference's ramp when the force law takes over (0: none)."""
+        return 0.0
+
+    def force_reference(self, state, t: float) -> float | None:
+        """The force reference of the force law at ``t`` (N): ``f_d``, or during the ramp (:attr:`ramp_time`
+        s from ``state.governor = (t0, f0)``) the blend from the force ``f0`` measured when the force law took
+        over to ``f_d``; None: ``f_d`` (no ramp)."""
+        T = self.ramp_time
+        if T <= 0 or state.governor is None:
+            return None
+        t0, f0 = state.governor
+        s = float(blend7((t - t0) / T)[0])
+        return f0 + (self.force_law.f_d - f0) * s
+
     def on_contact(self, state, t: float) -> None:
         """Called once at the first detected contact (time ``t`` in s)."""
 
@@ -432,6 +448,12 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
     """Known surface, eqs. (14)–(16): the contact point follows ``path`` while the force law sets the press
     depth δ along the tool axis (eq. 15, incremental: ``x'_d = x_c − (l0 − δ) d``).
 
+    From the start of the press the force law's reference ramps from the force measured then to ``f_d`` over
+    ``options.press_ramp`` (:meth:`SurfaceSetpoints.force_reference`); while sliding and holding, the
+    estimated contact point's error along the path is integrated with the gain ``options.tangent_integral``
+    (1/s) into the set point, so that a wall friction the controller is not told of leaves no lasting lag
+    (docs/decisions/017-contact-effort.md).
+
     Parameters
     ----------
     path : KnownSurfacePath
@@ -469,6 +491,10 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         t = self.path.tangent
         state.theta = math.atan2(t[0], t[1])
 
+    @property
+    def ramp_time(self) -> float:
+        return self.options.press_ramp
+
     def normal(self, state) -> np.ndarray:
         return self.known_normal
 
@@ -486,16 +512,25 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         law = self.force_law
         if phase == "approach":
             depth = law.f_d / law.k * path.approach_fraction(t_next)
-        elif law.name == "jung":
-            depth = law.known_depth(f, dt)
         else:
-            depth = law.known_depth(f)
+            if state.governor is None:
+                state.governor = (t, f)
+            f_ref = self.force_reference(state, t)
+            depth = law.known_depth(f, dt, f_ref) if law.name == "jung" else law.known_depth(f, f_ref)
         depth_rate = 0.0 if state.depth_prev is None else (depth - state.depth_prev) / dt
         state.depth_prev = depth
         if phase == "slide" and np.hypot(*E_dot) > 0.05:
             self.theta_update(state)
         # eq. (15), incremental: x'_d = x_d - l0 d + delta d
         E_d = x_c - (self.l0 - depth) * d
+        ki = self.options.tangent_integral
+        if ki > 0 and phase in ("slide", "hold") and state.tips:
+            # the contact point's error along the path, integrated (a friction the controller is not told of)
+            tng = path.tangent
+            x_now, _, _ = path.sample(t)
+            err = float((x_now - state.tips[-1]) @ tng)
+            state.tangent_offset += ki * dt * err
+            E_d = E_d + state.tangent_offset * tng
         E_d_dot = v_c + depth_rate * d
         # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
         state.v_path = v_c
@@ -512,6 +547,11 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
 class UnknownSurfaceSetpoints(SurfaceSetpoints):
     """Unknown surface, eqs. (17)–(19): approach along the tool axis until contact, press for
     ``options.settle``, slide along θ (eq. 13) with ``profile``, hold.
+
+    From the contact's declaration the force law's reference ramps from the force measured then to ``f_d``
+    over ``options.contact_ramp`` while the approach speed fades out over the same time (paper's law; the
+    Jung law continues from the approach speed itself), instead of a step of both in one sample
+    (docs/decisions/017-contact-effort.md).
 
     Parameters
     ----------
@@ -540,8 +580,14 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         opt = self.options
         return opt.approach_speed * float(blend7(t / opt.approach_ramp)[0])
 
+    @property
+    def ramp_time(self) -> float:
+        return self.options.contact_ramp
+
     def on_contact(self, state, t: float) -> None:
         self.force_law.on_contact(self.approach_speed(t))
+        state.governor = (t, state.f)
+        state.v_contact = self.approach_speed(t)
 
     def normal(self, state) -> np.ndarray:
         """⊥ to the direction of motion θ, toward the robot (against the tool axis)."""
@@ -595,7 +641,12 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         xd_dot = v_cmd
         if v > 0:
             xd_dot = v_cmd + self.velocity_correction(state, v_cmd - E_dot)
-        offset, rate = self.force_law.unknown_step(f, dt)
+        f_ref = self.force_reference(state, t)
+        if f_ref is not None and self.force_law.name == "paper":
+            # the approach speed fades out over the contact ramp instead of stopping in one sample
+            fade = 1.0 - float(blend7((t_next - state.governor[0]) / opt.contact_ramp)[0])
+            xd_dot = xd_dot + state.v_contact * fade * d
+        offset, rate = self.force_law.unknown_step(f, dt, f_ref)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide
             xd_dot = xd_dot + rate * d

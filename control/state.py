@@ -52,7 +52,8 @@ class ImpedanceState(ControllerState):
     Attributes
     ----------
     f, f_detect : float
-        The tool force low-passed for the force laws and for the contact detector, N.
+        The tool force for the force laws (low-passed before the contact, from
+        :class:`control.impedance.ForceKalman` in contact) and the low-passed one of the contact detector, N.
     d : ndarray, shape (2,)
         Tool axis ``(sin β, cos β)`` at the last sample (eq. 12).
     q_e, q_e_dot : float
@@ -79,6 +80,14 @@ class ImpedanceState(ControllerState):
         Filter states of the elastic set point (:meth:`control.setpoints.SurfaceSetpoints.elastic_setpoint`).
     depth_prev : float or None
         Known surface: the press depth δ at the last sample, m.
+    governor : tuple of float or None
+        ``(t0, f0)``: when the force law took over (unknown surface: the contact's declaration; known surface:
+        the start of the press) and the force then, s and N; the force reference ramps from ``f0`` to ``f_d``
+        (:meth:`control.setpoints.SurfaceSetpoints.force_reference`).
+    v_contact : float
+        Unknown surface: the approach speed when the contact was declared, m/s (faded out over the ramp).
+    tangent_offset : float
+        Known surface: the integrated contact-point error along the path added to the set point, m.
     x_ref : ndarray, shape (2,) or None
         Unknown surface: the integrated reference of eq. (17), m.
     slide_planned : bool
@@ -108,6 +117,10 @@ class ImpedanceState(ControllerState):
     qe_residual: float = 0.0
     qe_prev: float | None = None
     depth_prev: float | None = None
+    governor: Any = None
+    v_contact: float = 0.0
+    tangent_offset: float = 0.0
+    u_prev: Any = None
     x_ref: np.ndarray | None = None
     slide_planned: bool = False
     feedforward: Any = None

@@ -324,7 +324,7 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
 # ---------------------------------------------------------------------------------------------
 # the paper study's summary
 # ---------------------------------------------------------------------------------------------
-#: what the ablation study measured (noise-free, default robot, 120 runs; ablation_needs.csv): claim key ->
+#: what the ablation study measured (noise-free, default robot, 120 runs before 017; ablation_needs.csv): claim key ->
 #: (met as printed, the step of the add chain from which on it is met, the departures whose removal breaks it).
 #: The as-printed controller fails on line-slow (0.9995 s), line-fast (0.685 s) and the known surface (0.791 s)
 #: and runs the unknown surface at a force accuracy of 1.4 % with the drives at the 150 N limit.

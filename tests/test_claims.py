@@ -82,7 +82,7 @@ def test_our_line_fast_targets(paper_runs):
 
 
 def test_our_known_surface_force_target_and_no_contact_loss(paper_runs):
-    # ours: force NRMSE <= 2 % (measured 0.55 %); no contact loss after the first contact on either surface
+    # ours: force NRMSE <= 2 % (measured 0.75 %); no contact loss after the first contact on either surface
     assert _m(paper_runs, "known-surface", "flexible", "force_nrmse") <= 0.02
     for scenario in ("known-surface", "unknown-surface"):
         assert _m(paper_runs, scenario, "flexible", "contact_losses") == 0
@@ -90,7 +90,7 @@ def test_our_known_surface_force_target_and_no_contact_loss(paper_runs):
 
 def test_flexible_effort_has_margin_in_every_scenario(paper_runs):
     # SPEC section 7: no saturated sample; the peak drive force within 80 % of the drives' limit (measured peaks
-    # 2.3 N line-slow, 39 N line-fast, 112 N known and 113 N unknown surface, against 120 N)
+    # 2.3 N line-slow, 39 N line-fast, 17 N known and 17 N unknown surface, against 120 N)
     limit = default_robot().slider1.force_limit
     assert limit == pytest.approx(150.0)
     for scenario in PAPER_SCENARIOS:
@@ -99,15 +99,15 @@ def test_flexible_effort_has_margin_in_every_scenario(paper_runs):
 
 
 @pytest.mark.xfail(strict=True, reason="our target force accuracy >= 99.5 % on the unknown surface is not met: "
-                   "measured 99.08 % (force NRMSE 0.92 %; the wall's friction is not known to the controller)")
+                   "measured 99.21 % (force NRMSE 0.79 %; the error is set by the slide's speed ramps; the wall's "
+                   "friction is not known to the controller)")
 def test_our_unknown_surface_force_accuracy_target(paper_runs):
     assert _m(paper_runs, "unknown-surface", "flexible", "force_accuracy") >= 0.995
 
 
-@pytest.mark.xfail(strict=True, reason="our target velocity accuracy >= 95 % over the whole slide is not met: "
-                   "measured 94.35 % (timed from the contact's estimated onset; 88.45 % when timed from the "
-                   "declaration, 28 ms after the true first contact; over the constant-speed part 99.5 %)")
 def test_our_unknown_surface_velocity_accuracy_target(paper_runs):
+    # ours: velocity accuracy >= 95 % over the whole slide against the planned profile (measured 95.40 %, timed
+    # from the contact's estimated onset, with the force reference ramped in over 0.2 s after the contact)
     assert _m(paper_runs, "unknown-surface", "flexible", "velocity_accuracy_slide") >= 0.95
 
 
@@ -174,11 +174,6 @@ _NOT_CONVERGED = {  # measured relative changes (base -> refined)
     ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00301 -> 0.00391 % (+30 %): the 6 um rms error "
                                           "is set by the modes the plant resolves",
     ("modes-12-6", "line-fast", "osc_m"): "line-fast osc 0.295 -> 0.310 mm (+5.0 %)",
-    ("modes-12-6", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.898 % (-2.1 %)",
-    ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown-surface force NRMSE 0.917 -> 0.943 % (+2.8 %)",
-    ("step-0.25ms", "unknown-surface", "velocity_accuracy_slide"): "unknown-surface whole-slide velocity error "
-                                                                   "5.65 -> 5.85 % (+3.5 %)",
-    ("modes-12-6", "known-surface", "position_nrmse"): "known-surface position NRMSE 0.496 -> 0.484 % (-2.2 %)",
 }
 
 

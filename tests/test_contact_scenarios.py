@@ -170,10 +170,10 @@ def test_default_flexible_meets_the_targets(default_runs):
     kn, un = default_runs["known-surface"].metrics, default_runs["unknown-surface"].metrics
     assert kn["force_nrmse"] <= 0.02  # ours (paper: 5 %)
     assert kn["position_nrmse"] <= 0.01  # paper
-    assert un["force_accuracy"] > 0.99  # paper (measured 99.08 %; ours 99.5 % is not met: tests/test_claims.py)
-    # the paper's 88 % over the whole slide against the scenario's planned profile (measured 94.35 %); ours (95 %)
-    # holds only over the constant-speed part (measured 99.5 %)
-    assert un["velocity_accuracy_slide"] >= 0.88
+    assert un["force_accuracy"] > 0.99  # paper (measured 99.21 %; ours 99.5 % is not met: tests/test_claims.py)
+    # ours: 95 % over the whole slide against the scenario's planned profile (measured 95.40 %; the paper's 88 %)
+    # and over the constant-speed part (measured 99.8 %)
+    assert un["velocity_accuracy_slide"] >= 0.95
     assert un["velocity_accuracy"] >= 0.95
     assert kn["contact_losses"] == 0 and un["contact_losses"] == 0
     assert kn["saturated_samples"] == 0 and un["saturated_samples"] == 0
@@ -181,13 +181,13 @@ def test_default_flexible_meets_the_targets(default_runs):
 
 def _not_met(measured: str):
     return pytest.mark.xfail(strict=True, reason=f"the paper's force accuracy > 99 % is not met: measured {measured} "
-                             "(the wall's friction is not known to the controller; with the former assumed mu 0.1, "
-                             "the simulated wall's: 99.24 / 98.08 / 99.07 %)")
+                             "(the wall's friction is not known to the controller; the along-axis force loop's gain "
+                             "P = 6 is limited by the stability on the tilted wall, 8 saturates at +10 deg)")
 
 
-_WORST = [pytest.param({"wall_stiffness": 1e3}, marks=_not_met("98.99 % on a soft wall")),
-          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.00 % on a wall rising 10 deg")),
-          pytest.param({"tilt_deg": -10.0}, marks=_not_met("98.88 % on a wall falling 10 deg"))]
+_WORST = [pytest.param({"wall_stiffness": 1e3}),
+          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.59 % on a wall rising 10 deg")),
+          pytest.param({"tilt_deg": -10.0}, marks=_not_met("98.78 % on a wall falling 10 deg"))]
 
 
 @pytest.mark.parametrize("change", _WORST, ids=["soft-wall", "tilt+10", "tilt-10"])

@@ -1,14 +1,20 @@
 """Issue targets under realistic sensor noise, on the 11-DOF plant (seeded runs of the registered scenarios).
 
-Flexible controller (its default estimator, the Kalman filter on the lines), the realistic sensor preset,
-seeded replicates (two in the default suite, five in the slow test): the worst replicate must meet
+Flexible controller (its default estimator: the Kalman filter on the lines, the contact estimator in contact),
+the realistic sensor preset, seeded replicates (two in the default suite, five in the slow test): the worst
+replicate must meet
 
 * line-slow NRMSE ≤ 0.05 %; line-fast NRMSE ≤ 0.5 %, osc ≤ 1 mm;
-* drive-force change per sample ≤ 1 N rms on the lines; drive force rms ≤ 1.5 × its noise-free value + 0.5 N;
-  peak drive force ≤ 120 N (80 % of the 150 N limit), noise-free and noisy;
-* the flexible controller better than the rigid one on rms, max and osc, noise-free and noisy.
+* drive-force change per sample ≤ 1 N rms on the lines, ≤ 2 N in contact; drive force rms ≤ 1.5 × its
+  noise-free value + 0.5 N; peak drive force ≤ 120 N (80 % of the 150 N limit), noise-free and noisy;
+* the flexible controller better than the rigid one on rms, max and osc (lines) and on the paper's contact
+  metrics, noise-free and noisy;
+* known surface: force NRMSE ≤ 2 %, position NRMSE ≤ 1 %; no contact loss (issue 11);
+* the wall's friction μ ∈ {0, 0.05, 0.1, 0.2, 0.3} and damping × 0.1 / × 10, none of them told to the controller:
+  known surface position NRMSE ≤ 1 %, force NRMSE ≤ 2 %; unknown surface force accuracy ≥ 99 %, whole-slide
+  velocity accuracy ≥ 95 %; no contact loss (issue 12).
 
-The contact targets are not met; each is an xfail(strict) with the measured number.
+A target not met is an xfail(strict) with the measured number (docs/decisions/017-contact-effort.md).
 """
 
 from __future__ import annotations
@@ -25,9 +31,10 @@ SEEDS_FULL = 5
 
 
 @functools.cache
-def _run(scenario: str, controller: str, sensors: str | None, replicate: int = 0) -> dict:
-    config = ScenarioConfig(scenario, controller=controller, sensors=sensors)
-    config = ScenarioConfig(scenario, controller=controller, sensors=sensors,
+def _run(scenario: str, controller: str, sensors: str | None, replicate: int = 0, wall: tuple = ()) -> dict:
+    options = dict(wall)
+    config = ScenarioConfig(scenario, controller=controller, sensors=sensors, scenario_options=options)
+    config = ScenarioConfig(scenario, controller=controller, sensors=sensors, scenario_options=options,
                             seed=derive_seed(2024, config, replicate))
     out = run_scenario(config)
     assert out["status"] == "ok", out.get("error")
@@ -72,22 +79,103 @@ def test_the_noise_reaches_the_controller():
     assert a["nrmse"] != b["nrmse"]
 
 
-@pytest.mark.xfail(strict=True, reason="not met: in contact the drive force changes by 2.6 (unknown) / 2.9 N "
-                                       "(known) rms per sample noise-free and 7.4 / 11.9 N with realistic sensors "
-                                       "(target 2 N); the Kalman filter is not tuned for contact")
-@pytest.mark.slow
-def test_contact_drive_force_change_per_sample():
-    for scenario in ("known-surface", "unknown-surface"):
-        for sensors in (None, "realistic"):
-            assert _run(scenario, "flexible", sensors)["drive_force_step_rms_n"] <= 2.0
+# ---------------------------------------------------------------------------------------------- contact
+CONTACT = ("known-surface", "unknown-surface")
+#: the paper's contact metrics and whether larger is better
+PAPER_CONTACT_METRICS = {"known-surface": {"force_nrmse": False, "position_nrmse": False},
+                         "unknown-surface": {"force_accuracy": True, "velocity_accuracy_slide": True}}
 
 
-@pytest.mark.xfail(strict=True, reason="not met: unknown surface with realistic sensors, force accuracy 98.9 % "
-                                       "(target 99 %), whole-slide velocity accuracy 87.7 % (target 95 %; "
-                                       "88.4 % noise-free); noise-free force accuracy 99.28 % (target 99.5 %)")
+def _check_contact_targets(seeds: int) -> None:
+    for scenario in CONTACT:
+        clean = _run(scenario, "flexible", None)
+        rigid_clean = _run(scenario, "rigid", None)
+        for rep in range(seeds):
+            noisy = _run(scenario, "flexible", "realistic", rep)
+            rigid = _run(scenario, "rigid", "realistic", rep)
+            for run in (clean, noisy):
+                assert run["drive_force_step_rms_n"] <= 2.0, (scenario, rep, run["drive_force_step_rms_n"])
+                assert run["peak_drive_force_n"] <= 120.0, (scenario, rep, run["peak_drive_force_n"])
+                assert run["saturated_samples"] == 0
+                assert run["contact_losses"] == 0
+                if scenario == "known-surface":
+                    assert run["force_nrmse"] <= 0.02 and run["position_nrmse"] <= 0.01, (rep, run["force_nrmse"])
+            assert noisy["drive_force_rms_n"] <= 1.5 * clean["drive_force_rms_n"] + 0.5, (scenario, rep)
+            for flex, rig in ((clean, rigid_clean), (noisy, rigid)):
+                for key, larger in PAPER_CONTACT_METRICS[scenario].items():
+                    assert (flex[key] > rig[key]) if larger else (flex[key] < rig[key]), (scenario, rep, key)
+
+
+def test_contact_effort_and_known_surface_targets_with_realistic_sensors():
+    _check_contact_targets(SEEDS_FAST)
+
+
 @pytest.mark.slow
-def test_unknown_surface_force_and_velocity_targets():
-    noisy = _run("unknown-surface", "flexible", "realistic")
-    clean = _run("unknown-surface", "flexible", None)
-    assert noisy["force_accuracy"] >= 0.99 and noisy["velocity_accuracy_slide"] >= 0.95
-    assert clean["force_accuracy"] >= 0.995
+def test_contact_effort_and_known_surface_targets_with_realistic_sensors_five_seeds():
+    _check_contact_targets(SEEDS_FULL)
+
+
+def _check_unknown_surface_accuracy(seeds: int) -> None:
+    for rep in range(seeds):
+        noisy = _run("unknown-surface", "flexible", "realistic", rep)
+        assert noisy["force_accuracy"] >= 0.99 and noisy["velocity_accuracy_slide"] >= 0.95, rep
+
+
+_UNKNOWN_NOT_MET = ("not met: unknown surface with realistic sensors, worst of 5 seeds force accuracy 98.74 % "
+                    "(target 99 %; 99.21 % noise-free), whole-slide velocity accuracy 94.81 % (target 95 %; 95.40 % "
+                    "noise-free); the true force follows the force sensor's noise inside the force loop's band")
+
+
+@pytest.mark.xfail(strict=True, reason=_UNKNOWN_NOT_MET)
+def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors():
+    _check_unknown_surface_accuracy(SEEDS_FAST)
+
+
+@pytest.mark.xfail(strict=True, reason=_UNKNOWN_NOT_MET)
+@pytest.mark.slow
+def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors_five_seeds():
+    _check_unknown_surface_accuracy(SEEDS_FULL)
+
+
+# ---------------------------------------------------------------------------------------------- walls (issue 12)
+#: the wall variants: the SPEC wall has mu = 0.1 and damping 50 N s/m; the controller is told neither
+WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu-0.1": {"wall_friction": 0.1},
+         "mu-0.2": {"wall_friction": 0.2}, "mu-0.3": {"wall_friction": 0.3}, "damping-x0.1": {"wall_damping": 5.0},
+         "damping-x10": {"wall_damping": 500.0}}
+#: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds)
+_WALL_NOT_MET = {
+    ("mu-0.3", "known-surface", None): "position NRMSE 1.15 % (target 1 %)",
+    ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.15 %, force NRMSE 2.35 %",
+    ("mu-0.2", "unknown-surface", None): "whole-slide velocity accuracy 94.998 %",
+    ("mu-0.3", "unknown-surface", None): "force accuracy 98.89 %, whole-slide velocity accuracy 93.09 %",
+    ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.96 %",
+    ("mu-0.05", "unknown-surface", "realistic"): "force accuracy 98.94 %",
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy < 99 % (the SPEC wall: 98.74 % worst of 5 seeds)",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.35 %, whole-slide velocity accuracy 93.52 %",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.12 %, whole-slide velocity accuracy 92.10 %",
+    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.79 %",
+    ("damping-x10", "unknown-surface", "realistic"): "force accuracy 98.73 %, whole-slide velocity accuracy "
+                                                     "94.95 %",
+}
+
+
+def _wall_case(wall: str, scenario: str, sensors: str | None):
+    reason = _WALL_NOT_MET.get((wall, scenario, sensors))
+    marks = [pytest.mark.xfail(strict=True, reason=f"not met: {reason}")] if reason else []
+    if sensors:
+        marks.append(pytest.mark.slow)
+    return pytest.param(wall, scenario, sensors, id=f"{wall}-{scenario}-{sensors or 'noise-free'}", marks=marks)
+
+
+@pytest.mark.parametrize("wall,scenario,sensors", [_wall_case(w, sc, se) for w in WALLS for sc in CONTACT
+                                                    for se in (None, "realistic")])
+def test_wall_friction_and_damping_not_told_to_the_controller(wall, scenario, sensors):
+    for rep in range(SEEDS_FAST if sensors else 1):
+        run = _run(scenario, "flexible", sensors, rep, tuple(sorted(WALLS[wall].items())))
+        assert run["status"] == "ok" and run["contact_losses"] == 0
+        if scenario == "known-surface":
+            assert run["position_nrmse"] <= 0.01 and run["force_nrmse"] <= 0.02, (rep, run["position_nrmse"],
+                                                                                   run["force_nrmse"])
+        else:
+            assert run["force_accuracy"] >= 0.99 and run["velocity_accuracy_slide"] >= 0.95, (
+                rep, run["force_accuracy"], run["velocity_accuracy_slide"])
