@@ -111,6 +111,8 @@ ENVIRONMENT_PARAMETERS: tuple[Parameter, ...] = (
     Parameter("wall stiffness", "scenario.wall_stiffness", "N/m", log=True),
     Parameter("wall tilt", "scenario.tilt_deg", "°"),
     Parameter("tool stiffness k", "scenario.tool_stiffness", "N/m", log=True),
+    Parameter("wall friction μ", "scenario.wall_friction", "-"),
+    Parameter("wall damping", "scenario.wall_damping", "N s/m", log=True),
 )
 
 
@@ -527,7 +529,7 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
                          "contact_losses": _num(table, "contact_losses"), "error": table.get("error", "")})
     fig = _one_at_a_time_figure(_expand_nominal(data, params, study), params,
                                 ("force_accuracy", "velocity_accuracy", "force_nrmse"), ("scenario", "controller"),
-                                f"{study.name}: wall stiffness, wall tilt, tool stiffness "
+                                f"{study.name}: wall stiffness, tilt, friction, damping, tool stiffness "
                                 "(solid: known-surface, dashed: unknown-surface)")
     # issue 5's target: unknown surface, flexible controller, force accuracy >= 98 % for wall stiffness
     # 1e3..1e6 N/m and tilt up to 10 deg (the nominal point included)

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from fem_data.parameters import default_robot, load_robot
+from fem_data.parameters import Wall, default_robot, load_robot
 from studies.beyond import (
     ENVIRONMENT_PARAMETERS,
     ROBUSTNESS_PARAMETERS,
@@ -37,7 +37,7 @@ def _expected_runs(name: str) -> int:
     return n
 
 
-@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 52), ("convergence", 20), ("environment", 32)])
+@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 52), ("convergence", 20), ("environment", 56)])
 def test_beyond_tomls_load_and_expand(name, runs):
     assert name in available_studies()
     study = load_study(study_path(name))
@@ -114,12 +114,14 @@ def test_environment_varies_wall_and_tool_one_at_a_time_around_the_spec_defaults
     rows = [{"status": "ok", **r.config.flat()} for r in study.expand()]
     table = classify_one_at_a_time(pd.DataFrame(rows), study, ENVIRONMENT_PARAMETERS)
     assert "several" not in set(table["parameter"])
-    # nominal: SPEC section 2 (wall 1e5 N/m, untilted; tool k = the default robot's 100 N/m)
+    # nominal: SPEC section 2 (wall 1e5 N/m, untilted, mu 0.1, 50 N s/m; tool k = the default robot's 100 N/m)
     nominal = [nominal_value(study, p.path) for p in ENVIRONMENT_PARAMETERS]
-    assert nominal == [1e5, 0.0, default_robot().tool.stiffness] and nominal[2] == 100.0
+    assert nominal == [1e5, 0.0, default_robot().tool.stiffness, 0.1, 50.0] and nominal[2] == 100.0
+    assert nominal[3:] == [Wall().friction, Wall().damping]
     values = {p.label: sorted(table.loc[table["parameter"] == p.label, "value"].unique())
               for p in ENVIRONMENT_PARAMETERS}
-    assert values == {"wall stiffness": [1e3, 1e4, 1e6], "wall tilt": [5.0, 10.0], "tool stiffness k": [50.0, 200.0]}
+    assert values == {"wall stiffness": [1e3, 1e4, 1e6], "wall tilt": [5.0, 10.0], "tool stiffness k": [50.0, 200.0],
+                      "wall friction μ": [0.0, 0.05, 0.2, 0.3], "wall damping": [5.0, 500.0]}
     assert set(study.scenarios()) == {"known-surface", "unknown-surface"}
 
 
