@@ -289,3 +289,59 @@ def test_contact_force_estimate_with_assumed_friction_reproduces_the_measured_ax
     # before the first set point (no planned motion): frictionless, F = (f / cos a) n
     F = contact_force_estimate(1.2, d, n_hat, None, opt.friction_estimate, opt.friction_velocity)
     np.testing.assert_allclose(F, 1.2 / math.cos(math.radians(43.5)) * n_hat, rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------- ForceKalman
+def _force_kalman(noise: float):
+    from control.impedance import ForceKalman
+
+    return ForceKalman(100.0, 1e-3, noise, 5e-4, 0.02, 1e-4)
+
+
+def test_force_kalman_gain_is_the_riccati_solution_with_the_sensor_noise():
+    import scipy.linalg
+
+    T = 1e-3
+    F, H = np.array([[1.0, -T], [0.0, 1.0]]), np.array([[1.0, 0.0]])
+    for noise in (0.02, 0.0):
+        kf = _force_kalman(noise)
+        R = max(noise, 1e-4) ** 2
+        P = scipy.linalg.solve_discrete_are(F.T, H.T, np.diag([5e-4**2, 0.02**2]), np.array([[R]]))
+        K = P @ H.T / (P[0, 0] + R)
+        assert kf.gain == pytest.approx(tuple(K.ravel()), rel=1e-12)
+        # the closed error dynamics: both poles at ~4 Hz with the realistic 0.02 N, a near-unit gain noise-free
+        poles = np.abs(np.linalg.eigvals((np.eye(2) - K @ H) @ F))
+        hz = -np.log(poles) / (2 * np.pi * T)
+        if noise:
+            assert np.all((3.5 < hz) & (hz < 4.5))
+        else:
+            assert kf.gain[0] > 0.95
+
+
+def test_force_kalman_follows_the_motion_and_removes_a_rate_bias():
+    # a tool pressed at 5 mm/s along the normal: f rises at k * 5e-3 = 0.5 N/s; the motion reported 20 % fast
+    # (a rate bias of 0.1 N/s) and the sensor noisy (0.02 N): the estimate tracks the true force without the
+    # bias and with a fraction of the sensor's noise
+    rng = np.random.default_rng(1)
+    kf = _force_kalman(0.02)
+    n, d = np.array([0.0, 1.0]), np.array([0.0, -1.0])
+    f_hat, errors, biases = 0.5, [], []
+    for k in range(3000):
+        f_true = 0.5 + 0.5 * k * 1e-3
+        f_hat = kf.update(f_hat, f_true + 0.02 * rng.standard_normal(), np.array([0.0, -1.2 * 5e-3]), d, n)
+        if k > 1500:
+            errors.append(f_hat - f_true)
+            biases.append(kf.bias)
+    errors = np.asarray(errors)
+    assert abs(errors.mean()) < 2e-3
+    assert errors.std() < 0.3 * 0.02
+    assert np.mean(biases) == pytest.approx(0.1, rel=0.2)  # N/s
+
+
+def test_contact_ramp_options_are_checked():
+    from control.impedance import ImpedanceOptions
+
+    for bad in ({"contact_ramp": -0.1}, {"press_ramp": -1.0}, {"force_estimator": "median"},
+                {"force_rate_noise": 0.0}):
+        with pytest.raises(ParameterError):
+            ImpedanceOptions(**bad)
