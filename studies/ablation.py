@@ -324,8 +324,10 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
 # ---------------------------------------------------------------------------------------------
 # the paper study's summary
 # ---------------------------------------------------------------------------------------------
-#: what the ablation study measured (noise-free, default robot, 120 runs before 017; ablation_needs.csv): claim key ->
-#: (met as printed, the step of the add chain from which on it is met, the departures whose removal breaks it).
+#: what the ablation study measured (noise-free, default robot, 120 runs, before the contact-effort departure
+#: of decision 017, since which paper+11-contact-onset runs as the former default did: equal contact metrics,
+#: no line part; ablation_needs.csv): claim key -> (met as printed, the step of the add chain from which on it
+#: is met, the departures whose removal breaks it).
 #: The as-printed controller fails on line-slow (0.9995 s), line-fast (0.685 s) and the known surface (0.791 s)
 #: and runs the unknown surface at a force accuracy of 1.4 % with the drives at the 150 N limit.
 MEASURED: dict[str, tuple[bool, str, str]] = {
@@ -344,7 +346,7 @@ MEASURED: dict[str, tuple[bool, str, str]] = {
     "known-surface.position_nrmse.flexible_better": (False, "paper+2-lqr", "mu"),
     "known-surface.force_nrmse.flexible_better": (False, "paper+2-lqr", "mu"),
     "unknown-surface.force_accuracy": (False, "paper+5-observer", "mu, lqr, dynamic-inverse, observer"),
-    "unknown-surface.velocity_accuracy": (False, "default", "mu, lqr, dynamic-inverse, contact-onset"),
+    "unknown-surface.velocity_accuracy": (False, "paper+11-contact-onset", "mu, lqr, dynamic-inverse, contact-onset"),
     "unknown-surface.force_accuracy.flexible_better": (False, "paper+3-dynamic-inverse", "mu"),
     "unknown-surface.velocity_accuracy_slide.flexible_better": (False, "paper+3-dynamic-inverse", "mu"),
 }
