@@ -96,6 +96,30 @@ def acceleration_jacobians(model: ControllerModel, q_i: np.ndarray, u: np.ndarra
     return A_q, A_v
 
 
+def _floats(values, size: int | None) -> list:
+    """A reading's vector (ndarray or sequence) as a list of floats, of length ``size`` (None: any)."""
+    if type(values) is np.ndarray and values.ndim == 1 and values.dtype == np.float64:
+        out = values.tolist()
+    else:
+        out = np.asarray(values, dtype=float).reshape(-1).tolist()
+    if size is not None and len(out) != size:
+        raise ParameterError("reading", np.shape(values), f"{size} values")
+    return out
+
+
+def _gain_step_function(gain: np.ndarray):
+    """``f(z, ν) -> z + K ν`` for the constant gain ``K`` (n_z, n_y) on lists of floats: the products summed left
+    to right per row, unrolled (the gain's entries are the function's defaults, exact)."""
+    rows, cols = gain.shape
+    names = [f"k{i}_{j}" for i in range(rows) for j in range(cols)]
+    body = ", ".join(f"z[{i}] + (" + " + ".join(f"k{i}_{j} * v[{j}]" for j in range(cols)) + ")"
+                     for i in range(rows))
+    src = f"def gain_step(z, v, {', '.join(f'{n}={n}' for n in names)}):\n    return [{body}]\n"
+    namespace: dict = dict(zip(names, gain.ravel().tolist(), strict=True))
+    exec(compile(src, "<kalman-gain-step>", "exec"), namespace)  # noqa: S102 - generated from numbers only
+    return namespace["gain_step"]
+
+
 class KalmanEstimator:
     """Steady-state Kalman filter of ``[q_i, q̇_i, d]`` from the encoders and the gauges (module docstring).
 
@@ -174,6 +198,10 @@ class KalmanEstimator:
         self.covariance = P
         self.F, self.H, self.Q, self.R = F, H, Q, R
         self._n, self._nz = n, nz
+        # the float path's constants: the gain's rows and the least-squares row as lists
+        self._gain_step = _gain_step_function(self.gain)
+        self._ls_list = self._ls_row.tolist()
+        self._g_list = g.tolist()
         self.reset()
 
     @property
@@ -184,11 +212,62 @@ class KalmanEstimator:
     def reset(self) -> None:
         """Forget the state (the next update initializes on its measurements, at rest in ``q_e``)."""
         self._z = None
-        self.innovation = None
+        self._innovation = None
+
+    @property
+    def innovation(self) -> np.ndarray | None:
+        """``y − H z⁻`` of the last update, shape (n_y,) (None before the second)."""
+        return None if self._innovation is None else np.array(self._innovation, dtype=float)
 
     def update(self, reading: SensorReading, q_i_ddot: np.ndarray | None = None) -> EstimatedState:
         """The estimate at ``reading.t`` from this sample's reading and the model's ``q̈_i`` (m/s²) over the
-        sample that just ended (None: zero)."""
+        sample that just ended (None: zero).
+
+        Runs on plain Python floats (the state is at most 7 numbers; numpy's per-call overhead costs more than
+        the arithmetic); :meth:`update_reference` is the same filter in numpy, and
+        ``tests/test_controller_fast_paths.py`` checks that the two agree (docs/decisions/104-speed.md).
+        """
+        n, T = self._n, self.sample_time
+        s0, s1 = _floats(reading.s, 2)
+        v0, v1 = _floats(reading.s_dot, 2)
+        if self.flexible:
+            eps = _floats(reading.strain, None)
+            if len(eps) != len(self._g_list):
+                raise ParameterError("strain", np.shape(reading.strain), f"{self._g.size} gauge readings")
+            q_e_raw = 0.0
+            for r_k, e_k in zip(self._ls_list, eps, strict=True):
+                q_e_raw += r_k * e_k
+        else:
+            eps = []
+            q_e_raw = 0.0
+        z = self._z
+        if z is None:
+            z = [0.0] * self._nz
+            z[0], z[1], z[n], z[n + 1] = s0, s1, v0, v1
+            if self.flexible:
+                z[2] = q_e_raw
+        else:
+            a = [0.0] * n if q_i_ddot is None else _floats(q_i_ddot, n)
+            if self._disturbance:
+                a[2] += z[2 * n]
+            z = list(z)
+            half_T2 = 0.5 * T * T
+            for k in range(n):
+                z[k] += T * z[n + k] + half_T2 * a[k]
+                z[n + k] += T * a[k]
+            # y - H z: the encoders and their rates read the states directly, the gauges g q_e
+            inn = [s0 - z[0], s1 - z[1], v0 - z[n], v1 - z[n + 1]]
+            if self.flexible:
+                q_e = z[2]
+                inn += [e_k - g_k * q_e for e_k, g_k in zip(eps, self._g_list, strict=True)]
+            self._innovation = inn
+            z = self._gain_step(z, inn)
+        self._z = z
+        d = z[2 * n] if self._disturbance else 0.0
+        return EstimatedState(float(reading.t), np.array(z[:n]), np.array(z[n:2 * n]), q_e_raw, d)
+
+    def update_reference(self, reading: SensorReading, q_i_ddot: np.ndarray | None = None) -> EstimatedState:
+        """:meth:`update` in numpy (the reference of its float path; shares the filter state with it)."""
         n, T = self._n, self.sample_time
         s = np.asarray(reading.s, dtype=float).reshape(2)
         s_dot = np.asarray(reading.s_dot, dtype=float).reshape(2)
@@ -201,7 +280,7 @@ class KalmanEstimator:
         else:
             q_e_raw = 0.0
             y = np.concatenate([s, s_dot])
-        z = self._z
+        z = None if self._z is None else np.array(self._z, dtype=float)
         if z is None:
             z = np.zeros(self._nz)
             z[:2], z[n:n + 2] = s, s_dot
@@ -215,8 +294,8 @@ class KalmanEstimator:
             z = z.copy()
             z[:n] += T * z[n:2 * n] + 0.5 * T * T * a
             z[n:2 * n] += T * a
-            self.innovation = y - self.H @ z
-            z += self.gain @ self.innovation
+            self._innovation = y - self.H @ z
+            z += self.gain @ self._innovation
         self._z = z
         d = float(z[2 * n]) if self._disturbance else 0.0
         return EstimatedState(float(reading.t), z[:n].copy(), z[n:2 * n].copy(), q_e_raw, d)
