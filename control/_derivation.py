@@ -228,7 +228,16 @@ def projected_function(flexible: bool) -> tuple[Callable, tuple[tuple[str, tuple
     dims = {"n": n, "i": n - 2, "2": 2}
     layout = tuple((name, tuple(dims[c] for c in shape) if len(shape) > 1 else (dims[shape],))
                    for name, shape in PROJECTED_LAYOUT)
-    return _compiled(flexible)["projected"], layout
+    return _fast_projected(flexible), layout
+
+
+@functools.lru_cache(maxsize=2)
+def _fast_projected(flexible: bool) -> Callable:
+    """The numba-compiled ``_projected`` (:mod:`control.compiled`, the same numbers), else the Python one."""
+    from control.compiled import compiled_projected
+
+    fast = compiled_projected(flexible, generated_code(flexible)["sources"]["projected"])
+    return fast if fast is not None else _compiled(flexible)["projected"]
 
 
 def _projected_source(flexible: bool, n: int, exprs: tuple) -> str:

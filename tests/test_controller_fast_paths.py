@@ -120,3 +120,48 @@ def test_tip_inverse_node_equals_reference():
         fast, ref = prob.node(*args, s), _node_reference(prob, *args, s)
         assert fast == ref
         s = fast[1]
+
+
+@pytest.mark.parametrize("flexible", [True, False])
+def test_compiled_model_function_equals_the_python_one(flexible):
+    """The numba-compiled eqs. (1)-(9) (control.compiled) give the Python function's numbers, bit for bit."""
+    from control._derivation import _compiled, generated_code
+    from control.compiled import compiled_projected, numba_enabled
+
+    if not numba_enabled():
+        pytest.skip("numba not installed or LAMBDA_EXU_NUMBA=0")
+    fast = compiled_projected(flexible, generated_code(flexible)["sources"]["projected"])
+    assert fast is not None
+    slow = _compiled(flexible)["projected"]
+    model = (flexible_model if flexible else rigid_model)(ROBOT)
+    p = model.parameters
+    for _ in range(300):
+        q_i = model.initial_state(ROBOT.s_nominal) + RNG.normal(0.0, 0.01, model.n_i)
+        q = model._closure_list(q_i.tolist())[0]
+        q_i_dot = RNG.normal(0.0, 1.0, model.n_i).tolist()
+        assert fast(q, q_i_dot, p) == slow(q, q_i_dot, p)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+@pytest.mark.parametrize("disturbance", [True, False])
+def test_kalman_float_path_equals_reference(make, disturbance):
+    """KalmanEstimator.update (floats) against update_reference (numpy), sample by sample from one state."""
+    from control.kalman import KalmanEstimator, KalmanOptions
+    from lambda_exu.sensors import SensorReading
+
+    model = make(ROBOT)
+    fast = KalmanEstimator(model, 1e-3, ROBOT.sensors, KalmanOptions(disturbance=disturbance))
+    ref = KalmanEstimator(model, 1e-3, ROBOT.sensors, KalmanOptions(disturbance=disturbance))
+    q_ddot = None
+    for k in range(200):
+        reading = SensorReading(t=k * 1e-3, s=np.asarray(ROBOT.s_nominal) + RNG.normal(0.0, 1e-3, 2),
+                                s_dot=RNG.normal(0.0, 0.1, 2), strain=RNG.normal(0.0, 1e-5, 3), force=0.0)
+        a, b = fast.update(reading, q_ddot), ref.update_reference(reading, q_ddot)
+        for x, y in ((a.q_i, b.q_i), (a.q_i_dot, b.q_i_dot)):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-15)
+        assert a.q_e_raw == pytest.approx(b.q_e_raw, rel=1e-12, abs=1e-18)
+        assert a.qe_ddot_error == pytest.approx(b.qe_ddot_error, rel=1e-12, abs=1e-15)
+        if k:
+            np.testing.assert_allclose(fast.innovation, ref.innovation, rtol=1e-9, atol=1e-15)
+        fast._z = list(ref._z)  # the next step from the same state
+        q_ddot = tuple(RNG.normal(0.0, 1.0, model.n_i))
