@@ -69,7 +69,7 @@ from control.force_laws import (
     tool_angle_beta,
 )
 from control.laws import PositionLaw
-from control.models import ControllerModel
+from control.models import ControllerModel, solve_small
 from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
 from control.setpoints import (
     PHASES,
@@ -419,6 +419,7 @@ class ImpedanceController:
         self.estimator = make_estimator(self.model, dt, estimator_options)
         self.r = float(self.model.inertia.mode.tip_slope) if self.flexible else 0.0
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
+        self._force_limits_list = self._force_limits.tolist()
         self._a_force = lowpass_coefficient(opt.force_filter_hz, dt)
         self._a_detect = lowpass_coefficient(opt.detector_filter_hz, dt)
         self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples,
@@ -554,8 +555,9 @@ class ImpedanceController:
             st.Q_contact = np.zeros(n_i)
         if self.flexible:
             # the rate observer predicts q_e with the model's acceleration: include the contact force
-            u_sat = np.clip(u, -self._force_limits, self._force_limits)
-            st.q_i_ddot = tuple(np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact).tolist())
+            (u0, u1), (lim0, lim1) = u.tolist(), self._force_limits_list
+            u_sat = np.array([min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)])
+            st.q_i_ddot = tuple(solve_small(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact).tolist())
         compression = min(max(f / self.k, 0.0), self.l0)
         tip = E + (self.l0 - compression) * d
         st.tips.append(tip)

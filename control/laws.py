@@ -242,5 +242,45 @@ class PositionLaw:
         With a contact force the model is ``M̄ q̈_i = f̄ + B̄ u + Q``; the dynamic inverse of eq. (10) then needs
         ``u − (J M̄⁻¹ B̄)⁻¹ J M̄⁻¹ Q``; this returns the subtracted term.
         """
+        if not self._fast_u:
+            return self.contact_compensation_reference(terms, Q)
+        # on floats (B_bar = [I_2; 0]: J M_bar^-1 B_bar is the first two columns of J M_bar^-1)
+        F = terms.flat_list
+        ix = self._ix
+        n_i = self.model.n_i
+        J = F[ix["J"]:ix["J"] + 2 * n_i]
+        Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
+        q = _floats(Q)
+        if n_i == 3:
+            a, b, c, d, e_, f, g, h, i = Mb
+            det = a * (e_ * i - f * h) + b * (f * g - d * i) + c * (d * h - e_ * g)
+            Mi = ((e_ * i - f * h) / det, (c * h - b * i) / det, (b * f - c * e_) / det,
+                  (f * g - d * i) / det, (a * i - c * g) / det, (c * d - a * f) / det,
+                  (d * h - e_ * g) / det, (b * g - a * h) / det, (a * e_ - b * d) / det)
+            j0, j1, j2, j3, j4, j5 = J
+            A00 = j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6]
+            A01 = j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7]
+            A02 = j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8]
+            A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
+            A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
+            A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
+            r0 = A00 * q[0] + A01 * q[1] + A02 * q[2]
+            r1 = A10 * q[0] + A11 * q[1] + A12 * q[2]
+        else:
+            a, b, c, d = Mb
+            det = a * d - b * c
+            Mi = (d / det, -b / det, -c / det, a / det)
+            j0, j1, j2, j3 = J
+            A00, A01 = j0 * Mi[0] + j1 * Mi[2], j0 * Mi[1] + j1 * Mi[3]
+            A10, A11 = j2 * Mi[0] + j3 * Mi[2], j2 * Mi[1] + j3 * Mi[3]
+            r0 = A00 * q[0] + A01 * q[1]
+            r1 = A10 * q[0] + A11 * q[1]
+        detA = A00 * A11 - A01 * A10
+        if detA == 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return np.array([(A11 * r0 - A01 * r1) / detA, (-A10 * r0 + A00 * r1) / detA])
+
+    def contact_compensation_reference(self, terms, Q: np.ndarray) -> np.ndarray:
+        """:meth:`contact_compensation` in numpy, for every option (the reference of its float path)."""
         JM = terms.J @ np.linalg.inv(terms.M_bar)
         return np.linalg.solve(JM @ terms.B_bar, JM @ Q)

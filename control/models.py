@@ -623,6 +623,33 @@ def inv_small(A: np.ndarray) -> np.ndarray:
                      [co[2], b * g - a * h, a * e - b * d]]) / det
 
 
+def solve_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A⁻¹ b`` for a 2×2 or 3×3 ``A`` by the adjugate formula on plain floats (numpy's LAPACK call costs more
+    than the arithmetic at these sizes; the same numbers to round-off, tested against ``np.linalg.solve``).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``A`` is singular (as ``np.linalg.solve`` does).
+    """
+    if A.shape == (2, 2):
+        (a, b_), (c, d) = A.tolist()
+        x0, x1 = b.tolist()
+        det = a * d - b_ * c
+        if det == 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return np.array([(d * x0 - b_ * x1) / det, (a * x1 - c * x0) / det])
+    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
+    x0, x1, x2 = b.tolist()
+    co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co0 + b_ * co1 + c * co2
+    if det == 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return np.array([(co0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) / det,
+                     (co1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) / det,
+                     (co2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) / det])
+
+
 @functools.lru_cache(maxsize=8)
 def rigid_model(robot: RobotParameters) -> ControllerModel:
     """The rigid controller model, ``q = [s1, s2, α1, α2]`` (cached per robot)."""

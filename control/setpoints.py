@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from control.force_laws import direction, motion_angle, path_rotation, wrap_angle
+from control.models import solve_small
 from control.trajectory import blend7
 from fem_data.errors import ParameterError
 
@@ -357,7 +358,7 @@ class SurfaceSetpoints:
             inertial = 0.0
         else:
             try:
-                qdd_s = np.linalg.solve(terms.J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
+                qdd_s = solve_small(terms.J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
             except np.linalg.LinAlgError:
                 qdd_s = np.zeros(2)
             inertial = float(M_bar[2, :2] @ qdd_s)

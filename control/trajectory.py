@@ -83,7 +83,10 @@ def blend7(tau: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     sigma, sigma_1, sigma_2, sigma_3 : ndarray
         ``σ, dσ/dτ, d²σ/dτ², d³σ/dτ³`` (same shape as ``tau``).
     """
-    t = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    if type(tau) is float:  # a plain float: the same operations on floats (numpy's scalar overhead avoided)
+        t = 0.0 if tau < 0.0 else 1.0 if tau > 1.0 else tau
+    else:
+        t = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
     t2 = t * t
     t3 = t2 * t
     s0 = t3 * t * (35.0 - 84.0 * t + 70.0 * t2 - 20.0 * t3)

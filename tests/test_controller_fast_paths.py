@@ -165,3 +165,34 @@ def test_kalman_float_path_equals_reference(make, disturbance):
             np.testing.assert_allclose(fast.innovation, ref.innovation, rtol=1e-9, atol=1e-15)
         fast._z = list(ref._z)  # the next step from the same state
         q_ddot = tuple(RNG.normal(0.0, 1.0, model.n_i))
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_contact_compensation_float_path_equals_reference(make):
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    law = PositionController(make(ROBOT), traj).law
+    for q_i, q_i_dot in _states(law.model):
+        terms = law.model.evaluate(q_i, q_i_dot)
+        Q = RNG.normal(0.0, 2.0, law.model.n_i)
+        np.testing.assert_allclose(law.contact_compensation(terms, Q), law.contact_compensation_reference(terms, Q),
+                                   rtol=1e-11, atol=1e-11)
+
+
+def test_solve_small_equals_numpy_solve():
+    from control.models import solve_small
+
+    for n in (2, 3):
+        for _ in range(200):
+            A = RNG.normal(size=(n, n)) + n * np.eye(n)
+            b = RNG.normal(size=n)
+            np.testing.assert_allclose(solve_small(A, b), np.linalg.solve(A, b), rtol=1e-12, atol=1e-13)
+        with pytest.raises(np.linalg.LinAlgError):
+            solve_small(np.zeros((n, n)), np.ones(n))
+
+
+def test_blend7_float_path_equals_the_array_path():
+    from control.trajectory import blend7
+
+    for tau in [*RNG.uniform(-0.5, 1.5, 2000).tolist(), 0.0, 1.0, 0.5]:
+        fast, ref = blend7(float(tau)), blend7(np.float64(tau))
+        assert [float(v) for v in fast] == [float(v) for v in ref]
