@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -62,7 +63,8 @@ from lambda_exu.sensors import Controller, SensorReading
 from lambda_exu.step_hook import StepHook
 from reduction import plant_bodies
 
-__all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController", "FORMULATIONS"]
+__all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController", "FORMULATIONS",
+           "shared_plant", "SHARED_PLANTS"]
 
 #: plant formulations: the reduced FFRF links, or geometrically exact beams (lambda_exu.nonlinear)
 FORMULATIONS = ("ffrf", "nonlinear")
@@ -720,6 +722,37 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
+
+
+#: how many plants :func:`shared_plant` keeps per process (least recently used dropped first)
+SHARED_PLANTS = 8
+_shared: OrderedDict = OrderedDict()
+
+
+def shared_plant(robot: RobotParameters, s0: tuple[float, float] | None = None, wall: Wall | None = None,
+                 options: PlantOptions | None = None) -> LambdaPlant:
+    """``LambdaPlant(robot, s0, wall, options)``, built once per process and kept for the next call with the
+    same arguments (the :data:`SHARED_PLANTS` most recently used).
+
+    The scenarios of a study run in long-lived workers; the runs of one plant (e.g. the rigid and the flexible
+    controller on one scenario) then share its Exudyn system instead of building it again (about 0.1-0.2 s
+    each). :meth:`LambdaPlant.simulate` starts every run from the initial state with zero loads, and the
+    recorded results of a reused plant are bit-identical to a fresh one's (tested). The nonlinear formulation
+    is always built afresh. See docs/decisions/104-speed.md.
+    """
+    if options is not None and options.formulation != "ffrf":
+        return LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    key = (robot, None if s0 is None else tuple(float(v) for v in s0), wall, options)
+    try:
+        plant = _shared.pop(key)
+    except KeyError:
+        plant = LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    except TypeError:  # unhashable arguments: not shared
+        return LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    _shared[key] = plant
+    while len(_shared) > SHARED_PLANTS:
+        _shared.popitem(last=False)
+    return plant
 
 
 def _check_t_end(t_end: float) -> None:

@@ -75,7 +75,7 @@ from control.registry import ControllerTask, get_controller
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
-from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
+from lambda_exu.plant import PlantOptions, SimulationError, shared_plant
 from studies import metrics
 from studies.line import (
     CONTROLLER_STYLES,
@@ -283,7 +283,7 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     factory = get_controller(controller)
     ctrl = factory(scenario.robot_for(_model_robot(robot, controller_options)), task, robot.sample_time,
                    MappingProxyType(controller_options))
-    plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
+    plant = shared_plant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
     t_end = _t_end(scenario, geo, _approach_options(ctrl))
     t0 = time.perf_counter()
     try:

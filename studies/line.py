@@ -28,7 +28,7 @@ from control.trajectory import DriveNeed, line_trajectory, plan_line
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, load_robot, robot_to_dict
 from lambda_exu.kinematics import carriages_for_tip, rigid_pose
-from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
+from lambda_exu.plant import PlantOptions, SimulationError, shared_plant
 from lambda_exu.result import SimulationResult
 from studies import metrics
 from studies.scenarios import register
@@ -239,7 +239,7 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
     factory = get_controller(controller)
     ctrl = factory(model_robot, task, robot.sample_time, MappingProxyType(controller_options))
     s0 = carriages_for_tip(robot, task.start)
-    plant = LambdaPlant(robot, s0=s0, options=plant_options)
+    plant = shared_plant(robot, s0=s0, options=plant_options)
     t0 = time.perf_counter()
     try:
         res = plant.simulate(ctrl, scenario.t_end, raise_on_failure=True)

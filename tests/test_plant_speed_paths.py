@@ -267,3 +267,31 @@ def test_run_compiled_starts_from_zero_drive_forces(plant):
     q0 = plant.modal_deflection(0.005)
     moved = plant.run_compiled(0.05, initial_coordinates=q0)
     assert np.abs(moved["truth"]["E"] - plant.pose.E).max() > 1e-4
+
+
+def test_a_shared_plant_gives_a_fresh_plants_results_bit_for_bit():
+    """shared_plant keeps one plant per arguments; a reused plant's runs equal a fresh plant's exactly (a wall, so
+    the contact loads are reset too; a push, so the drives are)."""
+    from lambda_exu.kinematics import rigid_pose
+    from lambda_exu.plant import shared_plant
+
+    pose = rigid_pose(ROBOT, *ROBOT.s_nominal)
+    d = (pose.E - pose.A) / np.linalg.norm(pose.E - pose.A)
+    wall = Wall(point=tuple(pose.E + (ROBOT.tool.free_length - 0.005) * d), normal=tuple(-d), stiffness=1e5,
+                friction=0.1)  # the tool pressed from the start
+    first = shared_plant(ROBOT, wall=wall)
+    assert shared_plant(ROBOT, wall=wall) is first
+    assert shared_plant(ROBOT) is not first
+    push = HoldController([30.0, 30.0], until=0.1)
+    runs = [first.simulate(push, 0.3), first.simulate(PDController(first.s0), 0.2), first.simulate(push, 0.3)]
+    fresh = LambdaPlant(ROBOT, wall=wall).simulate(push, 0.3)
+    assert fresh["in_contact"].any()
+    for run in (runs[0], runs[2]):
+        assert run.meta["status"] == fresh.meta["status"]
+        assert set(run.data) == set(fresh.data)
+        for key, value in fresh.data.items():
+            if isinstance(value, np.ndarray):
+                np.testing.assert_array_equal(run.data[key], value, err_msg=key)
+    # the nonlinear formulation is never shared
+    opts = PlantOptions(formulation="nonlinear")
+    assert plant_module.shared_plant(ROBOT, options=opts) is not plant_module.shared_plant(ROBOT, options=opts)
