@@ -271,15 +271,20 @@ class LambdaPlant:
             mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mC_long, mC_short])),
         ]
 
-        # contact load at E: a force (global) and a torque; only with a wall (without one they are
-        # always zero; see docs/decisions/101-plant-step-fast-paths.md)
+        # contact loads at E, only with a wall (without one they are always zero; see
+        # docs/decisions/101-plant-step-fast-paths.md): the force (global) on E's position marker; the moment
+        # about z as its generalized forces on the long link's coordinates, M on the frame's rotation and
+        # M psi_rz(E) on the modal coordinates (what a torque on a rigid marker at E gives, constant in this
+        # linear-in-q_m formulation; an ObjectGenericODE2 force vector is far cheaper, docs/decisions/104-speed.md)
         self.contact_force_load: int | None = None
         self.contact_torque_load: int | None = None
+        self.contact_moment_object: int | None = None
         if self.wall is not None:
             mE_pos = self.long.position_marker(mbs, "E")
-            mE_rig = self.long.rigid_marker(mbs, "E")
             self.contact_force_load = mbs.AddLoad(eii.LoadForceVector(markerNumber=mE_pos, loadVector=[0, 0, 0]))
-            self.contact_torque_load = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=mE_rig, loadVector=[0, 0, 0]))
+            self.contact_moment_object = mbs.AddObject(eii.ObjectGenericODE2(
+                nodeNumbers=[self.long.rigid_node, self.long.modal_node],
+                forceVector=[0.0] * (6 + self.long_body.K_reduced.shape[0])))
 
         mbs.Assemble()
         self._index_state()
@@ -348,6 +353,8 @@ class LambdaPlant:
         self._C_long_ref, self._C_long_rows = _point_rows(lb, "C")
         self._C_short_ref, self._C_short_rows = _point_rows(sb, "C")
         self._E_rz_row = lb.Psi[3 * lb.node_sets["E"] + 2, :]
+        #: generalized force of a unit moment about z at E on (long frame node, long modal node), see _build
+        self.contact_moment_row = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *np.asarray(self._E_rz_row, dtype=float).tolist()]
         self._gauges = np.asarray(lb.gauge_strain_matrix)
         self.outputs = OutputMap(ref, tuple(self.i_slider_x), self._long_view.frame.start, self._long_view.modal,
                                  self._short_view.frame.start, self._short_view.modal, (self._E_ref, self._E_rows),
@@ -545,7 +552,10 @@ class LambdaPlant:
             mbs.SetLoadParameter(ld, "load", 0.0)
         if self.contact_force_load is not None:
             mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
+        if self.contact_torque_load is not None:
             mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
+        if getattr(self, "contact_moment_object", None) is not None:
+            mbs.SetObjectParameter(self.contact_moment_object, "forceVector", [0.0] * len(self.contact_moment_row))
 
     def _solver_type(self) -> exu.DynamicSolverType:
         return (exu.DynamicSolverType.GeneralizedAlpha if self.options.integrator == "generalized-alpha"

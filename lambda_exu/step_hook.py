@@ -78,7 +78,14 @@ class StepHook:
         self.loop_tolerance = opt.loop_tolerance
         self.wall = plant.wall
         self.contact_law = ContactLaw(robot.tool, plant.wall) if plant.wall is not None else None
-        self.contact_loads = (plant.contact_force_load, plant.contact_torque_load)
+        self.contact_force_load = plant.contact_force_load
+        moment_object = getattr(plant, "contact_moment_object", None)
+        if moment_object is not None:  # the FFRF plant: the moment as generalized forces (plant._build)
+            set_object, row = mbs.SetObjectParameter, plant.contact_moment_row
+            self.set_moment = lambda m: set_object(moment_object, "forceVector", [m * r for r in row])
+        else:  # a torque load (the nonlinear plant)
+            torque_load = plant.contact_torque_load
+            self.set_moment = lambda m: mbs.SetLoadParameter(torque_load, "loadVector", [0.0, 0.0, m])
         self.was_in_contact = True
         self.limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
         self.drives = tuple(plant.drive_loads)
@@ -157,13 +164,13 @@ class StepHook:
     def _apply_contact(self, y: list, v: np.ndarray) -> Any:
         """The contact at this state, its force and moment set as the loads at E for this step."""
         contact = self.contact_law(*tool_frame(y, self.lin_dot(v).tolist()))
-        f_load, m_load = self.contact_loads
+        f_load = self.contact_force_load
         if contact.in_contact:
             self.set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
-            self.set_load(m_load, "loadVector", [0.0, 0.0, contact.moment])
+            self.set_moment(contact.moment)
         elif self.was_in_contact:
             self.set_load(f_load, "loadVector", [0.0, 0.0, 0.0])
-            self.set_load(m_load, "loadVector", [0.0, 0.0, 0.0])
+            self.set_moment(0.0)
         self.was_in_contact = contact.in_contact
         return contact
 

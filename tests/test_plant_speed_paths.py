@@ -295,3 +295,48 @@ def test_a_shared_plant_gives_a_fresh_plants_results_bit_for_bit():
     # the nonlinear formulation is never shared
     opts = PlantOptions(formulation="nonlinear")
     assert plant_module.shared_plant(ROBOT, options=opts) is not plant_module.shared_plant(ROBOT, options=opts)
+
+
+def _moment_generalized_forces(plant: LambdaPlant, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At the coordinates ``q``: the generalized forces of a unit moment about z at E applied (a) as a torque on a
+    MarkerSuperElementRigid at E (the contact moment's former implementation) and (b) as the plant applies it."""
+    import exudyn as exu
+    import exudyn.itemInterface as eii
+
+    mbs = plant.mbs
+    torque = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=plant.long.rigid_marker(mbs, "E"), loadVector=[0, 0, 0]))
+    mbs.Assemble()
+    solver = exu.MainSolverImplicitSecondOrder()
+    solver.InitializeSolver(mbs, plant._settings(0.01))
+    n = plant.n_ode2
+
+    def rhs() -> np.ndarray:
+        mbs.systemData.SetODE2Coordinates(q, configuration=exu.ConfigurationType.Current)
+        solver.ComputeODE2RHS(mbs)
+        return np.array(solver.GetSystemResidual())[:n]
+
+    zero = rhs()
+    mbs.SetLoadParameter(torque, "loadVector", [0.0, 0.0, 1.0])
+    marker = rhs() - zero
+    mbs.SetLoadParameter(torque, "loadVector", [0.0, 0.0, 0.0])
+    mbs.SetObjectParameter(plant.contact_moment_object, "forceVector", plant.contact_moment_row)
+    ours = rhs() - zero
+    mbs.SetObjectParameter(plant.contact_moment_object, "forceVector", [0.0] * len(plant.contact_moment_row))
+    return marker, ours
+
+
+@pytest.mark.parametrize("method", ["craig-bampton", "modal"])
+def test_the_contact_moment_is_the_rigid_marker_torque(method):
+    """The contact moment at E as generalized forces (an ObjectGenericODE2 force vector: M on the long frame's
+    rotation, M psi_rz(E) on its modal coordinates) equals a torque on a rigid marker at E, deformed and rotated."""
+    robot = ROBOT.replace(reduction={"method": method})
+    plant = LambdaPlant(robot, wall=Wall(point=(0.4, 0.8), normal=(0.0, -1.0)))
+    rng = np.random.default_rng(3)
+    view = plant._long_view
+    for k in range(3):
+        q = np.zeros(plant.n_ode2)
+        q[view.modal] = rng.normal(0.0, 0.01, view.modal.stop - view.modal.start) * (k > 0)
+        q[view.frame.start + 5] = 0.3 * (k > 1)
+        marker, ours = _moment_generalized_forces(plant, q)
+        np.testing.assert_allclose(ours, marker, rtol=0, atol=1e-11 * np.abs(marker).max())
+        assert np.abs(marker).max() > 0.5
