@@ -43,6 +43,7 @@ See docs/decisions/101-plant-step-fast-paths.md and docs/decisions/103-newton-to
 from __future__ import annotations
 
 import math
+import statistics
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, replace
@@ -520,6 +521,8 @@ class LambdaPlant:
             error = ("diverged", hook.last_t, solver_message or "Newton iteration did not converge")
         run_meta = {
             "sim_s": float(t_end), "step_size": h, "sample_time": sample_time, "controller_s": hook.controller_s,
+            "controller_us_per_sample": (statistics.median(hook.controller_times) * 1e6 if hook.controller_times
+                                         else math.nan),
             "saturated_samples": hook.saturated, "samples": hook.samples, "dof": 2 + self.elastic_dof,
             "exudyn": exu.__version__, **newton,
         }

@@ -58,6 +58,8 @@ class StepHook:
         Start time of the last step the hook saw, in s.
     controller_s : float
         Wall time spent in the controller, in s.
+    controller_times : list of float
+        Wall time of each controller call, in s.
     samples, saturated : int
         Controller samples, and those whose command the drives saturated.
     """
@@ -98,6 +100,7 @@ class StepHook:
         self.next_sample = 0.0
         self.saturated = 0
         self.controller_s = 0.0
+        self.controller_times: list[float] = []
         self.last_t = 0.0
         self.error: tuple[str, float, str] | None = None
 
@@ -180,7 +183,9 @@ class StepHook:
         if controller is not None:
             t0 = perf_counter()
             out = controller(reading)
-            self.controller_s += perf_counter() - t0
+            dt = perf_counter() - t0
+            self.controller_s += dt
+            self.controller_times.append(dt)
             if type(out) is np.ndarray and out.shape == (2,):
                 c1, c2 = out.tolist()
                 c1, c2 = float(c1), float(c2)

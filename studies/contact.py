@@ -296,9 +296,11 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     _attach_log(res, ctrl, robot, geo, task)
     m = contact_metrics(res, ctrl, scenario, robot, geo, task)
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall_s, "sim_s": t_end,
-            "controller_s": res.meta.get("controller_s", math.nan), "force_law": scenario.force_law,
-            "known": scenario.known, "tilt_deg": scenario.tilt_deg, "wall_stiffness": wall.stiffness,
-            "tool_stiffness": robot.tool.stiffness, "f_d": scenario.f_d, "v_d": scenario.speed}
+            "controller_s": res.meta.get("controller_s", math.nan),
+            "controller_us_per_sample": res.meta.get("controller_us_per_sample", math.nan),
+            "force_law": scenario.force_law, "known": scenario.known, "tilt_deg": scenario.tilt_deg,
+            "wall_stiffness": wall.stiffness, "tool_stiffness": robot.tool.stiffness, "f_d": scenario.f_d,
+            "v_d": scenario.speed}
     return ScenarioOutcome(scenario.name, controller, m, res, info)
 
 

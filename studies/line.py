@@ -264,7 +264,8 @@ def run_line(scenario: LineScenario, controller: str, robot: RobotParameters | N
            # the task as run (a stretched line: a longer duration) and its planned drive need
            "duration_s": traj.duration, "time_scale": traj.duration / requested.duration, **need.as_dict()}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall, "sim_s": scenario.t_end,
-            "controller_s": res.meta.get("controller_s", math.nan)}
+            "controller_s": res.meta.get("controller_s", math.nan),
+            "controller_us_per_sample": res.meta.get("controller_us_per_sample", math.nan)}
     return ScenarioOutcome(scenario.name, controller, out, res, info)
 
 

@@ -139,6 +139,39 @@ def test_bench_json_reports_cold_and_cached_times(capsys, tmp_path):
     assert not (tmp_path / "cache").exists()  # the benchmark used its own temporary cache
 
 
+@pytest.mark.slow
+def test_bench_scenarios_and_throughput_emit_their_keys(capsys, monkeypatch):
+    """The CLI contract of ``bench --only scenarios throughput --json`` (no speed assertion: the machine is shared;
+    the goals are checked by running the benchmark). One scenario, and a stand-in for the study runner, keep it
+    short."""
+    import pandas as pd
+
+    import studies.runner
+
+    monkeypatch.setattr(bench, "PAPER_SCENARIOS", ("line-fast",))
+
+    def fake_run_study(study, run_function, out, backend, workers, progress):
+        df = pd.DataFrame({"status": ["ok"] * len(study)})
+        df.attrs["counts"] = {"failed": 0}
+        return df
+
+    monkeypatch.setattr(studies.runner, "run_study", fake_run_study)
+    res = run_json(capsys, "bench", "--only", "scenarios", "throughput", "--repeat", "1", "--json")
+    for key in ("realtime_factor", "controller_share", "controller_us_per_sample", "profile_us_per_step"):
+        assert set(res[key]) == {"line-fast/rigid", "line-fast/flexible"}, key
+    for kind in ("rigid", "flexible"):
+        assert 0 < res["controller_us_per_sample"][f"line-fast/{kind}"] < 1e5
+        prof = res["profile_us_per_step"][f"line-fast/{kind}"]
+        assert set(prof) == set(bench.PROFILE_PARTS)
+        assert prof["estimator"] > 0 and prof["laws"] > 0 and prof["compiled"] > 0
+        parts = sum(v for k, v in prof.items() if k != "total")
+        assert parts == pytest.approx(prof["total"], rel=1e-6)
+    sc = res["benchmarks"]["scenarios"]
+    assert sc["line-fast/flexible/wall_over_cpp_pd"] > 0 and "meets_cpp_goal" in sc and "meets_controller_goal" in sc
+    assert res["throughput_speedup_2_workers"] > 0
+    assert set(res["throughput_runs_per_s"]) == {"1", "2"}
+
+
 def test_bench_registry():
     assert list(bench.BENCHMARKS)[:3] == ["assemble", "reduce", "ffrf-add"]
     with pytest.raises(ValueError):

@@ -254,41 +254,128 @@ PAPER_SCENARIOS = ("line-slow", "line-fast", "known-surface", "unknown-surface")
 SCENARIO_GOAL_REALTIME = 10.0
 
 
-def _scenario_outcome(name: str, kind: str, robot: RobotParameters):
-    """Run one paper scenario and return (outcome, plant-only baseline wall s per simulated s)."""
+#: the scenario's wall time may be at most this many times the same plant's run with the PD inside Exudyn
+SCENARIO_GOAL_CPP_RATIO = 1.5
+#: goal of the controller's median cost per sample in µs: lines, contact
+CONTROLLER_GOAL_US = {"line": 30.0, "contact": 60.0}
+
+
+def _scenario_plant(name: str, robot: RobotParameters, options=None):
+    """The plant a paper scenario runs on (its start, its wall), with ``options``."""
     from lambda_exu.kinematics import carriages_for_tip
     from lambda_exu.plant import LambdaPlant
 
     if name.startswith("line"):
+        from studies.line import LINE_SCENARIOS
+
+        return LambdaPlant(robot, s0=carriages_for_tip(robot, LINE_SCENARIOS[name].endpoints(robot)[0]),
+                           options=options)
+    from studies.contact import CONTACT_SCENARIOS, wall_for
+
+    return LambdaPlant(robot, wall=wall_for(CONTACT_SCENARIOS[name], robot)[0], options=options)
+
+
+def _run_scenario(name: str, kind: str, robot: RobotParameters):
+    """One paper scenario's outcome with the controller ``kind``."""
+    if name.startswith("line"):
         from studies.line import LINE_SCENARIOS, run_line
 
-        sc = LINE_SCENARIOS[name]
-        outcome = run_line(sc, kind, robot)
-        plant = LambdaPlant(robot, s0=carriages_for_tip(robot, sc.endpoints(robot)[0]))
-    else:
-        from studies.contact import CONTACT_SCENARIOS, run_contact, wall_for
+        return run_line(LINE_SCENARIOS[name], kind, robot)
+    from studies.contact import CONTACT_SCENARIOS, run_contact
 
-        sc = CONTACT_SCENARIOS[name]
-        outcome = run_contact(sc, kind, robot)
-        plant = LambdaPlant(robot, wall=wall_for(sc, robot)[0])
+    return run_contact(CONTACT_SCENARIOS[name], kind, robot)
+
+
+def _scenario_outcome(name: str, kind: str, robot: RobotParameters):
+    """Run one paper scenario and return (outcome, plant-only baseline wall s per simulated s, the same plant with
+    the PD inside Exudyn: wall s per simulated s)."""
+    from lambda_exu.plant import PlantOptions
+
+    outcome = _run_scenario(name, kind, robot)
     t_end = float(outcome.info["sim_s"])
+    plant = _scenario_plant(name, robot)
     base = plant.simulate(None, t_end)  # the same plant with the hook but no controller work
-    return outcome, base.meta["wall_s"] / t_end
+    cpp = _scenario_plant(name, robot, PlantOptions(carriage_pd=PLANT_PD_GAINS)).run_compiled(t_end)
+    return outcome, base.meta["wall_s"] / t_end, cpp["wall_s"] / t_end
 
 
-@register("scenarios", "the paper's four scenarios with each controller: real-time factor, controller share, "
-                       "plant-only baseline")
+class _Timed:
+    """A callable's wrapper that adds up its wall time (``total`` s)."""
+
+    def __init__(self, fn: Callable) -> None:
+        self.fn, self.total = fn, 0.0
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.total += time.perf_counter() - t0
+
+
+def scenario_profile(name: str, kind: str, robot: RobotParameters) -> dict[str, float]:
+    """Where one scenario run's wall time goes, in µs per plant step (one instrumented run).
+
+    ``compiled``: Exudyn's solve outside the Python hook; ``hook``: the pre-step hook without the controller
+    (state reads, checks, output map, contact law, sensors, records); ``estimator``: the controller's
+    estimator; ``laws``: the rest of the controller (model evaluation, set points, force and position laws);
+    ``recording``: the recorded series derived after the run. Each part is timed by wrapping it (the
+    instrumentation adds well under 1 µs per step); ``total`` is the run's wall time per step.
+    """
+    from lambda_exu import step_hook
+    from lambda_exu.plant import LambdaPlant
+    from lambda_exu.recorder import Recorder
+
+    parts: dict[str, _Timed] = {}
+    simulate, finalize, step = LambdaPlant.simulate, Recorder.finalize, step_hook.StepHook.step
+    meta: dict[str, Any] = {}
+
+    def timed_simulate(self, controller, *args, **kwargs):
+        est = getattr(controller, "estimator", None)
+        if est is not None and "estimator" not in parts:
+            parts["estimator"] = est.update = _Timed(est.update)
+        res = simulate(self, controller, *args, **kwargs)
+        meta.update(res.meta)
+        return res
+
+    parts["hook"], parts["recording"] = _Timed(step), _Timed(finalize)
+    try:
+        LambdaPlant.simulate = timed_simulate
+        Recorder.finalize = lambda self, *args, **kwargs: parts["recording"](self, *args, **kwargs)
+        step_hook.StepHook.step = lambda self, mbs, t: parts["hook"](self, mbs, t)
+        _run_scenario(name, kind, robot)
+    finally:
+        LambdaPlant.simulate, Recorder.finalize, step_hook.StepHook.step = simulate, finalize, step
+    steps = max(1, int(meta.get("steps", 0)))
+    us = 1e6 / steps
+    wall, ctrl = float(meta["wall_s"]), float(meta.get("controller_s", 0.0))
+    est = parts["estimator"].total if "estimator" in parts else 0.0
+    hook, rec = parts["hook"].total, parts["recording"].total
+    return {"compiled": (wall - hook - rec) * us, "hook": (hook - ctrl) * us, "estimator": est * us,
+            "laws": (ctrl - est) * us, "recording": rec * us, "total": wall * us}
+
+
+#: the parts of :func:`scenario_profile`, in the order of the table
+PROFILE_PARTS = ("compiled", "hook", "estimator", "laws", "recording", "total")
+
+
+@register("scenarios", "the paper's four scenarios with each controller: real-time factor, controller share and cost "
+                       "per sample, plant-only and C++ PD baselines, and a profile of each run")
 def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     out: dict[str, Any] = {}
     worst = float("inf")
+    worst_ratio = 0.0
+    ctrl_ok = True
     for name in PAPER_SCENARIOS:
         for kind in ("rigid", "flexible"):
-            walls, ctrl, base = [], [], []
+            walls, ctrl, per_sample, base, cpp = [], [], [], [], []
             for _ in range(max(1, int(repeat))):
-                oc, b = _scenario_outcome(name, kind, robot)
+                oc, b, c = _scenario_outcome(name, kind, robot)
                 walls.append(oc.info["wall_s"])
                 ctrl.append(oc.info["controller_s"])
+                per_sample.append(oc.info.get("controller_us_per_sample", float("nan")))
                 base.append(b)
+                cpp.append(c)
             sim = float(oc.info["sim_s"])
             w = statistics.median(walls)
             key = f"{name}/{kind}"
@@ -297,12 +384,27 @@ def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
             out[f"{key}/wall_s"] = w
             out[f"{key}/realtime_factor"] = sim / w
             out[f"{key}/controller_share"] = statistics.median(ctrl) / w
+            out[f"{key}/controller_us_per_sample"] = statistics.median(per_sample)
             out[f"{key}/plant_only_s_per_s"] = statistics.median(base)
+            out[f"{key}/cpp_pd_s_per_s"] = statistics.median(cpp)
+            out[f"{key}/wall_over_cpp_pd"] = (w / sim) / statistics.median(cpp)
+            for part, value in scenario_profile(name, kind, robot).items():
+                out[f"{key}/profile_us_per_step/{part}"] = value
             if kind == "flexible":
                 worst = min(worst, sim / w)
+                worst_ratio = max(worst_ratio, out[f"{key}/wall_over_cpp_pd"])
+                goal = CONTROLLER_GOAL_US["line" if name.startswith("line") else "contact"]
+                ctrl_ok = ctrl_ok and out[f"{key}/controller_us_per_sample"] <= goal
     out["worst_flexible_realtime_factor"] = worst
     out["goal_realtime_factor"] = SCENARIO_GOAL_REALTIME
     out["meets_goal"] = bool(worst >= SCENARIO_GOAL_REALTIME)
+    out["worst_flexible_wall_over_cpp_pd"] = worst_ratio
+    out["goal_wall_over_cpp_pd"] = SCENARIO_GOAL_CPP_RATIO
+    out["meets_cpp_goal"] = bool(worst_ratio <= SCENARIO_GOAL_CPP_RATIO)
+    out["goal_controller_us_per_sample_line"] = CONTROLLER_GOAL_US["line"]
+    out["goal_controller_us_per_sample_contact"] = CONTROLLER_GOAL_US["contact"]
+    out["meets_controller_goal"] = bool(ctrl_ok)
+    out["load_average"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return out
 
 
@@ -327,26 +429,41 @@ def _bench_formulations(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     return out
 
 
-@register("throughput", "study throughput (runs per second) with 1 and 2 process workers, a 4-run line study")
+#: the study the throughput benchmark runs (``studies/<name>.toml``)
+THROUGHPUT_STUDY = "paper"
+#: goal: 2 process workers at least this many times the throughput of 1
+THROUGHPUT_GOAL_SPEEDUP = 1.8
+
+
+@register("throughput", "study throughput (runs per second) of the paper study with 1 and 2 process workers, "
+                        "interleaved, and the speed-up")
 def _bench_throughput(robot: RobotParameters, repeat: int) -> dict[str, Any]:
-    from studies.config import ScenarioConfig, StudyConfig
+    from studies.config import load_study, study_path
     from studies.runner import DEFAULT_RUN_FUNCTION, run_study
 
-    study = StudyConfig(name="bench-throughput", base=ScenarioConfig(scenario="line-fast", robot=robot.to_dict()),
-                        grid={"controller": ["rigid", "flexible"], "scenario.duration": [0.4, 0.6]})
-    out: dict[str, Any] = {"runs": len(study)}
-    for workers in (1, 2):
-        times = []
-        for _ in range(max(1, int(repeat))):
+    study = load_study(study_path(THROUGHPUT_STUDY))  # the study's own robot (``--robot`` is not used here)
+    out: dict[str, Any] = {"study": THROUGHPUT_STUDY, "runs": len(study)}
+    times: dict[int, list[float]] = {1: [], 2: []}
+    loads = []
+    for _ in range(max(1, int(repeat))):
+        for workers in (1, 2):  # interleaved: a drift of the machine's load hits both alike
+            loads.append(os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"))
             with tempfile.TemporaryDirectory() as d:
                 t0 = time.perf_counter()
                 df = run_study(study, DEFAULT_RUN_FUNCTION, d, backend="process", workers=workers, progress=False)
-                times.append(time.perf_counter() - t0)
+                times[workers].append(time.perf_counter() - t0)
                 if df.attrs["counts"]["failed"]:
                     raise RuntimeError("throughput benchmark: a run failed")
-        t = statistics.median(times)
+    for workers, ts in times.items():
+        t = statistics.median(ts)
         out[f"workers_{workers}/wall_s"] = t
         out[f"workers_{workers}/throughput_runs_per_s"] = len(study) / t
+    out["throughput_speedup_2_workers"] = statistics.median(
+        [a / b for a, b in zip(times[1], times[2], strict=True)])
+    out["goal_speedup_2_workers"] = THROUGHPUT_GOAL_SPEEDUP
+    out["meets_goal"] = bool(out["throughput_speedup_2_workers"] >= THROUGHPUT_GOAL_SPEEDUP)
+    out["cpu_count"] = os.cpu_count() or 0
+    out["load_average_before"] = statistics.median(loads)
     return out
 
 
@@ -442,6 +559,12 @@ def run(args: argparse.Namespace) -> int:
                                       if k.endswith("/realtime_factor")}
             out["controller_share"] = {k[: -len("/controller_share")]: v for k, v in sc.items()
                                        if k.endswith("/controller_share")}
+            out["controller_us_per_sample"] = {k[: -len("/controller_us_per_sample")]: v for k, v in sc.items()
+                                               if k.endswith("/controller_us_per_sample")}
+            out["profile_us_per_step"] = {
+                f"{name}/{kind}": {part: sc[f"{name}/{kind}/profile_us_per_step/{part}"] for part in PROFILE_PARTS}
+                for name in PAPER_SCENARIOS for kind in ("rigid", "flexible")
+                if f"{name}/{kind}/profile_us_per_step/total" in sc}
         if "reduce" in results:
             red = results["reduce"]
             out["build_s_cold"] = red.get("cold_s", red.get("build_s_cold"))
@@ -449,6 +572,7 @@ def run(args: argparse.Namespace) -> int:
         if "throughput" in results:
             out["throughput_runs_per_s"] = {w: results["throughput"][f"workers_{w}/throughput_runs_per_s"]
                                             for w in (1, 2)}
+            out["throughput_speedup_2_workers"] = results["throughput"]["throughput_speedup_2_workers"]
         if "memory" in results:
             out["peak_rss_mb"] = results["memory"]["peak_rss_mb"]
         emit_json(out)
