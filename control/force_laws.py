@@ -260,10 +260,14 @@ class VelocityGainSchedule:
 
     def matrix(self, e_v_norm: float) -> np.ndarray:
         """``A_n`` (path frame, 2×2) for the velocity-error size ‖e_v‖ in m/s."""
+        return np.diag(self.diagonal(e_v_norm))
+
+    def diagonal(self, e_v_norm: float) -> tuple[float, float]:
+        """``(a_t, a_n)``, the diagonal of :meth:`matrix`."""
         n = 0
         while n < len(self.thresholds) and e_v_norm > self.thresholds[n]:
             n += 1
-        return np.diag([self.tangential[n], self.normal])
+        return self.tangential[n], self.normal
 
 
 @dataclass(frozen=True)

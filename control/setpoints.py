@@ -423,7 +423,15 @@ class SurfaceSetpoints:
         return E_d - self.model.tip_deflection(alpha1, qe_d, 1.0 - self.mu)
 
     def velocity_correction(self, state, e_v: np.ndarray) -> np.ndarray:
-        """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s)."""
+        """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s), on floats (:meth:`velocity_correction_reference`)."""
+        e0, e1 = np.asarray(e_v, dtype=float).tolist()
+        a_t, a_n = self.options.velocity_gains.diagonal(math.hypot(e0, e1))
+        s, c = math.sin(state.theta), math.cos(state.theta)  # R = [[s, -c], [c, s]] (path_rotation)
+        p0, p1 = a_t * (s * e0 + c * e1), a_n * (-c * e0 + s * e1)
+        return np.array([s * p0 - c * p1, c * p0 + s * p1])
+
+    def velocity_correction_reference(self, state, e_v: np.ndarray) -> np.ndarray:
+        """:meth:`velocity_correction` in numpy (the reference of its float path)."""
         R = path_rotation(state.theta)
         A = self.options.velocity_gains.matrix(float(np.hypot(*e_v)))
         return R @ (A @ (R.T @ e_v))

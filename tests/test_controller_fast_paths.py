@@ -196,3 +196,17 @@ def test_blend7_float_path_equals_the_array_path():
     for tau in [*RNG.uniform(-0.5, 1.5, 2000).tolist(), 0.0, 1.0, 0.5]:
         fast, ref = blend7(float(tau)), blend7(np.float64(tau))
         assert [float(v) for v in fast] == [float(v) for v in ref]
+
+
+def test_velocity_correction_float_path_equals_reference():
+    from types import SimpleNamespace
+
+    from control.impedance import ImpedanceOptions
+    from control.setpoints import SurfaceSetpoints
+
+    sp = SurfaceSetpoints(flexible_model(ROBOT), None, ImpedanceOptions(), 1e-3)
+    for _ in range(500):
+        state = SimpleNamespace(theta=float(RNG.uniform(-np.pi, np.pi)))
+        e_v = RNG.normal(0.0, 0.05, 2)
+        np.testing.assert_allclose(sp.velocity_correction(state, e_v), sp.velocity_correction_reference(state, e_v),
+                                   rtol=1e-12, atol=1e-15)
