@@ -368,10 +368,11 @@ def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     ctrl_ok = True
     for name in PAPER_SCENARIOS:
         for kind in ("rigid", "flexible"):
-            walls, ctrl, per_sample, base, cpp = [], [], [], [], []
+            walls, cpus, ctrl, per_sample, base, cpp = [], [], [], [], [], []
             for _ in range(max(1, int(repeat))):
                 oc, b, c = _scenario_outcome(name, kind, robot)
                 walls.append(oc.info["wall_s"])
+                cpus.append(oc.result.meta.get("cpu_s", float("nan")))
                 ctrl.append(oc.info["controller_s"])
                 per_sample.append(oc.info.get("controller_us_per_sample", float("nan")))
                 base.append(b)
@@ -383,6 +384,8 @@ def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
             out[f"{key}/sim_s"] = sim
             out[f"{key}/wall_s"] = w
             out[f"{key}/realtime_factor"] = sim / w
+            # this thread's CPU time of the run: what the run costs when the machine's other jobs take cores away
+            out[f"{key}/cpu_realtime_factor"] = sim / statistics.median(cpus)
             out[f"{key}/controller_share"] = statistics.median(ctrl) / w
             out[f"{key}/controller_us_per_sample"] = statistics.median(per_sample)
             out[f"{key}/plant_only_s_per_s"] = statistics.median(base)
