@@ -118,8 +118,9 @@ def derived_functions(flexible: bool) -> tuple[Callable, Callable, tuple[int, ..
         Number of generalized coordinates.
     """
     code = generated_code(flexible)
-    fns = _compiled(flexible)
-    return fns["func"], fns["closure"], tuple(code["sizes"]), int(code["n"])
+    # func stays Python: off the per-sample path, and its energies T, V use ``**`` (numba: x*x, Python: pow),
+    # which may differ in the last bit
+    return _compiled(flexible)["func"], _fast(flexible, "closure"), tuple(code["sizes"]), int(code["n"])
 
 
 def derive_code(flexible: bool) -> dict[str, Any]:
@@ -228,16 +229,17 @@ def projected_function(flexible: bool) -> tuple[Callable, tuple[tuple[str, tuple
     dims = {"n": n, "i": n - 2, "2": 2}
     layout = tuple((name, tuple(dims[c] for c in shape) if len(shape) > 1 else (dims[shape],))
                    for name, shape in PROJECTED_LAYOUT)
-    return _fast_projected(flexible), layout
+    return _fast(flexible, "projected"), layout
 
 
-@functools.lru_cache(maxsize=2)
-def _fast_projected(flexible: bool) -> Callable:
-    """The numba-compiled ``_projected`` (:mod:`control.compiled`, the same numbers), else the Python one."""
-    from control.compiled import compiled_projected
+@functools.lru_cache(maxsize=6)
+def _fast(flexible: bool, name: str) -> Callable:
+    """The generated function ``name`` compiled by numba (:mod:`control.compiled`, the same numbers), else the
+    Python one."""
+    from control.compiled import compiled_function
 
-    fast = compiled_projected(flexible, generated_code(flexible)["sources"]["projected"])
-    return fast if fast is not None else _compiled(flexible)["projected"]
+    fast = compiled_function(flexible, name, generated_code(flexible)["sources"][name])
+    return fast if fast is not None else _compiled(flexible)[name]
 
 
 def _projected_source(flexible: bool, n: int, exprs: tuple) -> str:

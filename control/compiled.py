@@ -1,29 +1,32 @@
-"""The controller model's per-sample function compiled with numba (same numbers, about 5x faster).
+"""The controller model's per-sample functions compiled with numba (same numbers, several times faster).
 
-:func:`compiled_projected` turns the generated Python source of ``_projected`` (:mod:`control._derivation`,
-one function for eqs. 1-9 on plain floats) into a numba ``njit`` function: the same IEEE operations in the
-same order (no fast-math; ``sin``/``cos``/``sqrt`` from the C library as in Python's :mod:`math`), so it
-returns bit-identical numbers (``tests/test_controller_fast_paths.py`` checks it on random states against
-the Python function).
+:func:`compiled_function` turns the generated Python source of ``_projected`` (eqs. 1-9 for a control step) or
+of the loop closure ``c(q), C(q)`` (:mod:`control._derivation`, plain floats) into a numba ``njit`` function:
+the same IEEE operations in the same order (no fast-math; ``sin``/``cos``/``sqrt`` from the C library as in
+Python's :mod:`math`), so it returns bit-identical numbers (``tests/test_controller_fast_paths.py`` checks it
+on random states against the Python functions). The model's ``func`` (M, f, ..., T, V) stays Python: it is off
+the per-sample path, and its energies use ``**`` (numba ``x*x``, Python ``pow``) which may differ in the last bit.
 
-The source is written once to the toolkit's cache directory (:func:`reduction.cache.cache_dir`) as
-``controller-model-<key>-numba.py`` (``<key>`` the model's cache key, :func:`control.model_cache.model_key`)
-and imported from there, so numba's own on-disk cache (``cache=True``, beside that file) keeps the machine
-code between processes: the first process compiles (about 1 s per model), later ones load it (about 0.1 s)
-after importing numba (about 0.25 s). Without numba, or with ``LAMBDA_EXU_NUMBA=0``, or if anything of this
-fails, the caller keeps the Python function. See docs/decisions/104-speed.md.
+Each source is written once to the toolkit's cache directory (:func:`reduction.cache.cache_dir`) as
+``controller-model-<key>-<name>-numba.py`` (``<key>`` the model's cache key,
+:func:`control.model_cache.model_key`) and imported from there, so numba's own on-disk cache (``cache=True``,
+beside that file) keeps the machine code between processes: the first process compiles (about 1 s per
+function), later ones load it (a few 10 ms) after importing numba and initializing LLVM (about 0.3-0.6 s per
+process). Without numba, with ``LAMBDA_EXU_NUMBA=0``, or if anything of this fails, the caller keeps the Python
+function. See docs/decisions/104-speed.md.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["ENV_VAR", "numba_enabled", "compiled_projected"]
+__all__ = ["ENV_VAR", "numba_enabled", "compiled_function", "compiled_projected"]
 
 #: set to "0" to keep the Python functions (no numba)
 ENV_VAR = "LAMBDA_EXU_NUMBA"
@@ -40,13 +43,14 @@ def numba_enabled() -> bool:
 
 
 def _numba_source(source: str) -> str:
-    """The generated ``_projected`` returning a tuple (numba compiles tuples, not reflected lists), jitted."""
+    """The generated function returning a tuple (numba compiles tuples, not reflected lists), jitted."""
     lines = source.rstrip("\n").split("\n")
+    name = re.match(r"def (\w+)\(", lines[0])
     last = lines[-1]
-    if not (last.startswith("    return [") and last.endswith("]")):
-        raise ValueError("unexpected generated source (no final 'return [...]')")
+    if name is None or not (last.startswith("    return [") and last.endswith("]")):
+        raise ValueError("unexpected generated source (no 'def' first, no final 'return [...]')")
     lines[-1] = "    return (" + last[len("    return ["):-1] + ",)"
-    return _HEADER + "\n".join(lines) + "\n\n_jitted = numba.njit(cache=True, nogil=True)(_projected)\n"
+    return (_HEADER + "\n".join(lines) + f"\n\n_jitted = numba.njit(cache=True, nogil=True)({name.group(1)})\n")
 
 
 def _write_once(path: Path, text: str) -> None:
@@ -67,50 +71,67 @@ def _write_once(path: Path, text: str) -> None:
         raise
 
 
-def compiled_projected(flexible: bool, source: str) -> Callable | None:
-    """``proj(q, q_i_dot, p) -> list`` as the generated ``_projected`` (same arguments, same numbers) but
-    compiled by numba; None when numba is off or unavailable or the compilation fails.
+def compiled_function(flexible: bool, name: str, source: str) -> Callable | None:
+    """The generated function ``name`` (``"projected"``, ``"closure"`` or ``"func"`` of
+    :func:`control._derivation.generated_code`) compiled by numba: the same arguments (lists or tuples of floats)
+    and the same numbers, a list out; None when numba is off or unavailable or the compilation fails.
 
     Parameters
     ----------
     flexible : bool
         Which model (names the cache file).
+    name : str
+        Which function.
     source : str
-        The generated Python source of ``_projected``.
+        Its generated Python source.
     """
     if not numba_enabled():
         return None
     try:
         from control.model_cache import cache_dir, model_key
 
-        path = cache_dir() / f"controller-model-{model_key(flexible)}-numba.py"
+        path = cache_dir() / f"controller-model-{model_key(flexible)}-{name}-numba.py"
         _write_once(path, _numba_source(source))
-        name = f"_lambda_exu_model_{path.stem.replace('-', '_')}"
-        module = sys.modules.get(name)
+        module_name = f"_lambda_exu_model_{path.stem.replace('-', '_')}"
+        module = sys.modules.get(module_name)
         if module is None:
             # registered by name: numba's cache finds the module again when it loads the machine code
-            spec = importlib.util.spec_from_file_location(name, path)
+            spec = importlib.util.spec_from_file_location(module_name, path)
             module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module
+            sys.modules[module_name] = module
             try:
                 spec.loader.exec_module(module)
             except BaseException:
-                del sys.modules[name]
+                del sys.modules[module_name]
                 raise
         jitted = module._jitted
     except Exception:  # noqa: BLE001 - a failed compilation leaves the Python function in place
         return None
 
-    def proj(q, q_i_dot, p, _jitted=jitted):
-        return list(_jitted(tuple(q), tuple(q_i_dot), p))
-
     from control._derivation import PARAMETER_NAMES
 
     n = 5 if flexible else 4
+    q = [0.1] * (n - 2) + [1.0, 2.0]
+    p = (1.0,) * len(PARAMETER_NAMES)
+    if name == "closure":
+        def fn(q, p, _jitted=jitted):
+            return list(_jitted(tuple(q), tuple(p)))
+
+        args = (q, p)
+    else:
+        def fn(q, q_dot, p, _jitted=jitted):
+            return list(_jitted(tuple(q), tuple(q_dot), tuple(p)))
+
+        args = (q, [0.0] * (n if name == "func" else n - 2), p)
     try:  # compile (or load from numba's cache) now, with the argument types of every later call
-        proj([0.1] * (n - 2) + [1.0, 2.0], [0.0] * (n - 2), (1.0,) * len(PARAMETER_NAMES))
+        fn(*args)
     except ArithmeticError:  # compiled; these dummy numbers just divide by zero somewhere
         pass
     except Exception:  # noqa: BLE001
         return None
-    return proj
+    return fn
+
+
+def compiled_projected(flexible: bool, source: str) -> Callable | None:
+    """:func:`compiled_function` of ``"projected"`` (eqs. 1-9 for a control step)."""
+    return compiled_function(flexible, "projected", source)

@@ -123,23 +123,27 @@ def test_tip_inverse_node_equals_reference():
 
 
 @pytest.mark.parametrize("flexible", [True, False])
-def test_compiled_model_function_equals_the_python_one(flexible):
-    """The numba-compiled eqs. (1)-(9) (control.compiled) give the Python function's numbers, bit for bit."""
+@pytest.mark.parametrize("name", ["projected", "closure"])
+def test_compiled_model_functions_equal_the_python_ones(flexible, name):
+    """The numba-compiled model functions (control.compiled) give the Python functions' numbers, bit for bit."""
     from control._derivation import _compiled, generated_code
-    from control.compiled import compiled_projected, numba_enabled
+    from control.compiled import compiled_function, numba_enabled
 
     if not numba_enabled():
         pytest.skip("numba not installed or LAMBDA_EXU_NUMBA=0")
-    fast = compiled_projected(flexible, generated_code(flexible)["sources"]["projected"])
+    fast = compiled_function(flexible, name, generated_code(flexible)["sources"][name])
     assert fast is not None
-    slow = _compiled(flexible)["projected"]
+    slow = _compiled(flexible)[name]
     model = (flexible_model if flexible else rigid_model)(ROBOT)
     p = model.parameters
     for _ in range(300):
         q_i = model.initial_state(ROBOT.s_nominal) + RNG.normal(0.0, 0.01, model.n_i)
         q = model._closure_list(q_i.tolist())[0]
-        q_i_dot = RNG.normal(0.0, 1.0, model.n_i).tolist()
-        assert fast(q, q_i_dot, p) == slow(q, q_i_dot, p)
+        if name == "closure":
+            args = (q, p)
+        else:
+            args = (q, RNG.normal(0.0, 1.0, model.n_i).tolist(), p)
+        assert fast(*args) == slow(*args)
 
 
 @pytest.mark.parametrize("make", [rigid_model, flexible_model])
