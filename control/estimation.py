@@ -141,6 +141,32 @@ class EstimatedState:
     qe_ddot_error: float = 0.0
 
 
+def _estimate_factory():
+    """A fast constructor ``(t, q_i, q_i_dot, q_e_raw, qe_ddot_error) -> EstimatedState`` (the estimators' per-sample
+    result): fills the frozen dataclass' instance dictionary directly instead of going through its generated
+    ``__init__`` (``object.__setattr__`` per field), the same object; the regular constructor if the class ever
+    gets slots or a ``__post_init__`` (as :func:`lambda_exu.sensors._reading_factory`)."""
+    if hasattr(EstimatedState, "__slots__") or hasattr(EstimatedState, "__post_init__"):
+        return EstimatedState
+    new = object.__new__
+
+    def make(t, q_i, q_i_dot, q_e_raw, qe_ddot_error=0.0):
+        e = new(EstimatedState)
+        d = e.__dict__
+        d["t"] = t
+        d["q_i"] = q_i
+        d["q_i_dot"] = q_i_dot
+        d["q_e_raw"] = q_e_raw
+        d["qe_ddot_error"] = qe_ddot_error
+        return e
+
+    return make
+
+
+#: :class:`EstimatedState` made fast (:func:`_estimate_factory`)
+make_estimate = _estimate_factory()
+
+
 @runtime_checkable
 class Estimator(Protocol):
     """The estimator socket of the composed controllers: sensor readings in, the controller's state out.
@@ -367,7 +393,7 @@ class SensorEstimator:
         qe_use = qe_f if self.options.filter_qe else qe
         d = self._rate.d if self._observer else 0.0
         (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
-        return EstimatedState(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)
+        return make_estimate(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)
 
 
 def make_estimator(model: ControllerModel, sample_time: float, options: EstimatorOptions | None = None,

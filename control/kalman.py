@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from control.estimation import EstimatedState
+from control.estimation import EstimatedState, make_estimate
 from control.models import ControllerModel
 from fem_data.errors import ParameterError
 from fem_data.parameters import Sensors
@@ -264,7 +264,7 @@ class KalmanEstimator:
             z = self._gain_step(z, inn)
         self._z = z
         d = z[2 * n] if self._disturbance else 0.0
-        return EstimatedState(float(reading.t), np.array(z[:n]), np.array(z[n:2 * n]), q_e_raw, d)
+        return make_estimate(float(reading.t), np.array(z[:n]), np.array(z[n:2 * n]), q_e_raw, d)
 
     def update_reference(self, reading: SensorReading, q_i_ddot: np.ndarray | None = None) -> EstimatedState:
         """:meth:`update` in numpy (the reference of its float path; shares the filter state with it)."""

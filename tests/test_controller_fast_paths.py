@@ -214,3 +214,14 @@ def test_velocity_correction_float_path_equals_reference():
         e_v = RNG.normal(0.0, 0.05, 2)
         np.testing.assert_allclose(sp.velocity_correction(state, e_v), sp.velocity_correction_reference(state, e_v),
                                    rtol=1e-12, atol=1e-15)
+
+
+def test_the_fast_estimate_constructor_makes_the_dataclass():
+    from control.estimation import EstimatedState, make_estimate
+
+    a = make_estimate(0.1, np.ones(3), np.zeros(3), 2e-3, 0.5)
+    b = EstimatedState(0.1, a.q_i, a.q_i_dot, 2e-3, 0.5)
+    assert type(a) is EstimatedState and vars(a) == vars(b)
+    assert make_estimate(0.1, a.q_i, a.q_i_dot, 2e-3).qe_ddot_error == 0.0
+    with pytest.raises(AttributeError):
+        a.t = 1.0  # still frozen
