@@ -16,7 +16,18 @@ RobotParameters, Wall, load_robot
     The robot's parameters (frozen, TOML-overridable) and the environment.
 """
 
+import os as _os
+import sys as _sys
+
 from lambda_exu._lazy import lazy_exports
+
+if _os.environ.get("EXUDYN_MODULE", "").strip().lower() == "fast" and "exudyn" not in _sys.modules:
+    # Exudyn's module without range checks (about 13 % faster per plant step) prints its import notice to
+    # stdout; send it to stderr so that ``--json`` output stays clean (docs/decisions/104-speed.md)
+    import contextlib as _contextlib
+
+    with _contextlib.redirect_stdout(_sys.stderr):
+        import exudyn as _exudyn  # noqa: F401
 
 __version__ = "0.1.0"
 

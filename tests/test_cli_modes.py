@@ -172,6 +172,17 @@ def test_bench_scenarios_and_throughput_emit_their_keys(capsys, monkeypatch):
     assert set(res["throughput_runs_per_s"]) == {"1", "2"}
 
 
+def test_exudyn_fast_module_keeps_json_stdout_clean():
+    """With EXUDYN_MODULE=fast Exudyn's import notice goes to stderr, so ``--json`` stays one JSON object."""
+    import os
+
+    env = dict(os.environ, EXUDYN_MODULE="fast")
+    p = subprocess.run([sys.executable, "-m", "lambda_exu.cli", "bench", "--only", "assemble", "--repeat", "1",
+                        "--json"], capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "benchmarks" in json.loads(p.stdout)
+
+
 def test_bench_registry():
     assert list(bench.BENCHMARKS)[:3] == ["assemble", "reduce", "ffrf-add"]
     with pytest.raises(ValueError):
