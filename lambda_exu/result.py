@@ -6,12 +6,14 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from fem_data.errors import LambdaExuError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 __all__ = ["SimulationResult", "SimulationError", "SENSOR_KEYS", "INPUT_KEYS", "jsonable"]
 
@@ -63,6 +65,8 @@ class SimulationResult:
                 flat = val.reshape(val.shape[0], -1)
                 for j in range(flat.shape[1]):
                     cols[f"{key}_{j}"] = flat[:, j]
+        import pandas as pd  # only here: study workers never need it
+
         return pd.DataFrame(cols)
 
     def save(self, directory: str | Path, csv: bool = True) -> Path:

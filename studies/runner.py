@@ -65,13 +65,15 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures._base import BrokenExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from fem_data.errors import LambdaExuError, ParameterError
 from studies.config import RunSpec, StudyConfig, canonical_json
+
+if TYPE_CHECKING:  # pragma: no cover - pandas is imported where tables are read (not in the workers)
+    import pandas as pd
 
 __all__ = [
     "BACKENDS",
@@ -455,6 +457,8 @@ def read_results(path: str | Path) -> pd.DataFrame:
         p = p / RESULTS_FILE
     if not p.is_file():
         raise ParameterError("results file", str(p), "an existing results.csv")
+    import pandas as pd
+
     header = pd.read_csv(p, nrows=0).columns
     dtypes = {c: str for c in _STRING_COLUMNS if c in header}
     # pandas >= 3 parses floats exactly by default (and deprecates the option)
