@@ -33,6 +33,7 @@ docs/decisions/501-drive-need-feasibility.md for the margin and its measurements
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -387,8 +388,40 @@ class DriveNeed:
                 "drive_allowed_n": float(self.limit_n[k])}
 
 
+#: how many :func:`feedforward_drive_forces` results a process keeps (least recently used dropped first)
+_DRIVE_FORCES_KEPT = 16
+_drive_forces: OrderedDict = OrderedDict()
+#: the sensors' noise fields, set to zero in the key of a kept result (the feed-forward does not read the sensors)
+_NOISE_FREE = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
+               "encoder_resolution": 0.0, "seed": 0}
+
+
 def feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,
                              dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_feedforward_drive_forces`, kept per process for the same robot mechanics, line and grid step.
+
+    A study checks each line once per run (rigid and flexible controller, noise-free and noisy sensors): the
+    same numbers each time, computed once (copies returned). The key is the robot with its sensors' noise
+    fields zeroed (the feed-forward reads the mechanics only), the line's end points, duration and start, and
+    ``dt``. See docs/decisions/104-speed.md.
+    """
+    try:
+        key = (robot.replace(sensors=_NOISE_FREE), tuple(trajectory.start.tolist()), tuple(trajectory.end.tolist()),
+               float(trajectory.duration), float(trajectory.t_start), None if dt is None else float(dt))
+        hash(key)
+    except Exception:  # noqa: BLE001 - anything unusual: not kept
+        return _feedforward_drive_forces(robot, trajectory, dt)
+    hit = _drive_forces.pop(key, None)
+    if hit is None:
+        hit = _feedforward_drive_forces(robot, trajectory, dt)
+    _drive_forces[key] = hit
+    while len(_drive_forces) > _DRIVE_FORCES_KEPT:
+        _drive_forces.popitem(last=False)
+    return hit[0].copy(), hit[1].copy()
+
+
+def _feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,
+                              dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The flexible controller's feed-forward drive forces along a line: the flexible model's inverse dynamics
     (eq. 6) along its elastic feed-forward table.
 

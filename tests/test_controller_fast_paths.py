@@ -225,3 +225,19 @@ def test_the_fast_estimate_constructor_makes_the_dataclass():
     assert make_estimate(0.1, a.q_i, a.q_i_dot, 2e-3).qe_ddot_error == 0.0
     with pytest.raises(AttributeError):
         a.t = 1.0  # still frozen
+
+
+def test_kept_feedforward_drive_forces_equal_a_fresh_computation():
+    """feedforward_drive_forces keeps its result per process: the same numbers as computing it again for a robot
+    that differs only in its sensors' noise, and copies (a caller's change does not reach the next call)."""
+    from control.trajectory import _feedforward_drive_forces, feedforward_drive_forces
+
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    t, u = feedforward_drive_forces(ROBOT, traj)
+    noisy = ROBOT.replace(sensors={"strain_noise": 2e-6, "encoder_noise": 1e-5, "seed": 3})
+    t_ref, u_ref = _feedforward_drive_forces(noisy, traj)
+    u[:] = 0.0
+    t2, u2 = feedforward_drive_forces(noisy, traj)
+    np.testing.assert_array_equal(t2, t_ref)
+    np.testing.assert_array_equal(u2, u_ref)
+    assert np.abs(u_ref).max() > 1.0
