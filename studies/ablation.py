@@ -327,7 +327,8 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
 #: what the ablation study measured (noise-free, default robot, 120 runs; ablation_needs.csv): claim key ->
 #: (met as printed, the step of the add chain from which on it is met, the departures whose removal breaks it).
 #: The as-printed controller fails on line-slow (0.9995 s), line-fast (0.685 s) and the known surface (0.791 s)
-#: and runs the unknown surface at a force accuracy of 1.4 % with the drives at the 150 N limit.
+#: and, with the drives at the 150 N limit, the unknown surface at a force accuracy of 1.4 % or a failure near 1 s
+#: (that run is chaotic: docs/decisions/104-speed.md).
 MEASURED: dict[str, tuple[bool, str, str]] = {
     "line-slow.nrmse": (False, "paper+2-lqr", ""),
     "line-fast.nrmse": (False, "paper+9-elastic-ff", "elastic-ff"),

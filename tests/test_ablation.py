@@ -27,9 +27,13 @@ def _run(scenario: str, controller: str, options: dict | None = None, **scenario
     return execute_run("studies.scenarios:run_scenario", spec)
 
 
-def _same(a, b) -> None:
-    """Bit-identical runs: the same status, metrics and every time series (the applied drive forces too)."""
-    assert a["status"] == b["status"] == "ok"
+def _same(a, b, ok: bool = True) -> None:
+    """Bit-identical runs: the same status (``ok``: "ok"), metrics and every time series (the applied drive
+    forces too)."""
+    assert a["status"] == b["status"]
+    if ok:
+        assert a["status"] == "ok"
+    assert a["error"] == b["error"]
     timing = {"controller_s"}  # wall time of the controller, not a result
     assert {k: v for k, v in a["metrics"].items() if k not in timing} == \
         {k: v for k, v in b["metrics"].items() if k not in timing}
@@ -121,9 +125,12 @@ def test_switches_change_only_what_they_name():
 @pytest.mark.slow
 def test_line_only_departures_leave_contact_runs_identical():
     _same(_run("known-surface", "flexible-no-kalman"), _run("known-surface", "flexible"))
-    # the paper's controller assumes no wall friction, as the default now does: the option is a no-op on it
+    # the paper's controller assumes no wall friction, as the default now does: the option is a no-op on it.
+    # This run (the as-printed controller at the drive limits) is chaotic: a change of the contact moment by
+    # 1e-15 relative decides whether it ends or fails near 1 s (docs/decisions/104-speed.md), so only its
+    # identity with the option is asserted, not its status
     _same(_run("unknown-surface", "flexible-paper", {"impedance": {"friction_estimate": 0.0}}),
-          _run("unknown-surface", "flexible-paper"))
+          _run("unknown-surface", "flexible-paper"), ok=False)
 
 
 @pytest.mark.slow
