@@ -43,7 +43,9 @@ See docs/decisions/101-plant-step-fast-paths.md and docs/decisions/103-newton-to
 from __future__ import annotations
 
 import math
+import statistics
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -63,7 +65,7 @@ from lambda_exu.step_hook import StepHook
 from reduction import plant_bodies
 
 __all__ = ["PlantOptions", "LambdaPlant", "SimulationError", "HoldController", "PDController", "FORMULATIONS",
-           "DEFAULT_STEP_SIZES"]
+           "DEFAULT_STEP_SIZES", "shared_plant", "SHARED_PLANTS"]
 
 #: plant formulations: the reduced FFRF links, or geometrically exact beams (lambda_exu.nonlinear)
 FORMULATIONS = ("ffrf", "nonlinear")
@@ -283,15 +285,20 @@ class LambdaPlant:
             mbs.AddObject(eii.ObjectJointRevolute2D(markerNumbers=[mC_long, mC_short])),
         ]
 
-        # contact load at E: a force (global) and a torque; only with a wall (without one they are
-        # always zero; see docs/decisions/101-plant-step-fast-paths.md)
+        # contact loads at E, only with a wall (without one they are always zero; see
+        # docs/decisions/101-plant-step-fast-paths.md): the force (global) on E's position marker; the moment
+        # about z as its generalized forces on the long link's coordinates, M on the frame's rotation and
+        # M psi_rz(E) on the modal coordinates (what a torque on a rigid marker at E gives, constant in this
+        # linear-in-q_m formulation; an ObjectGenericODE2 force vector is far cheaper, docs/decisions/104-speed.md)
         self.contact_force_load: int | None = None
         self.contact_torque_load: int | None = None
+        self.contact_moment_object: int | None = None
         if self.wall is not None:
             mE_pos = self.long.position_marker(mbs, "E")
-            mE_rig = self.long.rigid_marker(mbs, "E")
             self.contact_force_load = mbs.AddLoad(eii.LoadForceVector(markerNumber=mE_pos, loadVector=[0, 0, 0]))
-            self.contact_torque_load = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=mE_rig, loadVector=[0, 0, 0]))
+            self.contact_moment_object = mbs.AddObject(eii.ObjectGenericODE2(
+                nodeNumbers=[self.long.rigid_node, self.long.modal_node],
+                forceVector=[0.0] * (6 + self.long_body.K_reduced.shape[0])))
 
         mbs.Assemble()
         self._index_state()
@@ -360,6 +367,8 @@ class LambdaPlant:
         self._C_long_ref, self._C_long_rows = _point_rows(lb, "C")
         self._C_short_ref, self._C_short_rows = _point_rows(sb, "C")
         self._E_rz_row = lb.Psi[3 * lb.node_sets["E"] + 2, :]
+        #: generalized force of a unit moment about z at E on (long frame node, long modal node), see _build
+        self.contact_moment_row = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *np.asarray(self._E_rz_row, dtype=float).tolist()]
         self._gauges = np.asarray(lb.gauge_strain_matrix)
         self.outputs = OutputMap(ref, tuple(self.i_slider_x), self._long_view.frame.start, self._long_view.modal,
                                  self._short_view.frame.start, self._short_view.modal, (self._E_ref, self._E_rows),
@@ -526,6 +535,8 @@ class LambdaPlant:
         run_meta = {
             "sim_s": float(t_end), "step_size": h, "formulation": self.options.formulation,
             "sample_time": sample_time, "controller_s": hook.controller_s,
+            "controller_us_per_sample": (statistics.median(hook.controller_times) * 1e6 if hook.controller_times
+                                         else math.nan),
             "saturated_samples": hook.saturated, "samples": hook.samples, "dof": 2 + self.elastic_dof,
             "exudyn": exu.__version__, **newton,
         }
@@ -558,7 +569,10 @@ class LambdaPlant:
             mbs.SetLoadParameter(ld, "load", 0.0)
         if self.contact_force_load is not None:
             mbs.SetLoadParameter(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
+        if self.contact_torque_load is not None:
             mbs.SetLoadParameter(self.contact_torque_load, "loadVector", [0.0, 0.0, 0.0])
+        if getattr(self, "contact_moment_object", None) is not None:
+            mbs.SetObjectParameter(self.contact_moment_object, "forceVector", [0.0] * len(self.contact_moment_row))
 
     def _solver_type(self) -> exu.DynamicSolverType:
         return (exu.DynamicSolverType.GeneralizedAlpha if self.options.integrator == "generalized-alpha"
@@ -735,6 +749,37 @@ class LambdaPlant:
         """A new plant with changed :class:`PlantOptions` (same robot, bodies, start and wall)."""
         return LambdaPlant(self.robot, self.s0, self.wall, replace(self.options, **changes),
                            bodies=(self.long_body, self.short_body))
+
+
+#: how many plants :func:`shared_plant` keeps per process (least recently used dropped first)
+SHARED_PLANTS = 8
+_shared: OrderedDict = OrderedDict()
+
+
+def shared_plant(robot: RobotParameters, s0: tuple[float, float] | None = None, wall: Wall | None = None,
+                 options: PlantOptions | None = None) -> LambdaPlant:
+    """``LambdaPlant(robot, s0, wall, options)``, built once per process and kept for the next call with the
+    same arguments (the :data:`SHARED_PLANTS` most recently used).
+
+    The scenarios of a study run in long-lived workers; the runs of one plant (e.g. the rigid and the flexible
+    controller on one scenario) then share its Exudyn system instead of building it again (about 0.1-0.2 s
+    each). :meth:`LambdaPlant.simulate` starts every run from the initial state with zero loads, and the
+    recorded results of a reused plant are bit-identical to a fresh one's (tested). The nonlinear formulation
+    is always built afresh. See docs/decisions/104-speed.md.
+    """
+    if options is not None and options.formulation != "ffrf":
+        return LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    key = (robot, None if s0 is None else tuple(float(v) for v in s0), wall, options)
+    try:
+        plant = _shared.pop(key)
+    except KeyError:
+        plant = LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    except TypeError:  # unhashable arguments: not shared
+        return LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    _shared[key] = plant
+    while len(_shared) > SHARED_PLANTS:
+        _shared.popitem(last=False)
+    return plant
 
 
 def _check_t_end(t_end: float) -> None:

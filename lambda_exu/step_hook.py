@@ -58,6 +58,8 @@ class StepHook:
         Start time of the last step the hook saw, in s.
     controller_s : float
         Wall time spent in the controller, in s.
+    controller_times : list of float
+        Wall time of each controller call, in s.
     samples, saturated : int
         Controller samples, and those whose command the drives saturated.
     """
@@ -78,7 +80,14 @@ class StepHook:
         self.loop_tolerance = opt.loop_tolerance
         self.wall = plant.wall
         self.contact_law = ContactLaw(robot.tool, plant.wall) if plant.wall is not None else None
-        self.contact_loads = (plant.contact_force_load, plant.contact_torque_load)
+        self.contact_force_load = plant.contact_force_load
+        moment_object = getattr(plant, "contact_moment_object", None)
+        if moment_object is not None:  # the FFRF plant: the moment as generalized forces (plant._build)
+            set_object, row = mbs.SetObjectParameter, plant.contact_moment_row
+            self.set_moment = lambda m: set_object(moment_object, "forceVector", [m * r for r in row])
+        else:  # a torque load (the nonlinear plant)
+            torque_load = plant.contact_torque_load
+            self.set_moment = lambda m: mbs.SetLoadParameter(torque_load, "loadVector", [0.0, 0.0, m])
         self.was_in_contact = True
         self.limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
         self.drives = tuple(plant.drive_loads)
@@ -91,6 +100,7 @@ class StepHook:
         self.next_sample = 0.0
         self.saturated = 0
         self.controller_s = 0.0
+        self.controller_times: list[float] = []
         self.last_t = 0.0
         self.error: tuple[str, float, str] | None = None
 
@@ -157,13 +167,13 @@ class StepHook:
     def _apply_contact(self, y: list, v: np.ndarray) -> Any:
         """The contact at this state, its force and moment set as the loads at E for this step."""
         contact = self.contact_law(*tool_frame(y, self.lin_dot(v).tolist()))
-        f_load, m_load = self.contact_loads
+        f_load = self.contact_force_load
         if contact.in_contact:
             self.set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
-            self.set_load(m_load, "loadVector", [0.0, 0.0, contact.moment])
+            self.set_moment(contact.moment)
         elif self.was_in_contact:
             self.set_load(f_load, "loadVector", [0.0, 0.0, 0.0])
-            self.set_load(m_load, "loadVector", [0.0, 0.0, 0.0])
+            self.set_moment(0.0)
         self.was_in_contact = contact.in_contact
         return contact
 
@@ -173,7 +183,9 @@ class StepHook:
         if controller is not None:
             t0 = perf_counter()
             out = controller(reading)
-            self.controller_s += perf_counter() - t0
+            dt = perf_counter() - t0
+            self.controller_s += dt
+            self.controller_times.append(dt)
             if type(out) is np.ndarray and out.shape == (2,):
                 c1, c2 = out.tolist()
                 c1, c2 = float(c1), float(c2)

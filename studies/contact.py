@@ -75,7 +75,7 @@ from control.registry import ControllerTask, get_controller
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
-from lambda_exu.plant import LambdaPlant, PlantOptions, SimulationError
+from lambda_exu.plant import PlantOptions, SimulationError, shared_plant
 from studies import metrics
 from studies.line import (
     CONTROLLER_STYLES,
@@ -284,7 +284,7 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     model_robot, model_record = controller_model(robot, controller_options)
     ctrl = factory(scenario.robot_for(model_robot), task, robot.sample_time,
                    MappingProxyType(controller_options))
-    plant = LambdaPlant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
+    plant = shared_plant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
     t_end = _t_end(scenario, geo, _approach_options(ctrl))
     t0 = time.perf_counter()
     try:
@@ -297,9 +297,11 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     _attach_log(res, ctrl, robot, geo, task)
     m = {**contact_metrics(res, ctrl, scenario, robot, geo, task), **model_record}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall_s, "sim_s": t_end,
-            "controller_s": res.meta.get("controller_s", math.nan), "force_law": scenario.force_law,
-            "known": scenario.known, "tilt_deg": scenario.tilt_deg, "wall_stiffness": wall.stiffness,
-            "tool_stiffness": robot.tool.stiffness, "f_d": scenario.f_d, "v_d": scenario.speed}
+            "controller_s": res.meta.get("controller_s", math.nan),
+            "controller_us_per_sample": res.meta.get("controller_us_per_sample", math.nan),
+            "force_law": scenario.force_law, "known": scenario.known, "tilt_deg": scenario.tilt_deg,
+            "wall_stiffness": wall.stiffness, "tool_stiffness": robot.tool.stiffness, "f_d": scenario.f_d,
+            "v_d": scenario.speed}
     return ScenarioOutcome(scenario.name, controller, m, res, info)
 
 

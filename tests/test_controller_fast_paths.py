@@ -120,3 +120,124 @@ def test_tip_inverse_node_equals_reference():
         fast, ref = prob.node(*args, s), _node_reference(prob, *args, s)
         assert fast == ref
         s = fast[1]
+
+
+@pytest.mark.parametrize("flexible", [True, False])
+@pytest.mark.parametrize("name", ["projected", "closure"])
+def test_compiled_model_functions_equal_the_python_ones(flexible, name):
+    """The numba-compiled model functions (control.compiled) give the Python functions' numbers, bit for bit."""
+    from control._derivation import _compiled, generated_code
+    from control.compiled import compiled_function, numba_enabled
+
+    if not numba_enabled():
+        pytest.skip("numba not installed or LAMBDA_EXU_NUMBA=0")
+    fast = compiled_function(flexible, name, generated_code(flexible)["sources"][name])
+    assert fast is not None
+    slow = _compiled(flexible)[name]
+    model = (flexible_model if flexible else rigid_model)(ROBOT)
+    p = model.parameters
+    for _ in range(300):
+        q_i = model.initial_state(ROBOT.s_nominal) + RNG.normal(0.0, 0.01, model.n_i)
+        q = model._closure_list(q_i.tolist())[0]
+        if name == "closure":
+            args = (q, p)
+        else:
+            args = (q, RNG.normal(0.0, 1.0, model.n_i).tolist(), p)
+        assert fast(*args) == slow(*args)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+@pytest.mark.parametrize("disturbance", [True, False])
+def test_kalman_float_path_equals_reference(make, disturbance):
+    """KalmanEstimator.update (floats) against update_reference (numpy), sample by sample from one state."""
+    from control.kalman import KalmanEstimator, KalmanOptions
+    from lambda_exu.sensors import SensorReading
+
+    model = make(ROBOT)
+    fast = KalmanEstimator(model, 1e-3, ROBOT.sensors, KalmanOptions(disturbance=disturbance))
+    ref = KalmanEstimator(model, 1e-3, ROBOT.sensors, KalmanOptions(disturbance=disturbance))
+    q_ddot = None
+    for k in range(200):
+        reading = SensorReading(t=k * 1e-3, s=np.asarray(ROBOT.s_nominal) + RNG.normal(0.0, 1e-3, 2),
+                                s_dot=RNG.normal(0.0, 0.1, 2), strain=RNG.normal(0.0, 1e-5, 3), force=0.0)
+        a, b = fast.update(reading, q_ddot), ref.update_reference(reading, q_ddot)
+        for x, y in ((a.q_i, b.q_i), (a.q_i_dot, b.q_i_dot)):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-15)
+        assert a.q_e_raw == pytest.approx(b.q_e_raw, rel=1e-12, abs=1e-18)
+        assert a.qe_ddot_error == pytest.approx(b.qe_ddot_error, rel=1e-12, abs=1e-15)
+        if k:
+            np.testing.assert_allclose(fast.innovation, ref.innovation, rtol=1e-9, atol=1e-15)
+        fast._z = list(ref._z)  # the next step from the same state
+        q_ddot = tuple(RNG.normal(0.0, 1.0, model.n_i))
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_contact_compensation_float_path_equals_reference(make):
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    law = PositionController(make(ROBOT), traj).law
+    for q_i, q_i_dot in _states(law.model):
+        terms = law.model.evaluate(q_i, q_i_dot)
+        Q = RNG.normal(0.0, 2.0, law.model.n_i)
+        np.testing.assert_allclose(law.contact_compensation(terms, Q), law.contact_compensation_reference(terms, Q),
+                                   rtol=1e-11, atol=1e-11)
+
+
+def test_solve_small_equals_numpy_solve():
+    from control.models import solve_small
+
+    for n in (2, 3):
+        for _ in range(200):
+            A = RNG.normal(size=(n, n)) + n * np.eye(n)
+            b = RNG.normal(size=n)
+            np.testing.assert_allclose(solve_small(A, b), np.linalg.solve(A, b), rtol=1e-12, atol=1e-13)
+        with pytest.raises(np.linalg.LinAlgError):
+            solve_small(np.zeros((n, n)), np.ones(n))
+
+
+def test_blend7_float_path_equals_the_array_path():
+    from control.trajectory import blend7
+
+    for tau in [*RNG.uniform(-0.5, 1.5, 2000).tolist(), 0.0, 1.0, 0.5]:
+        fast, ref = blend7(float(tau)), blend7(np.float64(tau))
+        assert [float(v) for v in fast] == [float(v) for v in ref]
+
+
+def test_velocity_correction_float_path_equals_reference():
+    from types import SimpleNamespace
+
+    from control.impedance import ImpedanceOptions
+    from control.setpoints import SurfaceSetpoints
+
+    sp = SurfaceSetpoints(flexible_model(ROBOT), None, ImpedanceOptions(), 1e-3)
+    for _ in range(500):
+        state = SimpleNamespace(theta=float(RNG.uniform(-np.pi, np.pi)))
+        e_v = RNG.normal(0.0, 0.05, 2)
+        np.testing.assert_allclose(sp.velocity_correction(state, e_v), sp.velocity_correction_reference(state, e_v),
+                                   rtol=1e-12, atol=1e-15)
+
+
+def test_the_fast_estimate_constructor_makes_the_dataclass():
+    from control.estimation import EstimatedState, make_estimate
+
+    a = make_estimate(0.1, np.ones(3), np.zeros(3), 2e-3, 0.5)
+    b = EstimatedState(0.1, a.q_i, a.q_i_dot, 2e-3, 0.5)
+    assert type(a) is EstimatedState and vars(a) == vars(b)
+    assert make_estimate(0.1, a.q_i, a.q_i_dot, 2e-3).qe_ddot_error == 0.0
+    with pytest.raises(AttributeError):
+        a.t = 1.0  # still frozen
+
+
+def test_kept_feedforward_drive_forces_equal_a_fresh_computation():
+    """feedforward_drive_forces keeps its result per process: the same numbers as computing it again for a robot
+    that differs only in its sensors' noise, and copies (a caller's change does not reach the next call)."""
+    from control.trajectory import _feedforward_drive_forces, feedforward_drive_forces
+
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    t, u = feedforward_drive_forces(ROBOT, traj)
+    noisy = ROBOT.replace(sensors={"strain_noise": 2e-6, "encoder_noise": 1e-5, "seed": 3})
+    t_ref, u_ref = _feedforward_drive_forces(noisy, traj)
+    u[:] = 0.0
+    t2, u2 = feedforward_drive_forces(noisy, traj)
+    np.testing.assert_array_equal(t2, t_ref)
+    np.testing.assert_array_equal(u2, u_ref)
+    assert np.abs(u_ref).max() > 1.0
