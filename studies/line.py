@@ -184,21 +184,11 @@ def controller_model(plant_robot: RobotParameters,
         overrides = dict(overrides)
         sensors = {**plant_sensors, **dict(overrides.get("sensors", {}))}
         return load_robot(None, {**overrides, "sensors": sensors}), {}
-    from control.calibration import CalibrationError, ExperimentOptions, calibrate_cached
+    from control.calibration import CalibrationError, calibrate_cached
 
     sheet = dict(overrides or {})
     sensors = {**plant_sensors, **dict(sheet.get("sensors", {}))}
-    nominal = load_robot(None, {**sheet, "sensors": sensors})
-    try:
-        options = ExperimentOptions(**dict(calibrate)) if isinstance(calibrate, Mapping) else ExperimentOptions()
-    except TypeError as err:
-        raise ParameterError("controller.calibrate", dict(calibrate),
-                             f"a table of the calibration experiment's options ({err})") from None
-    except ParameterError as err:
-        raise ParameterError(f"controller.calibrate.{err.name}", err.value, err.limit) from None
-    # one calibration per plant, as a lab would do it: the experiment's noise is seeded by the experiment's own
-    # seed, not by the run's (so that every run on this plant, each with its own noise seed, shares it)
-    cal = calibrate_cached(plant_robot.replace(sensors={"seed": options.seed}), nominal, options)
+    cal = calibrate_cached(*calibration_inputs(plant_robot, sheet, calibrate))
     if cal.status != "ok":
         raise CalibrationError(f"controller.calibrate: the calibration on this plant was refused: {cal.error}")
     record: dict[str, Any] = {}
@@ -207,6 +197,28 @@ def controller_model(plant_robot: RobotParameters,
         record[f"calibrated_{key}_std"] = cal.std[key]
     record["calibration_residual"] = cal.residual["gauges"]
     return load_robot(None, {**cal.model, "sensors": sensors}), record
+
+
+def calibration_inputs(plant_robot: RobotParameters, sheet: Mapping[str, Any], calibrate: bool | Mapping[str, Any]):
+    """``(plant, nominal, options)`` of the calibration :func:`controller_model` runs for ``controller.calibrate``.
+
+    One calibration per plant, as a lab would do it: the experiment's sensor noise is seeded by the experiment's
+    own ``seed`` (default 0), not by the run's, and the data sheet (``nominal``: the default robot with the
+    ``sheet`` overrides and the plant's sensor data sheet) carries the same seed, so that every run on one plant,
+    each with its own noise seed, finds the same cache entry (:func:`control.calibration.calibration_key`).
+    """
+    from control.calibration import ExperimentOptions
+
+    try:
+        options = ExperimentOptions(**dict(calibrate)) if isinstance(calibrate, Mapping) else ExperimentOptions()
+    except TypeError as err:
+        raise ParameterError("controller.calibrate", dict(calibrate),
+                             f"a table of the calibration experiment's options ({err})") from None
+    except ParameterError as err:
+        raise ParameterError(f"controller.calibrate.{err.name}", err.value, err.limit) from None
+    sensors = {**robot_to_dict(plant_robot)["sensors"], **dict(sheet.get("sensors", {})), "seed": options.seed}
+    nominal = load_robot(None, {**sheet, "sensors": sensors})
+    return plant_robot.replace(sensors={"seed": options.seed}), nominal, options
 
 
 def plan_task(scenario: LineScenario, robot: RobotParameters,

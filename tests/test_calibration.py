@@ -269,6 +269,16 @@ def test_controller_calibrate_bad_values_name_the_option():
 
 def test_calibration_key_depends_on_the_plant_and_not_on_the_runs_noise_seed():
     from control.calibration import calibration_key
+    from studies.line import calibration_inputs
+
+    # two runs on one noisy plant with their own noise seeds share one calibration (the experiment's seed)
+    noisy = load_robot(None, {"sensors": {"strain_noise": 2e-6, "seed": 11}})
+    keys = {calibration_key(*calibration_inputs(noisy.replace(sensors={"seed": seed}), {}, True))
+            for seed in (11, 12)}
+    assert len(keys) == 1
+    plant, nominal, _ = calibration_inputs(noisy, {}, {"seed": 4})
+    assert plant.sensors.seed == nominal.sensors.seed == 4 and plant.sensors.strain_noise == 2e-6
+    assert nominal.sensors.strain_noise == 2e-6  # the lab knows its sensors' data sheet
 
     options = ExperimentOptions()
     thin = load_robot(None, VARIANTS["thickness-10%"])
