@@ -53,6 +53,9 @@ Additions to the paper (each switchable):
   of the press), instead of stepping; the known surface integrates the contact point's error
   along the path (``tangent_integral``), which leaves no lasting lag from the wall's friction the controller
   is not told of (docs/decisions/017-contact-effort.md).
+* the assumed friction ``μ̂`` is estimated online while sliding (flexible model): an observer of the gauges'
+  ``q_e`` finds the bending the model without friction does not explain, its sensitivity to ``μ`` turns it
+  into ``μ̂`` (docs/decisions/018-online-friction-estimate.md).
 
 The force filter and the ``P_j`` schedules are tuned with these (docs/decisions/007-force-filter-and-force-gains.md).
 The elastic feed-forward of the planned slide and input shaping of its speed ramps are available and off by
@@ -68,7 +71,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from control.estimation import EstimatorOptions, make_estimator
+from control.estimation import EstimatorOptions, ModalRateObserver, make_estimator
 from control.force_laws import (
     ForceGainSchedule,
     JungParameters,
@@ -157,7 +160,8 @@ class ImpedanceOptions:
     friction_estimate : float
         ``μ̂``, the Coulomb coefficient assumed for the surface in the contact-force estimate
         (:func:`contact_force_estimate`); 0 (the default): frictionless. A lab does not know its wall's friction;
-        the former default 0.1 was the simulated wall's (see docs/decisions/006-contact-force-estimate.md).
+        the former default 0.1 was the simulated wall's (see docs/decisions/006-contact-force-estimate.md). The
+        start value of the online estimate (``friction_adapt_hz``), which then replaces it.
     friction_velocity : float
         Regularization speed ``v_reg`` in m/s of the assumed friction, ``tanh(|v_p| / v_reg)`` of the planned
         contact-point speed ``v_p`` (docs/decisions/006-contact-force-estimate.md).
@@ -187,6 +191,17 @@ class ImpedanceOptions:
     force_noise_floor : float
         Smallest force-sensor noise the filter assumes, N (a noise-free sensor: a gain of 0.96 on the
         measurement).
+    friction_adapt_hz, friction_observer_hz : float
+        Unknown surface, flexible model: the online friction estimate ``μ̂`` (it starts at ``friction_estimate``):
+        the bandwidth in Hz of the observer of the gauges' ``q_e`` whose disturbance state is the bending the
+        model does not explain, and the corner of the low-pass ``μ̂`` follows that disturbance over its
+        sensitivity to ``μ`` while sliding (:meth:`ImpedanceController._adapt_friction`); 0 Hz: off, ``μ̂``
+        stays ``friction_estimate`` (docs/decisions/018-online-friction-estimate.md). 30 / 5 Hz.
+    known_friction_adapt_hz, known_friction_observer_hz : float
+        The same on the known surface; off (0 Hz) by default / 10 Hz: 10 / 10 Hz meets the μ = 0.3 wall's known
+        targets but leaves the known force NRMSE not converged in the plant (decision 018).
+    friction_max : float
+        Upper bound of ``μ̂`` (-); 0.5.
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -225,6 +240,11 @@ class ImpedanceOptions:
     force_rate_noise: float = 5e-4
     force_bias_noise: float = 0.02
     force_noise_floor: float = 1e-4
+    friction_adapt_hz: float = 30.0
+    friction_observer_hz: float = 5.0
+    known_friction_adapt_hz: float = 0.0
+    known_friction_observer_hz: float = 10.0
+    friction_max: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -243,6 +263,14 @@ class ImpedanceOptions:
         for name in ("force_rate_noise", "force_bias_noise", "force_noise_floor"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0")
+        for name in ("friction_adapt_hz", "known_friction_adapt_hz"):
+            if not getattr(self, name) >= 0:
+                raise ParameterError(f"impedance.{name}", getattr(self, name), ">= 0 Hz")
+        for name in ("friction_observer_hz", "known_friction_observer_hz"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0 Hz")
+        if not 0.0 <= self.friction_max < 1.0:
+            raise ParameterError("impedance.friction_max", self.friction_max, "in [0, 1)")
         if not 0.0 <= self.friction_estimate < 1.0:
             raise ParameterError("impedance.friction_estimate", self.friction_estimate, "in [0, 1)")
 
@@ -531,6 +559,13 @@ class ImpedanceController:
         self.force_filter = (ForceKalman(self.k, dt, robot.sensors.force_noise, opt.force_rate_noise,
                                          opt.force_bias_noise, opt.force_noise_floor)
                              if opt.force_estimator == "kalman" else None)
+        # the online friction estimate: the link's unexplained bending acceleration (an observer of the gauges'
+        # q_e with a disturbance state on the model's prediction) over its sensitivity to mu
+        adapt_hz, observer_hz = ((opt.known_friction_adapt_hz, opt.known_friction_observer_hz) if self.known
+                                 else (opt.friction_adapt_hz, opt.friction_observer_hz))
+        self._mu_observer = (ModalRateObserver(dt, observer_hz, disturbance=True)
+                             if adapt_hz > 0.0 and self.model.flexible else None)
+        self._a_mu = lowpass_coefficient(adapt_hz, dt) if adapt_hz > 0.0 else 0.0
         self.detector = ContactDetector(opt.contact_on, opt.contact_off, opt.contact_samples,
                                         lag=1.0 / (2.0 * math.pi * opt.detector_filter_hz))
         if self.known:
@@ -571,6 +606,10 @@ class ImpedanceController:
         if self.force_filter is not None:
             self.force_filter.reset()
         self.force_law.reset()
+        if self._mu_observer is not None:
+            self._mu_observer.reset()
+        self.mu_hat = self.options.friction_estimate
+        self._qe_lever = 0.0
         self.state = ImpedanceState(tips=deque(maxlen=self.options.theta_samples + 1))
         self.setpoints.start(self.state)
 
@@ -619,6 +658,11 @@ class ImpedanceController:
         terms = model.evaluate(est.q_i, est.q_i_dot)
         st.estimate, st.terms = est, terms
         t = float(est.t)
+        mu_obs = self._mu_observer
+        if mu_obs is not None:
+            # the friction estimate's observer: this sample's gauges, the prediction of the last sample
+            mu_obs.update(est.q_e_raw, (0.0 if st.q_i_ddot is None else float(st.q_i_ddot[2])) + self._qe_lever)
+            self._qe_lever = 0.0
         q_i, q_i_dot = est.q_i, est.q_i_dot
         n_i = model.n_i
         alpha1 = float(terms.q[n_i])
@@ -661,8 +705,10 @@ class ImpedanceController:
             J_E = terms.J
             if self.flexible:
                 J_E = J_E + w * (np.outer(dD_da, terms.J_c[n_i]) + np.outer(dD_dq, [0.0, 0.0, 1.0]))
-            F_c = contact_force_estimate(f, d, self.setpoints.normal(st), st.v_path, self.options.friction_estimate,
-                                         self.options.friction_velocity)
+            normal = self.setpoints.normal(st)
+            F_c = contact_force_estimate(f, d, normal, st.v_path, self.mu_hat, self.options.friction_velocity)
+            if mu_obs is not None and was and st.v_path is not None:
+                self._adapt_friction(f, d, normal, st.v_path, J_E, terms, F_c)
             st.Q_contact = J_E.T @ F_c
             if self.options.compensate_contact_force:
                 u = u - self.law.contact_compensation(terms, st.Q_contact)
@@ -680,6 +726,33 @@ class ImpedanceController:
         st.setpoint = sp
         self._log(st, t, phase, contact, f, beta, depth, x_c, sp, E, q_e)
         return u
+
+    def _adapt_friction(self, f: float, d: np.ndarray, normal: np.ndarray, v_path: np.ndarray, J_E: np.ndarray,
+                        terms, F_c: np.ndarray) -> None:
+        """Update ``μ̂`` (:attr:`mu_hat`) from the link's bending the model does not explain (in contact).
+
+        The observer ``_mu_observer`` fits the gauges' ``q_e`` with the model's ``q̈_e`` and a disturbance state
+        ``d_e``; its prediction (set here for the next sample) is the model's with the contact force at the
+        tool's tip (the contact point's Jacobian: the tool's lever on the link's end) and without the assumed
+        friction, so that ``d_e`` is the bending acceleration of all the friction there is. Its sensitivity to
+        ``μ`` is ``s = [M̄⁻¹ J_tipᵀ ∂F_c/∂μ]_e``; while the planned contact point slides (faster than
+        ``3 v_reg``) ``μ̂`` follows ``d_e / s`` through a ``friction_adapt_hz`` low-pass, bounded to
+        ``0 … friction_max`` (docs/decisions/018-online-friction-estimate.md).
+        """
+        opt = self.options
+        dmu = 0.01
+        dF = (contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity) - F_c) / dmu
+        lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
+        dbeta = -(terms.J_c[self.model.n_i] + np.array([0.0, 0.0, self.r]))
+        J_lever = lever * np.outer([d[1], -d[0]], dbeta)
+        # the lever's share of the estimated contact force and the sensitivity, q_e rows of M_bar^-1 Q
+        lever_acc, s = np.linalg.solve(terms.M_bar, np.column_stack((J_lever.T @ F_c, (J_E + J_lever).T @ dF)))[2]
+        s = float(s)
+        self._qe_lever = float(lever_acc) - self.mu_hat * s
+        if s == 0.0 or math.hypot(*v_path.tolist()) < 3.0 * opt.friction_velocity:
+            return
+        target = self._mu_observer.d / s
+        self.mu_hat = min(max(self.mu_hat + self._a_mu * (target - self.mu_hat), 0.0), opt.friction_max)
 
     @staticmethod
     def _log(st: ImpedanceState, t, phase, contact, f, beta, depth, x_c, sp, E, q_e) -> None:

@@ -99,8 +99,8 @@ def test_flexible_effort_has_margin_in_every_scenario(paper_runs):
 
 
 @pytest.mark.xfail(strict=True, reason="our target force accuracy >= 99.5 % on the unknown surface is not met: "
-                   "measured 99.21 % (force NRMSE 0.79 %; the error is set by the slide's speed ramps; the wall's "
-                   "friction is not known to the controller)")
+                   "measured 99.30 % (force NRMSE 0.70 %; the error is set by the slide's speed ramps; with the wall's "
+                   "friction estimated online, decision 018)")
 def test_our_unknown_surface_force_accuracy_target(paper_runs):
     assert _m(paper_runs, "unknown-surface", "flexible", "force_accuracy") >= 0.995
 

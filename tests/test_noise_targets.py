@@ -127,8 +127,8 @@ def _check_unknown_surface_accuracy(seeds: int) -> None:
         assert noisy["force_accuracy"] >= 0.99 and noisy["velocity_accuracy_slide"] >= 0.95, rep
 
 
-_UNKNOWN_NOT_MET = ("not met: unknown surface with realistic sensors, worst of 5 seeds force accuracy 98.74 % "
-                    "(target 99 %; 99.21 % noise-free), whole-slide velocity accuracy 94.81 % (target 95 %; 95.40 % "
+_UNKNOWN_NOT_MET = ("not met: unknown surface with realistic sensors, worst of 5 seeds force accuracy 98.80 % "
+                    "(target 99 %; 99.30 % noise-free), whole-slide velocity accuracy 94.88 % (target 95 %; 95.69 % "
                     "noise-free); the true force follows the force sensor's noise inside the force loop's band")
 
 
@@ -148,20 +148,18 @@ def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors_five_
 WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu-0.1": {"wall_friction": 0.1},
          "mu-0.2": {"wall_friction": 0.2}, "mu-0.3": {"wall_friction": 0.3}, "damping-x0.1": {"wall_damping": 5.0},
          "damping-x10": {"wall_damping": 500.0}}
-#: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds)
+#: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds; with the
+#: online friction estimate, docs/decisions/018-online-friction-estimate.md)
 _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.15 % (target 1 %)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.15 %, force NRMSE 2.35 %",
-    ("mu-0.2", "unknown-surface", None): "whole-slide velocity accuracy 94.998 %",
-    ("mu-0.3", "unknown-surface", None): "force accuracy 98.89 %, whole-slide velocity accuracy 93.09 %",
-    ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.96 %",
+    ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.88 %",
     ("mu-0.05", "unknown-surface", "realistic"): "force accuracy 98.94 %",
-    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy < 99 % (the SPEC wall: 98.74 % worst of 5 seeds)",
-    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.35 %, whole-slide velocity accuracy 93.52 %",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.12 %, whole-slide velocity accuracy 92.10 %",
-    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.79 %",
-    ("damping-x10", "unknown-surface", "realistic"): "force accuracy 98.73 %, whole-slide velocity accuracy "
-                                                     "94.95 %",
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.58 % (the SPEC wall: 98.80 % worst of 5 seeds)",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.28 %, whole-slide velocity accuracy 93.90 %",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.53 %, whole-slide velocity accuracy 93.64 %",
+    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.84 %",
+    ("damping-x10", "unknown-surface", "realistic"): "force accuracy 98.83 %",
 }
 
 
