@@ -1,7 +1,7 @@
 """The robot zoo (studies/zoo.toml, studies.zoo): its expansion, every variant's robot valid, a reduced zoo run
 through the runner and the report (one variant per robot parameter, line-fast, the flexible controller, plus a
-variant the line refuses: a row with the reason), and the full zoo under ``slow`` with our targets (only with
-``LAMBDA_EXU_FULL_ZOO=1``: 168 runs)."""
+variant the line refuses: a row with the reason), and the full zoo under ``slow`` with our targets
+(168 runs, about 1 min on 2 cores since the speed work of decision 104; ``LAMBDA_EXU_FULL_ZOO=0`` skips it)."""
 
 from __future__ import annotations
 
@@ -120,28 +120,27 @@ def test_zoo_table_from_rows():
 NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
                                                 "no saturated sample",
-    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 22 %, 1436 saturated",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "known-surface"): "force NRMSE 23 %, 419 saturated",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 54 %, 1443 saturated, 9 losses",
-    ("thickness 1.2 mm (-20 %)", "known-surface"): "failed: carriage 2 left the rail at 1.38 s",
-    ("long link 0.749 m (+7 %), C at middle", "unknown-surface"): "force error 2.0 %",
-    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 57 %, 1630 saturated, 8 losses",
-    ("long link 0.651 m (-7 %), C at 0.35 m", "unknown-surface"): "force error 1.007 %",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 17 %, 260 saturated",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 88 %, 1589 saturated, 19 losses",
-    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "failed: joint C unreachable at 1.10 s",
-    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 7.3 %, 6 saturated",
-    ("end-effector 0.35 kg (+40 %)", "unknown-surface"): "force error 1.03 %",
-    ("tool k 50 N/m (-50 %)", "unknown-surface"): "force error 0.50 %, 11 saturated",
-    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.72 %",
+    # contact (decisions 017/018's controller; its gains are not yet designed from the robot): measured with
+    # the zoo's contact half, `lambda-exu study zoo` restricted to the two contact bases
+    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 6.4 %, 150 N, 102 saturated",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "known-surface"): "force NRMSE 11.8 %, 150 N, 5 saturated",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 31 %, 150 N, 735 saturated",
+    ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 28 %, 150 N, 261 saturated",
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 9.3 %, 150 N, 285 saturated",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.72 %, 130 N",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 65 %, 1064 saturated, 11 losses",
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "failed: loop closure at C off by 1.2e-5 m at 1.94 s",
+    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.15 %",
+    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.34 %",
 }
 
 _CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
 
 
-#: the full zoo (168 runs, ~25 min on 2 cores) only when asked for: ``slow`` tests run by default in this suite
-FULL = pytest.mark.skipif(not os.environ.get("LAMBDA_EXU_FULL_ZOO"),
-                          reason="the full zoo (168 runs): set LAMBDA_EXU_FULL_ZOO=1")
+#: the full zoo (168 runs, ~1 min of wall time on 2 cores, 2 min CPU), run with the ``slow`` tests; set
+#: ``LAMBDA_EXU_FULL_ZOO=0`` to skip it
+FULL = pytest.mark.skipif(os.environ.get("LAMBDA_EXU_FULL_ZOO", "1") == "0",
+                          reason="the full zoo skipped (LAMBDA_EXU_FULL_ZOO=0)")
 
 
 @pytest.fixture(scope="module")
