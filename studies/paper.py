@@ -236,6 +236,8 @@ def _fmt(value: float | None, unit: str) -> str:
     scaled = value * _UNIT_SCALE.get(unit, 1.0)
     if unit == "":
         return f"{scaled:g}"
+    if unit == "%" and 90.0 <= abs(scaled) < 100.0:
+        return f"{scaled:.2f} {unit}"  # accuracies near a 99 % bound: 98.95 %, not a rounded 99 %
     return f"{scaled:.3g} {unit}"
 
 
