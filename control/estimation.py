@@ -49,7 +49,7 @@ import scipy.linalg
 
 from control.models import ControllerModel
 from fem_data.errors import ParameterError
-from lambda_exu.sensors import SensorReading
+from lambda_exu.sensors import SensorReading, frozen_factory
 
 __all__ = ["Estimator", "EstimatorOptions", "make_estimator", "EstimatedState", "FilteredDifferentiator",
            "ModalRateObserver", "SensorEstimator", "modal_coordinate"]
@@ -149,30 +149,9 @@ class EstimatedState:
     qe_ddot_error: float = 0.0
 
 
-def _estimate_factory():
-    """A fast constructor ``(t, q_i, q_i_dot, q_e_raw, qe_ddot_error) -> EstimatedState`` (the estimators' per-sample
-    result): fills the frozen dataclass' instance dictionary directly instead of going through its generated
-    ``__init__`` (``object.__setattr__`` per field), the same object; the regular constructor if the class ever
-    gets slots or a ``__post_init__`` (as :func:`lambda_exu.sensors._reading_factory`)."""
-    if hasattr(EstimatedState, "__slots__") or hasattr(EstimatedState, "__post_init__"):
-        return EstimatedState
-    new = object.__new__
-
-    def make(t, q_i, q_i_dot, q_e_raw, qe_ddot_error=0.0):
-        e = new(EstimatedState)
-        d = e.__dict__
-        d["t"] = t
-        d["q_i"] = q_i
-        d["q_i_dot"] = q_i_dot
-        d["q_e_raw"] = q_e_raw
-        d["qe_ddot_error"] = qe_ddot_error
-        return e
-
-    return make
-
-
-#: :class:`EstimatedState` made fast (:func:`_estimate_factory`)
-make_estimate = _estimate_factory()
+#: :class:`EstimatedState` made fast (:func:`lambda_exu.sensors.frozen_factory`): ``make_estimate(t, q_i,
+#: q_i_dot, q_e_raw[, qe_ddot_error])``
+make_estimate = frozen_factory(EstimatedState)
 
 
 @runtime_checkable

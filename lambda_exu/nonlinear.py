@@ -281,18 +281,15 @@ class NonlinearPlant(LambdaPlant):
         self._index_state()
 
     def _index_state(self) -> None:
+        self._index_ode2()
         mbs = self.mbs
-        self.i_slider_x = [mbs.GetNodeODE2Index(n) for n in self.slider_nodes]
-        ref = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Reference))
-        self._ref = ref
-        self.n_ode2 = ref.size
         self._i_long = np.array([mbs.GetNodeODE2Index(n) for n in self.long.nodes])
         self._i_short = np.array([mbs.GetNodeODE2Index(n) for n in self.short.nodes])
         sl, ss = self.long.node_sets, self.short.node_sets
         half_t = 0.5 * self.robot.long_link.section.thickness
         gauges = [_gauge_rows(self.long.x_nodes, sl[f"G{g + 1}"], half_t)
                   for g in range(len(self.robot.sensors.gauge_positions))]
-        self.outputs = BeamOutputMap(ref, tuple(self.i_slider_x), int(self._i_long[sl["E"]]),
+        self.outputs = BeamOutputMap(self._ref, tuple(self.i_slider_x), int(self._i_long[sl["E"]]),
                                      int(self._i_long[sl["C"]]), int(self._i_short[ss["C"]]), self._i_long + 2,
                                      self._i_short + 2, gauges)
 

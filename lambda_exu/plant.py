@@ -348,12 +348,17 @@ class LambdaPlant:
             self.slider_nodes.append(n)
             self.slider_x_markers.append(mx)
 
-    def _index_state(self) -> None:
+    def _index_ode2(self) -> None:
+        """The carriages' ODE2 indices, the reference configuration and the ODE2 count of the assembled system
+        (both formulations)."""
         mbs = self.mbs
         self.i_slider_x = [mbs.GetNodeODE2Index(n) for n in self.slider_nodes]
-        ref = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Reference))
-        self._ref = ref
-        self.n_ode2 = ref.size
+        self._ref = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Reference))
+        self.n_ode2 = self._ref.size
+
+    def _index_state(self) -> None:
+        self._index_ode2()
+        mbs = self.mbs
         views = []
         for h, body in ((self.long, self.long_body), (self.short, self.short_body)):
             i0 = mbs.GetNodeODE2Index(h.rigid_node)
@@ -370,7 +375,7 @@ class LambdaPlant:
         #: generalized force of a unit moment about z at E on (long frame node, long modal node), see _build
         self.contact_moment_row = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *np.asarray(self._E_rz_row, dtype=float).tolist()]
         self._gauges = np.asarray(lb.gauge_strain_matrix)
-        self.outputs = OutputMap(ref, tuple(self.i_slider_x), self._long_view.frame.start, self._long_view.modal,
+        self.outputs = OutputMap(self._ref, tuple(self.i_slider_x), self._long_view.frame.start, self._long_view.modal,
                                  self._short_view.frame.start, self._short_view.modal, (self._E_ref, self._E_rows),
                                  (self._C_long_ref, self._C_long_rows), (self._C_short_ref, self._C_short_rows),
                                  self._E_rz_row, self._gauges)

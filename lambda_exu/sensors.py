@@ -61,29 +61,34 @@ class Controller(Protocol):
         ...
 
 
-def _reading_factory():
-    """A fast constructor ``(t, s, s_dot, strain, force) -> SensorReading``.
+def frozen_factory(cls):
+    """A fast positional constructor of the frozen dataclass ``cls``: ``make(*values)`` in field order (trailing
+    fields with a default may be left out).
 
-    Fills the frozen dataclass' instance dictionary directly instead of going through its generated
-    ``__init__`` (which sets each field with ``object.__setattr__``): the same object (same type,
-    fields and equality). Falls back to the regular constructor if the class ever gets slots or a
-    ``__post_init__``. See docs/decisions/101-plant-step-fast-paths.md.
+    Fills the instance dictionary directly instead of going through the generated ``__init__`` (which sets
+    each field with ``object.__setattr__``): the same object (same type, fields and equality). Falls back to
+    the regular constructor if the class has slots or a ``__post_init__``. Used for the per-sample
+    :class:`SensorReading` and :class:`control.estimation.EstimatedState`; see
+    docs/decisions/101-plant-step-fast-paths.md.
     """
-    if hasattr(SensorReading, "__slots__") or hasattr(SensorReading, "__post_init__"):
-        return lambda t, s, s_dot, strain, force: SensorReading(t=t, s=s, s_dot=s_dot, strain=strain, force=force)
-    new = object.__new__
+    from dataclasses import MISSING, fields
 
-    def make(t, s, s_dot, strain, force):
-        r = new(SensorReading)
-        d = r.__dict__
-        d["t"] = t
-        d["s"] = s
-        d["s_dot"] = s_dot
-        d["strain"] = strain
-        d["force"] = force
-        return r
-
-    return make
+    if hasattr(cls, "__slots__") or hasattr(cls, "__post_init__"):
+        return cls
+    # generated like the dataclass' own __init__, with one dictionary store per field instead of a
+    # object.__setattr__ call (a per-sample hot path: ~0.26 us per call against ~0.6 us for a generic loop)
+    params, body, namespace = [], [], {"_new": object.__new__, "_cls": cls}
+    for i, f in enumerate(fields(cls)):
+        if f.default is MISSING:
+            params.append(f.name)
+        else:
+            namespace[f"_default{i}"] = f.default
+            params.append(f"{f.name}=_default{i}")
+        body.append(f"    d[{f.name!r}] = {f.name}")
+    source = (f"def make({', '.join(params)}):\n    obj = _new(_cls)\n    d = obj.__dict__\n" + "\n".join(body)
+              + "\n    return obj\n")
+    exec(source, namespace)  # the source holds the dataclass' field names only
+    return namespace["make"]
 
 
 class SensorModel:
@@ -114,7 +119,7 @@ class SensorModel:
         self.noisy = (self.encoder_noise > 0 or self.encoder_velocity_noise > 0 or self.encoder_resolution > 0
                       or self.strain_noise > 0 or self.force_noise > 0)
         self.s_dot_index, self.strain_start = s_dot_index, strain_start
-        self._make = _reading_factory()
+        self._make = frozen_factory(SensorReading)
 
     def read(self, t: float, y: np.ndarray, v: np.ndarray, force: float) -> SensorReading:
         """The reading at time ``t`` (s) of the output rows ``y``, the ODE2 velocities ``v`` and the tool force (N).
