@@ -48,6 +48,21 @@ class LawOutput(NamedTuple):
     q_i_ddot: tuple
 
 
+def _j_adjugate_rows(J, Mb) -> tuple[tuple[float, ...], tuple[float, ...], float]:
+    """The rows of ``J adj(M̄)`` (``J`` 2×3 and ``M̄`` 3×3, row-major float sequences), ``adj(M̄)`` and
+    ``det(M̄)``: ``J M̄⁻¹ = J adj(M̄) / det(M̄)``, on floats (the flexible model's float paths)."""
+    a, b, c, d, e_, f, g, h, i = Mb
+    co0, co1, co2 = e_ * i - f * h, f * g - d * i, d * h - e_ * g
+    det = a * co0 + b * co1 + c * co2
+    Mi = (co0, c * h - b * i, b * f - c * e_, co1, a * i - c * g, c * d - a * f, co2, b * g - a * h,
+          a * e_ - b * d)
+    j0, j1, j2, j3, j4, j5 = J
+    rows = (j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6], j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7],
+            j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8], j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6],
+            j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7], j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8])
+    return rows, Mi, det
+
+
 def _floats(a) -> list:
     """A 1-D array (or sequence) of numbers as a list of floats."""
     return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
@@ -183,19 +198,7 @@ class PositionLaw:
     def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float,
                                 qe_ddot_error: float) -> LawOutput:
         """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``, ``B̄ = [I₂; 0]``) on floats."""
-        a, b, c, d, e_, f, g, h, i = Mb
-        co0, co1, co2 = e_ * i - f * h, f * g - d * i, d * h - e_ * g
-        det = a * co0 + b * co1 + c * co2
-        Mi = (co0, c * h - b * i, b * f - c * e_, co1, a * i - c * g, c * d - a * f, co2, b * g - a * h,
-              a * e_ - b * d)
-        j0, j1, j2, j3, j4, j5 = J
-        # rows of J M_bar^-1 (times det)
-        A00 = j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6]
-        A01 = j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7]
-        A02 = j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8]
-        A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
-        A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
-        A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
+        (A00, A01, A02, A10, A11, A12), Mi, det = _j_adjugate_rows(J, Mb)
         fe = fb[2]
         if self._compensate and qe_ddot_error:
             # the estimated q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
@@ -252,18 +255,8 @@ class PositionLaw:
         Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
         q = _floats(Q)
         if n_i == 3:
-            a, b, c, d, e_, f, g, h, i = Mb
-            det = a * (e_ * i - f * h) + b * (f * g - d * i) + c * (d * h - e_ * g)
-            Mi = ((e_ * i - f * h) / det, (c * h - b * i) / det, (b * f - c * e_) / det,
-                  (f * g - d * i) / det, (a * i - c * g) / det, (c * d - a * f) / det,
-                  (d * h - e_ * g) / det, (b * g - a * h) / det, (a * e_ - b * d) / det)
-            j0, j1, j2, j3, j4, j5 = J
-            A00 = j0 * Mi[0] + j1 * Mi[3] + j2 * Mi[6]
-            A01 = j0 * Mi[1] + j1 * Mi[4] + j2 * Mi[7]
-            A02 = j0 * Mi[2] + j1 * Mi[5] + j2 * Mi[8]
-            A10 = j3 * Mi[0] + j4 * Mi[3] + j5 * Mi[6]
-            A11 = j3 * Mi[1] + j4 * Mi[4] + j5 * Mi[7]
-            A12 = j3 * Mi[2] + j4 * Mi[5] + j5 * Mi[8]
+            # the rows of J M_bar^-1 times det(M_bar): the result below is homogeneous of degree 0 in them
+            (A00, A01, A02, A10, A11, A12), _, _ = _j_adjugate_rows(J, Mb)
             r0 = A00 * q[0] + A01 * q[1] + A02 * q[2]
             r1 = A10 * q[0] + A11 * q[1] + A12 * q[2]
         else:
