@@ -145,11 +145,32 @@ def _position_controller(model, task: ControllerTask, sample_time: float, option
     choice = options.get("gains")
     ctrl = PositionController(model, task.trajectory, options=PositionOptions(**opts) if opts else None,
                               gains=PositionGains.hand_tuned() if choice == "pd" else None,
-                              sample_time=sample_time, estimator_options=EstimatorOptions(**dict(est)) if est else None)
+                              sample_time=sample_time,
+                              estimator_options=_options(EstimatorOptions, est, "estimator") if est else None)
     if choice in ("lqr", "lqr-output") and ctrl.gains is not None:
         q0 = ctrl.model.initial_state(carriages_for_tip(model.robot, task.trajectory.sample(0.0)[0]))
         ctrl.gains = lqr_gains(ctrl.model, q0, cost="tip" if choice == "lqr" else "output")
     return ctrl
+
+
+def _options(cls, given: Mapping[str, Any], name: str, base=None):
+    """``cls(**given)`` (or ``dataclasses.replace(base, **given)``) for the ``controller.<name>`` table; a key that
+    is not a field of ``cls`` is a :class:`~fem_data.errors.ParameterError` naming ``controller.<name>.<key>`` and
+    the accepted keys (not a ``TypeError``)."""
+    from dataclasses import replace
+
+    if not isinstance(given, Mapping):
+        raise ParameterError(f"controller.{name}", given, "a table")
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(given) - names)
+    if unknown:
+        raise ParameterError(f"controller.{name}.{unknown[0]}", given[unknown[0]], f"one of {sorted(names)}")
+    try:
+        return replace(base, **dict(given)) if base is not None else cls(**dict(given))
+    except ParameterError as err:  # a nested table's error (estimator.kalman.*) under the controller's name
+        if err.name.startswith("controller."):
+            raise
+        raise ParameterError(f"controller.{err.name}", err.value, err.limit) from None
 
 
 def impedance_options(settle: float | None, controller_options: Mapping[str, Any]):
@@ -169,7 +190,7 @@ def impedance_options(settle: float | None, controller_options: Mapping[str, Any
               "velocity_gains": VelocityGainSchedule, "jung": JungParameters}
     for key, cls in nested.items():
         if isinstance(given.get(key), Mapping):
-            given[key] = cls(**given[key])
+            given[key] = _options(cls, given[key], f"impedance.{key}")
     defaults = {} if settle is None else {"settle": settle}
     return ImpedanceOptions(**{**defaults, **given})
 
@@ -200,16 +221,16 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST)
 
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,
                           options: Mapping[str, Any]):
-    from dataclasses import replace
-
+    from control.estimation import EstimatorOptions
     from control.impedance import CONTACT_ESTIMATOR, ImpedanceController
     from control.position import PositionOptions
 
     imp = impedance_options(task.settle, options)
     est = options.get("estimator")
-    est = replace(CONTACT_ESTIMATOR, **dict(est)) if est else None  # given fields over the contact default
+    # given fields over the contact default
+    est = _options(EstimatorOptions, est, "estimator", base=CONTACT_ESTIMATOR) if est else None
     pos = options.get("position")
-    pos = PositionOptions(**dict(pos)) if pos else None
+    pos = _options(PositionOptions, pos, "position") if pos else None
     gains = position_gains(model, robot, options.get("position_gains", "output"),
                            options.get("position_cost", OUTPUT_COST))
     common = {"force_law": task.force_law or "paper", "options": imp, "start": task.start,

@@ -101,6 +101,15 @@ ROWS = [
     (["animate", "rundir", "--out", "motion.gif", "--frame", "3"], ["--frame", "3"]),
     # studies: every run's configuration at load time (also for --dry-run); the output directory
     (["run", "line-fast", "--set", "controller.gainz=lqr"], ["controller.gainz", "lqr"]),
+    # a misspelt key of a nested options table names the table and its keys (not a TypeError)
+    (["run", "line-fast", "--set", "controller.estimator.ignored_modes=0"],
+     ["controller.estimator.ignored_modes", "kalman"]),
+    (["run", "known-surface", "--set", "controller.estimator.bogus=1"], ["controller.estimator.bogus", "observer_hz"]),
+    (["run", "line-fast", "--set", "controller.estimator.kalman.bogus=1"],
+     ["controller.estimator.kalman.bogus", "ignored_modes"]),
+    (["run", "known-surface", "--set", "controller.position.bogus=1"], ["controller.position.bogus", "inverse"]),
+    (["run", "known-surface", "--set", "controller.impedance.known_gains.bogus=1"],
+     ["controller.impedance.known_gains.bogus", "press"]),
     (["study", "paper", "--dry-run", "--set", "controller.gainz=lqr"], ["controller.gainz", "lqr"]),
     (["study", "paper", "--dry-run", "--set", "scenario.bogus=1"], ["scenario.bogus"]),
     (["study", "paper", "--dry-run", "--set", "plant.bogus=1"], ["plant.bogus", "step_size"]),
