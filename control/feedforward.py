@@ -46,6 +46,19 @@ Two ways to get ``q_e,d`` (``method``):
     Good when the motion is slow against the first mode (2.6 Hz); on a fast line it lags and leaves the link
     deflected at the end of the motion (docs/decisions/002-dynamic-elastic-feedforward.md).
 
+Tip kinematics (``geometry``). ``"linear"`` (default): the model as it is, first order in ``q_e``.
+``"foreshortening"``: the bent link's second-order shortening along its chord (:mod:`control.geometry`, from the
+controller's FE mode) in the two places the linear model misses it. (1) The real tip is the model's plus
+``δ(s, q_e)`` (:func:`control.geometry.tip_correction`), so the model's tip has to follow ``x_d − δ``. (2) The
+q_e row of eq. (5) carries the generalized force of the shortening, ``Q_e`` of
+:func:`control.geometry.second_order_force` (the rigid acceleration along the chord on the shortening masses, the
+centrifugal stiffening, the joint force at C on the chord's shortening). The table solves the inverse once as
+above, then ``geometry_passes`` times again from the last solution with the target ``x_d − δ`` (``ẋ, ẍ`` of ``δ``
+by central differences) and ``Q_e``, both evaluated along that last solution and held during the Newton iteration
+(a fixed-point iteration over the passes); ``x_μ,d`` is shifted by the ``δ`` of the last solve. The quasi-static
+table only shifts its target by the ``δ`` of its rigid path. What it changes on which plant:
+docs/decisions/503-line-residual-any-robot.md.
+
 ``ẋ_μ,d, ẍ_μ,d, q̇_e,d`` come from central differences on the grid; values between grid points are
 interpolated linearly; outside the grid the robot is at rest (``q_e,d = 0``, ``x_μ,d = x_d``).
 """
@@ -57,6 +70,7 @@ import math
 import numpy as np
 import scipy.linalg
 
+from control.geometry import GEOMETRIES, Foreshortening, foreshortening, second_order_force, tip_correction
 from control.models import ControllerModel, flexible_model, rigid_model
 from control.trajectory import blend7
 from fem_data.errors import LambdaExuError, ParameterError
@@ -98,9 +112,45 @@ class _TipInverse:
         index = tip._index  # offsets of the blocks in the flat model output
         self._ix, self._iJ, self._iJd = index["x"][0], index["J"][0], index["J_dot_q_dot"][0]
         self._iM, self._if = index["M_bar"][0], index["f_bar"][0]
+        self._index = index
+        #: per node, a generalized force added to the q_e row (N; None: none), see :func:`tip_inverse`
+        self.extra_force: np.ndarray | None = None
 
     def node(self, k: int, qe: float, qed: float, qedd: float, s: list) -> tuple[float, list, float]:
-        """Residual ``M̄_e· q̈_i − f̄_e`` (N) at node k, the carriages ``s`` of the tip IK and α1."""
+        """Residual ``M̄_e· q̈_i − f̄_e − Q_k`` (N) at node k (``Q_k`` of :attr:`extra_force`, if any), the carriages
+        ``s`` of the tip IK and α1."""
+        res, s_new, q, _, _ = self._node_terms(k, qe, qed, qedd, s)
+        if self.extra_force is not None:
+            res -= float(self.extra_force[k])
+        return res, s_new, float(q[3])
+
+    def second_order_forces(self, fs: Foreshortening, q: np.ndarray, S: np.ndarray) -> np.ndarray:
+        """:func:`control.geometry.second_order_force` at every node for the nodal values ``q`` (m; rates by the
+        central differences of :meth:`residual`, zero at the ends) and carriages ``S`` (warm start), N."""
+        dt = self.dt
+        n = len(q)
+        qd = np.zeros(n)
+        qdd = np.zeros(n)
+        qd[1:-1] = (q[2:] - q[:-2]) / (2 * dt)
+        qdd[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / (dt * dt)
+        index = self._index
+        out = np.zeros(n)
+        for k in range(n):
+            _, _, q_full, F, qdd_i = self._node_terms(k, float(q[k]), float(qd[k]), float(qdd[k]),
+                                                      [float(S[k][0]), float(S[k][1])])
+
+            def block(name: str, F=F) -> np.ndarray:
+                a, b, shape = index[name]
+                return np.array(F[a:b]).reshape(shape)
+
+            out[k] = second_order_force(fs, np.array(q_full), block("q_dot"), qdd_i, block("M"), block("f"),
+                                        block("C"), block("J_c"), block("b_dd"))
+        return out
+
+    def _node_terms(self, k: int, qe: float, qed: float, qedd: float, s: list) -> tuple[float, list, list, list,
+                                                                                          tuple[float, float, float]]:
+        """Residual ``M̄_e· q̈_i − f̄_e`` (N) at node k, the carriages ``s`` of the tip IK, the coordinates ``q``
+        and the flat model terms there, and ``q̈_i``."""
         # plain floats throughout (ControllerModel.evaluate_list: the numbers of evaluate, without arrays)
         evaluate = self.tip.evaluate_list
         iJ, ix, iJd, iM, if_ = self._iJ, self._ix, self._iJd, self._iM, self._if
@@ -130,7 +180,7 @@ class _TipInverse:
         w0, w1 = a0 - j02 * qedd - jd0, a1 - j12 * qedd - jd1
         sdd0, sdd1 = (d * w0 - b * w1) / det, (-c * w0 + a * w1) / det
         res = F[iM + 6] * sdd0 + F[iM + 7] * sdd1 + F[iM + 8] * qedd - F[if_ + 2]
-        return float(res), [s0, s1], float(q[3])
+        return float(res), [s0, s1], q, F, (sdd0, sdd1, qedd)
 
     def residual(self, q: np.ndarray, S: list) -> tuple[np.ndarray, list, np.ndarray]:
         """Residuals at the interior nodes for nodal values ``q`` (ends fixed), updated carriages, α1."""
@@ -151,7 +201,8 @@ class _TipInverse:
 
 def tip_inverse(model: ControllerModel, x_d: np.ndarray, xd_dot: np.ndarray, xd_ddot: np.ndarray, dt: float,
                 q_start: np.ndarray, S_start: np.ndarray, tol: float = 1e-10, max_iter: int = 12,
-                jacobian_stride: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+                jacobian_stride: int = 5, second_order: Foreshortening | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Stable inversion of the tip output on the flexible model (``method="dynamic"`` of the module docstring).
 
     Parameters
@@ -172,6 +223,10 @@ def tip_inverse(model: ControllerModel, x_d: np.ndarray, xd_dot: np.ndarray, xd_
         Largest number of Newton iterations.
     jacobian_stride : int
         The node-residual derivatives are computed every ``jacobian_stride`` nodes and interpolated.
+    second_order : Foreshortening, optional
+        The q_e row also carries the foreshortening's generalized force (:func:`control.geometry.second_order_force`),
+        evaluated along the start guess (``q_start``, ``S_start``) and held fixed during the iteration; call again
+        from the result to iterate (module docstring).
 
     Returns
     -------
@@ -197,6 +252,8 @@ def tip_inverse(model: ControllerModel, x_d: np.ndarray, xd_dot: np.ndarray, xd_
     q = np.array(q_start, dtype=float)
     q[0] = q[-1] = 0.0
     S = [list(map(float, s)) for s in S_start]
+    if second_order is not None:
+        prob.extra_force = prob.second_order_forces(second_order, q, S)
     R, S, alpha1 = prob.residual(q, S)
     # partial derivatives of the node residual on a sub-grid, by finite differences
     qd = np.gradient(q, dt)
@@ -239,6 +296,19 @@ def tip_inverse(model: ControllerModel, x_d: np.ndarray, xd_dot: np.ndarray, xd_
     return q, alpha1, np.array(S), info
 
 
+def _geometry_shift(fs: Foreshortening, S: np.ndarray, qe: np.ndarray,
+                    dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The foreshortening's displacement of the tip (:func:`control.geometry.tip_correction`) along a planned path
+    (carriages ``S``, shape (n, 2), and ``q_e``, shape (n,), on a grid of step ``dt``) and its first two time
+    derivatives (central differences; at rest at both ends), each shape (n, 2), m, m/s, m/s²."""
+    shift = np.array([tip_correction(fs, float(s[0]), float(s[1]), float(q)) for s, q in zip(S, qe, strict=True)])
+    rate = np.gradient(shift, dt, axis=0)
+    acc = np.gradient(rate, dt, axis=0)
+    for arr in (rate, acc):
+        arr[[0, -1]] = 0.0
+    return shift, rate, acc
+
+
 class ElasticFeedforward:
     """Table of ``(x_μ,d, ẋ_μ,d, ẍ_μ,d, q_e,d, q̇_e,d)`` over a trajectory, for the flexible model.
 
@@ -262,6 +332,11 @@ class ElasticFeedforward:
         ``"dynamic"``: the table is faded in over this time from the start of its grid (s; module docstring).
     pre_actuation : float
         ``"dynamic"``: time before ``t_start`` in s over which the stable inverse may act (limited to t ≥ 0).
+    geometry : {"linear", "foreshortening"}
+        The model the table is made with (:data:`control.geometry.GEOMETRIES`, module docstring).
+    geometry_passes : int
+        ``"dynamic"`` with ``"foreshortening"``: how often the stable inverse is solved again with the
+        foreshortening evaluated along the last solution.
 
     Attributes
     ----------
@@ -275,13 +350,18 @@ class ElasticFeedforward:
 
     def __init__(self, model: ControllerModel, trajectory, output_weight: float, dt: float, newton_steps: int = 2,
                  method: str = "dynamic", t_post: float = 0.15, start_window: float = 0.03,
-                 pre_actuation: float = 0.1):
+                 pre_actuation: float = 0.1, geometry: str = "linear", geometry_passes: int = 2):
         if not model.flexible:
             raise ValueError("ElasticFeedforward needs the flexible model")
         if method not in ("dynamic", "quasi-static"):
             raise ParameterError("feedforward.method", method, "'dynamic' or 'quasi-static'")
+        if geometry not in GEOMETRIES:
+            raise ParameterError("feedforward.geometry", geometry, " or ".join(repr(g) for g in GEOMETRIES))
+        if isinstance(geometry_passes, bool) or not isinstance(geometry_passes, int) or geometry_passes < 1:
+            raise ParameterError("feedforward.geometry_passes", geometry_passes, "an integer >= 1")
         self.output_weight = float(output_weight)
         self.method = method
+        self.geometry = geometry
         if not (math.isfinite(pre_actuation) and pre_actuation >= 0):
             raise ParameterError("feedforward.pre_actuation", pre_actuation, "a finite number >= 0 s")
         t_start = float(trajectory.t_start)
@@ -300,13 +380,31 @@ class ElasticFeedforward:
             S = np.array([carriages_for_tip(model.robot, x) for x in x_d[sl]])
             qe = np.zeros(n)
             alpha1 = np.zeros(n)
-            qe[sl], alpha1[sl], _, info = tip_inverse(model, x_d[sl], xd_dot[sl], xd_ddot[sl], dt, qe[sl], S)
+            qe[sl], alpha1[sl], S, info = tip_inverse(model, x_d[sl], xd_dot[sl], xd_ddot[sl], dt, qe[sl], S)
+            shift = None
+            if geometry == "foreshortening":
+                fs = foreshortening(model.robot)
+                for _pass in range(geometry_passes):
+                    shift = _geometry_shift(fs, S, qe[sl], dt)
+                    qe[sl], alpha1[sl], S, info = tip_inverse(model, x_d[sl] - shift[0], xd_dot[sl] - shift[1],
+                                                              xd_ddot[sl] - shift[2], dt, qe[sl], S,
+                                                              second_order=fs)
+                self.info["geometry_passes"] = geometry_passes
             alpha1[:2] = alpha1[2]
             if start_window > 0:
                 qe = qe * blend7((self.t - t_grid) / start_window)[0]
             self.info.update(info)
         else:
-            qe, alpha1, _ = _quasi_static(model, x_d, xd_dot, xd_ddot, newton_steps)
+            qe, alpha1, S = _quasi_static(model, x_d, xd_dot, xd_ddot, newton_steps)
+            sl = slice(0, n)
+            shift = _geometry_shift(foreshortening(model.robot), S, qe, dt) if geometry == "foreshortening" else None
+        # the tip target of the linear model: x_d minus the foreshortening's share of the real tip (module
+        # docstring), the shift the last inverse was solved with
+        x_tip, v_tip, a_tip = x_d.copy(), xd_dot.copy(), xd_ddot.copy()
+        if shift is not None:
+            x_tip[sl] -= shift[0]
+            v_tip[sl] -= shift[1]
+            a_tip[sl] -= shift[2]
 
         def deflection(a1: np.ndarray, q: np.ndarray) -> np.ndarray:
             c, sn = np.cos(a1), np.sin(a1)
@@ -320,9 +418,9 @@ class ElasticFeedforward:
         defl_ddot = np.gradient(defl_dot, dt, axis=0)
         for arr in (self.q_e_dot, defl_dot, defl_ddot):  # at rest outside the motion (one-sided ends)
             arr[[0, 1, -2, -1]] = 0.0
-        self.x = x_d - w * defl
-        self.x_dot = xd_dot - w * defl_dot
-        self.x_ddot = xd_ddot - w * defl_ddot
+        self.x = x_tip - w * defl
+        self.x_dot = v_tip - w * defl_dot
+        self.x_ddot = a_tip - w * defl_ddot
         # rows [x, x_dot, x_ddot, q_e, q_e_dot] as floats for sample()
         self._rows = np.column_stack([self.x, self.x_dot, self.x_ddot, self.q_e, self.q_e_dot]).tolist()
 

@@ -94,6 +94,7 @@ import scipy.linalg
 
 from control.estimation import Estimator, EstimatorOptions, make_estimator
 from control.feedforward import ElasticFeedforward
+from control.geometry import GEOMETRIES, foreshortening, tip_correction
 from control.laws import PositionLaw
 from control.models import ControllerModel, controller_model
 from control.setpoints import LineSetpoints, Setpoint
@@ -207,6 +208,14 @@ class PositionOptions:
     disturbance_compensation : bool
         Flexible model with the estimator's disturbance state: add the estimated error of the model's
         ``q̈_e`` as a generalized force ``d / [M̄⁻¹]_ee`` to the q_e row of ``f̄`` in eq. (10) (module docstring).
+    geometry : {"linear", "foreshortening"}
+        Flexible model: the model the elastic feed-forward and the tip estimate use. ``"linear"`` (default): the
+        model as it is, first order in ``q_e``; ``"foreshortening"``: with the bent link's second-order shortening
+        along its chord (:mod:`control.geometry`): the tip target is ``x_d`` minus the shortening's share of the
+        real tip, and the planned ``q_e,d`` carries the shortening's generalized force
+        (:class:`control.feedforward.ElasticFeedforward`). The law itself stays on the linear model. Better on a
+        geometrically exact plant, worse on the FFRF plant, whose links are linear in a frame at A
+        (docs/decisions/503-line-residual-any-robot.md).
     """
 
     sign: str = "stable"
@@ -216,6 +225,7 @@ class PositionOptions:
     elastic_feedforward: bool = True
     feedforward_method: str = "dynamic"
     disturbance_compensation: bool = True
+    geometry: str = "linear"
 
     def __post_init__(self) -> None:
         if self.sign not in ("stable", "paper"):
@@ -227,6 +237,8 @@ class PositionOptions:
         if self.feedforward_method not in ("dynamic", "quasi-static"):
             raise ParameterError("position.feedforward_method", self.feedforward_method,
                                  "'dynamic' or 'quasi-static'")
+        if self.geometry not in GEOMETRIES:
+            raise ParameterError("position.geometry", self.geometry, " or ".join(repr(g) for g in GEOMETRIES))
 
 
 def error_dynamics(model: ControllerModel, q_i: np.ndarray, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -449,7 +461,8 @@ class PositionController:
         if (self.model.flexible and self.options.elastic_feedforward and self.options.sign == "stable"
                 and hasattr(trajectory, "t_start") and hasattr(trajectory, "t_end")):
             feedforward = ElasticFeedforward(self.model, trajectory, self.model.output_weight, self.sample_time,
-                                             method=self.options.feedforward_method)
+                                             method=self.options.feedforward_method,
+                                             geometry=self.options.geometry)
         self.setpoints = LineSetpoints(trajectory, feedforward)
         if estimator_options is None:
             estimator_options = EstimatorOptions(kind="kalman") if self.model.flexible else EstimatorOptions()
@@ -504,12 +517,17 @@ class PositionController:
 
     def end_effector_estimates(self) -> tuple[np.ndarray, np.ndarray]:
         """The controller's own estimate of the end-effector E at each sample so far: times (s, shape (k,)) and
-        positions (m, shape (k, 2)), the forward kinematics of the tip (μ = 1) at the estimated ``q_i``."""
+        positions (m, shape (k, 2)), the forward kinematics of the tip (μ = 1) at the estimated ``q_i`` (with
+        ``geometry = "foreshortening"`` plus the foreshortening's :func:`control.geometry.tip_correction`)."""
         if not self.state.history:
             return np.zeros(0), np.zeros((0, 2))
         tip = controller_model(self.model.robot, self.model.name)
         t = np.array([h[0] for h in self.state.history])
-        return t, np.array([tip.forward_kinematics(q) for _, q in self.state.history])
+        E = np.array([tip.forward_kinematics(q) for _, q in self.state.history])
+        if self.model.flexible and self.options.geometry == "foreshortening":
+            f = foreshortening(self.model.robot)
+            E += np.array([tip_correction(f, float(q[0]), float(q[1]), float(q[2])) for _, q in self.state.history])
+        return t, E
 
     def output_target(self, x_d: np.ndarray, qe_d: float) -> np.ndarray:
         """The controlled-output target ``x_μ,d = x_d − (1 − μ) Δ(α1, q_e,d)`` for a desired tip position
