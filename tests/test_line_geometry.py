@@ -154,3 +154,32 @@ def test_second_order_geometry_is_the_nominal_robots_line_fast_error_on_the_geom
     assert fs["tip_estimate_rms_m"] < lin["tip_estimate_rms_m"] / 3
     assert fs["nrmse"] < lin["nrmse"] / 3
     assert fs["osc_m"] <= lin["osc_m"]
+
+
+@pytest.mark.slow
+def test_the_ffrf_plants_link_stretches_where_a_strip_shortens():
+    # why the thin robot's FFRF line-fast stays in NOT_MET (tests/test_zoo.py): at the peak deflection the FFRF
+    # plant puts E beyond L along the chord A->C, as its links' linearity in a frame at A's section predicts from the
+    # mode shape (points normal to A's tangent), where an inextensible strip has E short by ½ κ_E q_e²
+    from lambda_exu.kinematics import carriages_for_tip
+    from lambda_exu.outputs import I_RCL, I_RE
+    from lambda_exu.plant import shared_plant
+    from studies.line import LINE_SCENARIOS, line_task, run_line
+
+    res = run_line(LINE_SCENARIOS["line-fast"], "flexible", THIN, raise_on_failure=True).result
+    plant = shared_plant(THIN, s0=carriages_for_tip(THIN, line_task(LINE_SCENARIOS["line-fast"], THIN).start))
+    Y = plant.outputs.c + res["coordinates"] @ plant.outputs.W.T
+    rE, rC = Y[:, I_RE:I_RE + 2], Y[:, I_RCL:I_RCL + 2]
+    chord = np.arctan2(rC[:, 1], rC[:, 0])
+    along = np.cos(chord) * rE[:, 0] + np.sin(chord) * rE[:, 1] - THIN.long_link.length
+    normal = -np.sin(chord) * rE[:, 0] + np.cos(chord) * rE[:, 1]
+    k = int(np.argmax(np.abs(normal)))
+    q = float(normal[k])
+    L, a = THIN.long_link.length, THIN.joint_c.position_on_long
+    slope = float(long_link_mode(THIN).phi[2])  # φ'(0): the section at A against the chord, per m of q_e
+    wC, wE = -slope * q * a, q * (1.0 - slope * L)  # C and E normal to A's tangent
+    ang = math.atan2(wC, a)
+    predicted = math.cos(ang) * L + math.sin(ang) * wE - L
+    assert abs(q) > 0.05  # the peak deflection, 64 mm
+    assert float(along[k]) == pytest.approx(predicted, rel=0.15)  # measured +3.9 mm, predicted +3.7 mm
+    assert float(along[k]) > 0 > -0.5 * foreshortening(THIN).kappa_E * q * q
