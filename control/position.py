@@ -63,7 +63,9 @@ Rate estimate. The K_E feedback needs ``q̇_e``; the law reports the model's ``q
 computed (row 3 of eq. 6, with the input clipped to the drive limits as the plant does) to the estimator, whose
 default model-based observer (:class:`control.estimation.ModalRateObserver`) predicts with it. See
 docs/decisions/003-rate-observer.md for the measurements and docs/decisions/011-line-fast-residual-error.md for
-what limits the remaining line-fast error.
+what limits the remaining line-fast error: the bent link's second-order geometry, which ``PositionOptions(geometry=
+"foreshortening")`` adds to the feed-forward and the tip estimate (:mod:`control.geometry`,
+docs/decisions/503-line-residual-any-robot.md).
 
 Disturbance compensation (``disturbance_compensation``, default on). The observer's third state ``d`` is the
 error of the model's ``q̈_e``; read as a generalized force in the q_e row (what an error in the link's stiffness,
