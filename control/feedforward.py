@@ -57,7 +57,7 @@ above, then ``geometry_passes`` times again from the last solution with the targ
 by central differences) and ``Q_e``, both evaluated along that last solution and held during the Newton iteration
 (a fixed-point iteration over the passes); ``x_μ,d`` is shifted by the ``δ`` of the last solve. The quasi-static
 table only shifts its target by the ``δ`` of its rigid path. What it changes on which plant:
-docs/decisions/503-line-residual-any-robot.md.
+docs/decisions/504-line-residual-any-robot.md.
 
 ``ẋ_μ,d, ẍ_μ,d, q̇_e,d`` come from central differences on the grid; values between grid points are
 interpolated linearly; outside the grid the robot is at rest (``q_e,d = 0``, ``x_μ,d = x_d``).

@@ -17,7 +17,7 @@ to second order in ``q_e``. For E this is ``−½ κ_E q_e²`` along the chord, 
 of the controller's own FE mode shape (what the lab's nominal FE model gives): κ_E = 3.14 1/m, κ_C = 0.148 1/m
 for the nominal link (3.14 / 0.147 with 1.2 mm thick links: the shape, not the stiffness, sets them); at
 ``q_e`` = 34 mm (the nominal line-fast's peak) E moves 1.8 mm, at 64 mm (links 1.2 mm thick) 6.4 mm, more than
-the tip tolerance (docs/decisions/503-line-residual-any-robot.md).
+the tip tolerance (docs/decisions/504-line-residual-any-robot.md).
 
 :func:`tip_correction` returns ``E₂ − E₁`` for carriage positions ``(s1, s2)`` and ``q_e``: E with the
 foreshortening (chord ``a − ½κ_C q_e²``, E at ``L − ½κ_E q_e²`` along it, the same loop closure

@@ -65,7 +65,7 @@ default model-based observer (:class:`control.estimation.ModalRateObserver`) pre
 docs/decisions/003-rate-observer.md for the measurements and docs/decisions/011-line-fast-residual-error.md for
 what limits the remaining line-fast error: the bent link's second-order geometry, which ``PositionOptions(geometry=
 "foreshortening")`` adds to the feed-forward and the tip estimate (:mod:`control.geometry`,
-docs/decisions/503-line-residual-any-robot.md).
+docs/decisions/504-line-residual-any-robot.md).
 
 Disturbance compensation (``disturbance_compensation``, default on). The observer's third state ``d`` is the
 error of the model's ``q̈_e``; read as a generalized force in the q_e row (what an error in the link's stiffness,
@@ -217,7 +217,7 @@ class PositionOptions:
         real tip, and the planned ``q_e,d`` carries the shortening's generalized force
         (:class:`control.feedforward.ElasticFeedforward`). The law itself stays on the linear model. Better on a
         geometrically exact plant, worse on the FFRF plant, whose links are linear in a frame at A
-        (docs/decisions/503-line-residual-any-robot.md).
+        (docs/decisions/504-line-residual-any-robot.md).
     """
 
     sign: str = "stable"

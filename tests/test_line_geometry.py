@@ -4,7 +4,7 @@ Against independent truths: the foreshortening coefficients against the arc leng
 correction against a hand-made construction of the inextensible link's pose, the joint force against all rows of
 eq. (1a). On the plants (slow): the issue-17 line-fast targets on the geometrically exact plant for the robot
 with 1.2 mm thick links, and the nominal robot there. Measurements and the FFRF plant's side:
-docs/decisions/503-line-residual-any-robot.md.
+docs/decisions/504-line-residual-any-robot.md.
 """
 
 from __future__ import annotations

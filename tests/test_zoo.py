@@ -118,11 +118,11 @@ def test_zoo_table_from_rows():
 #: was 0.75 %, osc 1.31 mm, 96 N before 502): the bent link's second-order geometry, which this FFRF plant (its links
 #: linear in a frame at A) gives with the opposite sign of a real, inextensible link; the physical correction
 #: (geometry = "foreshortening") meets it on the geometrically exact plant (0.107 %, 0.294 mm) and is worse here
-#: (1.80 %), docs/decisions/503-line-residual-any-robot.md; the contact tasks: the contact controller's gains as
+#: (1.80 %), docs/decisions/504-line-residual-any-robot.md; the contact tasks: the contact controller's gains as
 #: they are
 NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
-                                                "no saturated sample: the FFRF plant's second-order geometry (503)",
+                                                "no saturated sample: the FFRF plant's second-order geometry (504)",
     # contact (decisions 017/018's controller; its gains are not yet designed from the robot): measured with
     # the zoo's contact half, `lambda-exu study zoo` restricted to the two contact bases
     ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 6.4 %, 150 N, 102 saturated",
