@@ -82,6 +82,7 @@ from control.force_laws import (
 )
 from control.laws import PositionLaw
 from control.models import ControllerModel, solve_small
+from control.noise_bandwidth import noise_scale
 from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
 from control.setpoints import (
     PHASES,
@@ -202,6 +203,11 @@ class ImpedanceOptions:
         targets but leaves the known force NRMSE not converged in the plant (decision 018).
     friction_max : float
         Upper bound of ``μ̂`` (-); 0.5.
+    friction_strain_floor : float
+        Strain-gauge noise (rms strain, -) up to which the friction estimate keeps the bandwidths above; with
+        noisier gauges (``robot.sensors.strain_noise``) both are multiplied by ``(floor / strain_noise)^½``
+        (:func:`control.noise_bandwidth.noise_scale`, the Kalman scaling): 0.72 µε, i.e. 3 / 18 Hz with the
+        realistic preset's 2 µε (docs/decisions/019-force-estimate-under-noise.md).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -245,6 +251,7 @@ class ImpedanceOptions:
     known_friction_adapt_hz: float = 0.0
     known_friction_observer_hz: float = 10.0
     friction_max: float = 0.5
+    friction_strain_floor: float = 0.72e-6
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -269,6 +276,8 @@ class ImpedanceOptions:
         for name in ("friction_observer_hz", "known_friction_observer_hz"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0 Hz")
+        if not self.friction_strain_floor > 0:
+            raise ParameterError("impedance.friction_strain_floor", self.friction_strain_floor, "> 0")
         if not 0.0 <= self.friction_max < 1.0:
             raise ParameterError("impedance.friction_max", self.friction_max, "in [0, 1)")
         if not 0.0 <= self.friction_estimate < 1.0:
@@ -564,6 +573,9 @@ class ImpedanceController:
         # q_e with a disturbance state on the model's prediction) over its sensitivity to mu
         adapt_hz, observer_hz = ((opt.known_friction_adapt_hz, opt.known_friction_observer_hz) if self.known
                                  else (opt.friction_adapt_hz, opt.friction_observer_hz))
+        # noisier gauges: both bandwidths lowered by the Kalman scaling (noise_scale; decision 019)
+        scale = noise_scale(robot.sensors.strain_noise, opt.friction_strain_floor)
+        adapt_hz, observer_hz = adapt_hz * scale, observer_hz * scale
         self._mu_observer = (ModalRateObserver(dt, observer_hz, disturbance=True)
                              if adapt_hz > 0.0 and self.model.flexible else None)
         self._a_mu = lowpass_coefficient(adapt_hz, dt) if adapt_hz > 0.0 else 0.0
