@@ -208,6 +208,11 @@ class ImpedanceOptions:
         noisier gauges (``robot.sensors.strain_noise``) both are multiplied by ``(floor / strain_noise)^½``
         (:func:`control.noise_bandwidth.noise_scale`, the Kalman scaling): 0.72 µε, i.e. 3 / 18 Hz with the
         realistic preset's 2 µε (docs/decisions/019-force-estimate-under-noise.md).
+    rotation_feedforward : bool
+        Unknown surface, flexible model, while sliding: move the set point along the tool axis by the rate at
+        which the link's bending (the elastic set point's ``q̇_e,d``) rotates the tool and so changes its
+        compression at a fixed end-effector (:meth:`control.setpoints.UnknownSurfaceSetpoints.update`;
+        docs/decisions/019-force-estimate-under-noise.md).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -252,6 +257,7 @@ class ImpedanceOptions:
     known_friction_observer_hz: float = 10.0
     friction_max: float = 0.5
     friction_strain_floor: float = 0.72e-6
+    rotation_feedforward: bool = True
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -406,7 +412,9 @@ class ForceKalman:
 
     State ``[f, b]``: the axial tool force (N) and a bias ``b`` (N/s) of its predicted rate. With the tip held on
     the surface (massless tip, SPEC section 2) the tool spring is compressed by the end-effector's motion toward
-    the surface: ``ḟ = k (Ė · n̂) / (n̂ · d)`` (``n̂`` the surface normal toward the robot, ``d`` the tool axis;
+    the surface and by the tool's rotation about E: from ``n̂ · (E + l d) = const`` (``l = l0 − f/k`` the loaded
+    tool length), ``ḟ = k (Ė · n̂ + l β̇ (n̂ · d⊥)) / (n̂ · d)`` (``n̂`` the surface normal toward the robot,
+    ``d = (sin β, cos β)`` the tool axis, ``d⊥ = ∂d/∂β``, ``β̇`` the tool's rotation rate given by the caller;
     ``n̂ · d`` bounded above by −0.2 as in :func:`contact_force_estimate`). Per sample ``T``::
 
         f⁻ = f + T (ḟ − b),   b⁻ = b,   y = f + v   (the force sensor)
@@ -417,7 +425,8 @@ class ForceKalman:
     the realistic preset's 0.02 N both error poles lie at about 4 Hz (the sensor's noise is averaged over
     ~40 ms while the motion carries the fast part of the force); on a noise-free sensor the gain on ``f`` is
     0.96 (the measurement, nearly unfiltered). The bias state takes up what the rate model misses (the
-    estimated q̇_e's bias, the tool's rotation, a soft wall). See docs/decisions/017-contact-effort.md.
+    estimated q̇_e's bias, a soft wall). See docs/decisions/017-contact-effort.md and, for the rotation term,
+    docs/decisions/019-force-estimate-under-noise.md.
 
     Parameters
     ----------
@@ -448,12 +457,15 @@ class ForceKalman:
         """Forget the bias (the force restarts from the caller's value)."""
         self.bias = 0.0
 
-    def update(self, f: float, y: float, E_dot: np.ndarray, d: np.ndarray, normal: np.ndarray) -> float:
+    def update(self, f: float, y: float, E_dot: np.ndarray, d: np.ndarray, normal: np.ndarray,
+               beta_dot: float = 0.0, length: float = 0.0) -> float:
         """The force (N) at this sample from the last estimate ``f`` (N), the measurement ``y`` (N), the estimated
-        end-effector velocity ``E_dot`` (m/s), the tool axis ``d`` and the surface normal ``normal``."""
+        end-effector velocity ``E_dot`` (m/s), the tool axis ``d``, the surface normal ``normal``, the tool's
+        rotation rate ``beta_dot`` (rad/s) and its loaded length ``length`` (m; 0: no rotation term)."""
         n0, n1 = normal.tolist()
-        nd = min(n0 * float(d[0]) + n1 * float(d[1]), -0.2)
-        rate = self.k * (n0 * float(E_dot[0]) + n1 * float(E_dot[1])) / nd
+        d0, d1 = float(d[0]), float(d[1])
+        nd = min(n0 * d0 + n1 * d1, -0.2)
+        rate = self.k * (n0 * float(E_dot[0]) + n1 * float(E_dot[1]) + length * beta_dot * (n0 * d1 - n1 * d0)) / nd
         pred = f + (rate - self.bias) * self.sample_time
         e = y - pred
         self.bias += self.gain[1] * e
@@ -701,7 +713,10 @@ class ImpedanceController:
         contact = self.detector.update(st.f_detect, t)
         if self.force_filter is not None and was:
             # in contact: the tool force from the Kalman filter on the motion (ForceKalman)
-            st.f = self.force_filter.update(st.f, f_raw, E_dot, d, self.setpoints.normal(st))
+            # the tool's rotation: the link's angle and its bending at the elastic set point's rate (decision 019)
+            st.f = self.force_filter.update(st.f, f_raw, E_dot, d, self.setpoints.normal(st),
+                                            -(alpha1_dot + self.r * st.qe_rate),
+                                            self.l0 - min(max(st.f / self.k, 0.0), self.l0))
         else:
             st.f += self._a_force * (f_raw - st.f)
         f = st.f

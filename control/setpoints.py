@@ -604,6 +604,24 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         n_hat = np.array([-t_hat[1], t_hat[0]])
         return n_hat if float(n_hat @ state.d) < 0 else -n_hat
 
+    def rotation_feedforward(self, state, f: float, d: np.ndarray) -> np.ndarray:
+        """Velocity along the tool axis (m/s) that keeps the tool's compression while the link's bending rotates it.
+
+        The tip on the surface: ``n̂ · (E + l d) = const`` with ``l = l0 − f/k``; a rotation ``β̇`` of the tool
+        about E at a fixed E changes the compression by ``l β̇ (n̂ · d⊥) / (n̂ · d)`` per second (``d⊥ = ∂d/∂β``).
+        The rotation is the bending's, ``β̇ = −r q̇_e,d`` (eq. 12; ``r`` the mode's tip slope, ``q̇_e,d`` the
+        elastic set point's rate of the last sample); E moves along ``d`` by ``s = −l β̇ (n̂ · d⊥) / (n̂ · d)``,
+        which leaves the tip where it is and the compression as it was
+        (docs/decisions/019-force-estimate-under-noise.md).
+        """
+        n0, n1 = self.normal(state).tolist()
+        d0, d1 = float(d[0]), float(d[1])
+        nd = min(n0 * d0 + n1 * d1, -0.2)
+        beta_dot = -float(self.model.inertia.mode.tip_slope) * state.qe_rate
+        length = self.l0 - min(max(f / self.k, 0.0), self.l0)
+        s = -length * beta_dot * (n0 * d1 - n1 * d0) / nd
+        return np.array([s * d0, s * d1])
+
     def slide_window(self, state) -> tuple[float, float] | None:
         """Start and end of the slide in s; None before contact."""
         if state.t_contact is None:
@@ -650,6 +668,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         xd_dot = v_cmd
         if v > 0:
             xd_dot = v_cmd + self.velocity_correction(state, v_cmd - E_dot)
+        if phase == "slide" and opt.rotation_feedforward and self.flexible:
+            xd_dot = xd_dot + self.rotation_feedforward(state, f, d)
         f_ref = self.force_reference(state, t)
         if f_ref is not None and self.force_law.name == "paper":
             # the approach speed fades out over the contact ramp instead of stopping in one sample
