@@ -55,7 +55,11 @@ Additions to the paper (each switchable):
   is not told of (docs/decisions/017-contact-effort.md).
 * the assumed friction ``μ̂`` is estimated online while sliding (flexible model): an observer of the gauges'
   ``q_e`` finds the bending the model without friction does not explain, its sensitivity to ``μ`` turns it
-  into ``μ̂`` (docs/decisions/018-online-friction-estimate.md).
+  into ``μ̂`` (docs/decisions/018-online-friction-estimate.md); with noisier gauges its bandwidths are lowered
+  by the Kalman scaling (``friction_strain_floor``);
+* the tool's rotation about E changes its compression: the force filter's model includes it, and while sliding
+  on the unknown surface the set point moves along the tool axis by what the link's bending rotates in
+  (``rotation_feedforward``; docs/decisions/019-force-estimate-under-noise.md).
 
 The force filter and the ``P_j`` schedules are tuned with these (docs/decisions/007-force-filter-and-force-gains.md).
 The elastic feed-forward of the planned slide and input shaping of its speed ramps are available and off by

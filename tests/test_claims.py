@@ -99,8 +99,8 @@ def test_flexible_effort_has_margin_in_every_scenario(paper_runs):
 
 
 @pytest.mark.xfail(strict=True, reason="our target force accuracy >= 99.5 % on the unknown surface is not met: "
-                   "measured 99.30 % (force NRMSE 0.70 %; the error is set by the slide's speed ramps; with the wall's "
-                   "friction estimated online, decision 018)")
+                   "measured 99.40 % (force NRMSE 0.60 %; the error is set by the slide's speed ramps; with the wall's "
+                   "friction estimated online, decision 018, and the tool's rotation fed forward, decision 019)")
 def test_our_unknown_surface_force_accuracy_target(paper_runs):
     assert _m(paper_runs, "unknown-surface", "flexible", "force_accuracy") >= 0.995
 

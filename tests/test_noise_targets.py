@@ -14,7 +14,8 @@ replicate must meet
   known surface position NRMSE ≤ 1 %, force NRMSE ≤ 2 %; unknown surface force accuracy ≥ 99 %, whole-slide
   velocity accuracy ≥ 95 %; no contact loss (issue 12).
 
-A target not met is an xfail(strict) with the measured number (docs/decisions/017-contact-effort.md).
+A target not met is an xfail(strict) with the measured number (docs/decisions/017-contact-effort.md,
+019-force-estimate-under-noise.md).
 """
 
 from __future__ import annotations
@@ -127,9 +128,11 @@ def _check_unknown_surface_accuracy(seeds: int) -> None:
         assert noisy["force_accuracy"] >= 0.99 and noisy["velocity_accuracy_slide"] >= 0.95, rep
 
 
-_UNKNOWN_NOT_MET = ("not met: unknown surface with realistic sensors, worst of 5 seeds force accuracy 98.80 % "
-                    "(target 99 %; 99.30 % noise-free), whole-slide velocity accuracy 94.88 % (target 95 %; 95.69 % "
-                    "noise-free); the true force follows the force sensor's noise inside the force loop's band")
+_UNKNOWN_NOT_MET = ("not met: unknown surface with realistic sensors, worst of 5 seeds force accuracy 98.95 % "
+                    "(target 99 %; 99.40 % noise-free); the whole-slide velocity accuracy is met (95.35 %, target "
+                    "95 %). The force estimate passes only about half of the true force's 4-16 Hz change (the "
+                    "estimated end-effector velocity's), which halves the force loop's gain there "
+                    "(docs/decisions/019-force-estimate-under-noise.md)")
 
 
 @pytest.mark.xfail(strict=True, reason=_UNKNOWN_NOT_MET)
@@ -148,18 +151,16 @@ def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors_five_
 WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu-0.1": {"wall_friction": 0.1},
          "mu-0.2": {"wall_friction": 0.2}, "mu-0.3": {"wall_friction": 0.3}, "damping-x0.1": {"wall_damping": 5.0},
          "damping-x10": {"wall_damping": 500.0}}
-#: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds; with the
-#: online friction estimate, docs/decisions/018-online-friction-estimate.md)
+#: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds;
+#: docs/decisions/019-force-estimate-under-noise.md)
 _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.15 % (target 1 %)",
-    ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.15 %, force NRMSE 2.35 %",
+    ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.15 %, force NRMSE 2.28 %",
     ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.88 %",
-    ("mu-0.05", "unknown-surface", "realistic"): "force accuracy 98.94 %",
-    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.58 % (the SPEC wall: 98.80 % worst of 5 seeds)",
-    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.28 %, whole-slide velocity accuracy 93.90 %",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.53 %, whole-slide velocity accuracy 93.64 %",
-    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.84 %",
-    ("damping-x10", "unknown-surface", "realistic"): "force accuracy 98.83 %",
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.95 % (the SPEC wall: 98.95 % worst of 5 seeds)",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.43 %, whole-slide velocity accuracy 94.44 %",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.59 %, whole-slide velocity accuracy 94.10 %",
+    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.98 %",
 }
 
 
