@@ -130,7 +130,7 @@ NOT_MET = {
     ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.72 %, 130 N",
     ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 65 %, 1064 saturated, 11 losses",
     ("thickness 1.2 mm (-20 %)", "unknown-surface"): "failed: loop closure at C off by 1.2e-5 m at 1.94 s",
-    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.15 %",
+    # ("thickness 1.35 mm (-10 %)", "unknown-surface") meets since decision 019: force error 0.98 % (was 1.15 %)
     ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.34 %",
 }
 
