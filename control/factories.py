@@ -52,6 +52,7 @@ from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters
 
 __all__ = ["OUTPUT_COST", "rigid", "flexible", "paper_controller", "impedance_options", "position_gains",
+           "contact_loop_bandwidth",
            "accepted_options", "check_options", "Departure", "DEPARTURES", "PRINTED_SIGN", "preset_options",
            "merge_options", "PRESETS"]
 
@@ -174,13 +175,28 @@ def impedance_options(settle: float | None, controller_options: Mapping[str, Any
     return ImpedanceOptions(**{**defaults, **given})
 
 
-def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST):
+def contact_loop_bandwidth(model, scale: float) -> float:
+    """The flexible position loop's rate bandwidth in contact, rad/s: the lines' ``2 ω₁``
+    (:func:`control.position.loop_bandwidth`, decision 502) times ``√σ``, ``σ`` the force laws' factor
+    (:func:`control.force_laws.force_loop_scale`): where the long link's second mode slows the force loop, the
+    position loop under it slows by the geometric mean (docs/decisions/503-contact-gains-from-the-model.md)."""
+    from control.position import loop_bandwidth
+
+    if not 0.0 < scale <= 1.0:
+        raise ParameterError("controller.impedance.gain_scale", scale, "in (0, 1]")
+    return loop_bandwidth(model) * float(scale) ** 0.5
+
+
+def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST, scale: float = 1.0):
     """Gains of eq. (10) inside the impedance controller.
 
     ``"output"`` (default): the LQR with ``cost`` (default :data:`OUTPUT_COST`, the Bryson scales
-    ``e_p, e_v, q_p, q_v`` in m, m/s) on the flexible model at ``robot.s_nominal`` (rigid: the position
-    controller's default); ``"default"``: the position controller's current default; ``"pd"``: the hand-tuned
-    PD (:meth:`~control.position.PositionGains.hand_tuned`, no q_e feedback; the rigid model's default).
+    ``e_p, e_v, q_p, q_v`` in m, m/s) on the flexible model at ``robot.s_nominal``, the input weight
+    ``R = I / a_max²`` with ``a_max = e_v ω_c`` and ``ω_c`` = :func:`contact_loop_bandwidth` for the force
+    laws' factor ``scale`` (the lines' rule of decision 502 with the contact's ``e_v``; nominal robot:
+    ``a_max`` = 0.99 m/s², the former fixed 1 m/s²); rigid: the position controller's default; ``"default"``:
+    the position controller's current default; ``"pd"``: the hand-tuned PD
+    (:meth:`~control.position.PositionGains.hand_tuned`, no q_e feedback; the rigid model's default).
     """
     if choice not in ("output", "default", "pd"):
         raise ParameterError("controller.position_gains", choice, "'output', 'default' or 'pd'")
@@ -195,7 +211,8 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST)
     ep, ev, qp, qv = (float(v) for v in cost)
     Q = np.diag([1 / ep**2, 1 / ep**2, 1 / qp**2, 1 / ev**2, 1 / ev**2, 1 / qv**2])
     m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
-    return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q, R=np.eye(2))  # a_max = 1 m/s² (contact design)
+    a_max = ev * contact_loop_bandwidth(m, scale)
+    return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q, R=np.eye(2) / a_max**2)
 
 
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,
@@ -210,8 +227,11 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
     est = replace(CONTACT_ESTIMATOR, **dict(est)) if est else None  # given fields over the contact default
     pos = options.get("position")
     pos = PositionOptions(**dict(pos)) if pos else None
+    from control.force_laws import force_loop_scale
+
+    scale = force_loop_scale(robot, sample_time) if imp.gain_scale is None else float(imp.gain_scale)
     gains = position_gains(model, robot, options.get("position_gains", "output"),
-                           options.get("position_cost", OUTPUT_COST))
+                           options.get("position_cost", OUTPUT_COST), scale)
     common = {"force_law": task.force_law or "paper", "options": imp, "start": task.start,
               "sample_time": sample_time, "estimator_options": est, "position_gains": gains,
               "position_options": pos}

@@ -54,6 +54,15 @@ the surface (see docs/decisions/013-surface-setpoint-anchoring.md).
 Gain scheduling: ``P_j`` by the sign and the size of f_e (:class:`ForceGainSchedule`), ``A_n`` by ‖e_v‖
 (:class:`VelocityGainSchedule`).
 
+Gains for the robot at hand (:func:`force_loop_scale`, docs/decisions/503-contact-gains-from-the-model.md): the
+known surface's integrator is a force loop of crossover ``ω_f = P/T`` (rad/s, on a rigid chain). It is limited
+twice: by the sampling, ``P ≤`` :data:`FORCE_LOOP_PER_SAMPLE` (a decade below the sample rate), and by the long
+link's second elastic mode, which the one-mode model does not know and whose resonance the loop passes twice
+(the drives excite it, the tool spring reads it): ``ω_f ≤`` :data:`SECOND_MODE_FACTOR` ``· (2ζ₂)² ω₂``
+(``ω₂`` its frequency, ``ζ₂ = β ω₂ / 2`` its damping, both from the controller's FE model of the link). The
+ratio of the two, ``σ ≤ 1``, scales both schedules (:meth:`ForceGainSchedule.scaled`); the nominal robot is
+limited by the sampling (``σ = 1``: its schedules unchanged).
+
 The baseline (:class:`JungLaw`)
 -------------------------------
 Jung, Hsia & Bonitz (2004), "Force tracking impedance control of robot manipulators under unknown
@@ -89,6 +98,10 @@ __all__ = [
     "wrap_angle",
     "ForceGainSchedule",
     "VelocityGainSchedule",
+    "FORCE_LOOP_PER_SAMPLE",
+    "SECOND_MODE_FACTOR",
+    "second_mode",
+    "force_loop_scale",
     "JungParameters",
     "PaperLaw",
     "JungLaw",
@@ -157,6 +170,35 @@ def wrap_angle(a: float) -> float:
 
 
 # ---------------------------------------------------------------------------------------------- gains
+#: the known surface's largest per-sample gain ``P`` of eq. (15): a force loop of crossover ``P/T``, a decade
+#: below the sample rate (:func:`force_loop_scale`)
+FORCE_LOOP_PER_SAMPLE = 0.1
+
+#: the force loop's crossover over the long link's second mode's squared damping bandwidth, ``ω_f ≤ c (2ζ₂)² ω₂``
+#: (:func:`force_loop_scale`; docs/decisions/503-contact-gains-from-the-model.md)
+SECOND_MODE_FACTOR = 72.0
+
+
+def second_mode(robot) -> tuple[float, float]:
+    """The long link's second elastic mode (A pinned, C pinned transversally, payloads included, the FE model of
+    :func:`control.models.long_link_mode`): its frequency ``ω₂`` in rad/s and its damping ratio
+    ``ζ₂ = β ω₂ / 2`` (the link's stiffness-proportional damping ``β = robot.long_link.damping_beta``)."""
+    from control.models import long_link_frequencies
+
+    w2 = float(long_link_frequencies(robot, 2)[1])
+    return w2, 0.5 * float(robot.long_link.damping_beta) * w2
+
+
+def force_loop_scale(robot, sample_time: float) -> float:
+    """The factor ``σ`` (0, 1] of the force laws' gains for ``robot`` (module docstring):
+    ``σ = min(1, c (2ζ₂)² ω₂ T / P_max)`` with ``c`` = :data:`SECOND_MODE_FACTOR`, ``P_max`` =
+    :data:`FORCE_LOOP_PER_SAMPLE`, ``ω₂, ζ₂`` from :func:`second_mode` and ``T`` the sample time in s."""
+    if not sample_time > 0:
+        raise ParameterError("sample_time", sample_time, "> 0 s")
+    w2, zeta2 = second_mode(robot)
+    return min(1.0, SECOND_MODE_FACTOR * (2.0 * zeta2) ** 2 * w2 * float(sample_time) / FORCE_LOOP_PER_SAMPLE)
+
+
 @dataclass(frozen=True)
 class ForceGainSchedule:
     """The gain ``P_j`` of eqs. (15)/(17), scheduled on the sign and size of ``f_e = f_d − f`` (paper Fig. 6).
@@ -199,6 +241,13 @@ class ForceGainSchedule:
             if size <= band:
                 return gains[n]
         return gains[-1]
+
+    def scaled(self, factor: float) -> ForceGainSchedule:
+        """The schedule with every gain times ``factor`` (> 0; the bands unchanged)."""
+        if not (math.isfinite(factor) and factor > 0):
+            raise ParameterError("force_gains.factor", factor, "a finite number > 0")
+        return ForceGainSchedule(press=tuple(factor * g for g in self.press),
+                                 release=tuple(factor * g for g in self.release), bands=self.bands)
 
     @classmethod
     def uniform(cls, P: float) -> ForceGainSchedule:

@@ -77,6 +77,7 @@ from control.force_laws import (
     JungParameters,
     VelocityGainSchedule,
     direction,
+    force_loop_scale,
     make_force_law,
     tool_angle_beta,
 )
@@ -202,6 +203,19 @@ class ImpedanceOptions:
         targets but leaves the known force NRMSE not converged in the plant (decision 018).
     friction_max : float
         Upper bound of ``μ̂`` (-); 0.5.
+    gain_scale : float or None
+        The factor ``σ`` of the default ``P_j`` schedules (``known_gains``/``unknown_gains`` None; given
+        schedules are used as they are): the known surface's times ``σ``, the unknown surface's times ``√σ``
+        (with the position loop's ``√σ``, decision 503, its along-axis loop keeps its damping); None (the
+        default) from the robot's model,
+        :func:`control.force_laws.force_loop_scale` (1 on the nominal robot, below 1 where the long link's second
+        mode limits the force loop); a number in (0, 1]: that factor
+        (docs/decisions/503-contact-gains-from-the-model.md).
+    anti_windup : bool
+        While a drive saturates, hold the force law's integration (known surface: the press depth δ and the
+        path integral; unknown surface: no displacement of eq. 17 from the measured position) and the force
+        reference's ramp (a reference governor: the reference advances only while the drives have room), so
+        that saturation does not wind the set point into the wall or away from it (decision 503).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -245,6 +259,8 @@ class ImpedanceOptions:
     known_friction_adapt_hz: float = 0.0
     known_friction_observer_hz: float = 10.0
     friction_max: float = 0.5
+    gain_scale: float | None = None
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -273,6 +289,9 @@ class ImpedanceOptions:
             raise ParameterError("impedance.friction_max", self.friction_max, "in [0, 1)")
         if not 0.0 <= self.friction_estimate < 1.0:
             raise ParameterError("impedance.friction_estimate", self.friction_estimate, "in [0, 1)")
+        if self.gain_scale is not None and not (isinstance(self.gain_scale, (int, float))
+                                                and 0.0 < self.gain_scale <= 1.0):
+            raise ParameterError("impedance.gain_scale", self.gain_scale, "None or a number in (0, 1]")
 
 
 
@@ -530,7 +549,11 @@ class ImpedanceController:
         self.k = robot.tool.stiffness
         self.l0 = robot.tool.free_length
         self.known = known_path is not None
-        laws = {"paper": {"known": opt.known_gains, "unknown": opt.unknown_gains}, "jung": {"parameters": opt.jung}}
+        # the default schedules scaled for the robot at hand (force_laws.force_loop_scale, decision 503)
+        self.gain_scale = (force_loop_scale(robot, dt) if opt.gain_scale is None else float(opt.gain_scale))
+        known_gains = opt.known_gains or ForceGainSchedule.known_default().scaled(self.gain_scale)
+        unknown_gains = opt.unknown_gains or ForceGainSchedule.unknown_default().scaled(math.sqrt(self.gain_scale))
+        laws = {"paper": {"known": known_gains, "unknown": unknown_gains}, "jung": {"parameters": opt.jung}}
         if force_law not in laws:
             raise ParameterError("force_law", force_law, "one of 'paper', 'jung'")
         law_opts = {k: v for k, v in laws[force_law].items() if v is not None}
@@ -720,6 +743,7 @@ class ImpedanceController:
             (u0, u1), (lim0, lim1) = u.tolist(), self._force_limits_list
             u_sat = np.array([min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)])
             st.q_i_ddot = tuple(solve_small(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact).tolist())
+        st.u_command = u  # for the set point's anti-windup (SurfaceSetpoints.saturated)
         compression = min(max(f / self.k, 0.0), self.l0)
         tip = E + (self.l0 - compression) * d
         st.tips.append(tip)

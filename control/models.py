@@ -56,6 +56,7 @@ __all__ = [
     "ModelTerms",
     "ControllerModel",
     "long_link_mode",
+    "long_link_frequencies",
     "link_inertia",
     "rigid_model",
     "flexible_model",
@@ -182,6 +183,20 @@ def long_link_mode(robot: RobotParameters) -> LongLinkMode:
         gauge_positions=gauges,
         gauge_strain=gauge_strain,
     )
+
+
+def long_link_frequencies(robot: RobotParameters, count: int = 2) -> np.ndarray:
+    """The long link's first ``count`` natural frequencies in rad/s, the eigenproblem of :func:`long_link_mode`
+    (A pinned, C pinned transversally, payloads included); shape (count,)."""
+    from fem_data.beam import link_fe
+
+    fe = link_fe(robot, "long", payload=True)
+    M, K = fe.M.toarray(), fe.K.toarray()
+    fixed = [fe.dof("A", "ux"), fe.dof("A", "uy"), fe.dof("C", "uy")]
+    free = np.setdiff1d(np.arange(fe.n_dof), fixed)
+    w2 = scipy.linalg.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)], subset_by_index=[0, count - 1],
+                           eigvals_only=True)
+    return np.sqrt(w2)
 
 
 def _rotate_nodal(u: np.ndarray) -> np.ndarray:

@@ -325,6 +325,7 @@ class SurfaceSetpoints:
         self._a_qe = lowpass_coefficient(options.qe_filter_hz, dt)
         self._a_static = lowpass_coefficient(20.0, dt)
         self._a_theta = 1.0 - math.exp(-dt / options.theta_time_constant)
+        self._limits = (float(self.robot.slider1.force_limit), float(self.robot.slider2.force_limit))
 
     def start(self, state) -> None:
         """Initialize ``state`` for a new run (θ, a planned feed-forward)."""
@@ -347,6 +348,21 @@ class SurfaceSetpoints:
 
     def on_contact(self, state, t: float) -> None:
         """Called once at the first detected contact (time ``t`` in s)."""
+
+    def saturated(self, state) -> bool:
+        """Whether a drive force commanded at this sample (``state.u_command``) reaches its limit while
+        ``options.anti_windup`` is on; the force reference's ramp is then held one sample (the reference governor:
+        ``state.governor``'s start moves by a sample)."""
+        u = state.u_command
+        if not self.options.anti_windup or u is None:
+            return False
+        u0, u1 = float(u[0]), float(u[1])
+        if abs(u0) < self._limits[0] and abs(u1) < self._limits[1]:
+            return False
+        if state.governor is not None:
+            t0, f0 = state.governor
+            state.governor = (t0 + self.sample_time, f0)
+        return True
 
     def normal(self, state) -> np.ndarray:
         """Unit surface normal toward the robot (known, or estimated)."""
@@ -519,13 +535,18 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         x_c, v_c, a_c = path.sample(t_next)
         phase = path.phase(t_next)
         law = self.force_law
+        held = False
         if phase == "approach":
             depth = law.f_d / law.k * path.approach_fraction(t_next)
         else:
             if state.governor is None:
                 state.governor = (t, f)
+            held = self.saturated(state)
             f_ref = self.force_reference(state, t)
-            depth = law.known_depth(f, dt, f_ref) if law.name == "jung" else law.known_depth(f, f_ref)
+            if held:
+                depth = law.depth  # anti-windup: no integration while a drive saturates
+            else:
+                depth = law.known_depth(f, dt, f_ref) if law.name == "jung" else law.known_depth(f, f_ref)
         depth_rate = 0.0 if state.depth_prev is None else (depth - state.depth_prev) / dt
         state.depth_prev = depth
         if phase == "slide" and np.hypot(*E_dot) > 0.05:
@@ -533,7 +554,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         # eq. (15), incremental: x'_d = x_d - l0 d + delta d
         E_d = x_c - (self.l0 - depth) * d
         ki = self.options.tangent_integral
-        if ki > 0 and phase in ("slide", "hold") and state.tips:
+        if ki > 0 and phase in ("slide", "hold") and state.tips and not held:
             # the contact point's error along the path, integrated (a friction the controller is not told of)
             tng = path.tangent
             x_now, _, _ = path.sample(t)
@@ -655,6 +676,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             # the approach speed fades out over the contact ramp instead of stopping in one sample
             fade = 1.0 - float(blend7((t_next - state.governor[0]) / opt.contact_ramp)[0])
             xd_dot = xd_dot + state.v_contact * fade * d
+        held = self.saturated(state)
+        f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide
@@ -665,7 +688,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
             # across it the set point integrates the commanded slide (no drift from a steady disturbance)
             state.x_ref = state.x_ref + v_cmd * dt
-            along = float((x_out + xd_dot * dt + offset * d - state.x_ref) @ d)
+            # anti-windup: while a drive saturates the set point along d stays where it was (no re-anchoring)
+            along = 0.0 if held else float((x_out + xd_dot * dt + offset * d - state.x_ref) @ d)
             x_next = state.x_ref + along * d
             state.x_ref = x_next.copy()
         state.E_desired = x_next

@@ -88,6 +88,8 @@ class ImpedanceState(ControllerState):
         Unknown surface: the approach speed when the contact was declared, m/s (faded out over the ramp).
     tangent_offset : float
         Known surface: the integrated contact-point error along the path added to the set point, m.
+    u_command : ndarray, shape (2,) or None
+        The drive forces commanded at this sample (unsaturated), N: the set point's anti-windup.
     x_ref : ndarray, shape (2,) or None
         Unknown surface: the integrated reference of eq. (17), m.
     slide_planned : bool
@@ -120,6 +122,7 @@ class ImpedanceState(ControllerState):
     governor: Any = None
     v_contact: float = 0.0
     tangent_offset: float = 0.0
+    u_command: Any = None
     u_prev: Any = None
     x_ref: np.ndarray | None = None
     slide_planned: bool = False

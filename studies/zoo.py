@@ -5,8 +5,10 @@ controller built from the same changed robot, the four scenarios of the paper.
 (from its robot columns); :func:`zoo_table` is one row per run: the variant, the scenario, the controller, the
 status (``ok``, ``refused``: the line's drive need exceeds 80 % of a drive's limit and the scenario refused it
 before the run, ``failed``), the scenario's headline metric (:data:`HEADLINE`), the residual oscillation (lines),
-the peak drive force, the saturated samples, the line's duration as run and its planned drive need, our target
-for the flexible controller (:data:`TARGETS`) with met / not met, and the reason of a refusal or a failure.
+the contact scenarios' second metric (``second_pct``: known surface position NRMSE, unknown surface whole-slide
+velocity accuracy, in %), the peak drive force, the saturated samples, the line's duration as run and its planned
+drive need, our targets for the flexible controller (:data:`TARGETS`, :data:`SECOND_TARGETS`) with met / not
+met, and the reason of a refusal or a failure.
 :func:`report` writes ``zoo_table.{md,csv}``, ``figures/zoo.{png,pdf}`` and ``report.json``.
 """
 
@@ -24,7 +26,8 @@ from studies.beyond import _CONTROLLER_COLORS, _empty_result, _finish, _num, _pl
 from studies.config import StudyConfig
 from studies.report import study_results
 
-__all__ = ["ZOO_PARAMETERS", "HEADLINE", "TARGETS", "NOMINAL", "variant_label", "zoo_table", "report"]
+__all__ = ["ZOO_PARAMETERS", "HEADLINE", "TARGETS", "SECOND_TARGETS", "NOMINAL", "variant_label", "zoo_table",
+           "report"]
 
 #: the robot parameters a variant changes: (column, label, unit, display scale)
 ZOO_PARAMETERS = (
@@ -48,12 +51,17 @@ HEADLINE = {
     "unknown-surface": ("force_error", "force error % (1 - accuracy)", 100.0),
 }
 
-#: our targets for the flexible controller per scenario (SI; the headline metric, and for the lines osc), all
-#: with no saturated sample and, in contact, no contact loss: line-slow NRMSE <= 0.05 %, line-fast <= 0.5 %, osc
-#: <= 1 mm; known surface force NRMSE <= 5 % (the paper's bound); unknown surface force accuracy >= 99 % (the
-#: paper's claim)
-TARGETS = {"line-slow": 5e-4, "line-fast": 5e-3, "known-surface": 0.05, "unknown-surface": 0.01}
+#: our targets for the flexible controller per scenario (issue 17, SI; the headline metric, and for the lines
+#: osc, in contact the second metric of :data:`SECOND_TARGETS`), all with no saturated sample and, in contact, no
+#: contact loss: line-slow NRMSE <= 0.05 %, line-fast <= 0.5 %, osc <= 1 mm; known surface force NRMSE <= 2 % and
+#: position NRMSE <= 1 %; unknown surface force accuracy >= 99 % (force error <= 1 %) and whole-slide velocity
+#: accuracy >= 95 %
+TARGETS = {"line-slow": 5e-4, "line-fast": 5e-3, "known-surface": 0.02, "unknown-surface": 0.01}
 OSC_TARGET = 1e-3
+#: the contact scenarios' second target: (column, bound, "max" | "min"): known surface position NRMSE <= 1 %,
+#: unknown surface whole-slide velocity accuracy >= 95 %
+SECOND_TARGETS = {"known-surface": ("position_nrmse", 0.01, "max"),
+                  "unknown-surface": ("velocity_accuracy_slide", 0.95, "min")}
 
 
 def _differs(a: float, b: float) -> bool:
@@ -105,6 +113,13 @@ def zoo_table(table: pd.DataFrame) -> pd.DataFrame:
     met = (status == "ok") & (headline <= target) & (saturated.fillna(0) == 0)
     met &= ~line | (osc <= OSC_TARGET)
     met &= line | (losses.fillna(0) == 0)
+    second = pd.Series(np.nan, index=table.index)
+    for scenario, (column, bound, kind) in SECOND_TARGETS.items():
+        sel = table["scenario"] == scenario
+        values = _num(table, column)
+        second[sel] = values[sel] * 100.0
+        ok = (values <= bound) if kind == "max" else (values >= bound)
+        met &= ~sel | ok
     verdict = np.where(status == "refused", "refused", np.where(status != "ok", "failed",
                                                                   np.where(met, "met", "not met")))
     verdict = np.where(table["controller"] == "flexible", verdict, "")
@@ -112,7 +127,7 @@ def zoo_table(table: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame({
         "variant": [variant_label(r) for _, r in table.iterrows()], "scenario": table["scenario"],
         "controller": table["controller"], "status": status, "metric": name, "value": headline,
-        "osc_mm": osc * 1e3, "peak_drive_force_n": _num(table, "peak_drive_force_n"),
+        "osc_mm": osc * 1e3, "second_pct": second, "peak_drive_force_n": _num(table, "peak_drive_force_n"),
         "saturated_samples": saturated, "contact_losses": losses, "duration_s": _num(table, "duration_s"),
         "drive_need_n": _num(table, "drive_need_n"), "drive_allowed_n": _num(table, "drive_allowed_n"),
         "target": target, "flexible_target": verdict,
@@ -173,6 +188,7 @@ def report(study: StudyConfig, out_dir: str | Path, run_info: Mapping[str, Any] 
              f"Flexible controller against our targets, {len(flex)} runs: " +
              ", ".join(f"{v} {k}" for k, v in counts.items()) +
              ". Targets: line-slow NRMSE <= 0.05 %, line-fast <= 0.5 %, osc <= 1 mm; known surface force NRMSE "
-             "<= 5 %; unknown surface force accuracy >= 99 %; no saturated sample, no contact loss. A refused line "
+             "<= 2 %, position NRMSE <= 1 % (second_pct); unknown surface force accuracy >= 99 %, whole-slide "
+             "velocity accuracy >= 95 % (second_pct); no saturated sample, no contact loss. A refused line "
              "needs more than 80 % of a drive's limit (drive_need_n > drive_allowed_n).")
     return _finish(study, out_dir, fig, data, title, {"flexible_targets": counts})

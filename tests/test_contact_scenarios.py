@@ -117,6 +117,23 @@ def test_drive_saturation_is_applied_and_reported():
     assert np.max(np.abs(res["u_command"])) > 3.0
 
 
+@pytest.mark.parametrize("base", [KNOWN, UNKNOWN], ids=["known", "unknown"])
+def test_saturation_does_not_wind_up_the_set_point_nor_lose_the_contact(base):
+    # drives of 8 N (the default tasks peak at 17 N): with the anti-windup (decision 503) the force law's
+    # integration and the force reference hold while a drive saturates. Measured: known surface force NRMSE
+    # 3.2 %, no contact loss (without it: 70 %, 2 losses, the press depth wound up); unknown surface force
+    # accuracy 99.0 % (without: 91.2 %)
+    robot = default_robot().replace(slider1={"force_limit": 8.0}, slider2={"force_limit": 8.0})
+    held = run_contact(base, "flexible", robot)
+    free = run_contact(base, "flexible", robot, controller_options={"impedance": {"anti_windup": False}})
+    assert held.metrics["saturated_samples"] > 0 and free.metrics["saturated_samples"] > 0
+    assert held.metrics["contact_losses"] == 0
+    if base.known:
+        assert held.metrics["force_nrmse"] < 0.05 < 0.2 < free.metrics["force_nrmse"]  # the paper's 5 % bound
+    else:
+        assert held.metrics["force_accuracy"] > 0.98 > 0.95 > free.metrics["force_accuracy"]
+
+
 def test_registered_scenarios_run_from_a_config():
     cfg = ScenarioConfig(scenario="unknown-surface", controller="rigid",
                          scenario_options={"slide_length": 0.16, "hold": 0.05, "force_law": "jung"})

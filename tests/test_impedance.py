@@ -345,3 +345,92 @@ def test_contact_ramp_options_are_checked():
                 {"force_rate_noise": 0.0}):
         with pytest.raises(ParameterError):
             ImpedanceOptions(**bad)
+
+
+# ---------------------------------------------------------------------------------------- gains for the robot (503)
+def test_scaled_schedule_multiplies_every_gain_and_keeps_the_bands():
+    base = ForceGainSchedule.known_default()
+    half = base.scaled(0.5)
+    assert half.bands == base.bands
+    assert half.press == tuple(0.5 * g for g in base.press) and half.release == tuple(0.5 * g for g in base.release)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ParameterError, match="force_gains.factor"):
+            base.scaled(bad)
+
+
+def _variant(**changes):
+    from fem_data.parameters import default_robot
+
+    return default_robot().replace(**changes)
+
+
+def test_second_mode_is_the_link_fe_models_second_eigenfrequency():
+    # independent truth: the modal reduction of the long link's FE model under the same constraints
+    from control.force_laws import second_mode
+    from fem_data.beam import link_fe
+    from reduction.modal import modal_reduction
+
+    for robot in (_variant(), _variant(long_link={"length": 0.805})):
+        body = modal_reduction(link_fe(robot, "long", payload=True), [("A", "ux"), ("A", "uy"), ("C", "uy")], 2)
+        w2, zeta2 = second_mode(robot)
+        assert w2 == pytest.approx(2 * math.pi * body.frequencies_hz[1], rel=1e-6)
+        assert zeta2 == pytest.approx(0.5 * robot.long_link.damping_beta * w2)
+    # decision 502's numbers: 28.3 Hz nominal, 20.2 Hz for the long link +15 % with C at 0.35 m
+    assert second_mode(_variant())[0] / (2 * math.pi) == pytest.approx(28.3, abs=0.05)
+    assert second_mode(_variant(long_link={"length": 0.805}))[0] / (2 * math.pi) == pytest.approx(20.2, abs=0.05)
+
+
+def test_force_loop_scale_gives_the_nominal_gains_back_and_slows_the_softer_links():
+    from control.force_laws import FORCE_LOOP_PER_SAMPLE, SECOND_MODE_FACTOR, force_loop_scale, second_mode
+
+    T = 1e-3
+    assert force_loop_scale(_variant(), T) == 1.0  # the nominal robot: limited by the sampling, P = 0.1
+    assert ForceGainSchedule.known_default().press[0] == FORCE_LOOP_PER_SAMPLE
+    thin = {"section": {"thickness": 1.2e-3}}
+    for changes in ({"long_link": {"length": 0.805}}, {"long_link": thin, "short_link": thin}):
+        robot = _variant(**changes)
+        w2, zeta2 = second_mode(robot)
+        sigma = SECOND_MODE_FACTOR * (2 * zeta2) ** 2 * w2 * T / FORCE_LOOP_PER_SAMPLE
+        assert 0.2 < sigma < 0.6 and force_loop_scale(robot, T) == pytest.approx(sigma)
+    with pytest.raises(ParameterError, match="sample_time"):
+        force_loop_scale(_variant(), 0.0)
+
+
+def test_controller_takes_the_scaled_schedules_and_given_ones_as_they_are():
+    from control.impedance import ImpedanceController, ImpedanceOptions
+    from control.models import controller_model
+
+    soft = _variant(long_link={"length": 0.805})
+    ctrl = ImpedanceController(controller_model(soft, "flexible"), 1.0, v_d=0.3)
+    s = ctrl.gain_scale
+    assert 0.2 < s < 0.6
+    assert ctrl.force_law.known_gains == ForceGainSchedule.known_default().scaled(s)
+    assert ctrl.force_law.unknown_gains == ForceGainSchedule.unknown_default().scaled(math.sqrt(s))
+    nominal = ImpedanceController(controller_model(_variant(), "flexible"), 1.0, v_d=0.3)
+    assert nominal.gain_scale == 1.0
+    assert nominal.force_law.known_gains == ForceGainSchedule.known_default()
+    assert nominal.force_law.unknown_gains == ForceGainSchedule.unknown_default()
+    given = ForceGainSchedule.uniform(2.0)
+    ctrl = ImpedanceController(controller_model(soft, "flexible"), 1.0, v_d=0.3,
+                               options=ImpedanceOptions(unknown_gains=given, gain_scale=0.5))
+    assert ctrl.force_law.unknown_gains == given and ctrl.gain_scale == 0.5
+    for bad in (0.0, 1.5, "auto"):
+        with pytest.raises(ParameterError, match="impedance.gain_scale"):
+            ImpedanceOptions(gain_scale=bad)
+
+
+def test_contact_position_loop_is_the_lines_rule_slowed_by_the_square_root_of_the_scale():
+    from control.factories import OUTPUT_COST, contact_loop_bandwidth, position_gains
+    from control.models import controller_model
+    from control.position import loop_bandwidth
+
+    model = controller_model(_variant(), "flexible")
+    w = contact_loop_bandwidth(model, 1.0)
+    assert w == pytest.approx(2 * 2 * math.pi * model.inertia.mode.frequency_hz)
+    assert contact_loop_bandwidth(model, 0.25) == pytest.approx(0.5 * loop_bandwidth(model))
+    # the nominal robot: a_max = e_v 2 ω₁ within 2 % of the former fixed 1 m/s² (R = I)
+    assert OUTPUT_COST[1] * w == pytest.approx(1.0, rel=0.02)
+    slow, fast = (position_gains(model, model.robot, "output", scale=s) for s in (0.25, 1.0))
+    assert np.all(np.abs(np.diag(slow.K_P)) < np.abs(np.diag(fast.K_P)))
+    with pytest.raises(ParameterError, match="gain_scale"):
+        contact_loop_bandwidth(model, 0.0)

@@ -94,6 +94,21 @@ def test_long_links_meet_the_line_targets_by_design(tmp_path):
     assert (table["flexible_target"] == "met").all(), table[["variant", "scenario", "value", "osc_mm"]]
 
 
+def test_softest_long_link_keeps_the_contact_without_saturation(tmp_path):
+    # the long link +15 % with C at 0.35 m (its second mode at 20.2 Hz instead of 28.3 Hz): with the nominal robot's
+    # contact gains the known surface saturated 735 samples (force NRMSE 31 %) and the unknown surface lost the
+    # contact 11 times (1064 saturated). With the gains from its model (docs/decisions/503: sigma = 0.36) neither
+    # saturates nor loses the contact, within 80 % of the drives; measured force NRMSE 4.5 % / force error 2.9 %
+    study = _reduced_study([8], extra_force_limit=False, scenarios=("known-surface", "unknown-surface"), hold=None)
+    run_study(study, "studies.scenarios:run_scenario", tmp_path, backend="serial", progress=False)
+    report(study, tmp_path)
+    table = pd.read_csv(tmp_path / "zoo_table.csv")
+    assert len(table) == 2 and (table["status"] == "ok").all()
+    assert (table["saturated_samples"] == 0).all() and (table["contact_losses"] == 0).all()
+    assert (table["peak_drive_force_n"] <= 0.8 * 150.0).all()
+    assert (table["value"] < 10.0).all()  # the paper's 5 % known-surface bound is not asserted here: 4.5 % measured
+
+
 def test_zoo_table_from_rows():
     rows = pd.DataFrame([
         {"scenario": "line-fast", "controller": "flexible", "status": "ok", "error": "", "nrmse": 0.002,
@@ -112,26 +127,36 @@ def test_zoo_table_from_rows():
     assert list(t["flexible_target"]) == ["met", "not met", "refused", ""]
 
 
-#: the flexible controller's zoo runs that miss our targets (studies.zoo.TARGETS), as measured (headline metric in
-#: the table's unit, peak drive force, saturated samples). Lines: with the design rules of docs/decisions/502, all
-#: 21 variants x 2 lines x 2 controllers measured (its table): the one miss is the thinner robot's line-fast (the
-#: one-mode model's kinematic residual; it was 0.75 %, osc 1.31 mm, 96 N before 502); the contact tasks: the contact
-#: controller's gains as they are
+#: the flexible controller's zoo runs that miss our targets (studies.zoo.TARGETS, SECOND_TARGETS), as measured
+#: (headline metric in the table's unit, the second metric, peak drive force, saturated samples). Lines: with the
+#: design rules of docs/decisions/502, the one miss is the thinner robot's line-fast (the one-mode model's
+#: kinematic residual; it was 0.75 %, osc 1.31 mm, 96 N before 502). Contact: with the gains from the robot's model
+#: (docs/decisions/503) no contact run saturates or loses the contact (before: 6 saturated, one with 11 contact
+#: losses, one failed); what is left are the softer links' accuracy (the force loops slowed below the link's second
+#: mode cannot reject the slide's load on the first) and the whole-slide velocity of the heavier / softer robots
 NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
                                                 "no saturated sample",
-    # contact (decisions 017/018's controller; its gains are not yet designed from the robot): measured with
-    # the zoo's contact half, `lambda-exu study zoo` restricted to the two contact bases
-    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 6.4 %, 150 N, 102 saturated",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "known-surface"): "force NRMSE 11.8 %, 150 N, 5 saturated",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 31 %, 150 N, 735 saturated",
-    ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 28 %, 150 N, 261 saturated",
-    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 9.3 %, 150 N, 285 saturated",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.72 %, 130 N",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 65 %, 1064 saturated, 11 losses",
-    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "failed: loop closure at C off by 1.2e-5 m at 1.94 s",
-    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.15 %",
-    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.34 %",
+    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 3.01 % (target 2 %), position 0.93 %, "
+                                                                "35 N, no saturated sample (was 6.4 %, 102 saturated)",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 4.49 % (target 2 %), position 1.17 % "
+                                                                "(target 1 %), 21 N (was 31 %, 735 saturated)",
+    ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 3.52 % (target 2 %), position 1.31 % (target 1 %), "
+                                                  "22 N (was 28 %, 261 saturated)",
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 2.05 % (target 1 %), velocity 93.1 % "
+                                                                  "(target 95 %), 21 N (was 9.3 %, 285 saturated)",
+    ("long link 0.749 m (+7 %), C at middle", "unknown-surface"): "force error 1.15 % (target 1 %; was 0.96 %), "
+                                                                 "velocity 94.8 % (target 95 %; was 93.6 %)",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.31 % (was 1.72 %, 130 N), velocity "
+                                                                 "94.2 % (target 95 %)",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.93 %, velocity 90.8 %, 15 N, no "
+                                                                  "contact loss (was 65 %, 1064 saturated, 11 losses)",
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 2.34 %, velocity 90.5 %, 13 N (was failed: loop "
+                                                    "closure at C at 1.94 s)",
+    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.20 % (target 1 %; was 1.15 %), velocity 94.3 %",
+    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.34 % (target 1 %), velocity 96.0 % (met)",
+    ("end-effector 0.35 kg (+40 %)", "unknown-surface"): "velocity 94.5 % (target 95 %; was 94.5 %), force error "
+                                                        "0.91 % (met)",
 }
 
 _CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
