@@ -185,9 +185,10 @@ def long_link_mode(robot: RobotParameters) -> LongLinkMode:
     )
 
 
-def long_link_frequencies(robot: RobotParameters, count: int = 2) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def long_link_frequencies(robot: RobotParameters, count: int = 2) -> tuple[float, ...]:
     """The long link's first ``count`` natural frequencies in rad/s, the eigenproblem of :func:`long_link_mode`
-    (A pinned, C pinned transversally, payloads included); shape (count,)."""
+    (A pinned, C pinned transversally, payloads included; cached per robot)."""
     from fem_data.beam import link_fe
 
     fe = link_fe(robot, "long", payload=True)
@@ -196,7 +197,7 @@ def long_link_frequencies(robot: RobotParameters, count: int = 2) -> np.ndarray:
     free = np.setdiff1d(np.arange(fe.n_dof), fixed)
     w2 = scipy.linalg.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)], subset_by_index=[0, count - 1],
                            eigvals_only=True)
-    return np.sqrt(w2)
+    return tuple(float(math.sqrt(w)) for w in w2)
 
 
 def _rotate_nodal(u: np.ndarray) -> np.ndarray:
