@@ -340,6 +340,7 @@ class SensorEstimator:
         self.gauge_strain = model.inertia.mode.gauge_strain
         g = np.asarray(self.gauge_strain, dtype=float)
         self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
+        self._ls_list = self._ls_row.tolist()
         self._observer = self.options.rate == "observer"
         hz = self.options.velocity_filter_hz
         self._a_vel = 1.0 - float(np.exp(-2.0 * np.pi * hz * self.sample_time)) if hz > 0 else 0.0
@@ -371,21 +372,25 @@ class SensorEstimator:
             The model's ``q̈_i`` (m/s²) over the sample that just ended; its ``q̈_e`` is the observer's
             prediction (ignored by the differentiator and the rigid model; None: 0).
         """
-        s = np.asarray(reading.s, dtype=float)
-        s_dot = np.asarray(reading.s_dot, dtype=float)
+        # on plain floats: numpy's per-call overhead costs more than this arithmetic
+        s, s_dot = reading.s, reading.s_dot
         if not self.model.flexible:
-            return EstimatedState(float(reading.t), s.copy(), s_dot.copy(), 0.0)
-        strain = np.asarray(reading.strain, dtype=float)
-        if strain.shape != self._ls_row.shape:
-            raise ParameterError("strain", strain.shape, f"{self._ls_row.size} gauge readings")
-        qe = float(self._ls_row @ strain)
+            return make_estimate(float(reading.t), np.array(s, dtype=float), np.array(s_dot, dtype=float), 0.0)
+        strain = reading.strain
+        if type(strain) is not np.ndarray or strain.shape != self._ls_row.shape:
+            strain = np.asarray(strain, dtype=float)
+            if strain.shape != self._ls_row.shape:
+                raise ParameterError("strain", strain.shape, f"{self._ls_row.size} gauge readings")
+        qe = 0.0
+        for r_k, e_k in zip(self._ls_list, strain.tolist(), strict=True):
+            qe += r_k * e_k
         if self._observer:
             qe_f, qe_dot = self._rate.update(qe, 0.0 if q_i_ddot is None else float(q_i_ddot[2]))
         else:
             qe_f, qe_dot = self._rate.update(qe)
         qe_use = qe_f if self.options.filter_qe else qe
         d = self._rate.d if self._observer else 0.0
-        (s0, s1), (sd0, sd1) = s.tolist(), s_dot.tolist()  # floats: cheaper than indexing numpy scalars
+        (s0, s1), (sd0, sd1) = _floats2(s), _floats2(s_dot)
         if self._a_vel > 0.0:
             if self._v is None or q_i_ddot is None:
                 self._v = (sd0, sd1)
@@ -396,6 +401,13 @@ class SensorEstimator:
                 self._v = (v0 + a * (sd0 - v0), v1 + a * (sd1 - v1))
             sd0, sd1 = self._v
         return make_estimate(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)
+
+
+def _floats2(a) -> list:
+    """Two numbers (an array or a sequence) as a list of floats."""
+    if type(a) is np.ndarray:
+        return a.tolist()
+    return [float(a[0]), float(a[1])]
 
 
 def make_estimator(model: ControllerModel, sample_time: float, options: EstimatorOptions | None = None,

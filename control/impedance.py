@@ -76,12 +76,11 @@ from control.force_laws import (
     ForceGainSchedule,
     JungParameters,
     VelocityGainSchedule,
-    direction,
     make_force_law,
     tool_angle_beta,
 )
 from control.laws import PositionLaw
-from control.models import ControllerModel, solve_small
+from control.models import ControllerModel, solve_floats
 from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
 from control.setpoints import (
     PHASES,
@@ -377,11 +376,11 @@ def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: 
         ``F_c`` in N.
     """
     # plain floats: a handful of 2-vector operations cost less than numpy's per-call overhead
-    n0, n1 = normal.tolist()
-    d0, d1 = d.tolist()
+    n0, n1 = normal.tolist() if isinstance(normal, np.ndarray) else normal
+    d0, d1 = d.tolist() if isinstance(d, np.ndarray) else d
     g0, g1 = n0, n1  # n_hat + mu w
     if friction > 0.0 and v_path is not None:
-        p0, p1 = v_path.tolist()
+        p0, p1 = v_path.tolist() if isinstance(v_path, np.ndarray) else v_path
         vn = p0 * n0 + p1 * n1
         t0, t1 = p0 - vn * n0, p1 - vn * n1
         speed = math.hypot(t0, t1)
@@ -442,7 +441,7 @@ class ForceKalman:
     def update(self, f: float, y: float, E_dot: np.ndarray, d: np.ndarray, normal: np.ndarray) -> float:
         """The force (N) at this sample from the last estimate ``f`` (N), the measurement ``y`` (N), the estimated
         end-effector velocity ``E_dot`` (m/s), the tool axis ``d`` and the surface normal ``normal``."""
-        n0, n1 = normal.tolist()
+        n0, n1 = normal.tolist() if isinstance(normal, np.ndarray) else normal
         nd = min(n0 * float(d[0]) + n1 * float(d[1]), -0.2)
         rate = self.k * (n0 * float(E_dot[0]) + n1 * float(E_dot[1])) / nd
         pred = f + (rate - self.bias) * self.sample_time
@@ -664,32 +663,53 @@ class ImpedanceController:
             # the friction estimate's observer: this sample's gauges, the prediction of the last sample
             mu_obs.update(est.q_e_raw, (0.0 if st.q_i_ddot is None else float(st.q_i_ddot[2])) + self._qe_lever)
             self._qe_lever = 0.0
-        q_i, q_i_dot = est.q_i, est.q_i_dot
+        # on plain floats from here: the model's blocks read from its flat list (ModelTerms.flat_list), 2-vectors
+        # as pairs of floats, arrays made only where the state and the set points keep them (decision 104)
+        F = terms.flat_list
+        ix = model._index
         n_i = model.n_i
+        flexible = self.flexible
+        qd = est.q_i_dot.tolist()
         alpha1 = float(terms.q[n_i])
-        alpha1_dot = float(terms.q_dot[n_i])
-        q_e = float(q_i[2]) if self.flexible else 0.0
-        q_e_dot = float(q_i_dot[2]) if self.flexible else 0.0
+        alpha1_dot = F[ix["q_dot"][0] + n_i]
+        q_e = float(est.q_i[2]) if flexible else 0.0
+        q_e_dot = qd[2] if flexible else 0.0
         st.q_e, st.q_e_dot = q_e, q_e_dot
-        x_out = terms.x
-        x_out_dot = terms.J @ q_i_dot
-        # E from the controlled output: E = x_mu + (1 - mu) Delta(alpha1, q_e)  (mu = 1: E itself)
+        a = ix["x"][0]
+        x0, x1 = F[a], F[a + 1]
+        a = ix["J"][0]
+        J = F[a:a + 2 * n_i]
+        # E from the controlled output: E = x_mu + (1 - mu) Delta(alpha1, q_e)  (mu = 1: E itself); E_dot likewise
         w = 1.0 - self.mu
-        dD_da, dD_dq = model.tip_deflection_jacobian(alpha1, q_e)
-        E = x_out + model.tip_deflection(alpha1, q_e, w)
-        E_dot = x_out_dot + w * (dD_dq * q_e_dot + alpha1_dot * dD_da)
-        st.E_now = E
+        if flexible:
+            xd0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2]
+            xd1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2]
+            # Delta and its Jacobian (ControllerModel.tip_deflection / tip_deflection_jacobian)
+            ux, uy = model._u_E
+            c, s = math.cos(alpha1), math.sin(alpha1)
+            dq0, dq1 = c * ux - s * uy, s * ux + c * uy
+            da0, da1 = q_e * (-s * ux - c * uy), q_e * (c * ux - s * uy)
+            wq = w * q_e
+            E0, E1 = x0 + wq * (c * ux - s * uy), x1 + wq * (s * ux + c * uy)
+            Ed0 = xd0 + w * (dq0 * q_e_dot + alpha1_dot * da0)
+            Ed1 = xd1 + w * (dq1 * q_e_dot + alpha1_dot * da1)
+        else:
+            E0, E1 = x0, x1
+            Ed0 = J[0] * qd[0] + J[1] * qd[1]
+            Ed1 = J[2] * qd[0] + J[3] * qd[1]
         # force, contact, tool axis
         f_raw = float(reading.force)
         beta = tool_angle_beta(alpha1, q_e, self.r)
-        d = direction(beta)
-        st.d = d
+        d0, d1 = math.sin(beta), math.cos(beta)  # direction(beta)
+        st.d = d = np.array([d0, d1])
         st.f_detect += self._a_detect * (f_raw - st.f_detect)
         was = self.detector.in_contact
         contact = self.detector.update(st.f_detect, t)
+        normal = None
         if self.force_filter is not None and was:
             # in contact: the tool force from the Kalman filter on the motion (ForceKalman)
-            st.f = self.force_filter.update(st.f, f_raw, E_dot, d, self.setpoints.normal(st))
+            normal = self.setpoints.normal(st)
+            st.f = self.force_filter.update(st.f, f_raw, (Ed0, Ed1), (d0, d1), normal)
         else:
             st.f += self._a_force * (f_raw - st.f)
         f = st.f
@@ -697,40 +717,61 @@ class ImpedanceController:
             # the contact began before it was declared: the slide is timed from the estimated onset
             st.t_contact = self.detector.onset if self.options.contact_onset else t
             self.setpoints.on_contact(st, t)
+            normal = None
         # u for the set point computed at the previous sample (x'_d(t) = g(..., t - dt))
         if st.setpoint is None:
-            st.setpoint = Setpoint(x_out.copy(), np.zeros(2), np.zeros(2), q_e, 0.0)
-        u = self.law(terms, q_i, q_i_dot, st.setpoint, est.qe_ddot_error).u
+            st.setpoint = Setpoint(np.array([x0, x1]), np.zeros(2), np.zeros(2), q_e, 0.0)
+        law = self.law
+        if law.floats:
+            u0, u1, _ = law.drive_floats(F, q_e, qd, st.setpoint, est.qe_ddot_error)
+        else:
+            u0, u1 = law(terms, est.q_i, est.q_i_dot, st.setpoint, est.qe_ddot_error).u.tolist()
         if f > 0.0:
             # the end-effector Jacobian J_E = dE/dq_i: the output's J plus the (1 - mu) Delta part
-            J_E = terms.J
-            if self.flexible:
-                J_E = J_E + w * (np.outer(dD_da, terms.J_c[n_i]) + np.outer(dD_dq, [0.0, 0.0, 1.0]))
-            normal = self.setpoints.normal(st)
-            F_c = contact_force_estimate(f, d, normal, st.v_path, self.mu_hat, self.options.friction_velocity)
-            if mu_obs is not None and was and st.v_path is not None:
-                self._adapt_friction(f, d, normal, st.v_path, J_E, terms, F_c)
-            st.Q_contact = J_E.T @ F_c
+            if flexible:
+                a = ix["J_c"][0] + n_i * n_i  # the row of alpha1 in J_c
+                j0, j1, j2 = F[a:a + 3]
+                J_E = ((J[0] + w * (da0 * j0), J[1] + w * (da0 * j1), J[2] + w * (da0 * j2 + dq0)),
+                       (J[3] + w * (da1 * j0), J[4] + w * (da1 * j1), J[5] + w * (da1 * j2 + dq1)))
+            else:
+                J_E = ((J[0], J[1]), (J[2], J[3]))
+            if normal is None:
+                normal = self.setpoints.normal(st)
+            v_path = st.v_path
+            F_c = contact_force_estimate(f, (d0, d1), normal, v_path, self.mu_hat,
+                                         self.options.friction_velocity).tolist()
+            if mu_obs is not None and was and v_path is not None:
+                self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c)
+            Fc0, Fc1 = F_c
+            Q = [J_E[0][k] * Fc0 + J_E[1][k] * Fc1 for k in range(n_i)]
+            st.Q_contact = np.array(Q)
             if self.options.compensate_contact_force:
-                u = u - self.law.contact_compensation(terms, st.Q_contact)
+                if law.floats:
+                    c0, c1 = law.contact_compensation_floats(F, Q)
+                else:
+                    c0, c1 = law.contact_compensation(terms, st.Q_contact).tolist()
+                u0, u1 = u0 - c0, u1 - c1
         else:
+            Q = [0.0] * n_i
             st.Q_contact = np.zeros(n_i)
-        if self.flexible:
+        if flexible:
             # the rate observer predicts q_e with the model's acceleration: include the contact force
-            (u0, u1), (lim0, lim1) = u.tolist(), self._force_limits_list
-            u_sat = np.array([min(max(u0, -lim0), lim0), min(max(u1, -lim1), lim1)])
-            st.q_i_ddot = tuple(solve_small(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + st.Q_contact).tolist())
-        compression = min(max(f / self.k, 0.0), self.l0)
-        tip = E + (self.l0 - compression) * d
-        st.tips.append(tip)
+            lim0, lim1 = self._force_limits_list
+            a, b = ix["f_bar"][0], ix["M_bar"][0]
+            fb0, fb1, fb2 = F[a:a + 3]
+            st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
+                                                    fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
+        lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
+        st.tips.append(np.array([E0 + lever * d0, E1 + lever * d1]))
+        st.E_now = E = np.array([E0, E1])
         t_next = t + self.sample_time
-        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, d, E_dot, x_out, alpha1)
+        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, d, np.array([Ed0, Ed1]),
+                                                      np.array([x0, x1]), alpha1)
         st.setpoint = sp
         self._log(st, t, phase, contact, f, beta, depth, x_c, sp, E, q_e)
-        return u
+        return np.array([u0, u1])
 
-    def _adapt_friction(self, f: float, d: np.ndarray, normal: np.ndarray, v_path: np.ndarray, J_E: np.ndarray,
-                        terms, F_c: np.ndarray) -> None:
+    def _adapt_friction(self, f: float, d, normal, v_path, J_E, terms, F_c) -> None:
         """Update ``μ̂`` (:attr:`mu_hat`) from the link's bending the model does not explain (in contact).
 
         The observer ``_mu_observer`` fits the gauges' ``q_e`` with the model's ``q̈_e`` and a disturbance state
@@ -740,18 +781,40 @@ class ImpedanceController:
         ``μ`` is ``s = [M̄⁻¹ J_tipᵀ ∂F_c/∂μ]_e``; while the planned contact point slides (faster than
         ``3 v_reg``) ``μ̂`` follows ``d_e / s`` through a ``friction_adapt_hz`` low-pass, bounded to
         ``0 … friction_max`` (docs/decisions/018-online-friction-estimate.md).
+
+        On floats: ``d``, ``normal``, ``v_path`` and ``F_c`` 2-vectors (arrays or pairs), ``J_E`` the
+        end-effector Jacobian (2 rows of 3), ``terms`` the model's terms (:class:`control.models.ModelTerms`).
         """
         opt = self.options
         dmu = 0.01
-        dF = (contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity) - F_c) / dmu
+        F1 = contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity).tolist()
+        F0 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
+        dF0, dF1 = (F1[0] - F0[0]) / dmu, (F1[1] - F0[1]) / dmu
         lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
-        dbeta = -(terms.J_c[self.model.n_i] + np.array([0.0, 0.0, self.r]))
-        J_lever = lever * np.outer([d[1], -d[0]], dbeta)
-        # the lever's share of the estimated contact force and the sensitivity, q_e rows of M_bar^-1 Q
-        lever_acc, s = np.linalg.solve(terms.M_bar, np.column_stack((J_lever.T @ F_c, (J_E + J_lever).T @ dF)))[2]
-        s = float(s)
-        self._qe_lever = float(lever_acc) - self.mu_hat * s
-        if s == 0.0 or math.hypot(*v_path.tolist()) < 3.0 * opt.friction_velocity:
+        model = self.model
+        F = terms.flat_list
+        a = model._index["J_c"][0] + model.n_i * model.n_i  # the row of alpha1 in J_c
+        j0, j1, j2 = F[a:a + 3]
+        db = (-(j0 + 0.0), -(j1 + 0.0), -(j2 + self.r))  # the tool angle's gradient -(J_c[alpha1] + [0, 0, r])
+        dd0, dd1 = float(d[1]), -float(d[0])
+        # the tool's lever: J_lever = lever (d1, -d0)^T dbeta; its share of F_c and the sensitivity's force
+        JL0 = [lever * (dd0 * b) for b in db]
+        JL1 = [lever * (dd1 * b) for b in db]
+        r_lever = [JL0[k] * F0[0] + JL1[k] * F0[1] for k in range(3)]
+        r_sens = [(J_E[0][k] + JL0[k]) * dF0 + (J_E[1][k] + JL1[k]) * dF1 for k in range(3)]
+        # their q_e rows of M_bar^-1 (the adjugate's last row over the determinant)
+        b = model._index["M_bar"][0]
+        Ma, Mb_, Mc, Md, Me, Mf, Mg, Mh, Mi = F[b:b + 9]
+        co0, co1, co2 = Me * Mi - Mf * Mh, Mf * Mg - Md * Mi, Md * Mh - Me * Mg
+        det = Ma * co0 + Mb_ * co1 + Mc * co2
+        if det == 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        m1, m2 = Mb_ * Mg - Ma * Mh, Ma * Me - Mb_ * Md
+        lever_acc = (co2 * r_lever[0] + m1 * r_lever[1] + m2 * r_lever[2]) / det
+        s = (co2 * r_sens[0] + m1 * r_sens[1] + m2 * r_sens[2]) / det
+        self._qe_lever = lever_acc - self.mu_hat * s
+        vp0, vp1 = v_path.tolist() if isinstance(v_path, np.ndarray) else v_path
+        if s == 0.0 or math.hypot(vp0, vp1) < 3.0 * opt.friction_velocity:
             return
         target = self._mu_observer.d / s
         self.mu_hat = min(max(self.mu_hat + self._a_mu * (target - self.mu_hat), 0.0), opt.friction_max)

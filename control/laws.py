@@ -18,6 +18,7 @@ docs/decisions/009-float-fast-paths-and-cost.md).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -111,6 +112,10 @@ class PositionLaw:
         ``qe_ddot_error`` (m/s²): the estimator's error of the model's ``q̈_e``; with
         ``options.disturbance_compensation`` it enters the q_e row of ``f̄`` as ``d / [M̄⁻¹]_ee``.
         """
+        if self._fast_v and self._fast_u:
+            q_e = float(q_i[2]) if self.model.n_i == 3 else 0.0
+            u0, u1, q_i_ddot = self.drive_floats(terms.flat_list, q_e, _floats(q_i_dot), setpoint, qe_ddot_error)
+            return LawOutput(np.array([u0, u1]), q_i_ddot)
         v = self.desired_acceleration(terms, q_i, q_i_dot, *setpoint)
         return self.solve(terms, v, qe_ddot_error)
 
@@ -122,11 +127,16 @@ class PositionLaw:
         coordinate and rate (m, m/s) of the flexible model."""
         if not self._fast_v:
             return self.desired_acceleration_reference(terms, q_i, q_i_dot, x_d, xd_dot, xd_ddot, qe_d, qed_d)
-        F = terms.flat_list
+        q_e = float(q_i[2]) if self.model.n_i == 3 else 0.0
+        return np.array(self._v_floats(terms.flat_list, q_e, _floats(q_i_dot), x_d, xd_dot, xd_ddot, qe_d, qed_d))
+
+    def _v_floats(self, F: list, q_e: float, qd: list, x_d, xd_dot, xd_ddot, qe_d: float = 0.0,
+                  qed_d: float = 0.0) -> tuple[float, float]:
+        """:meth:`desired_acceleration` on floats (stable sign with ``ẍ_d``): ``F`` the model's flat blocks
+        (:attr:`control.models.ModelTerms.flat_list`), ``q_e`` and ``qd`` (list of ``q̇_i``) the estimate."""
         ix = self._ix
         x0, x1 = F[ix["x"]:ix["x"] + 2]
         J = F[ix["J"]:ix["J"] + 2 * self.model.n_i]
-        qd = _floats(q_i_dot)
         xd0, xd1 = _floats(x_d)
         vd0, vd1 = _floats(xd_dot)
         ad0, ad1 = _floats(xd_ddot)
@@ -136,14 +146,27 @@ class PositionLaw:
         if len(J) == 4:
             ed0 = J[0] * qd[0] + J[1] * qd[1] - vd0
             ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
-            return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1,
-                             ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1])
+            return (ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1,
+                    ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1)
         ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
         ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
         (k00, k01), (k10, k11) = self._KE
-        qe, qed = float(q_i[2]) - qe_d, qd[2] - qed_d
-        return np.array([ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
-                         ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed])
+        qe, qed = q_e - qe_d, qd[2] - qed_d
+        return (ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
+                ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed)
+
+    @property
+    def floats(self) -> bool:
+        """Whether the law runs on floats for these options (:meth:`drive_floats` available)."""
+        return self._fast_v and self._fast_u
+
+    def drive_floats(self, F: list, q_e: float, qd: list, setpoint: Setpoint,
+                     qe_ddot_error: float = 0.0) -> tuple[float, float, tuple]:
+        """:meth:`__call__` on floats (only when :attr:`floats`): ``F`` the model's flat blocks, ``q_e`` the
+        estimated elastic coordinate (0 for the rigid model), ``qd`` the list ``q̇_i``; returns ``(u0, u1,
+        q̈_i)``, the same numbers as :meth:`__call__`."""
+        v0, v1 = self._v_floats(F, q_e, qd, *setpoint)
+        return self._u_floats(F, v0, v1, qe_ddot_error)
 
     def desired_acceleration_reference(self, terms, q_i: np.ndarray, q_i_dot: np.ndarray, x_d: np.ndarray,
                                        xd_dot: np.ndarray, xd_ddot: np.ndarray, qe_d: float = 0.0,
@@ -171,14 +194,18 @@ class PositionLaw:
         """:meth:`input_for` and the model's ``q̈_e`` under the (clipped) input."""
         if not self._fast_u:
             return self.solve_reference(terms, v, qe_ddot_error)
-        F = terms.flat_list
+        v0, v1 = _floats(v)
+        u0, u1, q_i_ddot = self._u_floats(terms.flat_list, v0, v1, qe_ddot_error)
+        return LawOutput(np.array([u0, u1]), q_i_ddot)
+
+    def _u_floats(self, F: list, v0: float, v1: float, qe_ddot_error: float = 0.0) -> tuple[float, float, tuple]:
+        """:meth:`solve` on floats (dynamic inverse): ``(u0, u1, q̈_i)`` for ``v = (v0, v1)``."""
         ix = self._ix
         n_i = self.model.n_i
         J = F[ix["J"]:ix["J"] + 2 * n_i]
         jd0, jd1 = F[ix["J_dot_q_dot"]:ix["J_dot_q_dot"] + 2]
         Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
         fb = F[ix["f_bar"]:ix["f_bar"] + n_i]
-        v0, v1 = _floats(v)
         r0, r1 = v0 - jd0, v1 - jd1
         if n_i == 3:
             return self._dynamic_inverse_floats(J, Mb, fb, r0, r1, qe_ddot_error)
@@ -193,11 +220,12 @@ class PositionLaw:
         lim0, lim1 = self._force_limits
         g0, g1 = fb[0] + min(max(u0, -lim0), lim0), fb[1] + min(max(u1, -lim1), lim1)
         detM = Mb[0] * Mb[3] - Mb[1] * Mb[2]
-        return LawOutput(np.array([u0, u1]), ((Mb[3] * g0 - Mb[1] * g1) / detM, (-Mb[2] * g0 + Mb[0] * g1) / detM))
+        return u0, u1, ((Mb[3] * g0 - Mb[1] * g1) / detM, (-Mb[2] * g0 + Mb[0] * g1) / detM)
 
     def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float,
-                                qe_ddot_error: float) -> LawOutput:
-        """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``, ``B̄ = [I₂; 0]``) on floats."""
+                                qe_ddot_error: float) -> tuple[float, float, tuple]:
+        """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``, ``B̄ = [I₂; 0]``) on floats:
+        ``(u0, u1, q̈_i)``."""
         (A00, A01, A02, A10, A11, A12), Mi, det = _j_adjugate_rows(J, Mb)
         fe = fb[2]
         if self._compensate and qe_ddot_error:
@@ -214,7 +242,7 @@ class PositionLaw:
         g0, g1 = fb[0] + min(max(u0, -lim0), lim0), fb[1] + min(max(u1, -lim1), lim1)
         q_i_ddot = ((Mi[0] * g0 + Mi[1] * g1 + Mi[2] * fb[2]) / det, (Mi[3] * g0 + Mi[4] * g1 + Mi[5] * fb[2]) / det,
                     (Mi[6] * g0 + Mi[7] * g1 + Mi[8] * fb[2]) / det)
-        return LawOutput(np.array([u0, u1]), q_i_ddot)
+        return u0, u1, q_i_ddot
 
     def solve_reference(self, terms, v: np.ndarray, qe_ddot_error: float = 0.0) -> LawOutput:
         """:meth:`solve` in numpy, for every option (the reference of the float path)."""
@@ -247,13 +275,16 @@ class PositionLaw:
         """
         if not self._fast_u:
             return self.contact_compensation_reference(terms, Q)
-        # on floats (B_bar = [I_2; 0]: J M_bar^-1 B_bar is the first two columns of J M_bar^-1)
-        F = terms.flat_list
+        return np.array(self.contact_compensation_floats(terms.flat_list, _floats(Q)))
+
+    def contact_compensation_floats(self, F: list, q: Sequence[float]) -> tuple[float, float]:
+        """:meth:`contact_compensation` on floats (dynamic inverse): ``F`` the model's flat blocks, ``q`` the
+        generalized contact force (n_i floats); returns the two drive forces (N)."""
+        # B_bar = [I_2; 0]: J M_bar^-1 B_bar is the first two columns of J M_bar^-1
         ix = self._ix
         n_i = self.model.n_i
         J = F[ix["J"]:ix["J"] + 2 * n_i]
         Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
-        q = _floats(Q)
         if n_i == 3:
             # the rows of J M_bar^-1 times det(M_bar): the result below is homogeneous of degree 0 in them
             (A00, A01, A02, A10, A11, A12), _, _ = _j_adjugate_rows(J, Mb)
@@ -271,7 +302,7 @@ class PositionLaw:
         detA = A00 * A11 - A01 * A10
         if detA == 0.0:
             raise np.linalg.LinAlgError("Singular matrix")
-        return np.array([(A11 * r0 - A01 * r1) / detA, (-A10 * r0 + A00 * r1) / detA])
+        return (A11 * r0 - A01 * r1) / detA, (-A10 * r0 + A00 * r1) / detA
 
     def contact_compensation_reference(self, terms, Q: np.ndarray) -> np.ndarray:
         """:meth:`contact_compensation` in numpy, for every option (the reference of its float path)."""

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,8 @@ __all__ = [
     "flexible_model",
     "controller_model",
     "inv_small",
+    "solve_small",
+    "solve_floats",
 ]
 
 
@@ -632,22 +635,34 @@ def solve_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     numpy.linalg.LinAlgError
         If ``A`` is singular (as ``np.linalg.solve`` does).
     """
-    if A.shape == (2, 2):
-        (a, b_), (c, d) = A.tolist()
-        x0, x1 = b.tolist()
+    return np.array(solve_floats(A.reshape(-1).tolist(), b.tolist()))
+
+
+def solve_floats(A: Sequence[float], b: Sequence[float]) -> tuple[float, ...]:
+    """:func:`solve_small` on plain floats: ``A`` a 2×2 or 3×3 matrix flat in row-major order (4 or 9 floats),
+    ``b`` its right-hand side; returns ``A⁻¹ b`` as a tuple (the same operations, the same numbers).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``A`` is singular.
+    """
+    if len(A) == 4:
+        a, b_, c, d = A
+        x0, x1 = b
         det = a * d - b_ * c
         if det == 0.0:
             raise np.linalg.LinAlgError("Singular matrix")
-        return np.array([(d * x0 - b_ * x1) / det, (a * x1 - c * x0) / det])
-    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
-    x0, x1, x2 = b.tolist()
+        return (d * x0 - b_ * x1) / det, (a * x1 - c * x0) / det
+    a, b_, c, d, e, f, g, h, i = A
+    x0, x1, x2 = b
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b_ * co1 + c * co2
     if det == 0.0:
         raise np.linalg.LinAlgError("Singular matrix")
-    return np.array([(co0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) / det,
-                     (co1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) / det,
-                     (co2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) / det])
+    return ((co0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) / det,
+            (co1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) / det,
+            (co2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) / det)
 
 
 @functools.lru_cache(maxsize=8)

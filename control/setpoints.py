@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from control.force_laws import direction, motion_angle, path_rotation, wrap_angle
-from control.models import solve_small
+from control.models import solve_floats
 from control.trajectory import blend7
 from fem_data.errors import ParameterError
 
@@ -365,7 +365,8 @@ class SurfaceSetpoints:
         """
         if not self.flexible:
             return 0.0
-        M_bar, f_bar = terms.M_bar, terms.f_bar
+        # the model's blocks on floats (ModelTerms.flat_list; docs/decisions/104-speed.md)
+        F, ix = terms.flat_list, self.model._index
         Q_e = float(state.Q_contact[2]) if state.Q_contact is not None else 0.0
         q_ff, qd_ff = 0.0, 0.0
         ff = self._ff_sample(state, t_next) if t_next is not None else None
@@ -373,13 +374,15 @@ class SurfaceSetpoints:
             q_ff, qd_ff = ff[3], ff[4]
             inertial = 0.0
         else:
-            try:
-                qdd_s = solve_small(terms.J[:, :2], np.asarray(xd_ddot, dtype=float) - terms.J_dot_q_dot)
+            a, b, m = ix["J"][0], ix["J_dot_q_dot"][0], ix["M_bar"][0]
+            x0, x1 = np.asarray(xd_ddot, dtype=float).tolist()
+            try:  # J_s q_dd_s = xd_ddot - J_dot q_dot (J_s the carriages' columns of J)
+                a0, a1 = solve_floats((F[a], F[a + 1], F[a + 3], F[a + 4]), (x0 - F[b], x1 - F[b + 1]))
             except np.linalg.LinAlgError:
-                qdd_s = np.zeros(2)
-            inertial = float(M_bar[2, :2] @ qdd_s)
+                a0 = a1 = 0.0
+            inertial = F[m + 6] * a0 + F[m + 7] * a1
         q_e = state.q_e
-        q_star = q_e + (float(f_bar[2]) + self._d_e * state.q_e_dot + Q_e - inertial) / self._k_e - q_ff
+        q_star = q_e + (F[ix["f_bar"][0] + 2] + self._d_e * state.q_e_dot + Q_e - inertial) / self._k_e - q_ff
         if state.qe_static is None:
             state.qe_static = q_star
         state.qe_static += self._a_static * (q_star - state.qe_static)
