@@ -787,31 +787,32 @@ class ImpedanceController:
         """
         opt = self.options
         dmu = 0.01
-        F1 = contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity).tolist()
-        F0 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
-        dF0, dF1 = (F1[0] - F0[0]) / dmu, (F1[1] - F0[1]) / dmu
+        G0, G1 = contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity).tolist()
+        F0, F1 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
+        dF0, dF1 = (G0 - F0) / dmu, (G1 - F1) / dmu
         lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
         model = self.model
         F = terms.flat_list
-        a = model._index["J_c"][0] + model.n_i * model.n_i  # the row of alpha1 in J_c
-        j0, j1, j2 = F[a:a + 3]
-        db = (-(j0 + 0.0), -(j1 + 0.0), -(j2 + self.r))  # the tool angle's gradient -(J_c[alpha1] + [0, 0, r])
+        ix = model._index
+        a = ix["J_c"][0] + model.n_i * model.n_i  # the row of alpha1 in J_c
+        # the tool angle's gradient dbeta = -(J_c[alpha1] + [0, 0, r]) and the tool's lever
+        # J_lever = lever (d1, -d0)^T dbeta (2 rows of 3)
+        b0, b1, b2 = -(F[a] + 0.0), -(F[a + 1] + 0.0), -(F[a + 2] + self.r)
         dd0, dd1 = float(d[1]), -float(d[0])
-        # the tool's lever: J_lever = lever (d1, -d0)^T dbeta; its share of F_c and the sensitivity's force
-        JL0 = [lever * (dd0 * b) for b in db]
-        JL1 = [lever * (dd1 * b) for b in db]
-        r_lever = [JL0[k] * F0[0] + JL1[k] * F0[1] for k in range(3)]
-        r_sens = [(J_E[0][k] + JL0[k]) * dF0 + (J_E[1][k] + JL1[k]) * dF1 for k in range(3)]
-        # their q_e rows of M_bar^-1 (the adjugate's last row over the determinant)
-        b = model._index["M_bar"][0]
-        Ma, Mb_, Mc, Md, Me, Mf, Mg, Mh, Mi = F[b:b + 9]
+        L00, L01, L02 = lever * (dd0 * b0), lever * (dd0 * b1), lever * (dd0 * b2)
+        L10, L11, L12 = lever * (dd1 * b0), lever * (dd1 * b1), lever * (dd1 * b2)
+        (E00, E01, E02), (E10, E11, E12) = J_E[0], J_E[1]
+        # J_lever^T F_c (the lever's share of the estimated contact force) and (J_E + J_lever)^T dF, then their
+        # q_e rows of M_bar^-1 Q (the adjugate's last row over the determinant)
+        Ma, Mb_, Mc, Md, Me, Mf, Mg, Mh, Mi = F[ix["M_bar"][0]:ix["M_bar"][0] + 9]
         co0, co1, co2 = Me * Mi - Mf * Mh, Mf * Mg - Md * Mi, Md * Mh - Me * Mg
         det = Ma * co0 + Mb_ * co1 + Mc * co2
         if det == 0.0:
             raise np.linalg.LinAlgError("Singular matrix")
         m1, m2 = Mb_ * Mg - Ma * Mh, Ma * Me - Mb_ * Md
-        lever_acc = (co2 * r_lever[0] + m1 * r_lever[1] + m2 * r_lever[2]) / det
-        s = (co2 * r_sens[0] + m1 * r_sens[1] + m2 * r_sens[2]) / det
+        lever_acc = (co2 * (L00 * F0 + L10 * F1) + m1 * (L01 * F0 + L11 * F1) + m2 * (L02 * F0 + L12 * F1)) / det
+        s = (co2 * ((E00 + L00) * dF0 + (E10 + L10) * dF1) + m1 * ((E01 + L01) * dF0 + (E11 + L11) * dF1)
+             + m2 * ((E02 + L02) * dF0 + (E12 + L12) * dF1)) / det
         self._qe_lever = lever_acc - self.mu_hat * s
         vp0, vp1 = v_path.tolist() if isinstance(v_path, np.ndarray) else v_path
         if s == 0.0 or math.hypot(vp0, vp1) < 3.0 * opt.friction_velocity:

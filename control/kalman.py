@@ -158,9 +158,13 @@ def acceleration_jacobians(model: ControllerModel, q_i: np.ndarray, u: np.ndarra
     return A_q, A_v
 
 
+#: numpy's float64 dtype (the dtype of a float array is this object: an identity test, cheaper than ``==``)
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _floats(values, size: int | None) -> list:
     """A reading's vector (ndarray or sequence) as a list of floats, of length ``size`` (None: any)."""
-    if type(values) is np.ndarray and values.ndim == 1 and values.dtype == np.float64:
+    if type(values) is np.ndarray and values.ndim == 1 and values.dtype is _FLOAT64:
         out = values.tolist()
     else:
         out = np.asarray(values, dtype=float).reshape(-1).tolist()
@@ -317,11 +321,10 @@ class KalmanEstimator:
             a = [0.0] * n if q_i_ddot is None else _floats(q_i_ddot, n)
             if self._disturbance:
                 a[2] += z[2 * n]
-            z = list(z)
             half_T2 = 0.5 * T * T
-            for k in range(n):
-                z[k] += T * z[n + k] + half_T2 * a[k]
-                z[n + k] += T * a[k]
+            # the prediction z[k] += T z[n + k] + T^2/2 a[k], z[n + k] += T a[k] (k < n), the disturbance kept
+            z = ([z[k] + (T * z[n + k] + half_T2 * a[k]) for k in range(n)]
+                 + [z[n + k] + T * a[k] for k in range(n)] + z[2 * n:])
             # y - H z: the encoders and their rates read the states directly, the gauges g q_e
             inn = [s0 - z[0], s1 - z[1], v0 - z[n], v1 - z[n + 1]]
             if self.flexible:

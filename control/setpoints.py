@@ -429,7 +429,8 @@ class SurfaceSetpoints:
         if len(state.tips) <= self.options.theta_samples:
             return
         a, b = state.tips[0], state.tips[-1]
-        if np.hypot(*(b - a)) < 1e-9:
+        (a0, a1), (b0, b1) = a.tolist(), b.tolist()
+        if math.hypot(b0 - a0, b1 - a1) < 1e-9:
             return
         theta_m = motion_angle(b, a)
         state.theta = wrap_angle(state.theta + self._a_theta * wrap_angle(theta_m - state.theta))
@@ -603,9 +604,9 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
 
     def normal(self, state) -> np.ndarray:
         """⊥ to the direction of motion θ, toward the robot (against the tool axis)."""
-        t_hat = direction(state.theta)
-        n_hat = np.array([-t_hat[1], t_hat[0]])
-        return n_hat if float(n_hat @ state.d) < 0 else -n_hat
+        s, c = math.sin(state.theta), math.cos(state.theta)  # t_hat = direction(theta) = (s, c), n_hat = (-c, s)
+        d0, d1 = state.d.tolist()
+        return np.array([-c, s]) if -c * d0 + s * d1 < 0 else np.array([c, -s])
 
     def slide_window(self, state) -> tuple[float, float] | None:
         """Start and end of the slide in s; None before contact."""
