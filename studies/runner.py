@@ -5,8 +5,9 @@ Backends (all :class:`concurrent.futures.Executor`, see :func:`make_executor`):
 ``"serial"``
     :class:`SerialExecutor`, in this process, one run after the other.
 ``"process"``
-    :class:`~concurrent.futures.ProcessPoolExecutor` with the ``spawn`` start method: every
-    worker is a fresh interpreter that builds its own state (Exudyn objects are never shared).
+    :class:`~concurrent.futures.ProcessPoolExecutor` whose workers are forked from a fork server
+    that imported the toolkit once (``forkserver`` start method, :func:`_worker_context`; ``spawn``
+    where there is none): every worker builds its own state (Exudyn objects are never shared).
     Default workers: ``os.cpu_count()``.
 ``"mpi"``
     :class:`mpi4py.futures.MPIPoolExecutor` (the ``mpi`` extra). Start the study under
@@ -166,9 +167,9 @@ def make_executor(backend: str = "process", workers: int | None = None) -> Execu
     if backend == "serial":
         return SerialExecutor()
     if backend == "process":
-        return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
-                                   mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_end_with_parent, initargs=(os.getpid(),))
+        return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, mp_context=_worker_context(),
+                                   initializer=_start_worker,
+                                   initargs=(os.getpid(), dict(os.environ), list(sys.path)))
     try:
         from mpi4py.futures import MPIPoolExecutor
     except ImportError as err:
@@ -179,10 +180,67 @@ def make_executor(backend: str = "process", workers: int | None = None) -> Execu
     return MPIPoolExecutor(max_workers=workers, main=False)
 
 
+#: the module the process backend's fork server imports once (:mod:`studies._preload`)
+WORKER_PRELOAD = "studies._preload"
+
+
+def _worker_context() -> multiprocessing.context.BaseContext:
+    """The start method of the process backend's workers: ``forkserver`` where the platform has it (POSIX), its
+    server preloading :data:`WORKER_PRELOAD`, else ``spawn``.
+
+    The fork server is started once per process (at the first process pool) from a fresh interpreter, imports
+    the toolkit once and forks each worker from there: a worker starts with the modules loaded instead of
+    importing them (and initializing numba's LLVM) again, and builds no state it would share (no model, no
+    Exudyn system is made in the server). The environment and ``sys.path`` of the study's process at the pool's
+    creation are given to each worker (:func:`_start_worker`); what a module reads from the environment when it
+    is imported (``EXUDYN_MODULE``) is what the fork server saw when it started.
+    """
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([WORKER_PRELOAD])
+        return context
+    return multiprocessing.get_context("spawn")  # pragma: no cover - not POSIX
+
+
+def start_worker_server() -> float:
+    """Start the process backend's fork server now (otherwise the first process pool starts it); returns the
+    seconds it took (0 when it runs already or the platform has none). For timing studies without it."""
+    context = _worker_context()
+    if context.get_start_method() != "forkserver":  # pragma: no cover - not POSIX
+        return 0.0
+    t0 = time.perf_counter()
+    process = context.Process(target=time.sleep, args=(0.0,))  # forked once the server has loaded its modules
+    process.start()
+    process.join()
+    return time.perf_counter() - t0
+
+
+def _start_worker(parent_pid: int, environ: dict[str, str], path: list[str]) -> None:
+    """Worker initializer: the study process' environment and ``sys.path`` (a forked worker would otherwise keep
+    the fork server's), then :func:`_end_with_parent`."""
+    if dict(os.environ) != environ:
+        os.environ.clear()
+        os.environ.update(environ)
+    sys.path[:] = path
+    _end_with_parent(parent_pid)
+
+
+def _alive(pid: int) -> bool:
+    """Whether the process ``pid`` exists."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - exists, another user's
+        return True
+    return True
+
+
 def _end_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
-    """Worker initializer: the worker ends when the study's process is gone, even when that was killed
-    (SIGKILL leaves no chance to shut the pool down). On Linux the kernel sends SIGKILL at the parent's death
-    (``prctl(PR_SET_PDEATHSIG)``); everywhere a daemon thread checks the parent pid every ``poll_s`` seconds."""
+    """The worker ends when the study's process is gone, even when that was killed (SIGKILL leaves no chance to
+    shut the pool down). On Linux the kernel sends SIGKILL at the death of the worker's parent
+    (``prctl(PR_SET_PDEATHSIG)``): the study's process, or the fork server, which ends with it; everywhere a
+    daemon thread checks every ``poll_s`` seconds that the study's process and the worker's parent are there."""
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -191,13 +249,14 @@ def _end_with_parent(parent_pid: int, poll_s: float = 0.5) -> None:
             libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):  # pragma: no cover - no libc prctl: the thread below does it
             pass
-    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+    direct = os.getppid()
+    if direct == 1 or not _alive(parent_pid):  # the parent died before the signal was armed
         os._exit(1)
 
     def watch() -> None:
         while True:
             time.sleep(poll_s)
-            if os.getppid() != parent_pid:
+            if os.getppid() != direct or not _alive(parent_pid):
                 os._exit(1)
 
     threading.Thread(target=watch, name="lambda-exu-parent-watch", daemon=True).start()

@@ -12,7 +12,7 @@ from fem_data.errors import LambdaExuError
 from studies.scenarios import register
 
 __all__ = ["SimulationError", "polynomial", "failing", "slow", "counting", "flaky", "colliding", "not_a_mapping",
-           "mass_spring", "crashing", "registered_poly"]
+           "mass_spring", "crashing", "registered_poly", "environment"]
 
 
 class SimulationError(LambdaExuError):
@@ -126,3 +126,12 @@ def crashing(config) -> dict:
 def registered_poly(config) -> dict:
     """:func:`polynomial`, registered as the scenario ``"test-poly"``."""
     return polynomial(config)
+
+
+def environment(config) -> dict:
+    """The worker's view of the study process: the environment variable ``LAMBDA_EXU_TEST_MARK``, whether the
+    toolkit's modules were loaded before the run (by the fork server), and the worker's pid."""
+    import sys
+
+    return {"mark": os.environ.get("LAMBDA_EXU_TEST_MARK", ""), "preloaded": "studies.contact" in sys.modules,
+            "pid": os.getpid(), "x": float(config.scenario_options.get("x", 0.0))}

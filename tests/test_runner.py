@@ -315,3 +315,21 @@ def test_cli_study_json_and_errors(tmp_path, capsys):
     assert main(["study", str(path), "--out", str(tmp_path / "unknown"), "--backend", "serial"]) == 2
     assert "parameter scenario = 'poly'" in capsys.readouterr().err
     assert not (tmp_path / "unknown" / "results.csv").exists()
+
+
+@pytest.mark.slow
+def test_process_workers_forked_warm_with_the_study_environment(tmp_path, monkeypatch):
+    """The process backend's workers come from a fork server that loaded the toolkit once (POSIX); each pool's
+    workers get the study process' environment as it is when the pool starts, not the server's."""
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no fork server on this platform")
+    study = StudyConfig("env", ScenarioConfig("poly"), grid={"scenario.x": [0.0, 1.0]})
+    for k, mark in enumerate(("first", "second")):
+        monkeypatch.setenv("LAMBDA_EXU_TEST_MARK", mark)
+        table = run_study(study, "study_functions:environment", tmp_path / str(k), backend="process", workers=2,
+                          progress=False)
+        assert list(table["status"]) == ["ok", "ok"]
+        assert list(table["mark"]) == [mark, mark]
+        assert table["preloaded"].astype(str).str.lower().eq("true").all()

@@ -439,13 +439,15 @@ THROUGHPUT_GOAL_SPEEDUP = 1.8
 
 
 @register("throughput", "study throughput (runs per second) of the paper study with 1 and 2 process workers, "
-                        "interleaved, and the speed-up")
+                        "interleaved, and the speed-up (the workers' fork server started before the timings)")
 def _bench_throughput(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     from studies.config import load_study, study_path
-    from studies.runner import DEFAULT_RUN_FUNCTION, run_study
+    from studies.runner import DEFAULT_RUN_FUNCTION, run_study, start_worker_server
 
     study = load_study(study_path(THROUGHPUT_STUDY))  # the study's own robot (``--robot`` is not used here)
-    out: dict[str, Any] = {"study": THROUGHPUT_STUDY, "runs": len(study)}
+    # the workers' fork server (once per process, whatever the number of workers) is started before the timings
+    out: dict[str, Any] = {"study": THROUGHPUT_STUDY, "runs": len(study),
+                           "worker_server_start_s": start_worker_server()}
     times: dict[int, list[float]] = {1: [], 2: []}
     loads = []
     for _ in range(max(1, int(repeat))):
