@@ -79,7 +79,7 @@ from control.force_laws import (
     make_force_law,
     tool_angle_beta,
 )
-from control.laws import PositionLaw
+from control.laws import PositionLaw, impedance_sample
 from control.models import ControllerModel, solve_floats
 from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
 from control.setpoints import (
@@ -722,45 +722,70 @@ class ImpedanceController:
         if st.setpoint is None:
             st.setpoint = Setpoint(np.array([x0, x1]), np.zeros(2), np.zeros(2), q_e, 0.0)
         law = self.law
-        if law.floats:
-            u0, u1, _ = law.drive_floats(F, q_e, qd, st.setpoint, est.qe_ddot_error)
-        else:
-            u0, u1 = law(terms, est.q_i, est.q_i_dot, st.setpoint, est.qe_ddot_error).u.tolist()
-        if f > 0.0:
-            # the end-effector Jacobian J_E = dE/dq_i: the output's J plus the (1 - mu) Delta part
-            if flexible:
-                a = ix["J_c"][0] + n_i * n_i  # the row of alpha1 in J_c
-                j0, j1, j2 = F[a:a + 3]
-                J_E = ((J[0] + w * (da0 * j0), J[1] + w * (da0 * j1), J[2] + w * (da0 * j2 + dq0)),
-                       (J[3] + w * (da1 * j0), J[4] + w * (da1 * j1), J[5] + w * (da1 * j2 + dq1)))
-            else:
-                J_E = ((J[0], J[1]), (J[2], J[3]))
+        touching = f > 0.0
+        v_path = st.v_path
+        F_c = None
+        if touching:
             if normal is None:
                 normal = self.setpoints.normal(st)
-            v_path = st.v_path
             F_c = contact_force_estimate(f, (d0, d1), normal, v_path, self.mu_hat,
                                          self.options.friction_velocity).tolist()
-            if mu_obs is not None and was and v_path is not None:
-                self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c)
-            Fc0, Fc1 = F_c
-            Q = [J_E[0][k] * Fc0 + J_E[1][k] * Fc1 for k in range(n_i)]
-            st.Q_contact = np.array(Q)
-            if self.options.compensate_contact_force:
-                if law.floats:
-                    c0, c1 = law.contact_compensation_floats(F, Q)
-                else:
-                    c0, c1 = law.contact_compensation(terms, st.Q_contact).tolist()
-                u0, u1 = u0 - c0, u1 - c1
+        if flexible and law.floats:
+            # eq. (10), J_E, Q = J_E^T F_c, its compensation and the model's q_i_ddot in one float function
+            # (control.laws.impedance_sample_floats; compiled by numba when enabled)
+            sp = st.setpoint
+            x_d, xd_dot, xd_ddot = sp.x_d, sp.xd_dot, sp.xd_ddot
+            spf = ((*x_d.tolist(), *xd_dot.tolist(), *xd_ddot.tolist(), float(sp.qe_d), float(sp.qed_d))
+                   if type(x_d) is np.ndarray and type(xd_dot) is np.ndarray and type(xd_ddot) is np.ndarray
+                   else (*map(float, x_d), *map(float, xd_dot), *map(float, xd_ddot), float(sp.qe_d),
+                         float(sp.qed_d)))
+            KP, KD, KE = law._gains4
+            a, b, m, c = ix["J_dot_q_dot"][0], ix["f_bar"][0], ix["M_bar"][0], ix["J_c"][0] + 9
+            Fc0, Fc1 = F_c if touching else (0.0, 0.0)
+            (u0, u1, Q0, Q1, Q2, a0, a1, a2, E00, E01, E02, E10, E11, E12) = impedance_sample()(
+                x0, x1, tuple(J), (F[a], F[a + 1]), tuple(F[m:m + 9]), (F[b], F[b + 1], F[b + 2]),
+                (F[c], F[c + 1], F[c + 2]), KP, KD, KE, law._force_limits, q_e, qd[0], qd[1], qd[2], spf,
+                float(est.qe_ddot_error), law._compensate, touching, bool(self.options.compensate_contact_force),
+                w, da0, da1, dq0, dq1, Fc0, Fc1)
+            st.Q_contact = np.array([Q0, Q1, Q2]) if touching else np.zeros(3)
+            if touching and mu_obs is not None and was and v_path is not None:
+                self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c)
+            st.q_i_ddot = (a0, a1, a2)
         else:
-            Q = [0.0] * n_i
-            st.Q_contact = np.zeros(n_i)
-        if flexible:
-            # the rate observer predicts q_e with the model's acceleration: include the contact force
-            lim0, lim1 = self._force_limits_list
-            a, b = ix["f_bar"][0], ix["M_bar"][0]
-            fb0, fb1, fb2 = F[a:a + 3]
-            st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
-                                                    fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
+            if law.floats:
+                u0, u1, _ = law.drive_floats(F, q_e, qd, st.setpoint, est.qe_ddot_error)
+            else:
+                u0, u1 = law(terms, est.q_i, est.q_i_dot, st.setpoint, est.qe_ddot_error).u.tolist()
+            if touching:
+                # the end-effector Jacobian J_E = dE/dq_i: the output's J plus the (1 - mu) Delta part
+                if flexible:
+                    a = ix["J_c"][0] + n_i * n_i  # the row of alpha1 in J_c
+                    j0, j1, j2 = F[a:a + 3]
+                    J_E = ((J[0] + w * (da0 * j0), J[1] + w * (da0 * j1), J[2] + w * (da0 * j2 + dq0)),
+                           (J[3] + w * (da1 * j0), J[4] + w * (da1 * j1), J[5] + w * (da1 * j2 + dq1)))
+                else:
+                    J_E = ((J[0], J[1]), (J[2], J[3]))
+                if mu_obs is not None and was and v_path is not None:
+                    self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c)
+                Fc0, Fc1 = F_c
+                Q = [J_E[0][k] * Fc0 + J_E[1][k] * Fc1 for k in range(n_i)]
+                st.Q_contact = np.array(Q)
+                if self.options.compensate_contact_force:
+                    if law.floats:
+                        c0, c1 = law.contact_compensation_floats(F, Q)
+                    else:
+                        c0, c1 = law.contact_compensation(terms, st.Q_contact).tolist()
+                    u0, u1 = u0 - c0, u1 - c1
+            else:
+                Q = [0.0] * n_i
+                st.Q_contact = np.zeros(n_i)
+            if flexible:
+                # the rate observer predicts q_e with the model's acceleration: include the contact force
+                lim0, lim1 = self._force_limits_list
+                a, b = ix["f_bar"][0], ix["M_bar"][0]
+                fb0, fb1, fb2 = F[a:a + 3]
+                st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
+                                                        fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
         lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
         st.tips.append(np.array([E0 + lever * d0, E1 + lever * d1]))
         st.E_now = E = np.array([E0, E1])

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from control.models import ControllerModel, inv_small
+from control.models import ControllerModel, inv_small, solve3_floats
 from control.setpoints import Setpoint
 from fem_data.errors import LambdaExuError, ParameterError
 
@@ -64,6 +64,109 @@ def _j_adjugate_rows(J, Mb) -> tuple[tuple[float, ...], tuple[float, ...], float
     return rows, Mi, det
 
 
+def _v_flexible(x0, x1, J, KP, KD, KE, q_e, qd0, qd1, qd2, sp):
+    """``v`` of eq. (10) (stable sign, ``ẍ_d`` feed-forward) of the flexible model on floats: ``x`` the output,
+    ``J`` its Jacobian (6 floats), the gains flat row-major (4 floats each), ``sp`` the set point's 8 floats
+    ``(x_d, ẋ_d, ẍ_d, q_e,d, q̇_e,d)``."""
+    xd0, xd1, vd0, vd1, ad0, ad1, qe_d, qed_d = sp
+    e0, e1 = x0 - xd0, x1 - xd1
+    p00, p01, p10, p11 = KP
+    d00, d01, d10, d11 = KD
+    k00, k01, k10, k11 = KE
+    ed0 = J[0] * qd0 + J[1] * qd1 + J[2] * qd2 - vd0
+    ed1 = J[3] * qd0 + J[4] * qd1 + J[5] * qd2 - vd1
+    qe, qed = q_e - qe_d, qd2 - qed_d
+    return (ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
+            ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed)
+
+
+def _dynamic_inverse(J, Mb, fb, r0, r1, qe_ddot_error, compensate, limits):
+    """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``, ``B̄ = [I₂; 0]``) on floats and
+    the model's ``q̈_i`` (eq. 6) under ``u`` clipped to ``limits``: ``(u0, u1, q̈_0, q̈_1, q̈_2)``."""
+    (A00, A01, A02, A10, A11, A12), Mi, det = _j_adjugate_rows(J, Mb)
+    fe = fb[2]
+    if compensate and qe_ddot_error:
+        # the estimated q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
+        fe += qe_ddot_error * det / Mi[8]
+    w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fe) / det
+    w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fe) / det
+    A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
+    detA = A00 * A11 - A01 * A10
+    s0, s1 = r0 - w0, r1 - w1
+    u0, u1 = (A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA
+    # the model's accelerations under the saturated input: eq. (6)
+    lim0, lim1 = limits
+    g0, g1 = fb[0] + min(max(u0, -lim0), lim0), fb[1] + min(max(u1, -lim1), lim1)
+    return (u0, u1, (Mi[0] * g0 + Mi[1] * g1 + Mi[2] * fb[2]) / det,
+            (Mi[3] * g0 + Mi[4] * g1 + Mi[5] * fb[2]) / det, (Mi[6] * g0 + Mi[7] * g1 + Mi[8] * fb[2]) / det)
+
+
+def _compensation_flexible(J, Mb, q0, q1, q2):
+    """:meth:`PositionLaw.contact_compensation` of the flexible model on floats: the drive forces that cancel
+    the generalized contact force ``(q0, q1, q2)``."""
+    # the rows of J M_bar^-1 times det(M_bar): the result below is homogeneous of degree 0 in them
+    (A00, A01, A02, A10, A11, A12), _, _ = _j_adjugate_rows(J, Mb)
+    r0 = A00 * q0 + A01 * q1 + A02 * q2
+    r1 = A10 * q0 + A11 * q1 + A12 * q2
+    detA = A00 * A11 - A01 * A10
+    if detA == 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return (A11 * r0 - A01 * r1) / detA, (-A10 * r0 + A00 * r1) / detA
+
+
+def impedance_sample_floats(x0, x1, J, jdq, Mb, fb, jc, KP, KD, KE, limits, q_e, qd0, qd1, qd2, sp, qe_ddot_error,
+                            compensate, contact, compensate_contact, w, da0, da1, dq0, dq1, Fc0, Fc1):
+    """The flexible impedance controller's model arithmetic of one sample (:meth:`control.impedance.
+    ImpedanceController.__call__`), on floats; compiled by numba when it is enabled (:func:`impedance_sample`).
+
+    Eq. (10) for the set point ``sp`` (:func:`_v_flexible`, :func:`_dynamic_inverse`); with ``contact``, the
+    end-effector Jacobian ``J_E = J + w (∂Δ/∂α1 ⊗ J_c[α1] + ∂Δ/∂q_e ⊗ e_qe)`` (``da``, ``dq`` the two
+    derivatives of Δ), the estimated contact force's generalized forces ``Q = J_Eᵀ F_c`` and, with
+    ``compensate_contact``, ``u`` minus their compensation (:func:`_compensation_flexible`); the model's ``q̈_i``
+    under the clipped ``u`` and ``Q`` (eq. 6, the rate observer's prediction). ``J`` (6), ``jdq`` (``J̇ q̇_i``,
+    2), ``Mb`` (9), ``fb`` (3) and ``jc`` (``J_c``'s row of α1, 3) are the model's blocks (tuples of floats).
+
+    Returns
+    -------
+    tuple of float
+        ``u0, u1, Q0, Q1, Q2, q̈_0, q̈_1, q̈_2`` and ``J_E`` row-major (6; zeros without ``contact``).
+    """
+    v0, v1 = _v_flexible(x0, x1, J, KP, KD, KE, q_e, qd0, qd1, qd2, sp)
+    u0, u1, _, _, _ = _dynamic_inverse(J, Mb, fb, v0 - jdq[0], v1 - jdq[1], qe_ddot_error, compensate, limits)
+    Q0 = Q1 = Q2 = 0.0
+    E00 = E01 = E02 = E10 = E11 = E12 = 0.0
+    if contact:
+        j0, j1, j2 = jc
+        E00, E01, E02 = J[0] + w * (da0 * j0), J[1] + w * (da0 * j1), J[2] + w * (da0 * j2 + dq0)
+        E10, E11, E12 = J[3] + w * (da1 * j0), J[4] + w * (da1 * j1), J[5] + w * (da1 * j2 + dq1)
+        Q0, Q1, Q2 = E00 * Fc0 + E10 * Fc1, E01 * Fc0 + E11 * Fc1, E02 * Fc0 + E12 * Fc1
+        if compensate_contact:
+            c0, c1 = _compensation_flexible(J, Mb, Q0, Q1, Q2)
+            u0, u1 = u0 - c0, u1 - c1
+    lim0, lim1 = limits
+    a0, a1, a2 = solve3_floats(Mb, (fb[0] + min(max(u0, -lim0), lim0) + Q0, fb[1] + min(max(u1, -lim1), lim1) + Q1,
+                                    fb[2] + 0.0 + Q2))
+    return u0, u1, Q0, Q1, Q2, a0, a1, a2, E00, E01, E02, E10, E11, E12
+
+
+_IMPEDANCE_SAMPLE = None
+
+
+def impedance_sample():
+    """:func:`impedance_sample_floats` compiled by numba (:func:`control.compiled.compiled_kernel`, with the
+    functions it calls), or the Python function itself when numba is off or unavailable (the same numbers,
+    tested); chosen once per process, at the first call."""
+    global _IMPEDANCE_SAMPLE
+    if _IMPEDANCE_SAMPLE is None:
+        from control.compiled import compiled_kernel
+
+        kernel = compiled_kernel(impedance_sample_floats,
+                                 (_j_adjugate_rows, _v_flexible, _dynamic_inverse, _compensation_flexible,
+                                  solve3_floats))
+        _IMPEDANCE_SAMPLE = impedance_sample_floats if kernel is None else kernel
+    return _IMPEDANCE_SAMPLE
+
+
 def _floats(a) -> list:
     """A 1-D array (or sequence) of numbers as a list of floats."""
     return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
@@ -92,6 +195,9 @@ class PositionLaw:
         self._KP = gains.K_P.tolist()
         self._KD = gains.K_D.tolist()
         self._KE = gains.K_E.tolist()
+        # flat row-major (the kernels' form)
+        self._gains4 = (tuple(gains.K_P.ravel().tolist()), tuple(gains.K_D.ravel().tolist()),
+                        tuple(gains.K_E.ravel().tolist()))
         self._ix = {name: a for name, (a, _, _) in model._index.items()}
         robot = model.robot
         self._force_limits = (float(robot.slider1.force_limit), float(robot.slider2.force_limit))
@@ -148,12 +254,9 @@ class PositionLaw:
             ed1 = J[2] * qd[0] + J[3] * qd[1] - vd1
             return (ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1,
                     ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1)
-        ed0 = J[0] * qd[0] + J[1] * qd[1] + J[2] * qd[2] - vd0
-        ed1 = J[3] * qd[0] + J[4] * qd[1] + J[5] * qd[2] - vd1
-        (k00, k01), (k10, k11) = self._KE
-        qe, qed = q_e - qe_d, qd[2] - qed_d
-        return (ad0 - p00 * e0 - p01 * e1 - d00 * ed0 - d01 * ed1 - k00 * qe - k01 * qed,
-                ad1 - p10 * e0 - p11 * e1 - d10 * ed0 - d11 * ed1 - k10 * qe - k11 * qed)
+        KP, KD, KE = self._gains4
+        return _v_flexible(x0, x1, J, KP, KD, KE, q_e, qd[0], qd[1], qd[2],
+                           (xd0, xd1, vd0, vd1, ad0, ad1, qe_d, qed_d))
 
     @property
     def floats(self) -> bool:
@@ -224,25 +327,10 @@ class PositionLaw:
 
     def _dynamic_inverse_floats(self, J: list, Mb: list, fb: list, r0: float, r1: float,
                                 qe_ddot_error: float) -> tuple[float, float, tuple]:
-        """``u = (J M̄⁻¹ B̄)⁻¹ (r − J M̄⁻¹ f̄)`` (flexible model, ``r = v − J̇ q̇_i``, ``B̄ = [I₂; 0]``) on floats:
-        ``(u0, u1, q̈_i)``."""
-        (A00, A01, A02, A10, A11, A12), Mi, det = _j_adjugate_rows(J, Mb)
-        fe = fb[2]
-        if self._compensate and qe_ddot_error:
-            # the estimated q_e acceleration error as a generalized force in the q_e row: d / [M_bar^-1]_33
-            fe += qe_ddot_error * det / Mi[8]
-        w0 = (A00 * fb[0] + A01 * fb[1] + A02 * fe) / det
-        w1 = (A10 * fb[0] + A11 * fb[1] + A12 * fe) / det
-        A00, A01, A10, A11 = A00 / det, A01 / det, A10 / det, A11 / det
-        detA = A00 * A11 - A01 * A10
-        s0, s1 = r0 - w0, r1 - w1
-        u0, u1 = (A11 * s0 - A01 * s1) / detA, (-A10 * s0 + A00 * s1) / detA
-        # the model's accelerations under the saturated input: eq. (6)
-        lim0, lim1 = self._force_limits
-        g0, g1 = fb[0] + min(max(u0, -lim0), lim0), fb[1] + min(max(u1, -lim1), lim1)
-        q_i_ddot = ((Mi[0] * g0 + Mi[1] * g1 + Mi[2] * fb[2]) / det, (Mi[3] * g0 + Mi[4] * g1 + Mi[5] * fb[2]) / det,
-                    (Mi[6] * g0 + Mi[7] * g1 + Mi[8] * fb[2]) / det)
-        return u0, u1, q_i_ddot
+        """:func:`_dynamic_inverse` with this law's options: ``(u0, u1, q̈_i)``."""
+        u0, u1, a0, a1, a2 = _dynamic_inverse(J, Mb, fb, r0, r1, qe_ddot_error, self._compensate,
+                                              self._force_limits)
+        return u0, u1, (a0, a1, a2)
 
     def solve_reference(self, terms, v: np.ndarray, qe_ddot_error: float = 0.0) -> LawOutput:
         """:meth:`solve` in numpy, for every option (the reference of the float path)."""
@@ -286,19 +374,15 @@ class PositionLaw:
         J = F[ix["J"]:ix["J"] + 2 * n_i]
         Mb = F[ix["M_bar"]:ix["M_bar"] + n_i * n_i]
         if n_i == 3:
-            # the rows of J M_bar^-1 times det(M_bar): the result below is homogeneous of degree 0 in them
-            (A00, A01, A02, A10, A11, A12), _, _ = _j_adjugate_rows(J, Mb)
-            r0 = A00 * q[0] + A01 * q[1] + A02 * q[2]
-            r1 = A10 * q[0] + A11 * q[1] + A12 * q[2]
-        else:
-            a, b, c, d = Mb
-            det = a * d - b * c
-            Mi = (d / det, -b / det, -c / det, a / det)
-            j0, j1, j2, j3 = J
-            A00, A01 = j0 * Mi[0] + j1 * Mi[2], j0 * Mi[1] + j1 * Mi[3]
-            A10, A11 = j2 * Mi[0] + j3 * Mi[2], j2 * Mi[1] + j3 * Mi[3]
-            r0 = A00 * q[0] + A01 * q[1]
-            r1 = A10 * q[0] + A11 * q[1]
+            return _compensation_flexible(J, Mb, q[0], q[1], q[2])
+        a, b, c, d = Mb
+        det = a * d - b * c
+        Mi = (d / det, -b / det, -c / det, a / det)
+        j0, j1, j2, j3 = J
+        A00, A01 = j0 * Mi[0] + j1 * Mi[2], j0 * Mi[1] + j1 * Mi[3]
+        A10, A11 = j2 * Mi[0] + j3 * Mi[2], j2 * Mi[1] + j3 * Mi[3]
+        r0 = A00 * q[0] + A01 * q[1]
+        r1 = A10 * q[0] + A11 * q[1]
         detA = A00 * A11 - A01 * A10
         if detA == 0.0:
             raise np.linalg.LinAlgError("Singular matrix")

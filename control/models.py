@@ -64,6 +64,7 @@ __all__ = [
     "inv_small",
     "solve_small",
     "solve_floats",
+    "solve3_floats",
 ]
 
 
@@ -654,6 +655,12 @@ def solve_floats(A: Sequence[float], b: Sequence[float]) -> tuple[float, ...]:
         if det == 0.0:
             raise np.linalg.LinAlgError("Singular matrix")
         return (d * x0 - b_ * x1) / det, (a * x1 - c * x0) / det
+    return solve3_floats(A, b)
+
+
+def solve3_floats(A, b):
+    """:func:`solve_floats` of a 3×3 ``A`` (9 floats, row-major) and ``b`` (3 floats): a tuple of 3 floats (plain
+    float code: also compiled by numba inside :func:`control.laws.impedance_sample_floats`)."""
     a, b_, c, d, e, f, g, h, i = A
     x0, x1, x2 = b
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g

@@ -241,3 +241,77 @@ def test_kept_feedforward_drive_forces_equal_a_fresh_computation():
     np.testing.assert_array_equal(t2, t_ref)
     np.testing.assert_array_equal(u2, u_ref)
     assert np.abs(u_ref).max() > 1.0
+
+
+def _impedance_inputs(law, model, terms, q_i, q_i_dot, touching):
+    """Random but consistent inputs of control.laws.impedance_sample_floats at one model state."""
+    F, ix = terms.flat_list, model._index
+    a = lambda name, k: tuple(F[ix[name][0]:ix[name][0] + k])  # noqa: E731
+    jc = tuple(F[ix["J_c"][0] + 9:ix["J_c"][0] + 12])
+    sp = tuple(RNG.normal(0.0, 0.05, 8).tolist())
+    KP, KD, KE = law._gains4
+    w, da0, da1, dq0, dq1 = RNG.normal(0.0, 1.0, 5).tolist()
+    Fc0, Fc1 = RNG.normal(0.0, 2.0, 2).tolist()
+    x0, x1 = a("x", 2)
+    return (x0, x1, a("J", 6), a("J_dot_q_dot", 2), a("M_bar", 9), a("f_bar", 3), jc, KP, KD, KE,
+            law._force_limits, float(q_i[2]), *q_i_dot.tolist(), sp, 0.37, True, touching, True, w, da0, da1, dq0,
+            dq1, Fc0, Fc1)
+
+
+@pytest.mark.parametrize("touching", [True, False])
+def test_impedance_sample_equals_the_numpy_reference(touching):
+    """The flexible impedance controller's per-sample arithmetic (control.laws.impedance_sample_floats, and its
+    numba compilation) against the same equations in numpy: eq. (10) by the law's reference paths, J_E by outer
+    products, Q = J_E^T F_c, its compensation and M_bar^-1 (f_bar + B_bar u_sat + Q) by np.linalg.solve."""
+    from control.laws import impedance_sample, impedance_sample_floats
+
+    traj = line_trajectory(ROBOT, E0, E0 + [0.2, 0.0], 0.4, t_start=0.1)
+    law = PositionController(flexible_model(ROBOT), traj, options=PositionOptions(disturbance_compensation=True)).law
+    model = law.model
+    compiled = impedance_sample()
+    for q_i, q_i_dot in _states(model, 20):
+        terms = model.evaluate(q_i, q_i_dot)
+        args = _impedance_inputs(law, model, terms, q_i, q_i_dot, touching)
+        out = impedance_sample_floats(*args)
+        assert compiled(*args) == out  # numba (when enabled): the same operations, the same numbers
+        sp = np.array(args[15])
+        w, da, dq, F_c = args[20], np.array(args[21:23]), np.array(args[23:25]), np.array(args[25:27])
+        v = law.desired_acceleration_reference(terms, q_i, q_i_dot, sp[0:2], sp[2:4], sp[4:6], sp[6], sp[7])
+        u = law.solve_reference(terms, v, 0.37).u
+        J_E = terms.J + w * (np.outer(da, terms.J_c[model.n_i]) + np.outer(dq, [0.0, 0.0, 1.0]))
+        Q = J_E.T @ F_c if touching else np.zeros(3)
+        if touching:
+            u = u - law.contact_compensation_reference(terms, Q)
+        u_sat = np.clip(u, -law._force_limits_arr, law._force_limits_arr)
+        q_dd = np.linalg.solve(terms.M_bar, terms.f_bar + terms.B_bar @ u_sat + Q)
+        np.testing.assert_allclose(out[0:2], u, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(out[2:5], Q, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out[5:8], q_dd, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(np.reshape(out[8:14], (2, 3)), J_E if touching else np.zeros((2, 3)),
+                                   rtol=1e-13, atol=1e-15)
+
+
+def test_friction_sensitivity_float_path_equals_reference():
+    """The online friction estimate's float path (ImpedanceController._adapt_friction) against its former numpy
+    statement: the q_e row of np.linalg.solve(M_bar, [J_lever^T F_c, (J_E + J_lever)^T dF/dmu])."""
+    from control.impedance import ImpedanceController, contact_force_estimate
+
+    ctrl = ImpedanceController(flexible_model(ROBOT), 1.0, v_d=0.3)
+    if ctrl._mu_observer is None:
+        pytest.skip("the friction estimate is off by default")
+    model = ctrl.model
+    for q_i, q_i_dot in _states(model, 10):
+        terms = model.evaluate(q_i, q_i_dot)
+        beta = float(RNG.uniform(0.3, 1.2))
+        d = np.array([np.sin(beta), np.cos(beta)])
+        normal, v_path = np.array([0.0, -1.0]), np.array([0.3, 0.01])
+        f, J_E = 1.2, terms.J + RNG.normal(0.0, 0.01, (2, 3))
+        ctrl.mu_hat = mu = 0.05
+        F_c = contact_force_estimate(f, d, normal, v_path, mu, ctrl.options.friction_velocity)
+        ctrl._adapt_friction(f, d, normal, v_path, J_E, terms, F_c)
+        dF = (contact_force_estimate(f, d, normal, v_path, mu + 0.01, ctrl.options.friction_velocity) - F_c) / 0.01
+        lever = ctrl.l0 - min(max(f / ctrl.k, 0.0), ctrl.l0)
+        dbeta = -(terms.J_c[model.n_i] + np.array([0.0, 0.0, ctrl.r]))
+        J_lever = lever * np.outer([d[1], -d[0]], dbeta)
+        lever_acc, s = np.linalg.solve(terms.M_bar, np.column_stack((J_lever.T @ F_c, (J_E + J_lever).T @ dF)))[2]
+        assert ctrl._qe_lever == pytest.approx(lever_acc - mu * s, rel=1e-10, abs=1e-12)
