@@ -36,6 +36,7 @@ the workspace of the paper's tasks (the first mode moves by a few per cent).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,17 +174,45 @@ def _floats(values, size: int | None) -> list:
     return out
 
 
-def _gain_step_function(gain: np.ndarray):
-    """``f(z, ν) -> z + K ν`` for the constant gain ``K`` (n_z, n_y) on lists of floats: the products summed left
-    to right per row, unrolled (the gain's entries are the function's defaults, exact)."""
-    rows, cols = gain.shape
-    names = [f"k{i}_{j}" for i in range(rows) for j in range(cols)]
-    body = ", ".join(f"z[{i}] + (" + " + ".join(f"k{i}_{j} * v[{j}]" for j in range(cols)) + ")"
-                     for i in range(rows))
-    src = f"def gain_step(z, v, {', '.join(f'{n}={n}' for n in names)}):\n    return [{body}]\n"
-    namespace: dict = dict(zip(names, gain.ravel().tolist(), strict=True))
-    exec(compile(src, "<kalman-gain-step>", "exec"), namespace)  # noqa: S102 - generated from numbers only
-    return namespace["gain_step"]
+def _step_source(gain: np.ndarray, T: float, n: int, gauges: Sequence[float], disturbance: bool) -> str:
+    """The source of ``kalman_step(z, a, y) -> (z, ν)``: one sample of the filter (prediction with the model's
+    acceleration ``a``, innovation ``ν = y − H z⁻``, correction ``z⁻ + K ν``) on tuples of floats, unrolled, with
+    the gain, ``T`` and the gauges' strains per ``q_e`` as exact literals (``repr``); the gain products summed
+    left to right per row. ``y = (s1, s2, ṡ1, ṡ2, ε...)``."""
+    lit = repr
+    nz, ny = gain.shape
+    half = 0.5 * T * T
+    lines = ["def kalman_step(z, a, y):",
+             f"    {', '.join(f'z{k}' for k in range(nz))}, = z",
+             f"    {', '.join(f'a{k}' for k in range(n))}, = a",
+             f"    {', '.join(f'y{k}' for k in range(ny))}, = y"]
+    if disturbance:
+        lines.append(f"    a2 = a2 + z{2 * n}")
+    for k in range(n):  # q_i += T q_i_dot + T^2/2 a, q_i_dot += T a (d kept)
+        lines.append(f"    p{k} = z{k} + ({lit(T)} * z{n + k} + {lit(half)} * a{k})")
+    for k in range(n):
+        lines.append(f"    p{n + k} = z{n + k} + {lit(T)} * a{k}")
+    for k in range(2 * n, nz):
+        lines.append(f"    p{k} = z{k}")
+    inn = ["y0 - p0", "y1 - p1", f"y2 - p{n}", f"y3 - p{n + 1}"]
+    inn += [f"y{4 + j} - {lit(float(g))} * p2" for j, g in enumerate(gauges)]
+    lines += [f"    v{j} = {e}" for j, e in enumerate(inn)]
+    rows = [f"p{i} + (" + " + ".join(f"{lit(float(gain[i, j]))} * v{j}" for j in range(ny)) + ")" for i in range(nz)]
+    lines.append(f"    return ({', '.join(rows)},), ({', '.join(f'v{j}' for j in range(ny))},)")
+    return "\n".join(lines) + "\n"
+
+
+def _step_function(source: str):
+    """:func:`_step_source`'s function compiled by numba (:func:`control.compiled.compiled_source`), or the
+    Python function executed from the same source when numba is off or unavailable (the same numbers)."""
+    from control.compiled import compiled_source
+
+    compiled = compiled_source("kalman-step", source, "kalman_step")
+    if compiled is not None:
+        return compiled
+    namespace: dict = {}
+    exec(compile(source, "<kalman-step>", "exec"), namespace)  # noqa: S102 - generated from numbers only
+    return namespace["kalman_step"]
 
 
 class KalmanEstimator:
@@ -269,8 +298,9 @@ class KalmanEstimator:
         self.covariance = P
         self.F, self.H, self.Q, self.R = F, H, Q, R
         self._n, self._nz = n, nz
-        # the float path's constants: the gain's rows and the least-squares row as lists
-        self._gain_step = _gain_step_function(self.gain)
+        # the float path: one generated step (numba-compiled when enabled) and the least-squares row as a list
+        self._step_source = _step_source(self.gain, T, n, g.tolist(), self._disturbance)
+        self._step = _step_function(self._step_source)
         self._ls_list = self._ls_row.tolist()
         self._g_list = g.tolist()
         self.reset()
@@ -294,11 +324,12 @@ class KalmanEstimator:
         """The estimate at ``reading.t`` from this sample's reading and the model's ``q̈_i`` (m/s²) over the
         sample that just ended (None: zero).
 
-        Runs on plain Python floats (the state is at most 7 numbers; numpy's per-call overhead costs more than
-        the arithmetic); :meth:`update_reference` is the same filter in numpy, and
+        Runs on plain floats (the state is at most 7 numbers; numpy's per-call overhead costs more than the
+        arithmetic): one generated step (:func:`_step_source`; numba-compiled when enabled, the same numbers);
+        :meth:`update_reference` is the same filter in numpy, and
         ``tests/test_controller_fast_paths.py`` checks that the two agree (docs/decisions/104-speed.md).
         """
-        n, T = self._n, self.sample_time
+        n = self._n
         s0, s1 = _floats(reading.s, 2)
         v0, v1 = _floats(reading.s_dot, 2)
         if self.flexible:
@@ -318,20 +349,8 @@ class KalmanEstimator:
             if self.flexible:
                 z[2] = q_e_raw
         else:
-            a = [0.0] * n if q_i_ddot is None else _floats(q_i_ddot, n)
-            if self._disturbance:
-                a[2] += z[2 * n]
-            half_T2 = 0.5 * T * T
-            # the prediction z[k] += T z[n + k] + T^2/2 a[k], z[n + k] += T a[k] (k < n), the disturbance kept
-            z = ([z[k] + (T * z[n + k] + half_T2 * a[k]) for k in range(n)]
-                 + [z[n + k] + T * a[k] for k in range(n)] + z[2 * n:])
-            # y - H z: the encoders and their rates read the states directly, the gauges g q_e
-            inn = [s0 - z[0], s1 - z[1], v0 - z[n], v1 - z[n + 1]]
-            if self.flexible:
-                q_e = z[2]
-                inn += [e_k - g_k * q_e for e_k, g_k in zip(eps, self._g_list, strict=True)]
-            self._innovation = inn
-            z = self._gain_step(z, inn)
+            a = (0.0,) * n if q_i_ddot is None else tuple(_floats(q_i_ddot, n))
+            z, self._innovation = self._step(tuple(z), a, (s0, s1, v0, v1, *eps))
         self._z = z
         d = z[2 * n] if self._disturbance else 0.0
         return make_estimate(float(reading.t), np.array(z[:n]), np.array(z[n:2 * n]), q_e_raw, d)

@@ -315,3 +315,21 @@ def test_friction_sensitivity_float_path_equals_reference():
         J_lever = lever * np.outer([d[1], -d[0]], dbeta)
         lever_acc, s = np.linalg.solve(terms.M_bar, np.column_stack((J_lever.T @ F_c, (J_E + J_lever).T @ dF)))[2]
         assert ctrl._qe_lever == pytest.approx(lever_acc - mu * s, rel=1e-10, abs=1e-12)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_kalman_step_compiled_equals_the_python_step(make):
+    """The Kalman filter's generated step: numba's compilation (when enabled) and the Python function executed
+    from the same source give the same numbers, bit for bit."""
+    from control.kalman import KalmanEstimator
+
+    est = KalmanEstimator(make(ROBOT), 1e-3, ROBOT.sensors)
+    namespace: dict = {}
+    exec(compile(est._step_source, "<kalman-step>", "exec"), namespace)  # noqa: S102 - the estimator's own source
+    python = namespace["kalman_step"]
+    n, ny = est._n, est.gain.shape[1]
+    for _ in range(300):
+        z = tuple(RNG.normal(0.0, 1e-2, est._nz).tolist())
+        a = tuple(RNG.normal(0.0, 1.0, n).tolist())
+        y = tuple(RNG.normal(0.0, 1e-2, ny).tolist())
+        assert est._step(z, a, y) == python(z, a, y)

@@ -391,6 +391,8 @@ def _bench_scenarios(robot: RobotParameters, repeat: int) -> dict[str, Any]:
             out[f"{key}/plant_only_s_per_s"] = statistics.median(base)
             out[f"{key}/cpp_pd_s_per_s"] = statistics.median(cpp)
             out[f"{key}/wall_over_cpp_pd"] = (w / sim) / statistics.median(cpp)
+            # the floor of that ratio for any Python controller: the hook with no controller against the C++ PD
+            out[f"{key}/plant_only_over_cpp_pd"] = statistics.median(base) / statistics.median(cpp)
             for part, value in scenario_profile(name, kind, robot).items():
                 out[f"{key}/profile_us_per_step/{part}"] = value
             if kind == "flexible":
