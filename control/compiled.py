@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 __all__ = ["ENV_VAR", "numba_enabled", "compiled_function", "compiled_projected", "compiled_kernel",
-           "compiled_source"]
+           "compiled_source", "compiled_evaluate"]
 
 #: set to "0" to keep the Python functions (no numba)
 ENV_VAR = "LAMBDA_EXU_NUMBA"
@@ -205,3 +205,66 @@ def _load(name: str, body: str, entry: str) -> Callable:
             del sys.modules[module_name]
             raise
     return getattr(module, entry)
+
+
+def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str, n: int) -> Callable | None:
+    """The loop closure's Newton iteration and ``_projected`` (eqs. 1-9) in one numba function, for
+    :meth:`control.models.ControllerModel.evaluate`: ``fused(q0, q_i_dot, p) -> (status, q, flat)`` from the
+    closed-form start ``q0`` (tuples of floats), ``status`` 0 when the residual reached 1e-12 m within 20
+    iterations (else the caller runs the Python iteration, which raises with its message). The same operations
+    as :meth:`control.models.ControllerModel._closure_list` followed by the projected function; None when numba
+    is off or unavailable or the compilation fails.
+
+    Parameters
+    ----------
+    flexible : bool
+        Which model (names the cache file).
+    closure_source, projected_source : str
+        The generated sources of the two functions (:func:`control._derivation.generated_code`).
+    n : int
+        Number of generalized coordinates.
+    """
+    if not numba_enabled():
+        return None
+    try:
+        parts = []
+        names = []
+        for source in (closure_source, projected_source):
+            text = _numba_source(source)
+            text = text[len(_HEADER):text.index("\n\n_jitted = ")]
+            names.append(re.match(r"def (\w+)\(", text).group(1))
+            parts.append(text)
+        closure, projected = names
+        n_i = n - 2
+        q = ", ".join(f"q{k}" for k in range(n))
+        newton = (f"def evaluate_fused(q, qid, p):\n"
+                  f"    {q}, = q\n"
+                  f"    for _ in range(20):\n"
+                  f"        out = {closure}(({q},), p)\n"
+                  f"        c0 = out[0]\n"
+                  f"        c1 = out[1]\n"
+                  f"        if max(abs(c0), abs(c1)) <= 1e-12:\n"
+                  f"            return 0, ({q},), {projected}(({q},), qid, p)\n"
+                  f"        ca, cb = out[{2 + n_i}], out[{3 + n_i}]\n"
+                  f"        cc, cd = out[{2 + n + n_i}], out[{3 + n + n_i}]\n"
+                  f"        det = ca * cd - cb * cc\n"
+                  f"        if det == 0.0:\n"
+                  f"            break\n"
+                  f"        q{n_i} -= cd / det * c0 + -cb / det * c1\n"
+                  f"        q{n_i + 1} -= -cc / det * c0 + ca / det * c1\n"
+                  f"    return 1, ({q},), {projected}(({q},), qid, p)\n")
+        jit = "\n".join(f"{name} = numba.njit(cache=True, nogil=True)({name})"
+                        for name in (closure, projected, "evaluate_fused"))
+        fused = _load(f"evaluate-{'flexible' if flexible else 'rigid'}",
+                      "\n\n".join(parts) + "\n\n" + newton + "\n" + jit + "\n", "evaluate_fused")
+    except Exception:  # noqa: BLE001 - a failed compilation leaves the Python functions in place
+        return None
+    from control._derivation import PARAMETER_NAMES
+
+    try:  # compile (or load from numba's cache) now, with the argument types of every later call
+        fused(tuple([0.1] * (n - 2) + [1.0, 2.0]), (0.0,) * n_i, (1.0,) * len(PARAMETER_NAMES))
+    except ArithmeticError:  # compiled; these dummy numbers just divide by zero somewhere
+        pass
+    except Exception:  # noqa: BLE001
+        return None
+    return fused

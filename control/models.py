@@ -381,6 +381,7 @@ class ControllerModel:
         self.B[0, 0] = self.B[1, 1] = 1.0
         self._B_bar = np.eye(self.n_i)[:, :2]  # eq. (5): J_c^T B, with J_c = [I; .] and B = [I_2; 0]
         self.output_weight = 1.0
+        self._fused = _fused_evaluate(self.flexible)
 
     # ------------------------------------------------------------------ raw terms
     def _raw(self, q: np.ndarray, q_dot: np.ndarray) -> list[np.ndarray]:
@@ -469,7 +470,13 @@ class ControllerModel:
         q_i = np.asarray(q_i, dtype=float)
         q_i_dot = np.asarray(q_i_dot, dtype=float)
         if q_d is None:
-            q_list = self._closure_list(q_i.tolist())[0]
+            if self._fused is not None:
+                # numba: the closure's Newton iteration and eqs. (1)-(9) in one call (the same numbers)
+                status, q, flat = self._fused(tuple(self._closure_start(q_i.tolist())), tuple(q_i_dot.tolist()),
+                                              self.parameters)
+                if status == 0:
+                    return ModelTerms(list(flat), self._index, np.array(q), q_i_dot, self.B, self._B_bar)
+            q_list = self._closure_list(q_i.tolist())[0]  # (raises what the iteration found)
         else:
             q_list = [*q_i.tolist(), *np.asarray(q_d, dtype=float).tolist()]
         flat = self._projected(q_list, q_i_dot.tolist(), self.parameters)
@@ -501,16 +508,7 @@ class ControllerModel:
 
     def _closure_list(self, q_i: list, tol: float = 1e-12, max_iter: int = 20) -> tuple[list, list]:
         """:meth:`_solve_closure` on plain floats: ``(q, C)`` as lists."""
-        s1, s2 = float(q_i[0]), float(q_i[1])
-        values = self._values
-        a = values["a"]
-        if self.flexible:
-            qe = float(q_i[2])
-            ax, ay = a + values["uxC"] * qe, values["uyC"] * qe
-        else:
-            ax, ay = a, 0.0
-        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), values["b"])
-        q_list = [*q_i, g1 - math.atan2(ay, ax), g2]
+        q_list = self._closure_start(q_i)
         n, n_i = self.n, self.n_i
         closure, p = self._closure, self.parameters
         for _ in range(max_iter):
@@ -528,6 +526,20 @@ class ControllerModel:
             q_list[n_i + 1] -= -cc / det * c0 + ca / det * c1
         raise LambdaExuError(f"loop closure did not converge for q_i = {list(q_i)} "
                              f"(|c| = {max(abs(c0), abs(c1)):.3e} m)")
+
+    def _closure_start(self, q_i: list) -> list:
+        """The closed-form start of the loop closure's Newton iteration: ``[q_i, α1, α2]`` from the circle
+        intersection with the deformed chord A→C (:func:`lambda_exu.kinematics.loop_angles`)."""
+        s1, s2 = float(q_i[0]), float(q_i[1])
+        values = self._values
+        a = values["a"]
+        if self.flexible:
+            qe = float(q_i[2])
+            ax, ay = a + values["uxC"] * qe, values["uyC"] * qe
+        else:
+            ax, ay = a, 0.0
+        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), values["b"])
+        return [*q_i, g1 - math.atan2(ay, ax), g2]
 
     def tip_deflection(self, alpha1: float, q_e: float, weight: float = 1.0) -> np.ndarray:
         """``weight · Δ`` in m, shape (2,), with ``Δ = R(α1) u_E q_e`` the elastic displacement of E by the
@@ -596,6 +608,17 @@ class ControllerModel:
 
     def __repr__(self) -> str:
         return f"ControllerModel({self.name}, n={self.n}, n_i={self.n_i})"
+
+
+@functools.lru_cache(maxsize=2)
+def _fused_evaluate(flexible: bool):
+    """The model's closure iteration and projected function in one numba function
+    (:func:`control.compiled.compiled_evaluate`), or None (numba off or unavailable: the Python path)."""
+    from control._derivation import generated_code
+    from control.compiled import compiled_evaluate
+
+    code = generated_code(flexible)
+    return compiled_evaluate(flexible, code["sources"]["closure"], code["sources"]["projected"], int(code["n"]))
 
 
 def _inv2_list(a: float, b: float, c: float, d: float) -> np.ndarray:

@@ -333,3 +333,15 @@ def test_kalman_step_compiled_equals_the_python_step(make):
         a = tuple(RNG.normal(0.0, 1.0, n).tolist())
         y = tuple(RNG.normal(0.0, 1e-2, ny).tolist())
         assert est._step(z, a, y) == python(z, a, y)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_fused_evaluate_equals_the_two_step_path(make):
+    """ControllerModel.evaluate with the closure's iteration and eqs. (1)-(9) in one numba call (when numba is
+    enabled) gives the numbers of the closure iteration followed by the projected function, bit for bit."""
+    model = make(ROBOT)
+    for q_i, q_i_dot in _states(model, 200):
+        q_list, _ = model._closure_list(q_i.tolist())
+        terms = model.evaluate(q_i, q_i_dot)
+        assert terms.q.tolist() == q_list
+        assert terms.flat_list == list(model._projected(q_list, q_i_dot.tolist(), model.parameters))
