@@ -79,7 +79,7 @@ from control.force_laws import (
     make_force_law,
     tool_angle_beta,
 )
-from control.laws import PositionLaw, impedance_sample
+from control.laws import PositionLaw, friction_sensitivity, impedance_sample
 from control.models import ControllerModel, solve_floats
 from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
 from control.setpoints import (
@@ -819,25 +819,12 @@ class ImpedanceController:
         model = self.model
         F = terms.flat_list
         ix = model._index
-        a = ix["J_c"][0] + model.n_i * model.n_i  # the row of alpha1 in J_c
-        # the tool angle's gradient dbeta = -(J_c[alpha1] + [0, 0, r]) and the tool's lever
-        # J_lever = lever (d1, -d0)^T dbeta (2 rows of 3)
-        b0, b1, b2 = -(F[a] + 0.0), -(F[a + 1] + 0.0), -(F[a + 2] + self.r)
-        dd0, dd1 = float(d[1]), -float(d[0])
-        L00, L01, L02 = lever * (dd0 * b0), lever * (dd0 * b1), lever * (dd0 * b2)
-        L10, L11, L12 = lever * (dd1 * b0), lever * (dd1 * b1), lever * (dd1 * b2)
+        a, m = ix["J_c"][0] + model.n_i * model.n_i, ix["M_bar"][0]  # the row of alpha1 in J_c; M_bar
         (E00, E01, E02), (E10, E11, E12) = J_E[0], J_E[1]
-        # J_lever^T F_c (the lever's share of the estimated contact force) and (J_E + J_lever)^T dF, then their
-        # q_e rows of M_bar^-1 Q (the adjugate's last row over the determinant)
-        Ma, Mb_, Mc, Md, Me, Mf, Mg, Mh, Mi = F[ix["M_bar"][0]:ix["M_bar"][0] + 9]
-        co0, co1, co2 = Me * Mi - Mf * Mh, Mf * Mg - Md * Mi, Md * Mh - Me * Mg
-        det = Ma * co0 + Mb_ * co1 + Mc * co2
-        if det == 0.0:
-            raise np.linalg.LinAlgError("Singular matrix")
-        m1, m2 = Mb_ * Mg - Ma * Mh, Ma * Me - Mb_ * Md
-        lever_acc = (co2 * (L00 * F0 + L10 * F1) + m1 * (L01 * F0 + L11 * F1) + m2 * (L02 * F0 + L12 * F1)) / det
-        s = (co2 * ((E00 + L00) * dF0 + (E10 + L10) * dF1) + m1 * ((E01 + L01) * dF0 + (E11 + L11) * dF1)
-             + m2 * ((E02 + L02) * dF0 + (E12 + L12) * dF1)) / det
+        # the lever's share of the estimated contact force and the sensitivity s (control.laws)
+        lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), float(self.r), lever,
+                                              float(d[1]), -float(d[0]), (E00, E01, E02, E10, E11, E12),
+                                              F0, F1, dF0, dF1)
         self._qe_lever = lever_acc - self.mu_hat * s
         vp0, vp1 = v_path.tolist() if isinstance(v_path, np.ndarray) else v_path
         if s == 0.0 or math.hypot(vp0, vp1) < 3.0 * opt.friction_velocity:

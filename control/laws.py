@@ -149,6 +149,48 @@ def impedance_sample_floats(x0, x1, J, jdq, Mb, fb, jc, KP, KD, KE, limits, q_e,
     return u0, u1, Q0, Q1, Q2, a0, a1, a2, E00, E01, E02, E10, E11, E12
 
 
+def friction_sensitivity_floats(Mb, jc, r, lever, dd0, dd1, JE, F0, F1, dF0, dF1):
+    """The online friction estimate's model terms (:meth:`control.impedance.ImpedanceController._adapt_friction`)
+    on floats; compiled by numba when it is enabled (:func:`friction_sensitivity`).
+
+    With the tool angle's gradient ``∂β/∂q_i = −(J_c[α1] + [0, 0, r])`` (``jc`` the row of α1, ``r`` the mode's
+    tip slope) and the tool's lever ``J_lever = lever (dd0, dd1)ᵀ ∂β/∂q_i``: the ``q_e`` rows of
+    ``M̄⁻¹ J_leverᵀ F_c`` (the lever's share of the estimated contact force ``(F0, F1)``) and of
+    ``M̄⁻¹ (J_E + J_lever)ᵀ ∂F_c/∂μ`` (the sensitivity ``s``; ``JE`` the end-effector Jacobian row-major, 6
+    floats, ``(dF0, dF1)`` the force's derivative in ``μ``), by the adjugate's last row over the determinant.
+    Returns ``(lever_acc, s)``.
+    """
+    b0, b1, b2 = -(jc[0] + 0.0), -(jc[1] + 0.0), -(jc[2] + r)
+    L00, L01, L02 = lever * (dd0 * b0), lever * (dd0 * b1), lever * (dd0 * b2)
+    L10, L11, L12 = lever * (dd1 * b0), lever * (dd1 * b1), lever * (dd1 * b2)
+    E00, E01, E02, E10, E11, E12 = JE
+    Ma, Mb_, Mc, Md, Me, Mf, Mg, Mh, Mi = Mb
+    co0, co1, co2 = Me * Mi - Mf * Mh, Mf * Mg - Md * Mi, Md * Mh - Me * Mg
+    det = Ma * co0 + Mb_ * co1 + Mc * co2
+    if det == 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    m1, m2 = Mb_ * Mg - Ma * Mh, Ma * Me - Mb_ * Md
+    lever_acc = (co2 * (L00 * F0 + L10 * F1) + m1 * (L01 * F0 + L11 * F1) + m2 * (L02 * F0 + L12 * F1)) / det
+    s = (co2 * ((E00 + L00) * dF0 + (E10 + L10) * dF1) + m1 * ((E01 + L01) * dF0 + (E11 + L11) * dF1)
+         + m2 * ((E02 + L02) * dF0 + (E12 + L12) * dF1)) / det
+    return lever_acc, s
+
+
+_FRICTION_SENSITIVITY = None
+
+
+def friction_sensitivity():
+    """:func:`friction_sensitivity_floats` compiled by numba, or the Python function when numba is off or
+    unavailable (the same numbers, tested); chosen once per process, at the first call."""
+    global _FRICTION_SENSITIVITY
+    if _FRICTION_SENSITIVITY is None:
+        from control.compiled import compiled_kernel
+
+        kernel = compiled_kernel(friction_sensitivity_floats)
+        _FRICTION_SENSITIVITY = friction_sensitivity_floats if kernel is None else kernel
+    return _FRICTION_SENSITIVITY
+
+
 _IMPEDANCE_SAMPLE = None
 
 

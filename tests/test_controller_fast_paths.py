@@ -345,3 +345,17 @@ def test_fused_evaluate_equals_the_two_step_path(make):
         terms = model.evaluate(q_i, q_i_dot)
         assert terms.q.tolist() == q_list
         assert terms.flat_list == list(model._projected(q_list, q_i_dot.tolist(), model.parameters))
+
+
+def test_friction_sensitivity_compiled_equals_python():
+    """The friction estimate's model terms: numba's compilation (when enabled) equals the Python function."""
+    from control.laws import friction_sensitivity, friction_sensitivity_floats
+
+    compiled = friction_sensitivity()
+    model = flexible_model(ROBOT)
+    for q_i, q_i_dot in _states(model, 50):
+        F, ix = model.evaluate(q_i, q_i_dot).flat_list, model._index
+        m, a = ix["M_bar"][0], ix["J_c"][0] + 9
+        args = (tuple(F[m:m + 9]), tuple(F[a:a + 3]), 2.1, 0.08, *RNG.normal(0.0, 1.0, 2).tolist(),
+                tuple(RNG.normal(0.0, 1.0, 6).tolist()), *RNG.normal(0.0, 2.0, 4).tolist())
+        assert compiled(*args) == friction_sensitivity_floats(*args)
