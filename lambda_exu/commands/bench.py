@@ -440,33 +440,54 @@ THROUGHPUT_STUDY = "paper"
 THROUGHPUT_GOAL_SPEEDUP = 1.8
 
 
+def timed_run(config) -> dict[str, Any]:
+    """The study runner's default run function (:data:`studies.runner.DEFAULT_RUN_FUNCTION`) with the worker's
+    CPU time of the run (``bench_cpu_s``, s) and its pid (``bench_pid``) added, for the throughput benchmark."""
+    from studies.runner import DEFAULT_RUN_FUNCTION, resolve_function
+
+    c0 = time.process_time()
+    out = dict(resolve_function(DEFAULT_RUN_FUNCTION)(config))
+    out["bench_cpu_s"] = time.process_time() - c0
+    out["bench_pid"] = os.getpid()
+    return out
+
+
 @register("throughput", "study throughput (runs per second) of the paper study with 1 and 2 process workers, "
                         "interleaved, and the speed-up (the workers' fork server started before the timings)")
 def _bench_throughput(robot: RobotParameters, repeat: int) -> dict[str, Any]:
     from studies.config import load_study, study_path
-    from studies.runner import DEFAULT_RUN_FUNCTION, run_study, start_worker_server
+    from studies.runner import run_study, start_worker_server
 
     study = load_study(study_path(THROUGHPUT_STUDY))  # the study's own robot (``--robot`` is not used here)
     # the workers' fork server (once per process, whatever the number of workers) is started before the timings
     out: dict[str, Any] = {"study": THROUGHPUT_STUDY, "runs": len(study),
                            "worker_server_start_s": start_worker_server()}
     times: dict[int, list[float]] = {1: [], 2: []}
+    # the runs' CPU time: all of them (1 worker), the busiest worker's (2 workers)
+    cpu: dict[int, list[float]] = {1: [], 2: []}
     loads = []
     for _ in range(max(1, int(repeat))):
         for workers in (1, 2):  # interleaved: a drift of the machine's load hits both alike
             loads.append(os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"))
             with tempfile.TemporaryDirectory() as d:
                 t0 = time.perf_counter()
-                df = run_study(study, DEFAULT_RUN_FUNCTION, d, backend="process", workers=workers, progress=False)
+                df = run_study(study, f"{__name__}:timed_run", d, backend="process", workers=workers,
+                               progress=False)
                 times[workers].append(time.perf_counter() - t0)
                 if df.attrs["counts"]["failed"]:
                     raise RuntimeError("throughput benchmark: a run failed")
+                cpu[workers].append(float(df.groupby("bench_pid")["bench_cpu_s"].sum().max()))
     for workers, ts in times.items():
         t = statistics.median(ts)
         out[f"workers_{workers}/wall_s"] = t
         out[f"workers_{workers}/throughput_runs_per_s"] = len(study) / t
     out["throughput_speedup_2_workers"] = statistics.median(
         [a / b for a, b in zip(times[1], times[2], strict=True)])
+    # what 2 free cores would give: the runs' CPU time with 1 worker over the busiest worker's with 2 (the study's
+    # wall time on a loaded machine is set by the other jobs as much as by the study)
+    out["workers_1/runs_cpu_s"] = statistics.median(cpu[1])
+    out["workers_2/busiest_worker_runs_cpu_s"] = statistics.median(cpu[2])
+    out["cpu_speedup_2_workers"] = statistics.median([a / b for a, b in zip(cpu[1], cpu[2], strict=True)])
     out["goal_speedup_2_workers"] = THROUGHPUT_GOAL_SPEEDUP
     out["meets_goal"] = bool(out["throughput_speedup_2_workers"] >= THROUGHPUT_GOAL_SPEEDUP)
     out["cpu_count"] = os.cpu_count() or 0
@@ -580,6 +601,7 @@ def run(args: argparse.Namespace) -> int:
             out["throughput_runs_per_s"] = {w: results["throughput"][f"workers_{w}/throughput_runs_per_s"]
                                             for w in (1, 2)}
             out["throughput_speedup_2_workers"] = results["throughput"]["throughput_speedup_2_workers"]
+            out["cpu_speedup_2_workers"] = results["throughput"]["cpu_speedup_2_workers"]
         if "memory" in results:
             out["peak_rss_mb"] = results["memory"]["peak_rss_mb"]
         emit_json(out)
