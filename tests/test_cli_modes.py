@@ -151,7 +151,9 @@ def test_bench_scenarios_and_throughput_emit_their_keys(capsys, monkeypatch):
     monkeypatch.setattr(bench, "PAPER_SCENARIOS", ("line-fast",))
 
     def fake_run_study(study, run_function, out, backend, workers, progress):
-        df = pd.DataFrame({"status": ["ok"] * len(study)})
+        n = len(study)
+        df = pd.DataFrame({"status": ["ok"] * n, "bench_pid": [k % workers for k in range(n)],
+                           "bench_cpu_s": [0.5] * n})
         df.attrs["counts"] = {"failed": 0}
         return df
 
@@ -169,6 +171,8 @@ def test_bench_scenarios_and_throughput_emit_their_keys(capsys, monkeypatch):
     sc = res["benchmarks"]["scenarios"]
     assert sc["line-fast/flexible/wall_over_cpp_pd"] > 0 and "meets_cpp_goal" in sc and "meets_controller_goal" in sc
     assert res["throughput_speedup_2_workers"] > 0
+    # the stand-in's runs: 0.5 s CPU each, all in one worker against half of them in the busiest of two
+    assert res["cpu_speedup_2_workers"] == pytest.approx(2.0)
     assert set(res["throughput_runs_per_s"]) == {"1", "2"}
 
 

@@ -476,7 +476,8 @@ def _bench_throughput(robot: RobotParameters, repeat: int) -> dict[str, Any]:
                 times[workers].append(time.perf_counter() - t0)
                 if df.attrs["counts"]["failed"]:
                     raise RuntimeError("throughput benchmark: a run failed")
-                cpu[workers].append(float(df.groupby("bench_pid")["bench_cpu_s"].sum().max()))
+                cpu[workers].append(float(df.groupby("bench_pid")["bench_cpu_s"].sum().max())
+                                    if {"bench_pid", "bench_cpu_s"} <= set(df.columns) else float("nan"))
     for workers, ts in times.items():
         t = statistics.median(ts)
         out[f"workers_{workers}/wall_s"] = t
