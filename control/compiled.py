@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 __all__ = ["ENV_VAR", "numba_enabled", "compiled_function", "compiled_projected", "compiled_kernel",
-           "compiled_source", "compiled_evaluate"]
+           "compiled_source", "compiled_evaluate", "forget_choices"]
 
 #: set to "0" to keep the Python functions (no numba)
 ENV_VAR = "LAMBDA_EXU_NUMBA"
@@ -268,3 +268,16 @@ def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str
     except Exception:  # noqa: BLE001
         return None
     return fused
+
+
+def forget_choices() -> None:
+    """Forget every per-process choice between the numba and the Python functions (the cached generated
+    functions, the controller models that hold them, the kernels of :mod:`control.laws`), so that the next use
+    chooses again with the environment as it is now (:data:`ENV_VAR`). For a process that inherited them from
+    one that chose under another environment (:mod:`studies._preload`)."""
+    from control import _derivation, laws, models
+
+    for cached in (_derivation._fast, _derivation.projected_function, _derivation.derived_functions,
+                   models._fused_evaluate, models.rigid_model, models.flexible_model):
+        cached.cache_clear()
+    laws._IMPEDANCE_SAMPLE = laws._FRICTION_SENSITIVITY = None

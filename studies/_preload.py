@@ -3,11 +3,13 @@
 Imported by the fork server of :func:`studies.runner.make_executor` (``multiprocessing``'s ``forkserver`` start
 method, ``set_forkserver_preload``): the modules a run of the registered scenarios imports (numpy, scipy, Exudyn,
 the plant, the controllers, the studies) and, when numba is enabled (:func:`control.compiled.numba_enabled`),
-numba with LLVM initialized by compiling one trivial function. Each worker is forked from that process: it
-inherits the imported modules instead of importing them again (about 0.6-0.9 s CPU per worker on this
-project's machine, docs/decisions/104-speed.md). Nothing is built here (no model, no Exudyn system): every
-worker still builds its own state. Failures are ignored (the fork server skips a preload module that fails,
-and a worker imports what it needs itself).
+numba with LLVM initialized, the default robot's controller models and the controllers' numba kernels (their
+machine code loaded from numba's cache). Each worker is forked from that process: it inherits them instead of
+loading them again (about 1 s CPU per worker on this project's machine, docs/decisions/104-speed.md). No
+Exudyn system and no plant is built here: every worker builds its own. A worker whose study runs with numba
+set otherwise than the server saw it forgets the inherited choices (:func:`studies.runner._start_worker`).
+Failures are ignored (the fork server skips a preload module that fails, and a worker loads what it needs
+itself).
 """
 
 from __future__ import annotations
@@ -26,10 +28,22 @@ import studies.runner  # noqa: F401
 import studies.scenarios  # noqa: F401
 from control.compiled import numba_enabled
 
-if numba_enabled():
+#: whether numba was enabled when the server loaded (a worker of another setting forgets the choices made here)
+NUMBA = numba_enabled()
+
+if NUMBA:
     try:
         import numba
 
         numba.njit(cache=False)(lambda x: x + 1.0)(1.0)  # initializes LLVM once for every forked worker
+        # the default robot's controller models and the controllers' kernels, numba's machine code loaded
+        from control.laws import friction_sensitivity, impedance_sample
+        from control.models import controller_model
+        from fem_data.parameters import load_robot
+
+        for _kind in ("rigid", "flexible"):
+            controller_model(load_robot(), _kind)
+        impedance_sample()
+        friction_sensitivity()
     except Exception:  # noqa: BLE001 - a warm-up only
         pass

@@ -217,10 +217,17 @@ def start_worker_server() -> float:
 
 def _start_worker(parent_pid: int, environ: dict[str, str], path: list[str]) -> None:
     """Worker initializer: the study process' environment and ``sys.path`` (a forked worker would otherwise keep
-    the fork server's), then :func:`_end_with_parent`."""
+    the fork server's; with numba set otherwise than the server saw it, the choices it inherited are forgotten,
+    :func:`control.compiled.forget_choices`), then :func:`_end_with_parent`."""
     if dict(os.environ) != environ:
         os.environ.clear()
         os.environ.update(environ)
+        preload = sys.modules.get(WORKER_PRELOAD)
+        if preload is not None:
+            from control.compiled import forget_choices, numba_enabled
+
+            if getattr(preload, "NUMBA", None) != numba_enabled():  # the server chose under another setting
+                forget_choices()
     sys.path[:] = path
     _end_with_parent(parent_pid)
 

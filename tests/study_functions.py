@@ -130,8 +130,13 @@ def registered_poly(config) -> dict:
 
 def environment(config) -> dict:
     """The worker's view of the study process: the environment variable ``LAMBDA_EXU_TEST_MARK``, whether the
-    toolkit's modules were loaded before the run (by the fork server), and the worker's pid."""
+    toolkit's modules were loaded before the run (by the fork server), the worker's pid and whether its flexible
+    controller model uses numba's functions."""
     import sys
 
+    from control.models import flexible_model
+    from fem_data.parameters import load_robot
+
     return {"mark": os.environ.get("LAMBDA_EXU_TEST_MARK", ""), "preloaded": "studies.contact" in sys.modules,
-            "pid": os.getpid(), "x": float(config.scenario_options.get("x", 0.0))}
+            "pid": os.getpid(), "x": float(config.scenario_options.get("x", 0.0)),
+            "numba_model": flexible_model(load_robot())._fused is not None}

@@ -333,3 +333,11 @@ def test_process_workers_forked_warm_with_the_study_environment(tmp_path, monkey
         assert list(table["status"]) == ["ok", "ok"]
         assert list(table["mark"]) == [mark, mark]
         assert table["preloaded"].astype(str).str.lower().eq("true").all()
+    # numba switched off for a study after the server chose it: the workers use the Python functions
+    from control.compiled import numba_enabled
+
+    if numba_enabled():
+        monkeypatch.setenv("LAMBDA_EXU_NUMBA", "0")
+        table = run_study(study, "study_functions:environment", tmp_path / "no-numba", backend="process", workers=2,
+                          progress=False)
+        assert table["numba_model"].astype(str).str.lower().eq("false").all()
