@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,9 @@ __all__ = [
     "flexible_model",
     "controller_model",
     "inv_small",
+    "solve_small",
+    "solve_floats",
+    "solve3_floats",
 ]
 
 
@@ -393,6 +397,7 @@ class ControllerModel:
         self.B[0, 0] = self.B[1, 1] = 1.0
         self._B_bar = np.eye(self.n_i)[:, :2]  # eq. (5): J_c^T B, with J_c = [I; .] and B = [I_2; 0]
         self.output_weight = 1.0
+        self._fused = _fused_evaluate(self.flexible)
 
     # ------------------------------------------------------------------ raw terms
     def _raw(self, q: np.ndarray, q_dot: np.ndarray) -> list[np.ndarray]:
@@ -481,7 +486,13 @@ class ControllerModel:
         q_i = np.asarray(q_i, dtype=float)
         q_i_dot = np.asarray(q_i_dot, dtype=float)
         if q_d is None:
-            q_list = self._closure_list(q_i.tolist())[0]
+            if self._fused is not None:
+                # numba: the closure's Newton iteration and eqs. (1)-(9) in one call (the same numbers)
+                status, q, flat = self._fused(tuple(self._closure_start(q_i.tolist())), tuple(q_i_dot.tolist()),
+                                              self.parameters)
+                if status == 0:
+                    return ModelTerms(list(flat), self._index, np.array(q), q_i_dot, self.B, self._B_bar)
+            q_list = self._closure_list(q_i.tolist())[0]  # (raises what the iteration found)
         else:
             q_list = [*q_i.tolist(), *np.asarray(q_d, dtype=float).tolist()]
         flat = self._projected(q_list, q_i_dot.tolist(), self.parameters)
@@ -513,16 +524,7 @@ class ControllerModel:
 
     def _closure_list(self, q_i: list, tol: float = 1e-12, max_iter: int = 20) -> tuple[list, list]:
         """:meth:`_solve_closure` on plain floats: ``(q, C)`` as lists."""
-        s1, s2 = float(q_i[0]), float(q_i[1])
-        values = self._values
-        a = values["a"]
-        if self.flexible:
-            qe = float(q_i[2])
-            ax, ay = a + values["uxC"] * qe, values["uyC"] * qe
-        else:
-            ax, ay = a, 0.0
-        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), values["b"])
-        q_list = [*q_i, g1 - math.atan2(ay, ax), g2]
+        q_list = self._closure_start(q_i)
         n, n_i = self.n, self.n_i
         closure, p = self._closure, self.parameters
         for _ in range(max_iter):
@@ -540,6 +542,20 @@ class ControllerModel:
             q_list[n_i + 1] -= -cc / det * c0 + ca / det * c1
         raise LambdaExuError(f"loop closure did not converge for q_i = {list(q_i)} "
                              f"(|c| = {max(abs(c0), abs(c1)):.3e} m)")
+
+    def _closure_start(self, q_i: list) -> list:
+        """The closed-form start of the loop closure's Newton iteration: ``[q_i, α1, α2]`` from the circle
+        intersection with the deformed chord A→C (:func:`lambda_exu.kinematics.loop_angles`)."""
+        s1, s2 = float(q_i[0]), float(q_i[1])
+        values = self._values
+        a = values["a"]
+        if self.flexible:
+            qe = float(q_i[2])
+            ax, ay = a + values["uxC"] * qe, values["uyC"] * qe
+        else:
+            ax, ay = a, 0.0
+        g1, g2 = loop_angles(s1, s2, math.hypot(ax, ay), values["b"])
+        return [*q_i, g1 - math.atan2(ay, ax), g2]
 
     def tip_deflection(self, alpha1: float, q_e: float, weight: float = 1.0) -> np.ndarray:
         """``weight · Δ`` in m, shape (2,), with ``Δ = R(α1) u_E q_e`` the elastic displacement of E by the
@@ -610,6 +626,17 @@ class ControllerModel:
         return f"ControllerModel({self.name}, n={self.n}, n_i={self.n_i})"
 
 
+@functools.lru_cache(maxsize=2)
+def _fused_evaluate(flexible: bool):
+    """The model's closure iteration and projected function in one numba function
+    (:func:`control.compiled.compiled_evaluate`), or None (numba off or unavailable: the Python path)."""
+    from control._derivation import generated_code
+    from control.compiled import compiled_evaluate
+
+    code = generated_code(flexible)
+    return compiled_evaluate(flexible, code["sources"]["closure"], code["sources"]["projected"], int(code["n"]))
+
+
 def _inv2_list(a: float, b: float, c: float, d: float) -> np.ndarray:
     """Inverse of the 2x2 matrix [[a, b], [c, d]] (plain floats in, ndarray out)."""
     det = a * d - b * c
@@ -648,22 +675,40 @@ def solve_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     numpy.linalg.LinAlgError
         If ``A`` is singular (as ``np.linalg.solve`` does).
     """
-    if A.shape == (2, 2):
-        (a, b_), (c, d) = A.tolist()
-        x0, x1 = b.tolist()
+    return np.array(solve_floats(A.reshape(-1).tolist(), b.tolist()))
+
+
+def solve_floats(A: Sequence[float], b: Sequence[float]) -> tuple[float, ...]:
+    """:func:`solve_small` on plain floats: ``A`` a 2×2 or 3×3 matrix flat in row-major order (4 or 9 floats),
+    ``b`` its right-hand side; returns ``A⁻¹ b`` as a tuple (the same operations, the same numbers).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``A`` is singular.
+    """
+    if len(A) == 4:
+        a, b_, c, d = A
+        x0, x1 = b
         det = a * d - b_ * c
         if det == 0.0:
             raise np.linalg.LinAlgError("Singular matrix")
-        return np.array([(d * x0 - b_ * x1) / det, (a * x1 - c * x0) / det])
-    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
-    x0, x1, x2 = b.tolist()
+        return (d * x0 - b_ * x1) / det, (a * x1 - c * x0) / det
+    return solve3_floats(A, b)
+
+
+def solve3_floats(A, b):
+    """:func:`solve_floats` of a 3×3 ``A`` (9 floats, row-major) and ``b`` (3 floats): a tuple of 3 floats (plain
+    float code: also compiled by numba inside :func:`control.laws.impedance_sample_floats`)."""
+    a, b_, c, d, e, f, g, h, i = A
+    x0, x1, x2 = b
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b_ * co1 + c * co2
     if det == 0.0:
         raise np.linalg.LinAlgError("Singular matrix")
-    return np.array([(co0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) / det,
-                     (co1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) / det,
-                     (co2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) / det])
+    return ((co0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) / det,
+            (co1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) / det,
+            (co2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) / det)
 
 
 @functools.lru_cache(maxsize=8)
