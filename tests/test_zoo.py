@@ -146,20 +146,21 @@ NOT_MET = {
                                                                 "(target 1 %), 21 N (was 31 %, 735 saturated)",
     ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 3.52 % (target 2 %), position 1.31 % (target 1 %), "
                                                   "22 N (was 28 %, 261 saturated)",
-    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 2.05 % (target 1 %), velocity 93.1 % "
-                                                                  "(target 95 %), 21 N (was 9.3 %, 285 saturated)",
-    ("long link 0.749 m (+7 %), C at middle", "unknown-surface"): "force error 1.15 % (target 1 %; was 0.96 %), "
-                                                                 "velocity 94.8 % (target 95 %; was 93.6 %)",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.31 % (was 1.72 %, 130 N), velocity "
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.82 % (target 1 %), velocity 92.9 % "
+                                                                  "(target 95 %), 23 N (was 9.3 %, 285 saturated)",
+    ("long link 0.749 m (+7 %), C at middle", "unknown-surface"): "velocity 94.7 % (target 95 %; was 93.6 %), force "
+                                                                 "error 0.97 % (met; was 0.96 %)",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.11 % (was 1.72 %, 130 N), velocity "
                                                                  "94.2 % (target 95 %)",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.93 %, velocity 90.8 %, 15 N, no "
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.58 %, velocity 90.6 %, 14 N, no "
                                                                   "contact loss (was 65 %, 1064 saturated, 11 losses)",
-    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 2.34 %, velocity 90.5 %, 13 N (was failed: loop "
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 2.06 %, velocity 90.2 %, 15 N (was failed: loop "
                                                     "closure at C at 1.94 s)",
-    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.20 % (target 1 %; was 1.15 %), velocity 94.3 %",
-    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.34 % (target 1 %), velocity 96.0 % (met)",
+    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.02 % (target 1 %; was 1.15 %), velocity 94.2 %",
+    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.14 % (target 1 %; was 1.34 %), "
+                                                     "velocity 96.0 % (met)",
     ("end-effector 0.35 kg (+40 %)", "unknown-surface"): "velocity 94.5 % (target 95 %; was 94.5 %), force error "
-                                                        "0.91 % (met)",
+                                                        "0.75 % (met)",
 }
 
 _CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
