@@ -693,14 +693,15 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         xd_dot = v_cmd
         if v > 0:
             xd_dot = v_cmd + self.velocity_correction(state, v_cmd - E_dot)
-        if phase == "slide" and opt.rotation_feedforward and self.flexible:
-            xd_dot = xd_dot + self.rotation_feedforward(state, f, d)
         f_ref = self.force_reference(state, t)
         if f_ref is not None and self.force_law.name == "paper":
             # the approach speed fades out over the contact ramp instead of stopping in one sample
             fade = 1.0 - float(blend7((t_next - state.governor[0]) / opt.contact_ramp)[0])
             xd_dot = xd_dot + state.v_contact * fade * d
         held = self.saturated(state)
+        if phase == "slide" and opt.rotation_feedforward and self.flexible and not held:
+            # (not while a drive saturates: the feed-forward would push the set point on, as the law's integral)
+            xd_dot = xd_dot + self.rotation_feedforward(state, f, d)
         f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
         if self.force_law.name == "jung":
