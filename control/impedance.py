@@ -230,6 +230,12 @@ class ImpedanceOptions:
         path integral; unknown surface: no displacement of eq. 17 from the measured position) and the force
         reference's ramp (a reference governor: the reference advances only while the drives have room), so
         that saturation does not wind the set point into the wall or away from it (decision 503).
+    slide_gain_cosine : float
+        Unknown surface, from the slide on: eq. (17)'s gain times ``(n̂ · d / c)²`` with ``c`` this value, the
+        tool-wall cosine ``|n̂ · d|`` of the steepest wall the press schedule is designed for
+        (:meth:`control.setpoints.UnknownSurfaceSetpoints.slide_gain_factor`); 0 (the default): off. 0.66 (the
+        nominal pose against the wall tilted by +10°) meets the SPEC wall's force targets but costs whole-slide
+        velocity accuracy (docs/decisions/019-force-estimate-under-noise.md).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -277,6 +283,7 @@ class ImpedanceOptions:
     rotation_feedforward: bool = True
     gain_scale: float | None = None
     anti_windup: bool = True
+    slide_gain_cosine: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",
@@ -301,6 +308,8 @@ class ImpedanceOptions:
         for name in ("friction_observer_hz", "known_friction_observer_hz"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0 Hz")
+        if not 0.0 <= self.slide_gain_cosine <= 1.0:
+            raise ParameterError("impedance.slide_gain_cosine", self.slide_gain_cosine, "in [0, 1] (0: off)")
         if not self.friction_strain_floor > 0:
             raise ParameterError("impedance.friction_strain_floor", self.friction_strain_floor, "> 0")
         if not 0.0 <= self.friction_max < 1.0:

@@ -647,6 +647,20 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         s = -length * beta_dot * (n0 * d1 - n1 * d0) / nd
         return np.array([s * d0, s * d1])
 
+    def slide_gain_factor(self, state, d: np.ndarray) -> float:
+        """The factor ``(n̂ · d / c)²`` of eq. (17)'s gain once sliding (``c`` = ``options.slide_gain_cosine``).
+
+        With the tip on the surface a displacement ``δ`` of the link's end along ``n̂`` compresses the tool by
+        ``δ / |n̂ · d|``, and the axial force ``f`` loads the link with ``f / |n̂ · d|``: the along-axis loop's
+        gain through the link's compliance goes with ``1 / (n̂ · d)²``. The press schedule holds for the wall
+        whose tool-wall cosine is ``c`` (the steepest the schedule is designed for); from the slide on, the
+        normal estimated from the motion (eq. 13) gives the actual cosine and the gain is scaled to keep that
+        loop gain (docs/decisions/019-force-estimate-under-noise.md). Off (1) with ``c`` = 0.
+        """
+        n0, n1 = self.normal(state).tolist()
+        cos = min(abs(n0 * float(d[0]) + n1 * float(d[1])), 1.0)
+        return (cos / self.options.slide_gain_cosine) ** 2
+
     def slide_window(self, state) -> tuple[float, float] | None:
         """Start and end of the slide in s; None before contact."""
         if state.t_contact is None:
@@ -703,6 +717,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         held = self.saturated(state)
         f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
+        if phase != "press" and opt.slide_gain_cosine > 0.0:
+            offset *= self.slide_gain_factor(state, d)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide
             xd_dot = xd_dot + rate * d

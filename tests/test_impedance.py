@@ -434,3 +434,25 @@ def test_contact_position_loop_is_the_lines_rule_slowed_by_the_square_root_of_th
     assert np.all(np.abs(np.diag(slow.K_P)) < np.abs(np.diag(fast.K_P)))
     with pytest.raises(ParameterError, match="gain_scale"):
         contact_loop_bandwidth(model, 0.0)
+
+
+def test_slide_gain_factor_keeps_the_loop_gain_through_the_contact_geometry():
+    # decision 019: eq. (17)'s gain times (n.d / c)^2 once sliding; the tool at 40 deg to a wall whose normal is
+    # (0, 1): n.d = -cos 40 deg, so with c = cos 50 deg the factor is (cos 40 / cos 50)^2 = 1.420
+    from types import SimpleNamespace
+
+    from control.impedance import ImpedanceController, ImpedanceOptions
+    from control.models import controller_model
+
+    model = controller_model(_variant(), "flexible")
+    c = math.cos(math.radians(50.0))
+    ctrl = ImpedanceController(model, 1.0, v_d=0.3, options=ImpedanceOptions(slide_gain_cosine=c))
+    b = math.radians(40.0)
+    state = SimpleNamespace(theta=math.pi / 2, d=np.array([math.sin(b), -math.cos(b)]))
+    assert ctrl.setpoints.normal(state) @ state.d == pytest.approx(-math.cos(b))
+    assert ctrl.setpoints.slide_gain_factor(state, state.d) == pytest.approx((math.cos(b) / c) ** 2)
+    assert ctrl.setpoints.slide_gain_factor(state, state.d) == pytest.approx(1.420, abs=1e-3)
+    assert ImpedanceOptions().slide_gain_cosine == 0.0  # off by default
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ParameterError, match="impedance.slide_gain_cosine"):
+            ImpedanceOptions(slide_gain_cosine=bad)
