@@ -8,7 +8,9 @@ and :func:`modal_coordinate`. Nothing here reads plant state: the only input is
 * ``s, ṡ``: the carriage encoders (``SensorReading.s``, ``SensorReading.s_dot``), used as they are.
 * ``q_e`` (flexible model): least-squares fit of the three strain-gauge readings to the mode's surface
   strain, ``ε_g = (t/2) φ''(x_g) q_e = g_g q_e`` ⇒ ``q_e = gᵀ ε / gᵀ g`` (one unknown, three equations; the
-  residual ``ε − g q_e`` is what the other, unmodelled modes and the noise leave).
+  residual ``ε − g q_e`` is what the other, unmodelled modes and the noise leave). With
+  ``EstimatorOptions.ignored_modes = n`` the row ``g / gᵀg`` is replaced by the smallest ``w`` with ``wᵀ g = 1``
+  that reads the long link's modes 2 … n + 1 as zero (:func:`control.kalman.gauge_modal_filter`).
 * ``q̇_e`` (``EstimatorOptions.rate``), one of
 
   ``"observer"`` (default): a model-based observer of the modal oscillator (:class:`ModalRateObserver`).
@@ -86,6 +88,11 @@ class EstimatorOptions:
         predicts them with the model's ``q̈_s`` and corrects with the signal, ``v̂ ← v̂⁻ + a (ṡ − v̂⁻)``,
         ``v̂⁻ = v̂ + T q̈_s``, ``a = 1 − exp(−2π f T)``; 0 (the default): the signals as they are. The contact
         estimator uses 10 Hz (docs/decisions/017-contact-effort.md).
+    ignored_modes : int
+        ``kind = "gauge"``: how many of the long link's next modes (2, 3, …) the gauges' ``q_e`` is blind to:
+        ``q_e = wᵀ ε`` with the smallest ``w`` such that ``wᵀ g = 1`` and ``wᵀ g_k = 0`` for those modes'
+        strain patterns ``g_k`` (the projection of :func:`control.kalman.gauge_modal_filter`). Default 0: the
+        least squares ``w = g / gᵀg``.
     """
 
     differentiator_hz: float = 40.0
@@ -97,6 +104,7 @@ class EstimatorOptions:
     kind: str = "gauge"
     kalman: Any = None
     velocity_filter_hz: float = 0.0
+    ignored_modes: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in ("gauge", "kalman"):
@@ -123,6 +131,8 @@ class EstimatorOptions:
             raise ParameterError("estimator.differentiator_zeta", self.differentiator_zeta, "> 0")
         if not self.velocity_filter_hz >= 0:
             raise ParameterError("estimator.velocity_filter_hz", self.velocity_filter_hz, ">= 0 Hz")
+        if isinstance(self.ignored_modes, bool) or not isinstance(self.ignored_modes, int) or self.ignored_modes < 0:
+            raise ParameterError("estimator.ignored_modes", self.ignored_modes, "an integer >= 0")
 
 
 @dataclass(frozen=True, eq=False)
@@ -321,7 +331,8 @@ class SensorEstimator:
 
     Encoders as they are (the velocity signals through the complementary filter of
     ``options.velocity_filter_hz`` if set); ``q_e`` by the gauges' least squares (:func:`modal_coordinate`;
-    the observer's ``q̂_e`` with ``options.filter_qe``); ``q̇_e`` by the model-based rate observer or the
+    blind to the long link's next modes with ``options.ignored_modes``; the observer's ``q̂_e`` with
+    ``options.filter_qe``); ``q̇_e`` by the model-based rate observer or the
     filtered differentiator (``options.rate``, module docstring).
 
     Parameters
@@ -340,6 +351,12 @@ class SensorEstimator:
         self.gauge_strain = model.inertia.mode.gauge_strain
         g = np.asarray(self.gauge_strain, dtype=float)
         self._ls_row = g / (g @ g)  # q_e = g^T eps / g^T g
+        if model.flexible and self.options.ignored_modes > 0:
+            from control.kalman import gauge_modal_filter
+
+            # q_e = g^T P eps / g^T g = w^T eps, P = g w^T: the gauges blind to the ignored modes
+            P = gauge_modal_filter(model.robot, g, self.options.ignored_modes, parameter="estimator.ignored_modes")
+            self._ls_row = g @ P / (g @ g)
         self._ls_list = self._ls_row.tolist()
         self._observer = self.options.rate == "observer"
         hz = self.options.velocity_filter_hz

@@ -115,7 +115,8 @@ def higher_mode_strains(robot, n: int) -> np.ndarray:
     return np.array(rows, dtype=float).reshape(n, -1)
 
 
-def gauge_modal_filter(robot, gauge_strain: np.ndarray, ignored_modes: int = 1) -> np.ndarray:
+def gauge_modal_filter(robot, gauge_strain: np.ndarray, ignored_modes: int = 1,
+                       parameter: str = "kalman.ignored_modes") -> np.ndarray:
     """The projection ``P = g wᵀ`` of the gauge strains onto the modelled mode's pattern ``g``, with the smallest
     ``w`` such that ``wᵀ g = 1`` and ``wᵀ g_k = 0`` for the ``ignored_modes`` next modes of the long link
     (:func:`higher_mode_strains`): a strain pattern of the modelled mode passes unchanged, one of an ignored mode
@@ -124,19 +125,19 @@ def gauge_modal_filter(robot, gauge_strain: np.ndarray, ignored_modes: int = 1) 
     Raises
     ------
     ParameterError
-        ``kalman.ignored_modes`` if the gauges cannot separate that many modes (fewer gauges than modes, or
-        patterns that are nearly dependent).
+        ``parameter`` (the option's name, default ``kalman.ignored_modes``) if the gauges cannot separate that
+        many modes (fewer gauges than modes, or patterns that are nearly dependent).
     """
     g = np.asarray(gauge_strain, dtype=float)
     if ignored_modes == 0:
         return np.outer(g, g / (g @ g))
     if ignored_modes + 1 > g.size:
-        raise ParameterError("kalman.ignored_modes", ignored_modes,
+        raise ParameterError(parameter, ignored_modes,
                              f"at most {g.size - 1} (the robot's {g.size} gauges must also see the modelled mode)")
     G = np.vstack([g, higher_mode_strains(robot, ignored_modes)])
     scaled = G / np.linalg.norm(G, axis=1, keepdims=True)
     if np.linalg.cond(scaled) > 1e6:
-        raise ParameterError("kalman.ignored_modes", ignored_modes,
+        raise ParameterError(parameter, ignored_modes,
                              "fewer: the gauges' strain patterns of these modes are nearly dependent")
     w = np.linalg.lstsq(G, np.eye(G.shape[0])[0], rcond=None)[0]
     return np.outer(g, w)

@@ -212,3 +212,50 @@ def test_disturbance_state_removes_the_rate_bias_of_a_model_acceleration_error()
     np.testing.assert_allclose(np.abs(eig), math.exp(-w_o * dt), rtol=1e-4)  # a triple root (splits ~1e-5)
     opts = EstimatorOptions()
     assert opts.rate == "observer" and opts.observer_disturbance
+
+
+def _second_mode_gauge_strain(robot):
+    """The long link's second mode (A pinned, C pinned transversally, payload at E) at the gauges, from the FE
+    eigenproblem solved here (scaled to a unit tip deflection)."""
+    import scipy.linalg
+
+    fe = link_fe(robot, "long", payload=True)
+    fixed = [fe.dof("A", "ux"), fe.dof("A", "uy"), fe.dof("C", "uy")]
+    free = np.setdiff1d(np.arange(fe.n_dof), fixed)
+    K, M = fe.K.toarray()[np.ix_(free, free)], fe.M.toarray()[np.ix_(free, free)]
+    w2, V = scipy.linalg.eigh(K, M)
+    phi = np.zeros(fe.n_dof)
+    phi[free] = V[:, 1]
+    phi /= (fe.displacement_rows(fe.length) @ phi)[1]
+    t = fe.section.thickness
+    return np.array([0.5 * t * fe.curvature_row(x) @ phi for x in robot.sensors.gauge_positions])
+
+
+@pytest.mark.parametrize("length", [0.7, 0.805])
+def test_gauges_blind_to_the_second_mode_read_the_first_as_it_is(length):
+    """``ignored_modes = 1``: a strain of the first mode's pattern reads its amplitude exactly, one of the
+    second mode's (the FE eigenvector, solved in the test) reads zero; least squares reads the second mode as a
+    q_e of several times its tip amplitude (decision 502: 7–11 µm per µm)."""
+    robot = ROBOT.replace(long_link={"length": length}) if length != 0.7 else ROBOT
+    flex = flexible_model(robot)
+    g = flex.inertia.mode.gauge_strain
+    g2 = _second_mode_gauge_strain(robot)
+    blind = SensorEstimator(flex, 1e-3, EstimatorOptions(ignored_modes=1))
+    plain = SensorEstimator(flex, 1e-3, EstimatorOptions())
+
+    def read(est, strain):
+        est.reset()
+        return est.update(SensorReading(t=0.0, s=np.array([0.3, 0.7]), s_dot=np.zeros(2), strain=strain,
+                                        force=0.0)).q_e_raw
+
+    assert read(blind, 4e-3 * g) == pytest.approx(4e-3, rel=1e-12)
+    assert abs(read(blind, 1e-6 * g2)) < 1e-9 * 1e-6
+    assert abs(read(plain, 1e-6 * g2)) > 2e-6
+
+
+def test_ignored_modes_bad_values_name_the_option():
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ParameterError, match="estimator.ignored_modes"):
+            EstimatorOptions(ignored_modes=bad)
+    with pytest.raises(ParameterError, match="estimator.ignored_modes"):
+        SensorEstimator(flexible_model(ROBOT), 1e-3, EstimatorOptions(ignored_modes=3))  # 3 gauges: at most 2
