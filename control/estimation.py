@@ -133,6 +133,9 @@ class EstimatorOptions:
             raise ParameterError("estimator.velocity_filter_hz", self.velocity_filter_hz, ">= 0 Hz")
         if isinstance(self.ignored_modes, bool) or not isinstance(self.ignored_modes, int) or self.ignored_modes < 0:
             raise ParameterError("estimator.ignored_modes", self.ignored_modes, "an integer >= 0")
+        if self.kind == "kalman" and self.ignored_modes:
+            raise ParameterError("estimator.ignored_modes", self.ignored_modes,
+                                 "0 with kind = 'kalman' (the Kalman filter's own is estimator.kalman.ignored_modes)")
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,7 +30,7 @@ Presets (:data:`DEPARTURES`, :func:`preset_options`): ``flexible-paper`` is the 
 paper prints it, with only the changes it cannot run without (the stable sign of eq. 10, f̄ from eq. 4, the
 rotation of eqs. 16/18, the incremental eq. 15, the slide integrated across the tool axis); ``flexible-printed``
 is it with the printed sign of eq. (10) too (unstable); ``flexible-paper+<k>-<key>`` adds the first k
-departures of :data:`DEPARTURES` in their order (k = 11 is ``flexible``), ``flexible-no-<key>`` is ``flexible``
+departures of :data:`DEPARTURES` in their order (k = 13 is ``flexible``), ``flexible-no-<key>`` is ``flexible``
 without one; ``rigid-paper``, ``rigid-paper+<k>-<key>`` and ``rigid-no-<key>`` the same for the departures
 that apply to the rigid model.
 A user's options are merged over a preset's (theirs win). See studies/ablation.py for the measurements.
@@ -42,7 +42,7 @@ Any other key is refused (:func:`check_options`: a :class:`~fem_data.errors.Para
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -236,6 +236,25 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST,
     return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q, R=np.eye(2) / a_max**2)
 
 
+def slide_shaper_frequency(model, robot: RobotParameters, gains) -> float:
+    """The natural frequency in Hz of the contact position loop's least damped closed-loop mode: the
+    eigenvalues of ``A − B K`` of the linearized error dynamics (:func:`control.position.error_dynamics`) at
+    ``robot.s_nominal``, where :func:`position_gains` designs ``K``, the complex pair of the smallest damping
+    ratio (flexible model; the first mode under the loop, ζ ≈ 0.35 on the zoo's robots). The unknown surface's
+    slide ramps are ZV-shaped against it (:class:`control.setpoints.SpeedProfile`, decision 503)."""
+    from control.position import DEFAULT_OUTPUT_WEIGHT, error_dynamics
+
+    m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
+    A, B = error_dynamics(m, m.initial_state(robot.s_nominal))
+    poles = np.linalg.eigvals(A - B @ gains.K)
+    pairs = [p for p in poles if p.imag > 1e-9 * abs(p)]
+    if not pairs:
+        raise ParameterError("controller.position_gains", "no oscillating closed-loop mode",
+                             "a loop with a complex pole pair to shape against")
+    least = min(pairs, key=lambda p: -p.real / abs(p))
+    return float(abs(least) / (2.0 * np.pi))
+
+
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,
                           options: Mapping[str, Any]):
     from control.estimation import EstimatorOptions
@@ -253,6 +272,13 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
     scale = force_loop_scale(robot, sample_time) if imp.gain_scale is None else float(imp.gain_scale)
     gains = position_gains(model, robot, options.get("position_gains", "output"),
                            options.get("position_cost", OUTPUT_COST), scale)
+    given = options.get("impedance") or {}
+    if (task.kind == "unknown-surface" and model.flexible and gains is not None and "slide_shaper" not in given
+            and "slide_shaper_hz" not in given):
+        # the slide's ramps shaped against the contact loop's least damped mode (decision 503)
+        f_s = slide_shaper_frequency(model, robot, gains)
+        if 0.5 / f_s < task.slide_ramp:  # a ZV span shorter than the ramp (SpeedProfile)
+            imp = replace(imp, slide_shaper="zv", slide_shaper_hz=f_s)
     common = {"force_law": task.force_law or "paper", "options": imp, "start": task.start,
               "sample_time": sample_time, "estimator_options": est, "position_gains": gains,
               "position_options": pos}
@@ -323,6 +349,8 @@ DEPARTURES: tuple[Departure, ...] = (
               {"impedance": {"contact_ramp": 0.0, "press_ramp": 0.0, "force_estimator": "lowpass",
                              "tangent_integral": 0.0},
                "estimator": {"observer_hz": 20.0, "filter_qe": False, "velocity_filter_hz": 0.0}}, rigid=True),
+    Departure("slide-shaper", "the unknown surface's slide ramps ZV-shaped against the contact position loop's "
+              "least damped closed-loop mode (contact)", "503", {}, {"impedance": {"slide_shaper": "none"}}),
 )
 
 #: the printed sign of eq. (10) (unstable; the one change the paper's controller cannot run without)

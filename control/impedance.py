@@ -172,8 +172,10 @@ class ImpedanceOptions:
         contact-point speed ``v_p`` (docs/decisions/006-contact-force-estimate.md).
     slide_shaper : {"none", "zv", "zvd"}
         Unknown surface: input shaper of the slide's speed ramps (:class:`SpeedProfile`; the ramp time, the
-        cruise window and the distance are unchanged). Off by default (see
-        docs/decisions/008-slide-feedforward-and-input-shaping.md).
+        cruise window and the distance are unchanged). Off by default here (see
+        docs/decisions/008-slide-feedforward-and-input-shaping.md); the registered flexible controller
+        (:mod:`control.factories`) sets ``"zv"`` at its contact position loop's least damped closed-loop mode
+        unless told otherwise (docs/decisions/503-contact-gains-from-the-model.md).
     slide_shaper_hz : float
         Frequency in Hz the shaper cancels.
     contact_onset : bool

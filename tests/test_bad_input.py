@@ -102,8 +102,10 @@ ROWS = [
     # studies: every run's configuration at load time (also for --dry-run); the output directory
     (["run", "line-fast", "--set", "controller.gainz=lqr"], ["controller.gainz", "lqr"]),
     # a misspelt key of a nested options table names the table and its keys (not a TypeError)
-    (["run", "line-fast", "--set", "controller.estimator.ignored_modes=0"],
-     ["controller.estimator.ignored_modes", "kalman"]),
+    (["run", "line-fast", "--set", "controller.estimator.ignored_mode=0"],
+     ["controller.estimator.ignored_mode", "kalman"]),
+    (["run", "line-fast", "--set", "controller.estimator.kind=kalman", "--set", "controller.estimator.ignored_modes=1"],
+     ["controller.estimator.ignored_modes", "estimator.kalman.ignored_modes"]),
     (["run", "known-surface", "--set", "controller.estimator.bogus=1"], ["controller.estimator.bogus", "observer_hz"]),
     (["run", "line-fast", "--set", "controller.estimator.kalman.bogus=1"],
      ["controller.estimator.kalman.bogus", "ignored_modes"]),

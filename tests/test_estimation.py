@@ -257,5 +257,7 @@ def test_ignored_modes_bad_values_name_the_option():
     for bad in (-1, 1.5, True):
         with pytest.raises(ParameterError, match="estimator.ignored_modes"):
             EstimatorOptions(ignored_modes=bad)
+    with pytest.raises(ParameterError, match="estimator.kalman.ignored_modes"):  # not the Kalman filter's option
+        EstimatorOptions(kind="kalman", ignored_modes=1)
     with pytest.raises(ParameterError, match="estimator.ignored_modes"):
         SensorEstimator(flexible_model(ROBOT), 1e-3, EstimatorOptions(ignored_modes=3))  # 3 gauges: at most 2

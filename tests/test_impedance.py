@@ -434,3 +434,42 @@ def test_contact_position_loop_is_the_lines_rule_slowed_by_the_square_root_of_th
     assert np.all(np.abs(np.diag(slow.K_P)) < np.abs(np.diag(fast.K_P)))
     with pytest.raises(ParameterError, match="gain_scale"):
         contact_loop_bandwidth(model, 0.0)
+
+
+def _unknown_surface_controller(controller: str, robot, options=None):
+    from control.registry import ControllerTask, get_controller
+    from lambda_exu.kinematics import rigid_pose
+
+    task = ControllerTask("unknown-surface", start=rigid_pose(robot, *robot.s_nominal).E, f_d=1.0, v_d=0.3,
+                          slide_length=0.2, slide_ramp=0.5, slide_direction=0.0, settle=0.5, force_law="paper")
+    return get_controller(controller)(robot, task, 1e-3, options or {})
+
+
+def test_slide_shaper_at_the_contact_loops_least_damped_mode():
+    from control.factories import OUTPUT_COST, position_gains, slide_shaper_frequency
+    from control.force_laws import force_loop_scale
+    from control.models import controller_model
+    from control.position import DEFAULT_OUTPUT_WEIGHT, error_dynamics
+
+    for robot in (_variant(), _variant(long_link={"length": 0.805})):
+        model = controller_model(robot, "flexible")
+        gains = position_gains(model, robot, "output", OUTPUT_COST, force_loop_scale(robot, 1e-3))
+        f = slide_shaper_frequency(model, robot, gains)
+        # a closed-loop pole: det(s I - (A - B K)) = 0 at s = -zeta w + i w sqrt(1 - zeta^2), its damping the least
+        m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
+        A, B = error_dynamics(m, m.initial_state(robot.s_nominal))
+        poles = np.linalg.eigvals(A - B @ gains.K)
+        least = min((p for p in poles if p.imag > 0), key=lambda p: -p.real / abs(p))
+        assert f == pytest.approx(abs(least) / (2 * math.pi), rel=1e-12)
+        zeta = -least.real / abs(least)
+        # the first mode under the loop: above the open-loop first mode, below the loop's bandwidth 2 w1, damped
+        # well below critical (nominal: 3.6 Hz, zeta 0.37)
+        f1 = model.inertia.mode.frequency_hz
+        assert f1 < f < 2 * f1 and 0.2 < zeta < 0.5
+        ctrl = _unknown_surface_controller("flexible", robot)
+        assert ctrl.profile.shaper == "zv" and ctrl.profile.shaper_hz == pytest.approx(f, rel=1e-12)
+    # the rigid controller, a given shaper and the ablation's preset without it: as asked
+    assert _unknown_surface_controller("rigid", _variant()).profile.shaper == "none"
+    given = _unknown_surface_controller("flexible", _variant(), {"impedance": {"slide_shaper": "zvd"}})
+    assert given.profile.shaper == "zvd" and given.profile.shaper_hz == 5.0
+    assert _unknown_surface_controller("flexible-no-slide-shaper", _variant()).profile.shaper == "none"

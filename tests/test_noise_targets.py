@@ -128,19 +128,12 @@ def _check_unknown_surface_accuracy(seeds: int) -> None:
         assert noisy["force_accuracy"] >= 0.99 and noisy["velocity_accuracy_slide"] >= 0.95, rep
 
 
-_UNKNOWN_NOT_MET = ("not met: unknown surface with realistic sensors, worst of 5 seeds force accuracy 98.95 % "
-                    "(target 99 %; 99.40 % noise-free); the whole-slide velocity accuracy is met (95.35 %, target "
-                    "95 %). The force estimate passes only about half of the true force's 4-16 Hz change (the "
-                    "estimated end-effector velocity's), which halves the force loop's gain there "
-                    "(docs/decisions/019-force-estimate-under-noise.md)")
-
-
-@pytest.mark.xfail(strict=True, reason=_UNKNOWN_NOT_MET)
 def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors():
+    # met since the slide's ramps are shaped against the contact loop's least damped mode (decision 503): worst of
+    # 5 seeds force accuracy 99.11 % (unshaped 98.96 %), whole-slide velocity 96.52 % (unshaped 95.35 %)
     _check_unknown_surface_accuracy(SEEDS_FAST)
 
 
-@pytest.mark.xfail(strict=True, reason=_UNKNOWN_NOT_MET)
 @pytest.mark.slow
 def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors_five_seeds():
     _check_unknown_surface_accuracy(SEEDS_FULL)
@@ -156,11 +149,10 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
 _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.15 % (target 1 %)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.15 %, force NRMSE 2.28 %",
-    ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.88 %",
-    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.95 % (the SPEC wall: 98.95 % worst of 5 seeds)",
-    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.43 %, whole-slide velocity accuracy 94.44 %",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.59 %, whole-slide velocity accuracy 94.10 %",
-    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.98 %",
+    ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.91 %",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.77 % (whole-slide velocity 96.23 %, met)",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.65 % (whole-slide velocity 96.34 %, met)",
+    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.975 %",
 }
 
 

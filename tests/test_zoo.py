@@ -136,7 +136,8 @@ def test_zoo_table_from_rows():
 #: (1.80 %), docs/decisions/504-line-residual-any-robot.md; contact: with the gains from the robot's model
 #: (docs/decisions/503) no contact run saturates or loses the contact (before: 6 saturated, one with 11 contact
 #: losses, one failed); what is left are the softer links' accuracy (the force loops slowed below the link's second
-#: mode cannot reject the slide's load on the first) and the whole-slide velocity of the heavier / softer robots
+#: mode cannot reject the slide's load on the first) and, on the unknown surface, with its slide's ramps shaped
+#: against the contact loop's least damped mode (503), the softest links' whole-slide velocity
 NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
                                                 "no saturated sample: the FFRF plant's second-order geometry (504)",
@@ -146,21 +147,18 @@ NOT_MET = {
                                                                 "(target 1 %), 21 N (was 31 %, 735 saturated)",
     ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 3.52 % (target 2 %), position 1.31 % (target 1 %), "
                                                   "22 N (was 28 %, 261 saturated)",
-    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.82 % (target 1 %), velocity 92.9 % "
-                                                                  "(target 95 %), 23 N (was 9.3 %, 285 saturated)",
-    ("long link 0.749 m (+7 %), C at middle", "unknown-surface"): "velocity 94.7 % (target 95 %; was 93.6 %), force "
-                                                                 "error 0.97 % (met; was 0.96 %)",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.11 % (was 1.72 %, 130 N), velocity "
-                                                                 "94.2 % (target 95 %)",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.58 %, velocity 90.6 %, 14 N, no "
-                                                                  "contact loss (was 65 %, 1064 saturated, 11 losses)",
-    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 2.06 %, velocity 90.2 %, 15 N (was failed: loop "
-                                                    "closure at C at 1.94 s)",
-    ("thickness 1.35 mm (-10 %)", "unknown-surface"): "force error 1.02 % (target 1 %; was 1.15 %), velocity 94.2 %",
-    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.14 % (target 1 %; was 1.34 %), "
-                                                     "velocity 96.0 % (met)",
-    ("end-effector 0.35 kg (+40 %)", "unknown-surface"): "velocity 94.5 % (target 95 %; was 94.5 %), force error "
-                                                        "0.75 % (met)",
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.55 % (target 1 %), velocity 94.9 % "
+                                                                  "(target 95 %), 30 N (unshaped 1.82 % / 92.9 %; "
+                                                                  "was 9.3 %, 285 saturated)",
+    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.002 % (target 1 %; unshaped 1.11 %, "
+                                                                 "was 1.72 %, 130 N), velocity 95.7 % (met)",
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.61 %, velocity 91.4 %, 17 N, no "
+                                                                  "contact loss (unshaped 2.58 % / 90.6 %; was 65 %, "
+                                                                  "1064 saturated, 11 losses)",
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 1.99 %, velocity 92.6 %, 15 N (unshaped 2.06 % / "
+                                                    "90.2 %; was failed: loop closure at C at 1.94 s)",
+    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.06 % (target 1 %; was 1.34 %), "
+                                                     "velocity 97.8 % (met)",
 }
 
 _CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
