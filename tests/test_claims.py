@@ -170,6 +170,12 @@ HEADLINE = [("line-slow", "nrmse"), ("line-fast", "nrmse"), ("line-fast", "osc_m
             ("known-surface", "position_nrmse"), ("known-surface", "force_nrmse"),
             ("unknown-surface", "force_nrmse"), ("unknown-surface", "velocity_accuracy_slide")]
 _NOT_CONVERGED = {  # measured relative changes (base -> refined)
+    # the shaped slide (decision 503) halved the velocity error and cut the force error; the plant step's
+    # absolute effect stayed (unshaped: force 0.606 -> 0.618 %, +2.0 %; velocity error 4.30 -> 4.34 %, +0.9 %)
+    ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown surface force NRMSE 0.5559 -> 0.5708 % (+2.7 %)",
+    ("step-0.25ms", "unknown-surface", "velocity_accuracy_slide"): "unknown surface whole-slide velocity error "
+                                                                   "2.173 -> 2.230 % (+2.6 %; accuracy 97.83 -> "
+                                                                   "97.77 %)",
     ("step-0.25ms", "line-slow", "nrmse"): "line-slow NRMSE 0.00216 -> 0.00210 % (-2.9 %): a 4 um rms error",
     ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00216 -> 0.00280 % (+30 %): the 4 um rms error "
                                           "is set by the modes the plant resolves",

@@ -145,11 +145,13 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
          "mu-0.2": {"wall_friction": 0.2}, "mu-0.3": {"wall_friction": 0.3}, "damping-x0.1": {"wall_damping": 5.0},
          "damping-x10": {"wall_damping": 500.0}}
 #: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds;
-#: docs/decisions/019-force-estimate-under-noise.md)
+#: docs/decisions/019-force-estimate-under-noise.md, 503's last section)
 _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.15 % (target 1 %)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.15 %, force NRMSE 2.28 %",
     ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.91 %",
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.93 % (whole-slide velocity 97.23 %, met; the SPEC "
+                                                "wall's own seeds: 99.11 % worst of 5, met)",
     ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.77 % (whole-slide velocity 96.23 %, met)",
     ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.65 % (whole-slide velocity 96.34 %, met)",
     ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.975 %",
