@@ -21,6 +21,8 @@ known / unknown surface
     four Bryson scales of the ``"output"`` design (default :data:`OUTPUT_COST`); ``estimator``: of
     :class:`~control.estimation.EstimatorOptions`; ``position``: of :class:`~control.position.PositionOptions`.
     ``position_gains = "pd"``: the hand-tuned PD of the paper's eq. (10), no q_e feedback (ablation).
+    Flexible model, unknown surface: unless ``impedance.slide_shaper`` or ``slide_shaper_hz`` is given, the
+    slide's ramps are ZV-shaped at :func:`slide_shaper_frequency` (decision 503; ablation key ``slide-shaper``).
 
 both
     ``model_robot`` and ``calibrate`` (which the scenario applies to the robot it gives:
@@ -236,12 +238,13 @@ def position_gains(model, robot: RobotParameters, choice: str, cost=OUTPUT_COST,
     return lqr_gains(m, m.initial_state(robot.s_nominal), Q=Q, R=np.eye(2) / a_max**2)
 
 
-def slide_shaper_frequency(model, robot: RobotParameters, gains) -> float:
+def slide_shaper_frequency(model, robot: RobotParameters, gains) -> float | None:
     """The natural frequency in Hz of the contact position loop's least damped closed-loop mode: the
     eigenvalues of ``A − B K`` of the linearized error dynamics (:func:`control.position.error_dynamics`) at
     ``robot.s_nominal``, where :func:`position_gains` designs ``K``, the complex pair of the smallest damping
     ratio (flexible model; the first mode under the loop, ζ ≈ 0.35 on the zoo's robots). The unknown surface's
-    slide ramps are ZV-shaped against it (:class:`control.setpoints.SpeedProfile`, decision 503)."""
+    slide ramps are ZV-shaped against it (:class:`control.setpoints.SpeedProfile`, decision 503). None when the
+    loop has no complex pole pair (nothing to shape against)."""
     from control.position import DEFAULT_OUTPUT_WEIGHT, error_dynamics
 
     m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
@@ -249,8 +252,7 @@ def slide_shaper_frequency(model, robot: RobotParameters, gains) -> float:
     poles = np.linalg.eigvals(A - B @ gains.K)
     pairs = [p for p in poles if p.imag > 1e-9 * abs(p)]
     if not pairs:
-        raise ParameterError("controller.position_gains", "no oscillating closed-loop mode",
-                             "a loop with a complex pole pair to shape against")
+        return None
     least = min(pairs, key=lambda p: -p.real / abs(p))
     return float(abs(least) / (2.0 * np.pi))
 
@@ -277,7 +279,7 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
             and "slide_shaper_hz" not in given):
         # the slide's ramps shaped against the contact loop's least damped mode (decision 503)
         f_s = slide_shaper_frequency(model, robot, gains)
-        if 0.5 / f_s < task.slide_ramp:  # a ZV span shorter than the ramp (SpeedProfile)
+        if f_s is not None and 0.5 / f_s < task.slide_ramp:  # a ZV span shorter than the ramp (SpeedProfile)
             imp = replace(imp, slide_shaper="zv", slide_shaper_hz=f_s)
     common = {"force_law": task.force_law or "paper", "options": imp, "start": task.start,
               "sample_time": sample_time, "estimator_options": est, "position_gains": gains,
