@@ -96,18 +96,7 @@ def compiled_function(flexible: bool, name: str, source: str) -> Callable | None
 
         path = cache_dir() / f"controller-model-{model_key(flexible)}-{name}-numba.py"
         _write_once(path, _numba_source(source))
-        module_name = f"_lambda_exu_model_{path.stem.replace('-', '_')}"
-        module = sys.modules.get(module_name)
-        if module is None:
-            # registered by name: numba's cache finds the module again when it loads the machine code
-            spec = importlib.util.spec_from_file_location(module_name, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[module_name] = module
-            try:
-                spec.loader.exec_module(module)
-            except BaseException:
-                del sys.modules[module_name]
-                raise
+        module = _load_module(f"_lambda_exu_model_{path.stem.replace('-', '_')}", path)
         jitted = module._jitted
     except Exception:  # noqa: BLE001 - a failed compilation leaves the Python function in place
         return None
@@ -193,7 +182,14 @@ def _load(name: str, body: str, entry: str) -> Callable:
     key = hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
     path = cache_dir() / f"controller-{name}-{key}-numba.py"
     _write_once(path, text)
-    module_name = f"_lambda_exu_{re.sub(r'[^0-9A-Za-z_]', '_', name)}_{key}"
+    module = _load_module(f"_lambda_exu_{re.sub(r'[^0-9A-Za-z_]', '_', name)}_{key}", path)
+    return getattr(module, entry)
+
+
+def _load_module(module_name: str, path):
+    """The generated module at ``path``, imported once and registered in ``sys.modules`` by ``module_name``
+    (numba's cache finds the module again by that name when it loads the machine code); a module that fails to
+    import is not left registered."""
     module = sys.modules.get(module_name)
     if module is None:
         spec = importlib.util.spec_from_file_location(module_name, path)
@@ -204,7 +200,7 @@ def _load(name: str, body: str, entry: str) -> Callable:
         except BaseException:
             del sys.modules[module_name]
             raise
-    return getattr(module, entry)
+    return module
 
 
 def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str, n: int) -> Callable | None:

@@ -127,12 +127,8 @@ class _TipInverse:
     def second_order_forces(self, fs: Foreshortening, q: np.ndarray, S: np.ndarray) -> np.ndarray:
         """:func:`control.geometry.second_order_force` at every node for the nodal values ``q`` (m; rates by the
         central differences of :meth:`residual`, zero at the ends) and carriages ``S`` (warm start), N."""
-        dt = self.dt
         n = len(q)
-        qd = np.zeros(n)
-        qdd = np.zeros(n)
-        qd[1:-1] = (q[2:] - q[:-2]) / (2 * dt)
-        qdd[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / (dt * dt)
+        qd, qdd = _nodal_rates(q, self.dt)
         index = self._index
         out = np.zeros(n)
         for k in range(n):
@@ -184,12 +180,8 @@ class _TipInverse:
 
     def residual(self, q: np.ndarray, S: list) -> tuple[np.ndarray, list, np.ndarray]:
         """Residuals at the interior nodes for nodal values ``q`` (ends fixed), updated carriages, α1."""
-        dt = self.dt
         n = len(q)
-        qd = np.zeros(n)
-        qdd = np.zeros(n)
-        qd[1:-1] = (q[2:] - q[:-2]) / (2 * dt)
-        qdd[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / (dt * dt)
+        qd, qdd = _nodal_rates(q, self.dt)
         R = np.zeros(n)
         alpha1 = np.zeros(n)
         S = list(S)
@@ -451,3 +443,13 @@ class ElasticFeedforward:
         r0, r1 = self._rows[k], self._rows[k + 1]
         v = [a * p + w * q for p, q in zip(r0, r1, strict=True)]
         return (np.array(v[0:2]), np.array(v[2:4]), np.array(v[4:6]), v[6], v[7])
+
+
+def _nodal_rates(q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """First and second central differences of the nodal values ``q`` on the grid ``dt`` (zero at the ends)."""
+    n = len(q)
+    qd = np.zeros(n)
+    qdd = np.zeros(n)
+    qd[1:-1] = (q[2:] - q[:-2]) / (2 * dt)
+    qdd[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / (dt * dt)
+    return qd, qdd
