@@ -160,8 +160,6 @@ def _options(cls, given: Mapping[str, Any], name: str, base=None):
     """``cls(**given)`` (or ``dataclasses.replace(base, **given)``) for the ``controller.<name>`` table; a key that
     is not a field of ``cls`` is a :class:`~fem_data.errors.ParameterError` naming ``controller.<name>.<key>`` and
     the accepted keys (not a ``TypeError``)."""
-    from dataclasses import replace
-
     if not isinstance(given, Mapping):
         raise ParameterError(f"controller.{name}", given, "a table")
     names = {f.name for f in fields(cls)}
@@ -260,6 +258,7 @@ def slide_shaper_frequency(model, robot: RobotParameters, gains) -> float | None
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,
                           options: Mapping[str, Any]):
     from control.estimation import EstimatorOptions
+    from control.force_laws import force_loop_scale
     from control.impedance import CONTACT_ESTIMATOR, ImpedanceController
     from control.position import PositionOptions
 
@@ -269,8 +268,6 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
     est = _options(EstimatorOptions, est, "estimator", base=CONTACT_ESTIMATOR) if est else None
     pos = options.get("position")
     pos = _options(PositionOptions, pos, "position") if pos else None
-    from control.force_laws import force_loop_scale
-
     scale = force_loop_scale(robot, sample_time) if imp.gain_scale is None else float(imp.gain_scale)
     gains = position_gains(model, robot, options.get("position_gains", "output"),
                            options.get("position_cost", OUTPUT_COST), scale)

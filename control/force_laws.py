@@ -91,6 +91,9 @@ from fem_data.errors import ParameterError
 
 __all__ = [
     "tool_angle_beta",
+    "TOOL_NORMAL_COSINE_MIN",
+    "tool_normal_cosine",
+    "tool_length",
     "tool_axis",
     "motion_angle",
     "direction",
@@ -111,6 +114,23 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------------------------- geometry
+#: smallest ``|n̂ · d|`` (tool axis against the surface normal) the contact's geometry divides by: a tool nearly
+#: parallel to the surface would otherwise turn a small axial force into an unbounded normal one
+TOOL_NORMAL_COSINE_MIN = 0.2
+
+
+def tool_normal_cosine(n0: float, n1: float, d0: float, d1: float) -> float:
+    """``n̂ · d`` of the unit surface normal ``(n0, n1)`` (toward the robot) and the unit tool axis ``(d0, d1)``,
+    bounded above by ``−TOOL_NORMAL_COSINE_MIN`` (the tool points into the surface: ``n̂ · d < 0``)."""
+    return min(n0 * d0 + n1 * d1, -TOOL_NORMAL_COSINE_MIN)
+
+
+def tool_length(f: float, k: float, l0: float) -> float:
+    """The tool's loaded length in m: its free length ``l0`` less the spring's compression ``f / k`` (axial force
+    ``f`` in N, stiffness ``k`` in N/m), the compression bounded to ``0 … l0``."""
+    return l0 - min(max(f / k, 0.0), l0)
+
+
 def tool_angle_beta(alpha1: float, q_e: float = 0.0, r: float = 0.0) -> float:
     """β of eq. (12): ``π/2 − (α1 + r q_e)``, the tool axis' angle from +y toward +x, in rad.
 

@@ -83,6 +83,8 @@ from control.force_laws import (
     force_loop_scale,
     make_force_law,
     tool_angle_beta,
+    tool_length,
+    tool_normal_cosine,
 )
 from control.laws import PositionLaw, friction_sensitivity, impedance_sample
 from control.models import ControllerModel, solve_floats
@@ -436,7 +438,7 @@ def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: 
         if speed > 1e-12:
             c = -friction * math.tanh(speed / friction_velocity) / speed
             g0, g1 = n0 + c * t0, n1 + c * t1
-    scale = f / max(-(d0 * g0 + d1 * g1), 0.2)
+    scale = f / -tool_normal_cosine(g0, g1, d0, d1)
     return np.array([scale * g0, scale * g1])
 
 
@@ -448,7 +450,7 @@ class ForceKalman:
     the surface and by the tool's rotation about E: from ``n̂ · (E + l d) = const`` (``l = l0 − f/k`` the loaded
     tool length), ``ḟ = k (Ė · n̂ + l β̇ (n̂ · d⊥)) / (n̂ · d)`` (``n̂`` the surface normal toward the robot,
     ``d = (sin β, cos β)`` the tool axis, ``d⊥ = ∂d/∂β``, ``β̇`` the tool's rotation rate given by the caller;
-    ``n̂ · d`` bounded above by −0.2 as in :func:`contact_force_estimate`). Per sample ``T``::
+    ``n̂ · d`` bounded above by −0.2, :func:`control.force_laws.tool_normal_cosine`). Per sample ``T``::
 
         f⁻ = f + T (ḟ − b),   b⁻ = b,   y = f + v   (the force sensor)
 
@@ -498,7 +500,7 @@ class ForceKalman:
         term)."""
         n0, n1 = normal.tolist() if isinstance(normal, np.ndarray) else normal
         d0, d1 = float(d[0]), float(d[1])
-        nd = min(n0 * d0 + n1 * d1, -0.2)
+        nd = tool_normal_cosine(n0, n1, d0, d1)
         rate = self.k * (n0 * float(E_dot[0]) + n1 * float(E_dot[1]) + length * beta_dot * (n0 * d1 - n1 * d0)) / nd
         pred = f + (rate - self.bias) * self.sample_time
         e = y - pred
@@ -775,7 +777,7 @@ class ImpedanceController:
             # the tool's rotation: the link's angle and its bending at the elastic set point's rate (decision 019)
             st.f = self.force_filter.update(st.f, f_raw, (Ed0, Ed1), (d0, d1), normal,
                                             -(alpha1_dot + self.r * st.qe_rate),
-                                            self.l0 - min(max(st.f / self.k, 0.0), self.l0))
+                                            tool_length(st.f, self.k, self.l0))
         else:
             st.f += self._a_force * (f_raw - st.f)
         f = st.f
@@ -853,7 +855,7 @@ class ImpedanceController:
                 st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
                                                         fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
         st.u_command = (u0, u1)  # for the set point's anti-windup (SurfaceSetpoints.saturated)
-        lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
+        lever = tool_length(f, self.k, self.l0)
         st.tips.append(np.array([E0 + lever * d0, E1 + lever * d1]))
         st.E_now = E = np.array([E0, E1])
         t_next = t + self.sample_time
@@ -882,7 +884,7 @@ class ImpedanceController:
         G0, G1 = contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity).tolist()
         F0, F1 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
         dF0, dF1 = (G0 - F0) / dmu, (G1 - F1) / dmu
-        lever = self.l0 - min(max(f / self.k, 0.0), self.l0)
+        lever = tool_length(f, self.k, self.l0)
         model = self.model
         F = terms.flat_list
         ix = model._index

@@ -22,7 +22,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from control.force_laws import direction, motion_angle, path_rotation, wrap_angle
+from control.force_laws import (
+    direction,
+    motion_angle,
+    path_rotation,
+    tool_length,
+    tool_normal_cosine,
+    wrap_angle,
+)
 from control.models import solve_floats
 from control.trajectory import blend7
 from fem_data.errors import ParameterError
@@ -641,9 +648,9 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         """
         n0, n1 = self.normal(state).tolist()
         d0, d1 = float(d[0]), float(d[1])
-        nd = min(n0 * d0 + n1 * d1, -0.2)
+        nd = tool_normal_cosine(n0, n1, d0, d1)
         beta_dot = -float(self.model.inertia.mode.tip_slope) * state.qe_rate
-        length = self.l0 - min(max(f / self.k, 0.0), self.l0)
+        length = tool_length(f, self.k, self.l0)
         s = -length * beta_dot * (n0 * d1 - n1 * d0) / nd
         return np.array([s * d0, s * d1])
 
