@@ -350,6 +350,9 @@ DEPARTURES: tuple[Departure, ...] = (
                "estimator": {"observer_hz": 20.0, "filter_qe": False, "velocity_filter_hz": 0.0}}, rigid=True),
     Departure("slide-shaper", "the unknown surface's slide ramps ZV-shaped against the contact position loop's "
               "least damped closed-loop mode (contact)", "503", {}, {"impedance": {"slide_shaper": "none"}}),
+    Departure("slide-gain", "the unknown surface's eq. (17) gain rescaled from the guessed wall to the one estimated "
+              "while sliding, (n̂·d / c)² (contact)", "019", {}, {"impedance": {"slide_gain_rescale": False}},
+              rigid=True),
 )
 
 #: the printed sign of eq. (10) (unstable; the one change the paper's controller cannot run without)

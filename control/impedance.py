@@ -234,12 +234,14 @@ class ImpedanceOptions:
         path integral; unknown surface: no displacement of eq. 17 from the measured position) and the force
         reference's ramp (a reference governor: the reference advances only while the drives have room), so
         that saturation does not wind the set point into the wall or away from it (decision 503).
+    slide_gain_rescale : bool
+        Unknown surface: once the slide has estimated the wall's normal (eq. 13), eq. (17)'s gain times
+        ``(n̂ · d / c)²``, ``c`` the guessed wall's tool-wall cosine at the contact, so that a tilted wall gets the
+        loop gain of the guessed one (:meth:`control.setpoints.UnknownSurfaceSetpoints.slide_gain_factor`; on by
+        default; off: the paper's constant ``P_j``, ablation key ``slide-gain``;
+        docs/decisions/019-force-estimate-under-noise.md).
     slide_gain_cosine : float
-        Unknown surface, from the slide on: eq. (17)'s gain times ``(n̂ · d / c)²`` with ``c`` this value, the
-        tool-wall cosine ``|n̂ · d|`` of the steepest wall the press schedule is designed for
-        (:meth:`control.setpoints.UnknownSurfaceSetpoints.slide_gain_factor`); 0 (the default): off. 0.66 (the
-        nominal pose against the wall tilted by +10°) meets the SPEC wall's force targets but costs whole-slide
-        velocity accuracy (docs/decisions/019-force-estimate-under-noise.md).
+        A given ``c`` instead of the guessed wall's (0, the default: the guessed wall's).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -288,6 +290,7 @@ class ImpedanceOptions:
     gain_scale: float | None = None
     anti_windup: bool = True
     slide_gain_cosine: float = 0.0
+    slide_gain_rescale: bool = True
 
     def __post_init__(self) -> None:
         for name in ("force_filter_hz", "detector_filter_hz", "qe_filter_hz", "theta_time_constant", "approach_speed",

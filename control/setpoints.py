@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from control.force_laws import (
+    TOOL_NORMAL_COSINE_MIN,
     direction,
     motion_angle,
     path_rotation,
@@ -457,6 +458,7 @@ class SurfaceSetpoints:
             return
         theta_m = motion_angle(b, a)
         state.theta = wrap_angle(state.theta + self._a_theta * wrap_angle(theta_m - state.theta))
+        state.normal_estimated = True
 
     def output_setpoint(self, E_d: np.ndarray, alpha1: float, qe_d: float) -> np.ndarray:
         """Desired controlled output ``x_μ,d = E_d − (1 − μ) Δ(α1, q_e,d)`` for a desired end-effector position
@@ -629,6 +631,25 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         self.force_law.on_contact(self.approach_speed(t))
         state.governor = (t, state.f)
         state.v_contact = self.approach_speed(t)
+        state.slide_gain_cosine = self.design_cosine(state)
+
+    def design_cosine(self, state) -> float:
+        """The tool-wall cosine ``c`` that eq. (17)'s gain is designed for, fixed when the contact is declared.
+
+        ``|n̂ · d|`` of the task's guessed wall (``n̂`` from ``slide_direction``, the only hint the controller has;
+        ``d`` the tool axis estimated at the contact): ``P_j`` holds for the wall the task names. Once the slide
+        has estimated the wall's normal from the motion (``state.normal_estimated``), :meth:`slide_gain_factor`
+        rescales the gain to the wall found; without a slide (a static press) it is never rescaled.
+        ``options.slide_gain_cosine`` (> 0) overrides ``c``; 0 with ``options.slide_gain_rescale`` off.
+        """
+        opt = self.options
+        if not opt.slide_gain_rescale:
+            return 0.0
+        if opt.slide_gain_cosine > 0.0:
+            return opt.slide_gain_cosine
+        n0, n1 = self.normal(state).tolist()
+        d0, d1 = state.d.tolist()
+        return max(abs(n0 * d0 + n1 * d1), TOOL_NORMAL_COSINE_MIN)
 
     def normal(self, state) -> np.ndarray:
         """⊥ to the direction of motion θ, toward the robot (against the tool axis)."""
@@ -655,18 +676,19 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         return np.array([s * d0, s * d1])
 
     def slide_gain_factor(self, state, d: np.ndarray) -> float:
-        """The factor ``(n̂ · d / c)²`` of eq. (17)'s gain once sliding (``c`` = ``options.slide_gain_cosine``).
+        """The factor ``(n̂ · d / c)²`` of eq. (17)'s gain once the wall's normal is estimated (``c`` =
+        ``state.slide_gain_cosine``, :meth:`design_cosine`).
 
         With the tip on the surface a displacement ``δ`` of the link's end along ``n̂`` compresses the tool by
         ``δ / |n̂ · d|``, and the axial force ``f`` loads the link with ``f / |n̂ · d|``: the along-axis loop's
-        gain through the link's compliance goes with ``1 / (n̂ · d)²``. The press schedule holds for the wall
-        whose tool-wall cosine is ``c`` (the steepest the schedule is designed for); from the slide on, the
-        normal estimated from the motion (eq. 13) gives the actual cosine and the gain is scaled to keep that
-        loop gain (docs/decisions/019-force-estimate-under-noise.md). Off (1) with ``c`` = 0.
+        gain through the link's compliance goes with ``1 / (n̂ · d)²``. A wall steeper to the tool than the
+        guessed one gets a smaller gain, a shallower one a larger, each the loop gain of the guessed wall
+        (docs/decisions/019-force-estimate-under-noise.md: on a wall tilted by +10° the default ``P`` = 6 is at
+        its static stability limit and a long hold after the slide limit-cycles without this factor).
         """
         n0, n1 = self.normal(state).tolist()
         cos = min(abs(n0 * float(d[0]) + n1 * float(d[1])), 1.0)
-        return (cos / self.options.slide_gain_cosine) ** 2
+        return (cos / state.slide_gain_cosine) ** 2
 
     def slide_window(self, state) -> tuple[float, float] | None:
         """Start and end of the slide in s; None before contact."""
@@ -725,7 +747,7 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             xd_dot = xd_dot + self.rotation_feedforward(state, f, d)
         f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
-        if phase != "press" and opt.slide_gain_cosine > 0.0:
+        if state.normal_estimated and state.slide_gain_cosine > 0.0:
             offset *= self.slide_gain_factor(state, d)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide

@@ -94,6 +94,11 @@ class ImpedanceState(ControllerState):
         Unknown surface: the integrated reference of eq. (17), m.
     slide_planned : bool
         Unknown surface: whether the slide's elastic feed-forward has been planned.
+    slide_gain_cosine : float
+        Unknown surface: the tool-wall cosine ``c`` of eq. (17)'s gain rescaling once sliding, fixed at the
+        contact (:meth:`control.setpoints.UnknownSurfaceSetpoints.design_cosine`); 0: no rescaling.
+    normal_estimated : bool
+        Whether θ (eq. 13) has been updated from the contact point's motion at least once.
     feedforward, feedforward_path
         The slide's elastic feed-forward table and its path (flexible model with ``elastic_feedforward``).
     log : dict of list
@@ -126,6 +131,8 @@ class ImpedanceState(ControllerState):
     u_prev: Any = None
     x_ref: np.ndarray | None = None
     slide_planned: bool = False
+    slide_gain_cosine: float = 0.0
+    normal_estimated: bool = False
     feedforward: Any = None
     feedforward_path: Any = None
     log: dict[str, list] = field(default_factory=lambda: {k: [] for k in IMPEDANCE_LOG_KEYS})

@@ -58,7 +58,7 @@ def test_presets_are_the_options_they_name():
         "estimator": {"rate": "differentiator", "observer_hz": 20.0, "filter_qe": False, "velocity_filter_hz": 0.0},
         "impedance": {"compensate_contact_force": False, "contact_onset": False, "contact_ramp": 0.0,
                       "press_ramp": 0.0, "force_estimator": "lowpass", "tangent_integral": 0.0,
-                      "slide_shaper": "none"}}
+                      "slide_shaper": "none", "slide_gain_rescale": False}}
     # without q_e feedback there is no LQR cost to choose: the earlier departure's paper value holds
     assert preset_options("line", ("lqr", "tip-cost"))["gains"] == "pd"
     assert preset_options("line", ("tip-cost",))["gains"] == "lqr-output"
@@ -73,8 +73,8 @@ def test_the_study_expands_to_the_stated_variants():
     specs = study.expand()
     controllers = list(dict.fromkeys(s.config.controller for s in specs))
     assert controllers == [v.controller for v in VARIANTS]
-    assert len(VARIANTS) == 2 + len(DEPARTURES) * 2 + 8 - 1  # 2 as printed, chain, removals, 7 rigid
-    assert len(specs) == 4 * len(VARIANTS) == 140
+    assert len(VARIANTS) == 2 + len(DEPARTURES) * 2 + 8  # 2 as printed, chain, removals, 8 rigid
+    assert len(specs) == 4 * len(VARIANTS) == 152
     assert VARIANTS[0].name == "paper-as-printed" and VARIANTS[0].controller == "flexible-paper"
     assert {s.config.scenario for s in specs} == {"line-slow", "line-fast", "known-surface", "unknown-surface"}
     chain = [v for v in VARIANTS if v.group == "added"]

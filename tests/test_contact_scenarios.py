@@ -220,8 +220,9 @@ def _not_met(measured: str):
 
 
 _WORST = [pytest.param({"wall_stiffness": 1e3}),
-          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.58 % on a wall rising 10 deg")),
-          pytest.param({"tilt_deg": -10.0})]  # 99.27 % (online friction estimate 018, rotation feed-forward 019)
+          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.24 % on a wall rising 10 deg, where the gain "
+                                                          "is rescaled to its static limit (decision 019)")),
+          pytest.param({"tilt_deg": -10.0})]  # 99.41 % (online friction estimate 018, rotation feed-forward 019)
 
 
 @pytest.mark.parametrize("change", _WORST, ids=["soft-wall", "tilt+10", "tilt-10"])

@@ -437,22 +437,33 @@ def test_contact_position_loop_is_the_lines_rule_slowed_by_the_square_root_of_th
 
 
 def test_slide_gain_factor_keeps_the_loop_gain_through_the_contact_geometry():
-    # decision 019: eq. (17)'s gain times (n.d / c)^2 once sliding; the tool at 40 deg to a wall whose normal is
-    # (0, 1): n.d = -cos 40 deg, so with c = cos 50 deg the factor is (cos 40 / cos 50)^2 = 1.420
+    # decision 019: eq. (17)'s gain times (n.d / c)^2 once the normal is estimated, c the guessed wall's cosine at
+    # the contact. The tool at 40 deg to the guessed wall, normal (0, 1): c = cos 40 deg; a wall found 10 deg
+    # steeper to the tool (its normal turned by 10 deg): (cos 50 / cos 40)^2 = 0.704, 10 deg shallower:
+    # (cos 30 / cos 40)^2 = 1.278
     from types import SimpleNamespace
 
     from control.impedance import ImpedanceController, ImpedanceOptions
     from control.models import controller_model
 
     model = controller_model(_variant(), "flexible")
-    c = math.cos(math.radians(50.0))
-    ctrl = ImpedanceController(model, 1.0, v_d=0.3, options=ImpedanceOptions(slide_gain_cosine=c))
+    ctrl = ImpedanceController(model, 1.0, v_d=0.3)
     b = math.radians(40.0)
     state = SimpleNamespace(theta=math.pi / 2, d=np.array([math.sin(b), -math.cos(b)]))
     assert ctrl.setpoints.normal(state) @ state.d == pytest.approx(-math.cos(b))
-    assert ctrl.setpoints.slide_gain_factor(state, state.d) == pytest.approx((math.cos(b) / c) ** 2)
-    assert ctrl.setpoints.slide_gain_factor(state, state.d) == pytest.approx(1.420, abs=1e-3)
-    assert ImpedanceOptions().slide_gain_cosine == 0.0  # off by default
+    state.slide_gain_cosine = ctrl.setpoints.design_cosine(state)
+    assert state.slide_gain_cosine == pytest.approx(math.cos(b), rel=1e-12)
+    assert ctrl.setpoints.slide_gain_factor(state, state.d) == pytest.approx(1.0, rel=1e-12)
+    for turn, factor in ((10.0, 0.704), (-10.0, 1.278)):
+        state.theta = math.pi / 2 + math.radians(turn)  # the normal estimated from the motion, turned
+        assert ctrl.setpoints.slide_gain_factor(state, state.d) == pytest.approx(factor, abs=1e-3)
+    # a given c, and off
+    c = math.cos(math.radians(50.0))
+    given = ImpedanceController(model, 1.0, v_d=0.3, options=ImpedanceOptions(slide_gain_cosine=c))
+    assert given.setpoints.design_cosine(state) == c
+    off = ImpedanceController(model, 1.0, v_d=0.3, options=ImpedanceOptions(slide_gain_rescale=False))
+    assert off.setpoints.design_cosine(state) == 0.0
+    assert ImpedanceOptions().slide_gain_rescale and ImpedanceOptions().slide_gain_cosine == 0.0
     for bad in (-0.1, 1.5):
         with pytest.raises(ParameterError, match="impedance.slide_gain_cosine"):
             ImpedanceOptions(slide_gain_cosine=bad)
