@@ -153,8 +153,8 @@ _WALL_NOT_MET = {
     ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.93 % (whole-slide velocity 97.23 %, met; the SPEC "
                                                 "wall's own seeds: 99.11 % worst of 5, met)",
     ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.77 % (whole-slide velocity 96.23 %, met)",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.65 % (whole-slide velocity 96.34 %, met)",
-    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.975 %",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.64 % (whole-slide velocity 96.34 %, met)",
+    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.97 %",
 }
 
 
