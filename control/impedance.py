@@ -231,9 +231,17 @@ class ImpedanceOptions:
         (docs/decisions/503-contact-gains-from-the-model.md).
     anti_windup : bool
         While a drive saturates, hold the force law's integration (known surface: the press depth δ and the
-        path integral; unknown surface: no displacement of eq. 17 from the measured position) and the force
-        reference's ramp (a reference governor: the reference advances only while the drives have room), so
-        that saturation does not wind the set point into the wall or away from it (decision 503).
+        path integral; unknown surface: the rotation feed-forward) and the force reference's ramp (a reference
+        governor: the reference advances only while the drives have room), so that saturation does not wind the
+        set point into the wall or away from it (decision 503). The unknown surface's eq. 17 keeps re-anchoring
+        on the measured position (it has no memory to wind up; holding it made the set point stay while the
+        robot moved and jump by ``P f_e / k`` when released: docs/decisions/505-slide-governor.md).
+    slide_governor : bool
+        Unknown surface: a reference governor on the slide (:class:`control.setpoints.SlideGovernor`): while the
+        drive forces it commands stay, low-passed, above 90 % of their limits, the slide's profile runs on a
+        slower clock (time dilation of the planned, shaped or unshaped, profile; down to 0.2 of its speed at the
+        limit, the distance unchanged), so that the set point does not run away from a robot the drives cannot
+        move as planned; below that the planned profile, sample for sample (docs/decisions/505-slide-governor.md).
     slide_gain_cosine : float
         Unknown surface, from the slide on: eq. (17)'s gain times ``(n̂ · d / c)²`` with ``c`` this value, the
         tool-wall cosine ``|n̂ · d|`` of the steepest wall the press schedule is designed for
@@ -287,6 +295,7 @@ class ImpedanceOptions:
     rotation_feedforward: bool = True
     gain_scale: float | None = None
     anti_windup: bool = True
+    slide_governor: bool = True
     slide_gain_cosine: float = 0.0
 
     def __post_init__(self) -> None:

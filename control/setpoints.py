@@ -35,10 +35,17 @@ from control.trajectory import blend7
 from fem_data.errors import ParameterError
 
 __all__ = ["Setpoint", "SpeedProfile", "KnownSurfacePath", "StraightPath", "LineSetpoints",
-           "KnownSurfaceSetpoints", "UnknownSurfaceSetpoints", "PHASES"]
+           "KnownSurfaceSetpoints", "UnknownSurfaceSetpoints", "SlideGovernor", "PHASES"]
 
 #: phase codes of the impedance controller's log
 PHASES = {"approach": 0, "press": 1, "slide": 2, "hold": 3}
+
+#: :class:`SlideGovernor`: the drives' (low-passed) share of their limit from which the slide is slowed (-)
+GOVERNOR_ONSET = 0.9
+#: :class:`SlideGovernor`: the slowest rate of the slide's clock (-), reached at the drive limit
+GOVERNOR_MIN_RATE = 0.2
+#: :class:`SlideGovernor`: the time in ramp times for the clock's rate to change by 1 (``|ṙ| ≤ 1 / (3 T_ramp)``)
+GOVERNOR_RATE_RAMPS = 3.0
 
 
 class Setpoint(NamedTuple):
@@ -585,6 +592,71 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         return sp, phase, depth, x_c
 
 
+class SlideGovernor:
+    """A reference governor on the unknown surface's slide: the slide's profile runs on a clock whose rate
+    ``r`` the drives' headroom sets (time dilation of the planned, shaped or unshaped, profile).
+
+    The profile is sampled at the governed time ``τ_g = τ − λ`` (``τ`` the planned time since the slide's
+    start, ``λ`` the time lost so far, ``λ ← λ + (1 − r) Δt``) with speed and acceleration dilated,
+    ``v = r v_p(τ_g)``, ``a = r² a_p(τ_g) + ṙ v_p(τ_g)``: a shaped profile (a sum of delayed ramps,
+    :class:`SpeedProfile`) stays the same sum on the governed clock, and the distance is the planned one.
+
+    The headroom is the controller's own: ``h = max_i |u_i| / u_max,i`` of the drive forces commanded at each
+    sample (``state.u_command``) against the data sheet's limits, low-passed at ``1 / T_ramp`` Hz (2 Hz for the
+    0.5 s ramps: sustained demand, not the force loop's sample-to-sample swings). The target rate
+    ``r* = clip((1 − h) / (1 − ρ), r_min, 1)`` is 1 up to ``h = ρ`` (:data:`GOVERNOR_ONSET`) and ``r_min``
+    (:data:`GOVERNOR_MIN_RATE`) at the limit: the clock never stops, so the slide cannot deadlock at a frozen
+    speed. ``r`` follows ``r*`` at ``|ṙ| ≤ 1 / (c T_ramp)`` (``c`` = :data:`GOVERNOR_RATE_RAMPS`), so that the
+    dilation's own acceleration ``ṙ v_p`` stays below ~15 % of the ramps' peak ``2.19 v / T_ramp`` (a faster
+    rate change saturates the drives by itself and locks the clock at ``r_min``). Only while sliding
+    (``0 < τ_g <`` the profile's duration); while ``r = 1`` the profile is the planned one, sample for sample
+    (docs/decisions/505-slide-governor.md).
+
+    Parameters
+    ----------
+    limits : tuple of float
+        The drives' force limits in N (data sheet).
+    ramp : float
+        The slide's ramp time ``T_ramp`` in s.
+    sample_time : float
+        In s.
+    """
+
+    def __init__(self, limits: tuple[float, float], ramp: float, sample_time: float):
+        self.limits = (float(limits[0]), float(limits[1]))
+        self.sample_time = dt = float(sample_time)
+        self._step = dt / (GOVERNOR_RATE_RAMPS * float(ramp))
+        self._a_headroom = lowpass_coefficient(1.0 / float(ramp), dt)
+
+    def target_rate(self, h: float) -> float:
+        """``r*`` for the drives' share ``h`` of their limits (-)."""
+        if h <= GOVERNOR_ONSET:
+            return 1.0
+        return min(max((1.0 - h) / (1.0 - GOVERNOR_ONSET), GOVERNOR_MIN_RATE), 1.0)
+
+    def sample(self, state, profile: SpeedProfile, tau: float) -> tuple[float, float, float]:
+        """The governed time ``τ_g`` (s), speed (m/s) and acceleration (m/s²) of ``profile`` for the planned
+        time ``tau`` (s since the slide's start); updates ``state.slide_headroom``, ``slide_rate``,
+        ``slide_lag``."""
+        tau_g = tau - state.slide_lag
+        r_prev = state.slide_rate
+        r = 1.0
+        if 0.0 < tau_g < profile.duration:
+            u = state.u_command
+            if u is not None:
+                h = max(abs(float(u[0])) / self.limits[0], abs(float(u[1])) / self.limits[1])
+                state.slide_headroom += self._a_headroom * (h - state.slide_headroom)
+            r = min(max(self.target_rate(state.slide_headroom), r_prev - self._step), r_prev + self._step)
+        if r == 1.0 and r_prev == 1.0:
+            _, v, a = profile.sample(tau_g)
+            return tau_g, v, a
+        state.slide_rate = r
+        state.slide_lag += (1.0 - r) * self.sample_time
+        tau_g = tau - state.slide_lag
+        _, v, a = profile.sample(tau_g)
+        return tau_g, r * v, r * r * a + (r - r_prev) / self.sample_time * v
+
+
 class UnknownSurfaceSetpoints(SurfaceSetpoints):
     """Unknown surface, eqs. (17)–(19): approach along the tool axis until contact, press for
     ``options.settle``, slide along θ (eq. 13) with ``profile``, hold.
@@ -612,6 +684,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         self.v_d = float(v_d)
         self.profile = profile
         self.slide_direction = float(slide_direction)
+        self.governor = (SlideGovernor(self._limits, profile.ramp, self.sample_time) if options.slide_governor
+                         else None)
 
     def start(self, state) -> None:
         state.theta = math.pi / 2 - self.slide_direction
@@ -673,7 +747,7 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         if state.t_contact is None:
             return None
         t0 = state.t_contact + self.options.settle
-        return t0, t0 + self.profile.duration
+        return t0, t0 + self.profile.duration + state.slide_lag
 
     def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
                x_out: np.ndarray, alpha1: float):
@@ -694,7 +768,10 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             state.qe_bar = self.elastic_setpoint(state, terms, a_app * d)
             return Setpoint(x_next, xd_dot, a_app * d, state.qe_bar, state.qe_rate), "approach", math.nan, nan2
         tau = t_next - state.t_contact - opt.settle
-        _, v, a = self.profile.sample(tau)
+        if self.governor is not None:  # the slide's clock governed by the drives' headroom (SlideGovernor)
+            tau, v, a = self.governor.sample(state, self.profile, tau)
+        else:
+            _, v, a = self.profile.sample(tau)
         if tau <= 0:
             phase = "press"
         elif tau < self.profile.duration:
@@ -736,8 +813,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
             # across it the set point integrates the commanded slide (no drift from a steady disturbance)
             state.x_ref = state.x_ref + v_cmd * dt
-            # anti-windup: while a drive saturates the set point along d stays where it was (no re-anchoring)
-            along = 0.0 if held else float((x_out + xd_dot * dt + offset * d - state.x_ref) @ d)
+            # (re-anchored also while a drive saturates: eq. 17 has no memory to wind up; decision 505)
+            along = float((x_out + xd_dot * dt + offset * d - state.x_ref) @ d)
             x_next = state.x_ref + along * d
             state.x_ref = x_next.copy()
         state.E_desired = x_next

@@ -92,6 +92,9 @@ class ImpedanceState(ControllerState):
         The drive forces commanded at this sample (unsaturated), N: the set point's anti-windup.
     x_ref : ndarray, shape (2,) or None
         Unknown surface: the integrated reference of eq. (17), m.
+    slide_headroom, slide_rate, slide_lag : float
+        Unknown surface: the drives' low-passed share of their limits (-), the rate of the slide's governed clock
+        (-) and the time it has lost so far, s (:class:`control.setpoints.SlideGovernor`).
     slide_planned : bool
         Unknown surface: whether the slide's elastic feed-forward has been planned.
     feedforward, feedforward_path
@@ -125,6 +128,9 @@ class ImpedanceState(ControllerState):
     u_command: Any = None
     u_prev: Any = None
     x_ref: np.ndarray | None = None
+    slide_headroom: float = 0.0
+    slide_rate: float = 1.0
+    slide_lag: float = 0.0
     slide_planned: bool = False
     feedforward: Any = None
     feedforward_path: Any = None

@@ -117,11 +117,17 @@ def test_drive_saturation_is_applied_and_reported():
     assert np.max(np.abs(res["u_command"])) > 3.0
 
 
+def _limited_robot(limit: float):
+    return default_robot().replace(slider1={"force_limit": limit}, slider2={"force_limit": limit})
+
+
 def _saturated_runs(base, shaper: str | None):
-    robot = default_robot().replace(slider1={"force_limit": 8.0}, slider2={"force_limit": 8.0})
+    # held: the defaults (the anti-windup and the slide governor on); free: neither
+    robot = _limited_robot(8.0)
     imp = {} if shaper is None else {"slide_shaper": shaper}
     held = run_contact(base, "flexible", robot, controller_options={"impedance": imp})
-    free = run_contact(base, "flexible", robot, controller_options={"impedance": {**imp, "anti_windup": False}})
+    free = run_contact(base, "flexible", robot, controller_options={
+        "impedance": {**imp, "anti_windup": False, "slide_governor": False}})
     return held, free
 
 
@@ -131,24 +137,69 @@ def _check_no_windup(base, held, free):
     if base.known:
         assert held.metrics["force_nrmse"] < 0.05 < 0.2 < free.metrics["force_nrmse"]  # the paper's 5 % bound
     else:
-        assert held.metrics["force_accuracy"] > 0.98 > 0.95 > free.metrics["force_accuracy"]
+        assert held.metrics["force_accuracy"] > 0.99 > free.metrics["force_accuracy"]  # the paper's 99 %
 
 
 @pytest.mark.parametrize("base", [KNOWN, UNKNOWN], ids=["known", "unknown-unshaped"])
 def test_saturation_does_not_wind_up_the_set_point_nor_lose_the_contact(base):
-    # drives of 8 N (the default tasks peak at 17 N): with the anti-windup (decision 503) the force law's
+    # drives of 8 N (the default tasks peak at 17 N): with the anti-windup (decisions 503, 505) the force law's
     # integration and the force reference hold while a drive saturates. Measured: known surface force NRMSE
-    # 3.2 %, no contact loss (without it: 70 %, 2 losses, the press depth wound up); unknown surface (its slide's
-    # ramps not shaped) force accuracy 99.2 %, no loss (without: 91.7 %)
+    # 3.16 %, no contact loss (without it: 70 %, 2 losses, the press depth wound up); unknown surface (its slide's
+    # ramps not shaped) force accuracy 99.37 %, 110 saturated samples, no loss (without the anti-windup and the
+    # slide governor: 91.7 %)
     _check_no_windup(base, *_saturated_runs(base, None if base.known else "none"))
 
 
-@pytest.mark.xfail(strict=True, reason="not met: with the unknown surface's default ZV-shaped slide ramps (decision "
-                   "503) and 8 N drives the flexible controller saturates 1584 samples and loses the contact once "
-                   "(0.22 s apart), force accuracy 43 % with the anti-windup (97.8 %, 580 saturated, no loss without "
-                   "it); holding the slide's profile while saturated deadlocks the unshaped slide (tried, not kept)")
 def test_saturation_with_the_shaped_slide_does_not_lose_the_contact():
+    # the unknown surface's default ZV-shaped slide (decision 503), 8 N drives. Measured (decision 505): force
+    # accuracy 99.39 %, 71 saturated samples, no loss, whole-slide velocity 97.07 % (the governor does not act
+    # here); without the anti-windup and the governor 97.77 %, 580 saturated; with 503's hold of eq. 17's set
+    # point (before 505) 43 %, one contact loss
     _check_no_windup(UNKNOWN, *_saturated_runs(UNKNOWN, None))
+
+
+@pytest.mark.parametrize("shaper", [None, "none"], ids=["shaped", "unshaped"])
+def test_slide_governor_keeps_the_force_when_the_drives_cannot_slide_as_planned(shaper):
+    # 6 N drives: below the nominal slide's own need (7.3 N at its ramps, 4 N at cruise, 150 N drives). The
+    # governor (decision 505) slows the slide's clock by the drives' headroom. Measured: force accuracy
+    # 84.98 / 91.51 % (shaped / unshaped) against 63.25 / 72.14 % without it, no loss either way; slower by design:
+    # whole-slide velocity accuracy against the planned profile 56.9 / 56.9 % (without: 81.3 / 86.3 %)
+    robot = _limited_robot(6.0)
+    imp = {} if shaper is None else {"slide_shaper": shaper}
+    on = run_contact(UNKNOWN, "flexible", robot, controller_options={"impedance": imp}).metrics
+    off = run_contact(UNKNOWN, "flexible", robot, controller_options={"impedance": {**imp, "slide_governor": False}})
+    off = off.metrics
+    assert on["contact_losses"] == 0
+    assert 1.0 - on["force_accuracy"] < 0.5 * (1.0 - off["force_accuracy"])
+
+
+def test_slide_governor_is_the_planned_profile_below_its_onset_and_a_dilation_above():
+    from control.setpoints import GOVERNOR_MIN_RATE, GOVERNOR_ONSET, SlideGovernor, SpeedProfile
+    from control.state import ImpedanceState
+
+    dt = 0.001
+    profile = SpeedProfile(0.3, 0.2, 0.5, "zv", 3.6)
+    gov = SlideGovernor((150.0, 150.0), profile.ramp, dt)
+    # below the onset: the planned profile, bit for bit
+    st = ImpedanceState(u_command=(0.99 * GOVERNOR_ONSET * 150.0, -10.0))
+    for k in range(int(profile.duration / dt) + 50):
+        tau = (k + 1) * dt
+        assert gov.sample(st, profile, tau) == (tau, *profile.sample(tau)[1:])
+    assert st.slide_lag == 0.0 and st.slide_rate == 1.0
+    # at the limit throughout: the clock slows to r_min but never stops; the distance is the planned one
+    st = ImpedanceState(u_command=(150.0, 0.0))
+    dist, v_prev, taus = 0.0, 0.0, []
+    for k in range(int(profile.duration / GOVERNOR_MIN_RATE / dt) + 2000):
+        tau_g, v, a = gov.sample(st, profile, (k + 1) * dt)
+        taus.append(tau_g)
+        assert st.slide_rate >= GOVERNOR_MIN_RATE
+        assert abs((v - v_prev) / dt - a) < 0.05  # the dilated acceleration is the dilated speed's rate
+        dist += 0.5 * (v + v_prev) * dt
+        v_prev = v
+    assert np.all(np.diff(taus) > 0)
+    assert taus[-1] > profile.duration  # finished (no deadlock)
+    assert st.slide_lag > 0.5 * profile.duration
+    assert dist == pytest.approx(profile.length, rel=1e-3)
 
 
 def test_registered_scenarios_run_from_a_config():
