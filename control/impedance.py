@@ -240,6 +240,11 @@ class ImpedanceOptions:
         (:meth:`control.setpoints.UnknownSurfaceSetpoints.slide_gain_factor`); 0 (the default): off. 0.66 (the
         nominal pose against the wall tilted by +10°) meets the SPEC wall's force targets but costs whole-slide
         velocity accuracy (docs/decisions/019-force-estimate-under-noise.md).
+    known_rotation_rate : bool
+        Known surface: the velocity set point includes the rate at which the tool's rotation (the link's angle
+        and bending, eq. 12) moves the set point ``E_d = x_c − (l0 − δ) d``
+        (:meth:`control.setpoints.KnownSurfaceSetpoints.rotation_rate`); False: ``ẋ_c + δ̇ d`` only, as before
+        (docs/decisions/503-contact-gains-from-the-model.md, fourth session).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -274,6 +279,7 @@ class ImpedanceOptions:
     contact_ramp: float = 0.2
     press_ramp: float = 0.1
     tangent_integral: float = 3.0
+    known_rotation_rate: bool = True
     force_estimator: str = "kalman"
     force_rate_noise: float = 5e-4
     force_bias_noise: float = 0.02

@@ -538,9 +538,31 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         """Start and end of the slide in s."""
         return self.path.t_slide, self.path.t_slide_end
 
+    def rotation_rate(self, state, terms, depth: float, d: np.ndarray) -> np.ndarray:
+        """The velocity of the set point ``E_d = x_c − (l0 − δ) d`` from the tool's rotation (m/s, shape (2,)).
+
+        ``d = (sin β, cos β)`` turns with the long link (eq. 12: ``β = π/2 − (α1 + r q_e)``), so
+        ``Ė_d = ẋ_c + δ̇ d − (l0 − δ) β̇ ∂d/∂β`` with ``∂d/∂β = (cos β, −sin β)``; this is the last term.
+        ``β̇ = −(α̇1 + r q̇_e)`` from the estimated rates (``α̇1`` the model's from the estimated ``q̇_i``, ``q̇_e``
+        the estimator's; ``r = 0`` for the rigid model), low-passed at the elastic set point's 20 Hz
+        (:meth:`SurfaceSetpoints.elastic_setpoint`) into ``state.beta_rate``. Without it the velocity set point
+        contradicts the position set point while the link bends
+        (docs/decisions/503-contact-gains-from-the-model.md, fourth session)."""
+        model = self.model
+        alpha1_dot = terms.flat_list[model._index["q_dot"][0] + model.n_i]
+        r = float(model.inertia.mode.tip_slope) if self.flexible else 0.0
+        beta_dot = -(alpha1_dot + r * state.q_e_dot)
+        state.beta_rate += self._a_static * (beta_dot - state.beta_rate)
+        s = -(self.l0 - depth) * state.beta_rate
+        d0, d1 = float(d[0]), float(d[1])
+        return np.array([s * d1, -s * d0])
+
     def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
                x_out: np.ndarray, alpha1: float):
-        """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``."""
+        """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``.
+
+        The velocity set point is the rate of the position set point: the path's, the press depth's and, with
+        ``options.known_rotation_rate``, the tool's rotation (:meth:`rotation_rate`)."""
         path = self.path
         dt = self.sample_time
         x_c, v_c, a_c = path.sample(t_next)
@@ -549,6 +571,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         held = False
         if phase == "approach":
             depth = law.f_d / law.k * path.approach_fraction(t_next)
+            held = self.saturated(state)  # (no force reference yet: nothing else to hold)
         else:
             if state.governor is None:
                 state.governor = (t, f)
@@ -573,6 +596,10 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
             state.tangent_offset += ki * dt * err
             E_d = E_d + state.tangent_offset * tng
         E_d_dot = v_c + depth_rate * d
+        if self.options.known_rotation_rate and not held:
+            # the set point's own rate: d turns with the link (beta of eq. 12), and E_d with it (not while a drive
+            # saturates: the link's rotation is then the saturation's, which the rate would feed back)
+            E_d_dot = E_d_dot + self.rotation_rate(state, terms, depth, d)
         # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
         state.v_path = v_c
         e_v = E_d_dot - E_dot

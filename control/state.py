@@ -88,6 +88,9 @@ class ImpedanceState(ControllerState):
         Unknown surface: the approach speed when the contact was declared, m/s (faded out over the ramp).
     tangent_offset : float
         Known surface: the integrated contact-point error along the path added to the set point, m.
+    beta_rate : float
+        Known surface: the tool's estimated rotation rate ``β̇``, low-passed, rad/s
+        (:meth:`control.setpoints.KnownSurfaceSetpoints.rotation_rate`).
     u_command : ndarray, shape (2,) or None
         The drive forces commanded at this sample (unsaturated), N: the set point's anti-windup.
     x_ref : ndarray, shape (2,) or None
@@ -122,6 +125,7 @@ class ImpedanceState(ControllerState):
     governor: Any = None
     v_contact: float = 0.0
     tangent_offset: float = 0.0
+    beta_rate: float = 0.0
     u_command: Any = None
     u_prev: Any = None
     x_ref: np.ndarray | None = None

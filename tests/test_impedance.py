@@ -19,6 +19,7 @@ from control.force_laws import (
     motion_angle,
     path_rotation,
     tool_angle_beta,
+    tool_axis,
 )
 from control.impedance import ContactDetector, KnownSurfacePath, SpeedProfile
 from fem_data.errors import ParameterError
@@ -495,3 +496,38 @@ def test_slide_shaper_at_the_contact_loops_least_damped_mode():
     given = _unknown_surface_controller("flexible", _variant(), {"impedance": {"slide_shaper": "zvd"}})
     assert given.profile.shaper == "zvd" and given.profile.shaper_hz == 5.0
     assert _unknown_surface_controller("flexible-no-slide-shaper", _variant()).profile.shaper == "none"
+
+
+@pytest.mark.parametrize("kind", ["flexible", "rigid"])
+def test_known_surface_rotation_rate_is_the_rate_of_the_set_points_tool_axis_term(kind):
+    # decision 503, fourth session: E_d = x_c - (l0 - delta) d(beta) with beta = pi/2 - (alpha1 + r q_e) (eq. 12)
+    # turns with the link; its rate is checked against a central difference of that term along a motion of the
+    # model's coordinates (the link's angle from the model's kinematics), once the 20 Hz low-pass has settled
+    from types import SimpleNamespace
+
+    from control.impedance import ImpedanceController
+    from control.models import controller_model
+    from fem_data.parameters import default_robot
+
+    robot = default_robot()
+    model = controller_model(robot, kind)
+    path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.0], SpeedProfile(0.3, 0.2, 0.5))
+    sp = ImpedanceController(model, 1.0, known_path=path).setpoints
+    q = model.initial_state(robot.s_nominal, 2e-3)
+    q_dot = np.array([0.2, -0.1, 0.05])[:model.n_i]
+    depth, r = 8e-3, (float(model.inertia.mode.tip_slope) if model.flexible else 0.0)
+
+    def axis_term(qq):
+        alpha1 = float(model.evaluate(qq, np.zeros(model.n_i)).q[model.n_i])
+        q_e = float(qq[2]) if model.flexible else 0.0
+        return -(robot.tool.free_length - depth) * tool_axis(tool_angle_beta(alpha1, q_e, r))
+
+    h = 1e-6
+    expected = (axis_term(q + h * q_dot) - axis_term(q - h * q_dot)) / (2 * h)
+    terms = model.evaluate(q, q_dot)
+    state = SimpleNamespace(q_e_dot=float(q_dot[2]) if model.flexible else 0.0, beta_rate=0.0)
+    d = axis_term(q) / -(robot.tool.free_length - depth)
+    for _ in range(400):
+        rate = sp.rotation_rate(state, terms, depth, d)
+    assert np.linalg.norm(expected) > 1e-3  # the tool turns: mm/s of set point
+    np.testing.assert_allclose(rate, expected, rtol=1e-6, atol=1e-9)
