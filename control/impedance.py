@@ -240,11 +240,13 @@ class ImpedanceOptions:
         (:meth:`control.setpoints.UnknownSurfaceSetpoints.slide_gain_factor`); 0 (the default): off. 0.66 (the
         nominal pose against the wall tilted by +10°) meets the SPEC wall's force targets but costs whole-slide
         velocity accuracy (docs/decisions/019-force-estimate-under-noise.md).
-    known_rotation_rate : bool
+    known_rotation_hz : float
         Known surface: the velocity set point includes the rate at which the tool's rotation (the link's angle
         and bending, eq. 12) moves the set point ``E_d = x_c − (l0 − δ) d``
-        (:meth:`control.setpoints.KnownSurfaceSetpoints.rotation_rate`); False: ``ẋ_c + δ̇ d`` only, as before
-        (docs/decisions/503-contact-gains-from-the-model.md, fourth session).
+        (:meth:`control.setpoints.KnownSurfaceSetpoints.rotation_rate`), its estimate low-passed at this corner in
+        Hz; 0: off, ``ẋ_c + δ̇ d`` only, as before. 10 Hz, the contact estimator's velocity corner
+        (``CONTACT_ESTIMATOR.velocity_filter_hz``): the rate is a velocity estimate, kept below the long link's
+        second mode (docs/decisions/503-contact-gains-from-the-model.md, fourth session).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -279,7 +281,7 @@ class ImpedanceOptions:
     contact_ramp: float = 0.2
     press_ramp: float = 0.1
     tangent_integral: float = 3.0
-    known_rotation_rate: bool = True
+    known_rotation_hz: float = 10.0
     force_estimator: str = "kalman"
     force_rate_noise: float = 5e-4
     force_bias_noise: float = 0.02
@@ -315,6 +317,8 @@ class ImpedanceOptions:
         for name in ("friction_adapt_hz", "known_friction_adapt_hz"):
             if not getattr(self, name) >= 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), ">= 0 Hz")
+        if not self.known_rotation_hz >= 0:
+            raise ParameterError("impedance.known_rotation_hz", self.known_rotation_hz, ">= 0 Hz (0: off)")
         for name in ("friction_observer_hz", "known_friction_observer_hz"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0 Hz")

@@ -514,6 +514,8 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
                 normal = -normal
         normal = np.asarray(normal, dtype=float).reshape(2)
         self.known_normal = normal / np.linalg.norm(normal)
+        hz = options.known_rotation_hz
+        self._a_rotation = lowpass_coefficient(hz, self.sample_time) if hz > 0 else 0.0
 
     def start(self, state) -> None:
         if self.flexible:
@@ -544,15 +546,15 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         ``d = (sin β, cos β)`` turns with the long link (eq. 12: ``β = π/2 − (α1 + r q_e)``), so
         ``Ė_d = ẋ_c + δ̇ d − (l0 − δ) β̇ ∂d/∂β`` with ``∂d/∂β = (cos β, −sin β)``; this is the last term.
         ``β̇ = −(α̇1 + r q̇_e)`` from the estimated rates (``α̇1`` the model's from the estimated ``q̇_i``, ``q̇_e``
-        the estimator's; ``r = 0`` for the rigid model), low-passed at the elastic set point's 20 Hz
-        (:meth:`SurfaceSetpoints.elastic_setpoint`) into ``state.beta_rate``. Without it the velocity set point
-        contradicts the position set point while the link bends
+        the estimator's; ``r = 0`` for the rigid model), low-passed at ``options.known_rotation_hz`` into
+        ``state.beta_rate``. Without it the velocity set point contradicts the position set point while the link
+        bends
         (docs/decisions/503-contact-gains-from-the-model.md, fourth session)."""
         model = self.model
         alpha1_dot = terms.flat_list[model._index["q_dot"][0] + model.n_i]
         r = float(model.inertia.mode.tip_slope) if self.flexible else 0.0
         beta_dot = -(alpha1_dot + r * state.q_e_dot)
-        state.beta_rate += self._a_static * (beta_dot - state.beta_rate)
+        state.beta_rate += self._a_rotation * (beta_dot - state.beta_rate)
         s = -(self.l0 - depth) * state.beta_rate
         d0, d1 = float(d[0]), float(d[1])
         return np.array([s * d1, -s * d0])
@@ -562,7 +564,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``.
 
         The velocity set point is the rate of the position set point: the path's, the press depth's and, with
-        ``options.known_rotation_rate``, the tool's rotation (:meth:`rotation_rate`)."""
+        ``options.known_rotation_hz`` > 0, the tool's rotation (:meth:`rotation_rate`)."""
         path = self.path
         dt = self.sample_time
         x_c, v_c, a_c = path.sample(t_next)
@@ -596,7 +598,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
             state.tangent_offset += ki * dt * err
             E_d = E_d + state.tangent_offset * tng
         E_d_dot = v_c + depth_rate * d
-        if self.options.known_rotation_rate and not held:
+        if self.options.known_rotation_hz > 0 and not held:
             # the set point's own rate: d turns with the link (beta of eq. 12), and E_d with it (not while a drive
             # saturates: the link's rotation is then the saturation's, which the rate would feed back)
             E_d_dot = E_d_dot + self.rotation_rate(state, terms, depth, d)

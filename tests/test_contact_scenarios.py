@@ -138,7 +138,7 @@ def _check_no_windup(base, held, free):
 def test_saturation_does_not_wind_up_the_set_point_nor_lose_the_contact(base):
     # drives of 8 N (the default tasks peak at 17 N): with the anti-windup (decision 503) the force law's
     # integration, the force reference (and the known surface's rotation rate) hold while a drive saturates.
-    # Measured: known surface force NRMSE 1.36 %, 513 saturated samples, no contact loss (without it: 94 %, 4
+    # Measured: known surface force NRMSE 2.04 %, 476 saturated samples, no contact loss (without it: 94 %, 4
     # losses, the press depth wound up; 3.2 % before the rotation rate, decision 503); unknown surface (its slide's
     # ramps not shaped) force accuracy 99.2 %, no loss (without: 91.7 %)
     _check_no_windup(base, *_saturated_runs(base, None if base.known else "none"))

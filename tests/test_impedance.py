@@ -502,10 +502,10 @@ def test_slide_shaper_at_the_contact_loops_least_damped_mode():
 def test_known_surface_rotation_rate_is_the_rate_of_the_set_points_tool_axis_term(kind):
     # decision 503, fourth session: E_d = x_c - (l0 - delta) d(beta) with beta = pi/2 - (alpha1 + r q_e) (eq. 12)
     # turns with the link; its rate is checked against a central difference of that term along a motion of the
-    # model's coordinates (the link's angle from the model's kinematics), once the 20 Hz low-pass has settled
+    # model's coordinates (the link's angle from the model's kinematics), once the low-pass has settled
     from types import SimpleNamespace
 
-    from control.impedance import ImpedanceController
+    from control.impedance import ImpedanceController, ImpedanceOptions
     from control.models import controller_model
     from fem_data.parameters import default_robot
 
@@ -531,3 +531,5 @@ def test_known_surface_rotation_rate_is_the_rate_of_the_set_points_tool_axis_ter
         rate = sp.rotation_rate(state, terms, depth, d)
     assert np.linalg.norm(expected) > 1e-3  # the tool turns: mm/s of set point
     np.testing.assert_allclose(rate, expected, rtol=1e-6, atol=1e-9)
+    with pytest.raises(ParameterError, match="impedance.known_rotation_hz"):
+        ImpedanceOptions(known_rotation_hz=-1.0)

@@ -147,8 +147,8 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
 #: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds;
 #: docs/decisions/019-force-estimate-under-noise.md, 503's last section)
 _WALL_NOT_MET = {
-    ("mu-0.3", "known-surface", None): "position NRMSE 1.15 % (target 1 %; force 1.20 %, met)",
-    ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.16 %, force NRMSE 2.08 % (2.28 % before the known "
+    ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met)",
+    ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
                                               "surface's rotation rate, decision 503)",
     ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.91 %",
     ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.93 % (whole-slide velocity 97.23 %, met; the SPEC "

@@ -141,15 +141,15 @@ def test_zoo_table_from_rows():
 NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
                                                 "no saturated sample: the FFRF plant's second-order geometry (504)",
-    # known surface: with the set point's rotation rate (decision 503, fourth session) their positions are met
-    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 2.31 % (target 2 %), position 0.75 %, "
-                                                                "41 N, no saturated sample (before the rotation rate "
+    # known surface: with the set point's rotation rate (decision 503, fourth session) two of the three positions met
+    ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 2.38 % (target 2 %), position 0.73 %, "
+                                                                "38 N, no saturated sample (before the rotation rate "
                                                                 "3.01 % / 0.93 %; was 6.4 %, 102 saturated)",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 3.28 % (target 2 %), position 0.79 % "
-                                                                "(met), 24 N (before the rotation rate 4.49 % / "
+    ("long link 0.805 m (+15 %), C at 0.35 m", "known-surface"): "force NRMSE 3.46 % (target 2 %), position 0.84 % "
+                                                                "(met), 22 N (before the rotation rate 4.49 % / "
                                                                 "1.17 %; was 31 %, 735 saturated)",
-    ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 2.61 % (target 2 %), position 0.98 % (met), 25 N "
-                                                  "(before the rotation rate 3.52 % / 1.31 %; was 28 %, 261 "
+    ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 2.72 % (target 2 %), position 1.012 % (target 1 %), "
+                                                  "24 N (before the rotation rate 3.52 % / 1.31 %; was 28 %, 261 "
                                                   "saturated)",
     ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.55 % (target 1 %), velocity 94.9 % "
                                                                   "(target 95 %), 30 N (unshaped 1.82 % / 92.9 %; "
