@@ -426,6 +426,12 @@ def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: 
     ndarray, shape (2,)
         ``F_c`` in N.
     """
+    return np.array(_contact_force_floats(f, d, normal, v_path, friction, friction_velocity))
+
+
+def _contact_force_floats(f: float, d, normal, v_path, friction: float,
+                          friction_velocity: float) -> tuple[float, float]:
+    """:func:`contact_force_estimate` as a pair of floats (2-vectors: arrays or pairs)."""
     # plain floats: a handful of 2-vector operations cost less than numpy's per-call overhead
     n0, n1 = normal.tolist() if isinstance(normal, np.ndarray) else normal
     d0, d1 = d.tolist() if isinstance(d, np.ndarray) else d
@@ -439,7 +445,7 @@ def contact_force_estimate(f: float, d: np.ndarray, normal: np.ndarray, v_path: 
             c = -friction * math.tanh(speed / friction_velocity) / speed
             g0, g1 = n0 + c * t0, n1 + c * t1
     scale = f / -tool_normal_cosine(g0, g1, d0, d1)
-    return np.array([scale * g0, scale * g1])
+    return scale * g0, scale * g1
 
 
 class ForceKalman:
@@ -773,7 +779,7 @@ class ImpedanceController:
         normal = None
         if self.force_filter is not None and was:
             # in contact: the tool force from the Kalman filter on the motion (ForceKalman)
-            normal = self.setpoints.normal(st)
+            normal = self.setpoints._normal_floats(st)
             # the tool's rotation: the link's angle and its bending at the elastic set point's rate (decision 019)
             st.f = self.force_filter.update(st.f, f_raw, (Ed0, Ed1), (d0, d1), normal,
                                             -(alpha1_dot + self.r * st.qe_rate),
@@ -795,9 +801,8 @@ class ImpedanceController:
         F_c = None
         if touching:
             if normal is None:
-                normal = self.setpoints.normal(st)
-            F_c = contact_force_estimate(f, (d0, d1), normal, v_path, self.mu_hat,
-                                         self.options.friction_velocity).tolist()
+                normal = self.setpoints._normal_floats(st)
+            F_c = _contact_force_floats(f, (d0, d1), normal, v_path, self.mu_hat, self.options.friction_velocity)
         if flexible and law.floats:
             # eq. (10), J_E, Q = J_E^T F_c, its compensation and the model's q_i_ddot in one float function
             # (control.laws.impedance_sample_floats; compiled by numba when enabled)
@@ -881,7 +886,7 @@ class ImpedanceController:
         """
         opt = self.options
         dmu = 0.01
-        G0, G1 = contact_force_estimate(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity).tolist()
+        G0, G1 = _contact_force_floats(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity)
         F0, F1 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
         dF0, dF1 = (G0 - F0) / dmu, (G1 - F1) / dmu
         lever = tool_length(f, self.k, self.l0)

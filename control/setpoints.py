@@ -40,6 +40,12 @@ __all__ = ["Setpoint", "SpeedProfile", "KnownSurfacePath", "StraightPath", "Line
 #: phase codes of the impedance controller's log
 PHASES = {"approach": 0, "press": 1, "slide": 2, "hold": 3}
 
+#: the unknown surface's desired contact point (none): one read-only array shared by every sample
+_NAN2 = np.full(2, np.nan)
+_NAN2.flags.writeable = False
+#: no feed-forward correction: (velocity, acceleration) pairs of zeros (SurfaceSetpoints._ff_corrections)
+_NO_FF = ((0.0, 0.0), (0.0, 0.0))
+
 
 class Setpoint(NamedTuple):
     """What the position law tracks at one sample (frozen).
@@ -119,6 +125,14 @@ class SpeedProfile:
                 raise ParameterError("shaper_hz", self.shaper_hz, "> 0 Hz")
             if not self.span < self.ramp:
                 raise ParameterError("shaper_hz", self.shaper_hz, f"a span {self.span:.3g} s shorter than the ramp")
+        # what sample() needs at every call, computed once (the same operations): the unshaped cruise time; the
+        # shaper's half period, the base profile's ramp and cruise
+        cruise = self.cruise_time
+        if self.shaper == "none" or self.length == 0:
+            plan = (cruise, 0.0, self.ramp, cruise)
+        else:
+            plan = (cruise, 0.5 / self.shaper_hz, self.ramp - self.span, cruise + self.span)
+        object.__setattr__(self, "_plan", plan)
 
     @property
     def span(self) -> float:
@@ -142,12 +156,10 @@ class SpeedProfile:
 
     def sample(self, tau: float) -> tuple[float, float, float]:
         """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
+        cruise_time, half, ramp, cruise = self._plan
         if self.shaper == "none" or self.length == 0:
-            return self._sample_blend(tau, self.ramp, self.cruise_time)
+            return self._sample_blend(tau, self.ramp, cruise_time)
         times, amps = _SHAPERS[self.shaper]
-        half = 0.5 / self.shaper_hz
-        ramp = self.ramp - self.span
-        cruise = self.cruise_time + self.span
         s = v = a = 0.0
         for tk, ak in zip(times, amps, strict=True):
             sk, vk, acc = self._sample_blend(tau - tk * half, ramp, cruise)
@@ -207,6 +219,9 @@ class KnownSurfacePath:
         object.__setattr__(self, "contact_start", np.asarray(self.contact_start, dtype=float).reshape(2))
         t = np.asarray(self.tangent, dtype=float).reshape(2)
         object.__setattr__(self, "tangent", t / np.linalg.norm(t))
+        # the three 2-vectors as floats for sample_floats
+        object.__setattr__(self, "_floats", (*self.tip_start.tolist(), *self.contact_start.tolist(),
+                                             *self.tangent.tolist()))
 
     @property
     def t_press(self) -> float:
@@ -229,15 +244,23 @@ class KnownSurfacePath:
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired contact point, its velocity and acceleration at ``t`` (m, m/s, m/s²)."""
+        x0, x1, v0, v1, a0, a1 = self.sample_floats(t)
+        return np.array([x0, x1]), np.array([v0, v1]), np.array([a0, a1])
+
+    def sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """:meth:`sample` as six floats ``(x, y, v_x, v_y, a_x, a_y)``."""
+        p0, p1, c0, c1, t0, t1 = self._floats
         if t < self.t_press:
             T = self.approach_time
             s0, s1, s2, _ = blend7((t - self.t_start) / T)
-            d = self.contact_start - self.tip_start
-            inside = 0.0 < (t - self.t_start) / T < 1.0
-            return (self.tip_start + float(s0) * d, (float(s1) / T * d) if inside else np.zeros(2),
-                    (float(s2) / T**2 * d) if inside else np.zeros(2))
+            d0, d1 = c0 - p0, c1 - p1  # d = contact_start - tip_start
+            s0 = float(s0)
+            if 0.0 < (t - self.t_start) / T < 1.0:
+                k1, k2 = float(s1) / T, float(s2) / T**2
+                return p0 + s0 * d0, p1 + s0 * d1, k1 * d0, k1 * d1, k2 * d0, k2 * d1
+            return p0 + s0 * d0, p1 + s0 * d1, 0.0, 0.0, 0.0, 0.0
         dist, v, a = self.profile.sample(t - self.t_slide)
-        return self.contact_start + dist * self.tangent, v * self.tangent, a * self.tangent
+        return c0 + dist * t0, c1 + dist * t1, v * t0, v * t1, a * t0, a * t1
 
     def phase(self, t: float) -> str:
         """``"approach"``, ``"press"``, ``"slide"`` or ``"hold"`` at ``t``."""
@@ -375,6 +398,11 @@ class SurfaceSetpoints:
         """Unit surface normal toward the robot (known, or estimated)."""
         raise NotImplementedError
 
+    def _normal_floats(self, state) -> tuple[float, float]:
+        """:meth:`normal` as a pair of floats."""
+        n0, n1 = self.normal(state).tolist()
+        return n0, n1
+
     # ------------------------------------------------------------------ shared pieces
     def elastic_setpoint(self, state, terms, xd_ddot: np.ndarray, t_next: float | None = None) -> float:
         """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one); sets ``state.qe_rate``.
@@ -398,7 +426,7 @@ class SurfaceSetpoints:
             inertial = 0.0
         else:
             a, b, m = ix["J"][0], ix["J_dot_q_dot"][0], ix["M_bar"][0]
-            x0, x1 = np.asarray(xd_ddot, dtype=float).tolist()
+            x0, x1 = float(xd_ddot[0]), float(xd_ddot[1])
             try:  # J_s q_dd_s = xd_ddot - J_dot q_dot (J_s the carriages' columns of J)
                 a0, a1 = solve_floats((F[a], F[a + 1], F[a + 3], F[a + 4]), (x0 - F[b], x1 - F[b + 1]))
             except np.linalg.LinAlgError:
@@ -439,11 +467,12 @@ class SurfaceSetpoints:
             return None
         return ff.sample(t)
 
-    def _ff_corrections(self, state, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity and acceleration of ``−(1 − μ) Δ(q_e,ff)`` from the table (m/s, m/s²), zeros outside it."""
+    def _ff_corrections(self, state, t: float) -> tuple:
+        """Velocity and acceleration of ``−(1 − μ) Δ(q_e,ff)`` from the table (m/s, m/s²; arrays), pairs of zeros
+        outside it."""
         ff = self._ff_sample(state, t)
         if ff is None:
-            return np.zeros(2), np.zeros(2)
+            return _NO_FF
         _, v, a = state.feedforward_path.sample(t)
         return ff[1] - v, ff[2] - a
 
@@ -467,11 +496,14 @@ class SurfaceSetpoints:
 
     def velocity_correction(self, state, e_v: np.ndarray) -> np.ndarray:
         """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s), on floats (:meth:`velocity_correction_reference`)."""
-        e0, e1 = np.asarray(e_v, dtype=float).tolist()
+        return np.array(self._velocity_correction_floats(state, float(e_v[0]), float(e_v[1])))
+
+    def _velocity_correction_floats(self, state, e0: float, e1: float) -> tuple[float, float]:
+        """:meth:`velocity_correction` of ``e_v = (e0, e1)`` as a pair of floats."""
         a_t, a_n = self.options.velocity_gains.diagonal(math.hypot(e0, e1))
         s, c = math.sin(state.theta), math.cos(state.theta)  # R = [[s, -c], [c, s]] (path_rotation)
         p0, p1 = a_t * (s * e0 + c * e1), a_n * (-c * e0 + s * e1)
-        return np.array([s * p0 - c * p1, c * p0 + s * p1])
+        return s * p0 - c * p1, c * p0 + s * p1
 
     def velocity_correction_reference(self, state, e_v: np.ndarray) -> np.ndarray:
         """:meth:`velocity_correction` in numpy (the reference of its float path)."""
@@ -514,6 +546,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
                 normal = -normal
         normal = np.asarray(normal, dtype=float).reshape(2)
         self.known_normal = normal / np.linalg.norm(normal)
+        self._known_normal_floats = tuple(self.known_normal.tolist())
 
     def start(self, state) -> None:
         if self.flexible:
@@ -534,16 +567,23 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
     def normal(self, state) -> np.ndarray:
         return self.known_normal
 
+    def _normal_floats(self, state) -> tuple[float, float]:
+        return self._known_normal_floats
+
     def slide_window(self, state) -> tuple[float, float]:
         """Start and end of the slide in s."""
         return self.path.t_slide, self.path.t_slide_end
 
     def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
                x_out: np.ndarray, alpha1: float):
-        """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``."""
+        """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``.
+
+        On plain floats (2-vectors as pairs, the same IEEE operations as the array expressions in the comments);
+        arrays are made only for what the state and the set point keep (decision 104)."""
         path = self.path
         dt = self.sample_time
-        x_c, v_c, a_c = path.sample(t_next)
+        d0, d1 = float(d[0]), float(d[1])
+        xc0, xc1, vc0, vc1, ac0, ac1 = path.sample_floats(t_next)
         phase = path.phase(t_next)
         law = self.force_law
         held = False
@@ -560,29 +600,33 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
                 depth = law.known_depth(f, dt, f_ref) if law.name == "jung" else law.known_depth(f, f_ref)
         depth_rate = 0.0 if state.depth_prev is None else (depth - state.depth_prev) / dt
         state.depth_prev = depth
-        if phase == "slide" and np.hypot(*E_dot) > 0.05:
+        ev0, ev1 = float(E_dot[0]), float(E_dot[1])
+        if phase == "slide" and math.hypot(ev0, ev1) > 0.05:
             self.theta_update(state)
         # eq. (15), incremental: x'_d = x_d - l0 d + delta d
-        E_d = x_c - (self.l0 - depth) * d
+        ld = self.l0 - depth
+        Ed0, Ed1 = xc0 - ld * d0, xc1 - ld * d1  # E_d = x_c - (l0 - depth) d
         ki = self.options.tangent_integral
         if ki > 0 and phase in ("slide", "hold") and state.tips and not held:
             # the contact point's error along the path, integrated (a friction the controller is not told of)
             tng = path.tangent
-            x_now, _, _ = path.sample(t)
-            err = float((x_now - state.tips[-1]) @ tng)
+            xn0, xn1 = path.sample_floats(t)[:2]
+            p0, p1 = state.tips[-1].tolist()
+            err = float(np.array([xn0 - p0, xn1 - p1]) @ tng)  # (x_now - tip) . tangent, in numpy (its summation)
             state.tangent_offset += ki * dt * err
-            E_d = E_d + state.tangent_offset * tng
-        E_d_dot = v_c + depth_rate * d
+            g0, g1 = path._floats[4:6]
+            Ed0, Ed1 = Ed0 + state.tangent_offset * g0, Ed1 + state.tangent_offset * g1
+        Edd0, Edd1 = vc0 + depth_rate * d0, vc1 + depth_rate * d1  # E_d_dot = v_c + depth_rate d
         # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
-        state.v_path = v_c
-        e_v = E_d_dot - E_dot
-        xd_dot = E_d_dot + self.velocity_correction(state, e_v)
-        state.E_desired = E_d
-        state.qe_bar = self.elastic_setpoint(state, terms, a_c, t_next)
+        state.v_path = np.array([vc0, vc1])
+        c0, c1 = self._velocity_correction_floats(state, Edd0 - ev0, Edd1 - ev1)
+        state.E_desired = E_d = np.array([Ed0, Ed1])
+        state.qe_bar = self.elastic_setpoint(state, terms, (ac0, ac1), t_next)
         dv, da = self._ff_corrections(state, t_next)
-        sp = Setpoint(self.output_setpoint(E_d, alpha1, state.qe_bar), xd_dot + dv, a_c + da, state.qe_bar,
-                      state.qe_rate)
-        return sp, phase, depth, x_c
+        sp = Setpoint(self.output_setpoint(E_d, alpha1, state.qe_bar),
+                      np.array([Edd0 + c0 + float(dv[0]), Edd1 + c1 + float(dv[1])]),
+                      np.array([ac0 + float(da[0]), ac1 + float(da[1])]), state.qe_bar, state.qe_rate)
+        return sp, phase, depth, np.array([xc0, xc1])
 
 
 class UnknownSurfaceSetpoints(SurfaceSetpoints):
@@ -632,9 +676,13 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
 
     def normal(self, state) -> np.ndarray:
         """⊥ to the direction of motion θ, toward the robot (against the tool axis)."""
+        return np.array(self._normal_floats(state))
+
+    def _normal_floats(self, state) -> tuple[float, float]:
+        """:meth:`normal` as a pair of floats."""
         s, c = math.sin(state.theta), math.cos(state.theta)  # t_hat = direction(theta) = (s, c), n_hat = (-c, s)
         d0, d1 = state.d.tolist()
-        return np.array([-c, s]) if -c * d0 + s * d1 < 0 else np.array([c, -s])
+        return (-c, s) if -c * d0 + s * d1 < 0 else (c, -s)
 
     def rotation_feedforward(self, state, f: float, d: np.ndarray) -> np.ndarray:
         """Velocity along the tool axis (m/s) that keeps the tool's compression while the link's bending rotates it.
@@ -646,13 +694,16 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         which leaves the tip where it is and the compression as it was
         (docs/decisions/019-force-estimate-under-noise.md).
         """
-        n0, n1 = self.normal(state).tolist()
-        d0, d1 = float(d[0]), float(d[1])
+        return np.array(self._rotation_feedforward_floats(state, f, float(d[0]), float(d[1])))
+
+    def _rotation_feedforward_floats(self, state, f: float, d0: float, d1: float) -> tuple[float, float]:
+        """:meth:`rotation_feedforward` for the tool axis ``(d0, d1)``, as a pair of floats."""
+        n0, n1 = self._normal_floats(state)
         nd = tool_normal_cosine(n0, n1, d0, d1)
         beta_dot = -float(self.model.inertia.mode.tip_slope) * state.qe_rate
         length = tool_length(f, self.k, self.l0)
         s = -length * beta_dot * (n0 * d1 - n1 * d0) / nd
-        return np.array([s * d0, s * d1])
+        return s * d0, s * d1
 
     def slide_gain_factor(self, state, d: np.ndarray) -> float:
         """The factor ``(n̂ · d / c)²`` of eq. (17)'s gain once sliding (``c`` = ``options.slide_gain_cosine``).
@@ -677,22 +728,27 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
 
     def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
                x_out: np.ndarray, alpha1: float):
-        """The set point for ``t_next``; returns ``(Setpoint, phase, nan, nan contact point)``."""
+        """The set point for ``t_next``; returns ``(Setpoint, phase, nan, nan contact point)``.
+
+        On plain floats (2-vectors as pairs, the same IEEE operations as the array expressions in the comments);
+        arrays are made only for what the state and the set point keep (decision 104)."""
         opt = self.options
         dt = self.sample_time
-        nan2 = np.full(2, np.nan)
+        d0, d1 = float(d[0]), float(d[1])
         if state.x_ref is None:
             state.x_ref = x_out.copy()
+        r0, r1 = state.x_ref.tolist()
         if state.t_contact is None:
             # approach along the tool axis at a (ramped) speed until contact is detected
             v_app = self.approach_speed(t_next)
             a_app = (v_app - self.approach_speed(t)) / dt
-            xd_dot = v_app * d
-            state.x_ref = state.x_ref + xd_dot * dt
-            x_next = state.x_ref.copy()
+            xd0, xd1 = v_app * d0, v_app * d1  # xd_dot = v_app d
+            state.x_ref = x_next = np.array([r0 + xd0 * dt, r1 + xd1 * dt])  # x_ref + xd_dot dt
             state.E_desired = x_next
-            state.qe_bar = self.elastic_setpoint(state, terms, a_app * d)
-            return Setpoint(x_next, xd_dot, a_app * d, state.qe_bar, state.qe_rate), "approach", math.nan, nan2
+            aa0, aa1 = a_app * d0, a_app * d1
+            state.qe_bar = self.elastic_setpoint(state, terms, (aa0, aa1))
+            return (Setpoint(x_next, np.array([xd0, xd1]), np.array([aa0, aa1]), state.qe_bar, state.qe_rate),
+                    "approach", math.nan, _NAN2)
         tau = t_next - state.t_contact - opt.settle
         _, v, a = self.profile.sample(tau)
         if tau <= 0:
@@ -703,45 +759,52 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             phase = "hold"
         if phase == "slide" and v > opt.theta_min_speed * self.v_d:
             self.theta_update(state)
-        t_hat = direction(state.theta)
+        th0, th1 = math.sin(state.theta), math.cos(state.theta)  # t_hat = direction(theta)
         if phase == "press" and tau + dt > 0 and not state.slide_planned:
             # the slide starts next sample: plan it (straight along the current direction estimate)
             state.slide_planned = True
-            self.plan_slide(state, state.E_now, t_hat, self.profile, t_next)
+            self.plan_slide(state, state.E_now, direction(state.theta), self.profile, t_next)
         # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
-        v_cmd = v * t_hat
-        state.v_path = v_cmd
-        xd_dot = v_cmd
+        vc0, vc1 = v * th0, v * th1  # v_cmd
+        state.v_path = np.array([vc0, vc1])
+        xd0, xd1 = vc0, vc1
         if v > 0:
-            xd_dot = v_cmd + self.velocity_correction(state, v_cmd - E_dot)
+            c0, c1 = self._velocity_correction_floats(state, vc0 - float(E_dot[0]), vc1 - float(E_dot[1]))
+            xd0, xd1 = vc0 + c0, vc1 + c1
         f_ref = self.force_reference(state, t)
         if f_ref is not None and self.force_law.name == "paper":
             # the approach speed fades out over the contact ramp instead of stopping in one sample
             fade = 1.0 - float(blend7((t_next - state.governor[0]) / opt.contact_ramp)[0])
-            xd_dot = xd_dot + state.v_contact * fade * d
+            vf = state.v_contact * fade
+            xd0, xd1 = xd0 + vf * d0, xd1 + vf * d1
         held = self.saturated(state)
         if phase == "slide" and opt.rotation_feedforward and self.flexible and not held:
             # (not while a drive saturates: the feed-forward would push the set point on, as the law's integral)
-            xd_dot = xd_dot + self.rotation_feedforward(state, f, d)
+            c0, c1 = self._rotation_feedforward_floats(state, f, d0, d1)
+            xd0, xd1 = xd0 + c0, xd1 + c1
         f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
         if phase != "press" and opt.slide_gain_cosine > 0.0:
             offset *= self.slide_gain_factor(state, d)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide
-            xd_dot = xd_dot + rate * d
-            state.x_ref = state.x_ref + (v_cmd + rate * d) * dt
-            x_next = state.x_ref.copy()
+            xd0, xd1 = xd0 + rate * d0, xd1 + rate * d1
+            x_next = np.array([r0 + (vc0 + rate * d0) * dt, r1 + (vc1 + rate * d1) * dt])
         else:
             # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
             # across it the set point integrates the commanded slide (no drift from a steady disturbance)
-            state.x_ref = state.x_ref + v_cmd * dt
+            r0, r1 = r0 + vc0 * dt, r1 + vc1 * dt  # x_ref + v_cmd dt
             # anti-windup: while a drive saturates the set point along d stays where it was (no re-anchoring)
-            along = 0.0 if held else float((x_out + xd_dot * dt + offset * d - state.x_ref) @ d)
-            x_next = state.x_ref + along * d
-            state.x_ref = x_next.copy()
-        state.E_desired = x_next
-        state.qe_bar = self.elastic_setpoint(state, terms, a * t_hat, t_next)
+            if held:
+                along = 0.0
+            else:  # (x_out + xd_dot dt + offset d - x_ref) . d, the dot product in numpy (its summation)
+                o0, o1 = x_out.tolist()
+                along = float(np.array([o0 + xd0 * dt + offset * d0 - r0, o1 + xd1 * dt + offset * d1 - r1]) @ d)
+            x_next = np.array([r0 + along * d0, r1 + along * d1])
+        state.x_ref = state.E_desired = x_next  # (replaced, never changed in place)
+        at0, at1 = a * th0, a * th1
+        state.qe_bar = self.elastic_setpoint(state, terms, (at0, at1), t_next)
         dv, da = self._ff_corrections(state, t_next)
-        sp = Setpoint(x_next, xd_dot + dv, a * t_hat + da, state.qe_bar, state.qe_rate)
-        return sp, phase, math.nan, nan2
+        sp = Setpoint(x_next, np.array([xd0 + float(dv[0]), xd1 + float(dv[1])]),
+                      np.array([at0 + float(da[0]), at1 + float(da[1])]), state.qe_bar, state.qe_rate)
+        return sp, phase, math.nan, _NAN2
