@@ -615,6 +615,22 @@ class _Progress:
 # ---------------------------------------------------------------------------------------------
 # the study
 # ---------------------------------------------------------------------------------------------
+#: a run's expected cost relative to one on the 11-DOF FFRF plant, by ``plant.formulation``: the geometrically
+#: nonlinear plant is built afresh for each run and steps more slowly (2-3x the wall time of the same run on the
+#: FFRF plant in the paper study, docs/decisions/104-speed.md)
+FORMULATION_COST = {"nonlinear": 3.0}
+
+
+def expected_cost(spec: RunSpec) -> float:
+    """A first guess of a run's cost (relative, from its configuration alone): :data:`FORMULATION_COST` of its
+    ``plant.formulation``, else 1.
+
+    A pool of workers takes the pending runs costliest first (longest processing time first, stable among equal
+    guesses), so that the end of the queue does not leave a worker idle while another finishes a long run."""
+    plant = spec.config.plant
+    return FORMULATION_COST.get(plant.get("formulation"), 1.0) if plant else 1.0
+
+
 def _unique(specs: Sequence[RunSpec]) -> Iterator[RunSpec]:
     seen: set[str] = set()
     for spec in specs:
@@ -719,6 +735,8 @@ def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend
 
     pool = _Pool(backend, workers)
     window = 1 if backend == "serial" else 2 * pool.size
+    if backend != "serial" and pool.size > 1:
+        pending.sort(key=expected_cost, reverse=True)  # the costliest first (stable: else in expansion order)
     queue = iter(pending)
     in_flight: dict[Future, tuple[RunSpec, int]] = {}
     try:
