@@ -125,14 +125,18 @@ class SpeedProfile:
                 raise ParameterError("shaper_hz", self.shaper_hz, "> 0 Hz")
             if not self.span < self.ramp:
                 raise ParameterError("shaper_hz", self.shaper_hz, f"a span {self.span:.3g} s shorter than the ramp")
-        # what sample() needs at every call, computed once (the same operations): the unshaped cruise time; the
-        # shaper's half period, the base profile's ramp and cruise
+        # what sample() needs at every call, computed once (the same operations): whether shaped, the (base)
+        # profile's ramp and cruise, the impulses' delays and amplitudes; and the duration
         cruise = self.cruise_time
         if self.shaper == "none" or self.length == 0:
-            plan = (cruise, 0.0, self.ramp, cruise)
+            plan = (False, self.ramp, cruise, ())
         else:
-            plan = (cruise, 0.5 / self.shaper_hz, self.ramp - self.span, cruise + self.span)
+            half = 0.5 / self.shaper_hz
+            times, amps = _SHAPERS[self.shaper]
+            plan = (True, self.ramp - self.span, cruise + self.span,
+                    tuple((tk * half, ak) for tk, ak in zip(times, amps, strict=True)))
         object.__setattr__(self, "_plan", plan)
+        object.__setattr__(self, "_duration", 0.0 if self.length == 0 else 2.0 * self.ramp + cruise)
 
     @property
     def span(self) -> float:
@@ -150,19 +154,16 @@ class SpeedProfile:
     @property
     def duration(self) -> float:
         """Total time in s (0 for no motion)."""
-        if self.length == 0:
-            return 0.0
-        return 2.0 * self.ramp + self.cruise_time
+        return self._duration
 
     def sample(self, tau: float) -> tuple[float, float, float]:
         """Distance (m), speed (m/s) and acceleration (m/s²) at ``tau`` s after the start."""
-        cruise_time, half, ramp, cruise = self._plan
-        if self.shaper == "none" or self.length == 0:
-            return self._sample_blend(tau, self.ramp, cruise_time)
-        times, amps = _SHAPERS[self.shaper]
+        shaped, ramp, cruise, impulses = self._plan
+        if not shaped:
+            return self._sample_blend(tau, ramp, cruise)
         s = v = a = 0.0
-        for tk, ak in zip(times, amps, strict=True):
-            sk, vk, acc = self._sample_blend(tau - tk * half, ramp, cruise)
+        for delay, ak in impulses:
+            sk, vk, acc = self._sample_blend(tau - delay, ramp, cruise)
             s, v, a = s + ak * sk, v + ak * vk, a + ak * acc
         return s, v, a
 
