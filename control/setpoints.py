@@ -579,8 +579,10 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
                x_out: np.ndarray, alpha1: float):
         """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``.
 
-        On plain floats (2-vectors as pairs, the same IEEE operations as the array expressions in the comments);
-        arrays are made only for what the state and the set point keep (decision 104)."""
+        On plain floats (2-vectors as pairs, the same IEEE operations as the array expressions in the comments;
+        a dot product as ``a0 b0 + a1 b1``, which differs from numpy's in the last bit where its BLAS fuses the
+        second product and the sum); arrays are made only for what the state and the set point keep (decision
+        104)."""
         path = self.path
         dt = self.sample_time
         d0, d1 = float(d[0]), float(d[1])
@@ -610,12 +612,11 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         ki = self.options.tangent_integral
         if ki > 0 and phase in ("slide", "hold") and state.tips and not held:
             # the contact point's error along the path, integrated (a friction the controller is not told of)
-            tng = path.tangent
             xn0, xn1 = path.sample_floats(t)[:2]
             p0, p1 = state.tips[-1].tolist()
-            err = float(np.array([xn0 - p0, xn1 - p1]) @ tng)  # (x_now - tip) . tangent, in numpy (its summation)
+            g0, g1 = path._floats[4:6]  # the tangent
+            err = (xn0 - p0) * g0 + (xn1 - p1) * g1  # (x_now - tip) . tangent
             state.tangent_offset += ki * dt * err
-            g0, g1 = path._floats[4:6]
             Ed0, Ed1 = Ed0 + state.tangent_offset * g0, Ed1 + state.tangent_offset * g1
         Edd0, Edd1 = vc0 + depth_rate * d0, vc1 + depth_rate * d1  # E_d_dot = v_c + depth_rate d
         # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
@@ -731,8 +732,10 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
                x_out: np.ndarray, alpha1: float):
         """The set point for ``t_next``; returns ``(Setpoint, phase, nan, nan contact point)``.
 
-        On plain floats (2-vectors as pairs, the same IEEE operations as the array expressions in the comments);
-        arrays are made only for what the state and the set point keep (decision 104)."""
+        On plain floats (2-vectors as pairs, the same IEEE operations as the array expressions in the comments;
+        a dot product as ``a0 b0 + a1 b1``, which differs from numpy's in the last bit where its BLAS fuses the
+        second product and the sum); arrays are made only for what the state and the set point keep (decision
+        104)."""
         opt = self.options
         dt = self.sample_time
         d0, d1 = float(d[0]), float(d[1])
@@ -798,9 +801,9 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             # anti-windup: while a drive saturates the set point along d stays where it was (no re-anchoring)
             if held:
                 along = 0.0
-            else:  # (x_out + xd_dot dt + offset d - x_ref) . d, the dot product in numpy (its summation)
-                o0, o1 = x_out.tolist()
-                along = float(np.array([o0 + xd0 * dt + offset * d0 - r0, o1 + xd1 * dt + offset * d1 - r1]) @ d)
+            else:  # (x_out + xd_dot dt + offset d - x_ref) . d
+                o0, o1 = float(x_out[0]), float(x_out[1])
+                along = (o0 + xd0 * dt + offset * d0 - r0) * d0 + (o1 + xd1 * dt + offset * d1 - r1) * d1
             x_next = np.array([r0 + along * d0, r1 + along * d1])
         state.x_ref = state.E_desired = x_next  # (replaced, never changed in place)
         at0, at1 = a * th0, a * th1
