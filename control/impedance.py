@@ -620,6 +620,9 @@ class ImpedanceController:
         self.law = PositionLaw(self.model, position_gains, position_options)
         self.estimator = make_estimator(self.model, dt, estimator_options)
         self.r = float(self.model.inertia.mode.tip_slope) if self.flexible else 0.0
+        # where the blocks the sample reads start in the model's flat output (ModelTerms.flat_list)
+        ix = self.model._index
+        self._offsets = {name: ix[name][0] for name in ("q_dot", "x", "J", "J_dot_q_dot", "f_bar", "M_bar", "J_c")}
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         self._force_limits_list = self._force_limits.tolist()
         self._a_force = lowpass_coefficient(opt.force_filter_hz, dt)
@@ -737,18 +740,18 @@ class ImpedanceController:
         # on plain floats from here: the model's blocks read from its flat list (ModelTerms.flat_list), 2-vectors
         # as pairs of floats, arrays made only where the state and the set points keep them (decision 104)
         F = terms.flat_list
-        ix = model._index
+        ix = self._offsets
         n_i = model.n_i
         flexible = self.flexible
         qd = est.q_i_dot.tolist()
         alpha1 = float(terms.q[n_i])
-        alpha1_dot = F[ix["q_dot"][0] + n_i]
+        alpha1_dot = F[ix["q_dot"] + n_i]
         q_e = float(est.q_i[2]) if flexible else 0.0
         q_e_dot = qd[2] if flexible else 0.0
         st.q_e, st.q_e_dot = q_e, q_e_dot
-        a = ix["x"][0]
+        a = ix["x"]
         x0, x1 = F[a], F[a + 1]
-        a = ix["J"][0]
+        a = ix["J"]
         J = F[a:a + 2 * n_i]
         # E from the controlled output: E = x_mu + (1 - mu) Delta(alpha1, q_e)  (mu = 1: E itself); E_dot likewise
         w = 1.0 - self.mu
@@ -813,7 +816,7 @@ class ImpedanceController:
                    else (*map(float, x_d), *map(float, xd_dot), *map(float, xd_ddot), float(sp.qe_d),
                          float(sp.qed_d)))
             KP, KD, KE = law._gains4
-            a, b, m, c = ix["J_dot_q_dot"][0], ix["f_bar"][0], ix["M_bar"][0], ix["J_c"][0] + 9
+            a, b, m, c = ix["J_dot_q_dot"], ix["f_bar"], ix["M_bar"], ix["J_c"] + 9
             Fc0, Fc1 = F_c if touching else (0.0, 0.0)
             (u0, u1, Q0, Q1, Q2, a0, a1, a2, E00, E01, E02, E10, E11, E12) = impedance_sample()(
                 x0, x1, tuple(J), (F[a], F[a + 1]), tuple(F[m:m + 9]), (F[b], F[b + 1], F[b + 2]),
@@ -832,7 +835,7 @@ class ImpedanceController:
             if touching:
                 # the end-effector Jacobian J_E = dE/dq_i: the output's J plus the (1 - mu) Delta part
                 if flexible:
-                    a = ix["J_c"][0] + n_i * n_i  # the row of alpha1 in J_c
+                    a = ix["J_c"] + n_i * n_i  # the row of alpha1 in J_c
                     j0, j1, j2 = F[a:a + 3]
                     J_E = ((J[0] + w * (da0 * j0), J[1] + w * (da0 * j1), J[2] + w * (da0 * j2 + dq0)),
                            (J[3] + w * (da1 * j0), J[4] + w * (da1 * j1), J[5] + w * (da1 * j2 + dq1)))
@@ -855,7 +858,7 @@ class ImpedanceController:
             if flexible:
                 # the rate observer predicts q_e with the model's acceleration: include the contact force
                 lim0, lim1 = self._force_limits_list
-                a, b = ix["f_bar"][0], ix["M_bar"][0]
+                a, b = ix["f_bar"], ix["M_bar"]
                 fb0, fb1, fb2 = F[a:a + 3]
                 st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
                                                         fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
@@ -892,8 +895,8 @@ class ImpedanceController:
         lever = tool_length(f, self.k, self.l0)
         model = self.model
         F = terms.flat_list
-        ix = model._index
-        a, m = ix["J_c"][0] + model.n_i * model.n_i, ix["M_bar"][0]  # the row of alpha1 in J_c; M_bar
+        ix = self._offsets
+        a, m = ix["J_c"] + model.n_i * model.n_i, ix["M_bar"]  # the row of alpha1 in J_c; M_bar
         (E00, E01, E02), (E10, E11, E12) = J_E[0], J_E[1]
         # the lever's share of the estimated contact force and the sensitivity s (control.laws)
         lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), float(self.r), lever,

@@ -220,24 +220,27 @@ class KnownSurfacePath:
         object.__setattr__(self, "contact_start", np.asarray(self.contact_start, dtype=float).reshape(2))
         t = np.asarray(self.tangent, dtype=float).reshape(2)
         object.__setattr__(self, "tangent", t / np.linalg.norm(t))
-        # the three 2-vectors as floats for sample_floats
+        # the three 2-vectors as floats for sample_floats, and the phases' times (the same sums as before)
         object.__setattr__(self, "_floats", (*self.tip_start.tolist(), *self.contact_start.tolist(),
                                              *self.tangent.tolist()))
+        t_press = self.t_start + self.approach_time
+        t_slide = t_press + self.settle
+        object.__setattr__(self, "_times", (t_press, t_slide, t_slide + self.profile.duration))
 
     @property
     def t_press(self) -> float:
         """End of the approach in s."""
-        return self.t_start + self.approach_time
+        return self._times[0]
 
     @property
     def t_slide(self) -> float:
         """Start of the slide in s."""
-        return self.t_press + self.settle
+        return self._times[1]
 
     @property
     def t_slide_end(self) -> float:
         """End of the slide in s."""
-        return self.t_slide + self.profile.duration
+        return self._times[2]
 
     def approach_fraction(self, t: float) -> float:
         """σ of the approach at ``t`` (0 before, 1 after)."""
@@ -251,7 +254,8 @@ class KnownSurfacePath:
     def sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
         """:meth:`sample` as six floats ``(x, y, v_x, v_y, a_x, a_y)``."""
         p0, p1, c0, c1, t0, t1 = self._floats
-        if t < self.t_press:
+        t_press, t_slide, _ = self._times
+        if t < t_press:
             T = self.approach_time
             s0, s1, s2, _ = blend7((t - self.t_start) / T)
             d0, d1 = c0 - p0, c1 - p1  # d = contact_start - tip_start
@@ -260,16 +264,17 @@ class KnownSurfacePath:
                 k1, k2 = float(s1) / T, float(s2) / T**2
                 return p0 + s0 * d0, p1 + s0 * d1, k1 * d0, k1 * d1, k2 * d0, k2 * d1
             return p0 + s0 * d0, p1 + s0 * d1, 0.0, 0.0, 0.0, 0.0
-        dist, v, a = self.profile.sample(t - self.t_slide)
+        dist, v, a = self.profile.sample(t - t_slide)
         return c0 + dist * t0, c1 + dist * t1, v * t0, v * t1, a * t0, a * t1
 
     def phase(self, t: float) -> str:
         """``"approach"``, ``"press"``, ``"slide"`` or ``"hold"`` at ``t``."""
-        if t < self.t_press:
+        t_press, t_slide, t_slide_end = self._times
+        if t < t_press:
             return "approach"
-        if t < self.t_slide:
+        if t < t_slide:
             return "press"
-        if t < self.t_slide_end:
+        if t < t_slide_end:
             return "slide"
         return "hold"
 
