@@ -165,7 +165,7 @@ def test_bench_scenarios_and_throughput_emit_their_keys(capsys, monkeypatch):
         assert 0 < res["controller_us_per_sample"][f"line-fast/{kind}"] < 1e5
         prof = res["profile_us_per_step"][f"line-fast/{kind}"]
         assert set(prof) == set(bench.PROFILE_PARTS)
-        assert prof["estimator"] > 0 and prof["laws"] > 0 and prof["compiled"] > 0
+        assert prof["estimator"] > 0 and prof["setpoints"] > 0 and prof["laws"] > 0 and prof["compiled"] > 0
         parts = sum(v for k, v in prof.items() if k != "total")
         assert parts == pytest.approx(prof["total"], rel=1e-6)
     sc = res["benchmarks"]["scenarios"]

@@ -313,12 +313,21 @@ class _Timed:
             self.total += time.perf_counter() - t0
 
 
+class _TimedProxy(_Timed):
+    """:class:`_Timed` for a callable object whose other attributes are still read (a line's set points)."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.fn, name)
+
+
 def scenario_profile(name: str, kind: str, robot: RobotParameters) -> dict[str, float]:
     """Where one scenario run's wall time goes, in µs per plant step (one instrumented run).
 
     ``compiled``: Exudyn's solve outside the Python hook; ``hook``: the pre-step hook without the controller
     (state reads, checks, output map, contact law, sensors, records); ``estimator``: the controller's
-    estimator; ``laws``: the rest of the controller (model evaluation, set points, force and position laws);
+    estimator; ``setpoints``: its set points (a line's ``setpoints(t)``, the surfaces' ``setpoints.update``: the
+    next sample's set point with the force law); ``laws``: the rest of the controller (model evaluation, contact
+    detection and force filter, the position law with the contact compensation, the friction estimate);
     ``recording``: the recorded series derived after the run. Each part is timed by wrapping it (the
     instrumentation adds well under 1 µs per step); ``total`` is the run's wall time per step.
     """
@@ -334,6 +343,12 @@ def scenario_profile(name: str, kind: str, robot: RobotParameters) -> dict[str, 
         est = getattr(controller, "estimator", None)
         if est is not None and "estimator" not in parts:
             parts["estimator"] = est.update = _Timed(est.update)
+        sp = getattr(controller, "setpoints", None)
+        if sp is not None and "setpoints" not in parts:
+            if hasattr(sp, "update"):
+                parts["setpoints"] = sp.update = _Timed(sp.update)
+            elif callable(sp):
+                parts["setpoints"] = controller.setpoints = _TimedProxy(sp)
         res = simulate(self, controller, *args, **kwargs)
         meta.update(res.meta)
         return res
@@ -350,13 +365,14 @@ def scenario_profile(name: str, kind: str, robot: RobotParameters) -> dict[str, 
     us = 1e6 / steps
     wall, ctrl = float(meta["wall_s"]), float(meta.get("controller_s", 0.0))
     est = parts["estimator"].total if "estimator" in parts else 0.0
+    sp = parts["setpoints"].total if "setpoints" in parts else 0.0
     hook, rec = parts["hook"].total, parts["recording"].total
     return {"compiled": (wall - hook - rec) * us, "hook": (hook - ctrl) * us, "estimator": est * us,
-            "laws": (ctrl - est) * us, "recording": rec * us, "total": wall * us}
+            "setpoints": sp * us, "laws": (ctrl - est - sp) * us, "recording": rec * us, "total": wall * us}
 
 
 #: the parts of :func:`scenario_profile`, in the order of the table
-PROFILE_PARTS = ("compiled", "hook", "estimator", "laws", "recording", "total")
+PROFILE_PARTS = ("compiled", "hook", "estimator", "setpoints", "laws", "recording", "total")
 
 
 @register("scenarios", "the paper's four scenarios with each controller: real-time factor, controller share and cost "
