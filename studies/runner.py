@@ -27,7 +27,8 @@ the simulated time it failed at in ``failed_at_s``; the traceback goes to
 
 Results file ``out_dir/results.csv``: one row per run, written by the parent process only, one
 ``write`` + ``flush`` + ``fsync`` per whole row as each run finishes, so the file is valid
-whenever the study is killed. Columns, in order:
+whenever the study is killed; when the study has run to its end the file is rewritten (atomically) with its
+rows in expansion order (``index``), whatever order the workers finished them in. Columns, in order:
 
 * ``run_id, index, status, scenario, controller, seed, replicate``
 * the configuration flattened: ``scenario.<option>``, ``controller.<option>``, ``robot.<path>``,
@@ -487,6 +488,18 @@ class _ResultsFile:
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
+    def sort_by_index(self) -> None:
+        """Rewrite the file with its rows in expansion order (stable: a run's rows keep their order)."""
+
+        def index(row: dict[str, str]) -> int:
+            try:
+                return int(row.get("index", ""))
+            except ValueError:
+                return sys.maxsize
+
+        self.rows.sort(key=index)
+        self._rewrite()
+
     def close(self) -> None:
         if self._fh is not None:
             self._fh.close()
@@ -767,6 +780,7 @@ def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend
         raise
     else:
         pool.executor.shutdown(wait=True)
+        results.sort_by_index()  # the pool took the costliest first: the file in expansion order again
     finally:
         results.close()
         bar.close()
