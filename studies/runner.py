@@ -27,7 +27,8 @@ the simulated time it failed at in ``failed_at_s``; the traceback goes to
 
 Results file ``out_dir/results.csv``: one row per run, written by the parent process only, one
 ``write`` + ``flush`` + ``fsync`` per whole row as each run finishes, so the file is valid
-whenever the study is killed. Columns, in order:
+whenever the study is killed; when the study has run to its end the file is rewritten (atomically) with its
+rows in expansion order (``index``), whatever order the workers finished them in. Columns, in order:
 
 * ``run_id, index, status, scenario, controller, seed, replicate``
 * the configuration flattened: ``scenario.<option>``, ``controller.<option>``, ``robot.<path>``,
@@ -487,6 +488,18 @@ class _ResultsFile:
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
+    def sort_by_index(self) -> None:
+        """Rewrite the file with its rows in expansion order (stable: a run's rows keep their order)."""
+
+        def index(row: dict[str, str]) -> int:
+            try:
+                return int(row.get("index", ""))
+            except ValueError:
+                return sys.maxsize
+
+        self.rows.sort(key=index)
+        self._rewrite()
+
     def close(self) -> None:
         if self._fh is not None:
             self._fh.close()
@@ -615,6 +628,22 @@ class _Progress:
 # ---------------------------------------------------------------------------------------------
 # the study
 # ---------------------------------------------------------------------------------------------
+#: a run's expected cost relative to one on the 11-DOF FFRF plant, by ``plant.formulation``: the geometrically
+#: nonlinear plant is built afresh for each run and steps more slowly (2-3x the wall time of the same run on the
+#: FFRF plant in the paper study, docs/decisions/104-speed.md)
+FORMULATION_COST = {"nonlinear": 3.0}
+
+
+def expected_cost(spec: RunSpec) -> float:
+    """A first guess of a run's cost (relative, from its configuration alone): :data:`FORMULATION_COST` of its
+    ``plant.formulation``, else 1.
+
+    A pool of workers takes the pending runs costliest first (longest processing time first, stable among equal
+    guesses), so that the end of the queue does not leave a worker idle while another finishes a long run."""
+    plant = spec.config.plant
+    return FORMULATION_COST.get(plant.get("formulation"), 1.0) if plant else 1.0
+
+
 def _unique(specs: Sequence[RunSpec]) -> Iterator[RunSpec]:
     seen: set[str] = set()
     for spec in specs:
@@ -719,6 +748,8 @@ def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend
 
     pool = _Pool(backend, workers)
     window = 1 if backend == "serial" else 2 * pool.size
+    if backend != "serial" and pool.size > 1:
+        pending.sort(key=expected_cost, reverse=True)  # the costliest first (stable: else in expansion order)
     queue = iter(pending)
     in_flight: dict[Future, tuple[RunSpec, int]] = {}
     try:
@@ -749,6 +780,7 @@ def _run_locked(study: StudyConfig, ref: str, out: Path, csv_path: Path, backend
         raise
     else:
         pool.executor.shutdown(wait=True)
+        results.sort_by_index()  # the pool took the costliest first: the file in expansion order again
     finally:
         results.close()
         bar.close()
