@@ -327,6 +327,13 @@ class VelocityGainSchedule:
         if any(v < 0 for v in self.tangential) or self.normal < 0:
             raise ParameterError("velocity_gains", (self.tangential, self.normal), "gains >= 0")
 
+    def scaled(self, factor: float) -> VelocityGainSchedule:
+        """The schedule with ``a_t`` and ``a_n`` times ``factor`` (> 0; the thresholds unchanged)."""
+        if not (math.isfinite(factor) and factor > 0):
+            raise ParameterError("velocity_gains.factor", factor, "a finite number > 0")
+        return VelocityGainSchedule(tangential=tuple(factor * g for g in self.tangential),
+                                    normal=factor * self.normal, thresholds=self.thresholds)
+
     def matrix(self, e_v_norm: float) -> np.ndarray:
         """``A_n`` (path frame, 2×2) for the velocity-error size ‖e_v‖ in m/s."""
         return np.diag(self.diagonal(e_v_norm))

@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -144,7 +144,9 @@ class ImpedanceOptions:
     settle : float
         Unknown surface: press time after the first contact before sliding, s.
     velocity_gains : VelocityGainSchedule
-        ``A_n`` of eqs. (16)/(18).
+        ``A_n`` of eqs. (16)/(18). The default schedule on the unknown surface is multiplied by ``√σ``
+        (``gain_scale``) where ``σ < 1``, as the contact position loop it adds to (decision 503); a schedule other
+        than the default is used as it is.
     known_gains, unknown_gains : ForceGainSchedule or None
         ``P_j`` of eqs. (15)/(17) (paper's law); None: the defaults.
     jung : JungParameters
@@ -224,7 +226,8 @@ class ImpedanceOptions:
     gain_scale : float or None
         The factor ``σ`` of the default ``P_j`` schedules (``known_gains``/``unknown_gains`` None; given
         schedules are used as they are): the known surface's times ``σ``, the unknown surface's times ``√σ``
-        (with the position loop's ``√σ``, decision 503, its along-axis loop keeps its damping); None (the
+        (with the position loop's ``√σ``, decision 503, its along-axis loop keeps its damping), and the unknown
+        surface's default ``velocity_gains`` times ``√σ``; None (the
         default) from the robot's model,
         :func:`control.force_laws.force_loop_scale` (1 on the nominal robot, below 1 where the long link's second
         mode limits the force loop); a number in (0, 1]: that factor
@@ -619,6 +622,9 @@ class ImpedanceController:
         self.gain_scale = (force_loop_scale(robot, dt) if opt.gain_scale is None else float(opt.gain_scale))
         known_gains = opt.known_gains or ForceGainSchedule.known_default().scaled(self.gain_scale)
         unknown_gains = opt.unknown_gains or ForceGainSchedule.unknown_default().scaled(math.sqrt(self.gain_scale))
+        if known_path is None and self.gain_scale < 1.0 and opt.velocity_gains == VelocityGainSchedule():
+            # eq. (18)'s A_n is a velocity feedback of the contact loop: slowed by √σ with it (decision 503)
+            self.options = opt = replace(opt, velocity_gains=opt.velocity_gains.scaled(math.sqrt(self.gain_scale)))
         laws = {"paper": {"known": known_gains, "unknown": unknown_gains}, "jung": {"parameters": opt.jung}}
         if force_law not in laws:
             raise ParameterError("force_law", force_law, "one of 'paper', 'jung'")

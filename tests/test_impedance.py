@@ -420,6 +420,30 @@ def test_controller_takes_the_scaled_schedules_and_given_ones_as_they_are():
             ImpedanceOptions(gain_scale=bad)
 
 
+def test_unknown_surface_velocity_gains_slowed_by_the_square_root_of_the_scale():
+    # decision 503, fourth session: eq. (18)'s A_n is a velocity feedback of the contact loop, slowed by the
+    # position loop's sqrt(sigma); the default schedule only, the unknown surface only, the nominal robot as before
+    from control.force_laws import VelocityGainSchedule
+    from control.impedance import ImpedanceController, ImpedanceOptions
+    from control.models import controller_model
+
+    default = VelocityGainSchedule()
+    assert default.tangential == (1.0, 0.5) and default.normal == 0.0
+    soft = controller_model(_variant(long_link={"length": 0.805}), "flexible")
+    ctrl = ImpedanceController(soft, 1.0, v_d=0.3)
+    r = math.sqrt(ctrl.gain_scale)
+    assert 0.45 < r < 0.8
+    got = ctrl.setpoints.options.velocity_gains
+    assert got.tangential == pytest.approx((r, 0.5 * r), rel=1e-12) and got.thresholds == default.thresholds
+    assert ImpedanceController(controller_model(_variant(), "flexible"), 1.0,
+                               v_d=0.3).setpoints.options.velocity_gains == default
+    given = VelocityGainSchedule(tangential=(0.8, 0.4))
+    ctrl = ImpedanceController(soft, 1.0, v_d=0.3, options=ImpedanceOptions(velocity_gains=given))
+    assert ctrl.setpoints.options.velocity_gains == given
+    with pytest.raises(ParameterError, match="velocity_gains.factor"):
+        default.scaled(0.0)
+
+
 def test_contact_position_loop_is_the_lines_rule_slowed_by_the_square_root_of_the_scale():
     from control.factories import OUTPUT_COST, contact_loop_bandwidth, position_gains
     from control.models import controller_model
