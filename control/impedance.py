@@ -220,9 +220,12 @@ class ImpedanceOptions:
         realistic preset's 2 µε (docs/decisions/019-force-estimate-under-noise.md).
     rotation_feedforward : bool
         Unknown surface, flexible model, while sliding: move the set point along the tool axis by the rate at
-        which the link's bending (the elastic set point's ``q̇_e,d``) rotates the tool and so changes its
-        compression at a fixed end-effector (:meth:`control.setpoints.UnknownSurfaceSetpoints.update`;
+        which the link's bending rotates the tool and so changes its compression at a fixed end-effector
+        (:meth:`control.setpoints.UnknownSurfaceSetpoints.rotation_feedforward`;
         docs/decisions/019-force-estimate-under-noise.md).
+    rotation_feedforward_rate : {"estimate", "setpoint"}
+        The bending rate of the rotation feed-forward: the estimator's ``q̇_e`` (the tool's actual rotation; the
+        default) or the elastic set point's ``q̇_e,d`` (decision 019's first form).
     gain_scale : float or None
         The factor ``σ`` of the default ``P_j`` schedules (``known_gains``/``unknown_gains`` None; given
         schedules are used as they are): the known surface's times ``σ``, the unknown surface's times ``√σ``
@@ -306,6 +309,7 @@ class ImpedanceOptions:
     friction_max: float = 0.5
     friction_strain_floor: float = 0.72e-6
     rotation_feedforward: bool = True
+    rotation_feedforward_rate: str = "estimate"
     gain_scale: float | None = None
     anti_windup: bool = True
     slide_governor: bool = True
@@ -324,6 +328,9 @@ class ImpedanceOptions:
         for name in ("contact_ramp", "press_ramp"):
             if not getattr(self, name) >= 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), ">= 0 s")
+        if self.rotation_feedforward_rate not in ("estimate", "setpoint"):
+            raise ParameterError("impedance.rotation_feedforward_rate", self.rotation_feedforward_rate,
+                                 "'estimate' or 'setpoint'")
         if self.force_estimator not in ("kalman", "lowpass"):
             raise ParameterError("impedance.force_estimator", self.force_estimator, "'kalman' or 'lowpass'")
         for name in ("force_rate_noise", "force_bias_noise", "force_noise_floor"):

@@ -834,7 +834,8 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         """:meth:`rotation_feedforward` for the tool axis ``(d0, d1)``, as a pair of floats."""
         n0, n1 = self._normal_floats(state)
         nd = tool_normal_cosine(n0, n1, d0, d1)
-        beta_dot = -float(self.model.inertia.mode.tip_slope) * state.qe_rate
+        q_rate = state.q_e_dot if self.options.rotation_feedforward_rate == "estimate" else state.qe_rate
+        beta_dot = -float(self.model.inertia.mode.tip_slope) * q_rate
         length = tool_length(f, self.k, self.l0)
         s = -length * beta_dot * (n0 * d1 - n1 * d0) / nd
         return s * d0, s * d1

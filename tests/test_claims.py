@@ -98,11 +98,10 @@ def test_flexible_effort_has_margin_in_every_scenario(paper_runs):
         assert _m(paper_runs, scenario, "flexible", "peak_drive_force_n") <= 0.8 * limit, scenario
 
 
-@pytest.mark.xfail(strict=True, reason="our target force accuracy >= 99.5 % on the unknown surface is not met: "
-                   "measured 99.44 % (force NRMSE 0.56 %; eq. 17's gain is held by its static stability limit, ~7.7 "
-                   "on this wall against 6 used, and 4.3 on a wall tilted by +10 deg; gains that met 99.5 % "
-                   "limit-cycle in a long hold: docs/decisions/019-force-estimate-under-noise.md)")
 def test_our_unknown_surface_force_accuracy_target(paper_runs):
+    # ours: >= 99.5 % noise-free (measured 99.514 %; 99.503 % with the plant's step at 0.25 ms, 99.512 % with 12 + 6
+    # modes; 99.440 % with the rotation feed-forward's rate from the elastic set point instead of the estimate,
+    # docs/decisions/019-force-estimate-under-noise.md)
     assert _m(paper_runs, "unknown-surface", "flexible", "force_accuracy") >= 0.995
 
 
@@ -173,10 +172,8 @@ HEADLINE = [("line-slow", "nrmse"), ("line-fast", "nrmse"), ("line-fast", "osc_m
 _NOT_CONVERGED = {  # measured relative changes (base -> refined)
     # the shaped slide (decision 503) halved the velocity error and cut the force error; the plant step's
     # absolute effect stayed (unshaped: force 0.606 -> 0.618 %, +2.0 %; velocity error 4.30 -> 4.34 %, +0.9 %)
-    ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown surface force NRMSE 0.5604 -> 0.5753 % (+2.6 %)",
-    ("step-0.25ms", "unknown-surface", "velocity_accuracy_slide"): "unknown surface whole-slide velocity error "
-                                                                   "2.174 -> 2.230 % (+2.6 %; accuracy 97.83 -> "
-                                                                   "97.77 %)",
+    ("step-0.25ms", "unknown-surface", "force_nrmse"): "unknown surface force NRMSE 0.4859 -> 0.4970 % (+2.35 %; "
+                                                       "accuracy 99.514 -> 99.503 %)",
     ("step-0.25ms", "line-slow", "nrmse"): "line-slow NRMSE 0.00216 -> 0.00210 % (-2.9 %): a 4 um rms error",
     ("modes-12-6", "line-slow", "nrmse"): "line-slow NRMSE 0.00216 -> 0.00280 % (+30 %): the 4 um rms error "
                                           "is set by the modes the plant resolves",

@@ -150,12 +150,11 @@ _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
                                               "surface's rotation rate, decision 503)",
-    ("mu-0", "unknown-surface", "realistic"): "force accuracy 98.91 %",
-    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.93 % (whole-slide velocity 97.23 %, met; the SPEC "
-                                                "wall's own seeds: 99.11 % worst of 5, met)",
-    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.77 % (whole-slide velocity 96.23 %, met)",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.64 % (whole-slide velocity 96.34 %, met)",
-    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.97 %",
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.95 % (whole-slide velocity 97.25 %, met; the SPEC "
+                                                "wall's own seeds: 99.12 % worst of 5, met)",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.71 % (whole-slide velocity 96.17 %, met)",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.74 % (whole-slide velocity 96.23 %, met)",
+    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.99 %",
 }
 
 

@@ -151,22 +151,17 @@ NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 2.72 % (target 2 %), position 1.012 % (target 1 %), "
                                                   "24 N (before the rotation rate 3.52 % / 1.31 %; was 28 %, 261 "
                                                   "saturated)",
-    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.49 % (target 1 %), velocity 95.3 % "
-                                                                  "(met; A_n not slowed: 1.57 % / 94.9 %), 26 N "
-                                                                  "(unshaped 1.82 % / 92.9 %; was 9.3 %, 285 "
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.34 % (target 1 %), velocity 95.3 % "
+                                                                  "(met; set point's rotation rate 1.49 %; A_n not "
+                                                                  "slowed: 1.57 % / 94.9 %), 26 N (was 9.3 %, 285 "
                                                                   "saturated)",
-    ("long link 0.749 m (+7 %), C at 0.35 m", "unknown-surface"): "force error 1.05 % (target 1 %; A_n not slowed "
-                                                                 "1.01 %, unshaped 1.11 %, was 1.72 %, 130 N), "
-                                                                 "velocity 95.7 % (met)",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.41 %, velocity 92.7 %, 13 N, no "
-                                                                  "contact loss (A_n not slowed 2.65 % / 91.4 %; "
-                                                                  "unshaped 2.58 % / 90.6 %; was 65 %, 1064 "
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.05 %, velocity 92.6 %, 12 N, no "
+                                                                  "contact loss (set point's rotation rate 2.41 %; "
+                                                                  "A_n not slowed 2.65 % / 91.4 %; was 65 %, 1064 "
                                                                   "saturated, 11 losses)",
-    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 1.91 %, velocity 93.1 %, 13 N (A_n not slowed "
-                                                    "2.03 % / 92.6 %; unshaped 2.06 % / 90.2 %; was failed: loop "
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 1.50 %, velocity 93.1 %, 13 N (set point's rotation "
+                                                    "rate 1.91 %; A_n not slowed 2.03 % / 92.6 %; was failed: loop "
                                                     "closure at C at 1.94 s)",
-    ("tool k 200 N/m (+100 %)", "unknown-surface"): "force error 1.06 % (target 1 %; was 1.34 %), "
-                                                     "velocity 97.8 % (met)",
 }
 
 _CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
