@@ -804,7 +804,7 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             return 0.0
         if opt.slide_gain_cosine > 0.0:
             return opt.slide_gain_cosine
-        n0, n1 = self.normal(state).tolist()
+        n0, n1 = self._normal_floats(state)
         d0, d1 = state.d.tolist()
         return max(abs(n0 * d0 + n1 * d1), TOOL_NORMAL_COSINE_MIN)
 
@@ -851,7 +851,7 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         (docs/decisions/019-force-estimate-under-noise.md: on a wall tilted by +10° the default ``P`` = 6 is at
         its static stability limit and a long hold after the slide limit-cycles without this factor).
         """
-        n0, n1 = self.normal(state).tolist()
+        n0, n1 = self._normal_floats(state)
         cos = min(abs(n0 * float(d[0]) + n1 * float(d[1])), 1.0)
         return (cos / state.slide_gain_cosine) ** 2
 
