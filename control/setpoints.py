@@ -823,8 +823,9 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
 
         The tip on the surface: ``n̂ · (E + l d) = const`` with ``l = l0 − f/k``; a rotation ``β̇`` of the tool
         about E at a fixed E changes the compression by ``l β̇ (n̂ · d⊥) / (n̂ · d)`` per second (``d⊥ = ∂d/∂β``).
-        The rotation is the bending's, ``β̇ = −r q̇_e,d`` (eq. 12; ``r`` the mode's tip slope, ``q̇_e,d`` the
-        elastic set point's rate of the last sample); E moves along ``d`` by ``s = −l β̇ (n̂ · d⊥) / (n̂ · d)``,
+        The rotation is the bending's, ``β̇ = −r q̇_e`` (eq. 12; ``r`` the mode's tip slope, ``q̇_e`` the
+        estimator's bending rate, or with ``options.rotation_feedforward_rate = "setpoint"`` the elastic set point's
+        ``q̇_e,d`` of the last sample); E moves along ``d`` by ``s = −l β̇ (n̂ · d⊥) / (n̂ · d)``,
         which leaves the tip where it is and the compression as it was
         (docs/decisions/019-force-estimate-under-noise.md).
         """
