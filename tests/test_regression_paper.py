@@ -2,14 +2,22 @@
 
 ``tests/data/paper_study_metrics.csv`` holds every metric of the eight runs of ``lambda-exu study paper`` as
 computed before the restructuring of controllers and plant into parts (issue 10). A refactoring must leave
-every number equal to 1e-9 relative; a change that alters behaviour on purpose updates the file in the same
-commit and says why in its message. This is a regression file, not a truth: the truths (beam theory, the
+every number equal to ``RTOL`` relative; a change that alters behaviour on purpose updates the file in the same
+commit and says why in its message.
+
+``RTOL`` is 1e-6, not 1e-9: the flexible rows depend on OpenBLAS's kernel, which numpy's wheel picks for the CPU
+at run time (``DYNAMIC_ARCH``). Measured on one AMD EPYC machine, line-slow flexible ``rms_m`` against the stored
+value: 2.2e-8 relative with the kernel chosen for it (Zen, as with ``OPENBLAS_CORETYPE=Haswell``), 2.1e-9 with
+``SkylakeX``, 2.1e-8 with ``Sandybridge``; the rigid rows and numba on/off agree to 1e-9. A refactoring is
+checked to 1e-9 on one machine, before and after side by side (``LAMBDA_EXU_REGRESSION_RTOL=1e-9`` after the
+file was regenerated there). This is a regression file, not a truth: the truths (beam theory, the
 unreduced FE, energy, the paper's benchmarks) are asserted elsewhere.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import pandas as pd
@@ -20,6 +28,8 @@ from studies.scenarios import run_scenario
 
 STORED = Path(__file__).parent / "data" / "paper_study_metrics.csv"
 _ROWS = pd.read_csv(STORED).to_dict("records")
+#: relative tolerance: across CPUs the BLAS kernels differ at 2e-8 (see the module's docstring)
+RTOL = float(os.environ.get("LAMBDA_EXU_REGRESSION_RTOL", "1e-6"))
 
 
 def _configs():
@@ -40,6 +50,6 @@ def test_paper_metrics_equal_the_stored_values(row):
             assert key not in out or out[key] is None or math.isnan(float(out[key])), key
             continue
         assert key in out, f"metric {key} is no longer reported"
-        assert float(out[key]) == pytest.approx(float(stored), rel=1e-9, abs=1e-15), key
+        assert float(out[key]) == pytest.approx(float(stored), rel=RTOL, abs=1e-15), key
         checked += 1
     assert checked >= 6
