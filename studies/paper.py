@@ -650,10 +650,13 @@ def _plant_lines(table: pd.DataFrame, bench: pd.DataFrame) -> list[str]:
                   f"(of {len(tvals)}).", ""]
         changed = bench[(bench["paper_met_nonlinear"] != bench["paper_met"])
                         | (bench["target_met_nonlinear"] != bench["target_met"])]
+        def verdicts(paper: str, ours: str) -> str:
+            return "; ".join(f"{who}: {v}" for who, v in (("paper's claim", paper), ("our target", ours)) if v)
+
         for _, b in changed.iterrows():
-            lines.append(f"- verdict differs: {b['claim']}: FFRF {b['ours']} ({b['paper_met'] or b['target_met']}), "
-                         f"nonlinear {b['ours_nonlinear']} "
-                         f"({b['paper_met_nonlinear'] or b['target_met_nonlinear']})")
+            lines.append(f"- verdict differs: {b['claim']}: FFRF {b['ours']} "
+                         f"({verdicts(b['paper_met'], b['target_met'])}), nonlinear {b['ours_nonlinear']} "
+                         f"({verdicts(b['paper_met_nonlinear'], b['target_met_nonlinear'])})")
         if len(changed):
             lines.append("")
     shown = comparison.rename(columns={"ffrf": "FFRF", "difference_pct": "difference (%)"})
