@@ -2,13 +2,15 @@
 controller built from the same changed robot, the four scenarios of the paper.
 
 :data:`ZOO_PARAMETERS` names what a variant changes; :func:`variant_label` gives each run's variant in words
-(from its robot columns); :func:`zoo_table` is one row per run: the variant, the scenario, the controller, the
-status (``ok``, ``refused``: the line's drive need exceeds 80 % of a drive's limit and the scenario refused it
-before the run, ``failed``), the scenario's headline metric (:data:`HEADLINE`), the residual oscillation (lines),
-the contact scenarios' second metric (``second_pct``: known surface position NRMSE, unknown surface whole-slide
-velocity accuracy, in %), the peak drive force, the saturated samples, the line's duration as run and its planned
-drive need, our targets for the flexible controller (:data:`TARGETS`, :data:`SECOND_TARGETS`) with met / not
-met, and the reason of a refusal or a failure.
+(from its robot columns); :func:`zoo_table` is one row per run: the variant, the scenario, the plant (``ffrf``,
+the default 11-DOF plant, or ``nonlinear``: the lines run again on the geometrically nonlinear plant with the
+flexible model's second-order geometry, decision 504), the controller, the status (``ok``, ``refused``: the
+line's drive need exceeds 80 % of a drive's limit and the scenario refused it before the run, ``failed``), the
+scenario's headline metric (:data:`HEADLINE`), the residual oscillation (lines), the contact scenarios' second
+metric (``second_pct``: known surface position NRMSE, unknown surface whole-slide velocity accuracy, in %), the
+peak drive force, the saturated samples, the line's duration as run and its planned drive need, our targets for
+the flexible controller (:data:`TARGETS`, :data:`SECOND_TARGETS`) with met / not met, and the reason of a
+refusal or a failure.
 :func:`report` writes ``zoo_table.{md,csv}``, ``figures/zoo.{png,pdf}`` and ``report.json``.
 """
 
@@ -24,6 +26,7 @@ import pandas as pd
 
 from studies.beyond import _CONTROLLER_COLORS, _empty_result, _finish, _num, _plt
 from studies.config import StudyConfig
+from studies.paper import plant_setting
 from studies.report import study_results
 
 __all__ = ["ZOO_PARAMETERS", "HEADLINE", "TARGETS", "SECOND_TARGETS", "NOMINAL", "variant_label", "zoo_table",
@@ -126,7 +129,8 @@ def zoo_table(table: pd.DataFrame) -> pd.DataFrame:
     error = table.get("error", pd.Series("", index=table.index)).fillna("").astype(str)
     return pd.DataFrame({
         "variant": [variant_label(r) for _, r in table.iterrows()], "scenario": table["scenario"],
-        "controller": table["controller"], "status": status, "metric": name, "value": headline,
+        "plant": plant_setting(table), "controller": table["controller"], "status": status, "metric": name,
+        "value": headline,
         "osc_mm": osc * 1e3, "second_pct": second, "peak_drive_force_n": _num(table, "peak_drive_force_n"),
         "saturated_samples": saturated, "contact_losses": losses, "duration_s": _num(table, "duration_s"),
         "drive_need_n": _num(table, "drive_need_n"), "drive_allowed_n": _num(table, "drive_allowed_n"),
@@ -142,14 +146,17 @@ def _figure(data: pd.DataFrame, title: str):
     fig, axes = plt.subplots(len(scenarios) + 1, 1, figsize=(13, 3.0 * (len(scenarios) + 1)), sharex=True)
     for ax, scenario in zip(axes, scenarios, strict=False):
         sub = data[data["scenario"] == scenario]
-        for k, (controller, group) in enumerate(sub.groupby("controller", sort=False)):
+        groups = list(sub.groupby(["plant", "controller"], sort=False))
+        for k, ((plant, controller), group) in enumerate(groups):
             color = _CONTROLLER_COLORS.get(controller, "k")
-            xs = np.array([x[v] for v in group["variant"]]) + (k - 0.5) * 0.25
+            xs = np.array([x[v] for v in group["variant"]]) + (k - 0.5 * (len(groups) - 1)) * 0.2
             ok = (group["status"] == "ok").to_numpy()
-            ax.semilogy(xs[ok], group["value"].to_numpy()[ok], "o", color=color, label=controller)
+            name = controller if plant == "ffrf" else f"{controller}, {plant} plant"
+            ax.semilogy(xs[ok], group["value"].to_numpy()[ok], "o" if plant == "ffrf" else "^", color=color,
+                        mfc=None if plant == "ffrf" else "none", label=name)
             sat = ok & (group["saturated_samples"].fillna(0).to_numpy() > 0)
             ax.semilogy(xs[sat], group["value"].to_numpy()[sat], "s", mfc="none", ms=10, color=color,
-                        label=f"{controller}: saturated" if sat.any() else None)
+                        label=f"{name}: saturated" if sat.any() else None)
             for xi, st in zip(xs[~ok], group["status"].to_numpy()[~ok], strict=True):
                 ax.text(xi, 0.02, "R" if st == "refused" else "×", color=color, ha="center",
                         transform=ax.get_xaxis_transform(), fontsize=10, fontweight="bold")
@@ -159,7 +166,8 @@ def _figure(data: pd.DataFrame, title: str):
         ax.legend(fontsize=7, loc="upper left")
     ax = axes[-1]
     for k, scenario in enumerate(scenarios):
-        sub = data[(data["scenario"] == scenario) & (data["controller"] == "flexible") & (data["status"] == "ok")]
+        sub = data[(data["scenario"] == scenario) & (data["controller"] == "flexible") & (data["status"] == "ok")
+                   & (data["plant"] == "ffrf")]
         ax.plot(np.array([x[v] for v in sub["variant"]]) + (k - 1.5) * 0.15, sub["peak_drive_force_n"], "o",
                 label=f"flexible, {scenario}")
     ax.axhline(120.0, color="0.4", ls="--", lw=1, label="80 % of the 150 N limit")
@@ -182,13 +190,20 @@ def report(study: StudyConfig, out_dir: str | Path, run_info: Mapping[str, Any] 
     data = zoo_table(table)
     flex = data[data["controller"] == "flexible"]
     counts = {k: int((flex["flexible_target"] == k).sum()) for k in ("met", "not met", "refused", "failed")}
+    by_plant = {plant: {k: int((group["flexible_target"] == k).sum()) for k in ("met", "not met", "refused", "failed")}
+                for plant, group in flex.groupby("plant", sort=False)}
     fig = _figure(data, f"{study.name}: robot variants (plant = controller model), headline metric per scenario "
                         "(R: refused before the run, ×: failed, open square: saturated drives)")
     title = ("Robot zoo: the controllers on robot variants, plant and model from the same robot\n\n"
              f"Flexible controller against our targets, {len(flex)} runs: " +
              ", ".join(f"{v} {k}" for k, v in counts.items()) +
-             ". Targets: line-slow NRMSE <= 0.05 %, line-fast <= 0.5 %, osc <= 1 mm; known surface force NRMSE "
+             " (" + "; ".join(f"{plant} plant: " + ", ".join(f"{v} {k}" for k, v in c.items())
+                              for plant, c in by_plant.items()) + ")"
+             ". The nonlinear plant's rows: the lines again on the geometrically exact plant, the flexible model "
+             "with the bent link's second-order geometry (decision 504). Targets: line-slow NRMSE <= 0.05 %, "
+             "line-fast <= 0.5 %, osc <= 1 mm; known surface force NRMSE "
              "<= 2 %, position NRMSE <= 1 % (second_pct); unknown surface force accuracy >= 99 %, whole-slide "
              "velocity accuracy >= 95 % (second_pct); no saturated sample, no contact loss. A refused line "
              "needs more than 80 % of a drive's limit (drive_need_n > drive_allowed_n).")
-    return _finish(study, out_dir, fig, data, title, {"flexible_targets": counts})
+    return _finish(study, out_dir, fig, data, title,
+                   {"flexible_targets": counts, "flexible_targets_by_plant": by_plant})

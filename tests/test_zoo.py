@@ -1,7 +1,8 @@
 """The robot zoo (studies/zoo.toml, studies.zoo): its expansion, every variant's robot valid, a reduced zoo run
 through the runner and the report (one variant per robot parameter, line-fast, the flexible controller, plus a
 variant the line refuses: a row with the reason), and the full zoo under ``slow`` with our targets
-(168 runs, about 1 min on 2 cores since the speed work of decision 104; ``LAMBDA_EXU_FULL_ZOO=0`` skips it)."""
+(252 runs: the four scenarios on the FFRF plant and the two lines again on the nonlinear plant, decision 504;
+about 3.5 min on 2 cores; ``LAMBDA_EXU_FULL_ZOO=0`` skips it)."""
 
 from __future__ import annotations
 
@@ -20,9 +21,13 @@ from studies.zoo import report, variant_label, zoo_table
 ZOO = load_study(study_path("zoo"))
 
 
-def test_zoo_expands_to_21_valid_variants_times_two_controllers_times_four_scenarios():
+def test_zoo_expands_to_21_valid_variants_times_two_controllers_times_six_scenario_plants():
     specs = ZOO.expand()
-    assert len(specs) == 21 * 2 * 4
+    assert len(specs) == 21 * 2 * 6
+    # the lines run twice: on the FFRF plant and on the nonlinear plant with the second-order geometry (504)
+    nonlinear = [s for s in specs if s.config.plant.get("formulation") == "nonlinear"]
+    assert len(nonlinear) == 21 * 2 * 2 and {s.config.scenario for s in nonlinear} == {"line-slow", "line-fast"}
+    assert all(s.config.controller_options.get("geometry") == "foreshortening" for s in nonlinear)
     labels = {}
     for spec in specs:
         robot = spec.config.robot_parameters()  # validated (fem_data): a bad variant raises here
@@ -140,7 +145,8 @@ def test_zoo_table_from_rows():
 #: against the contact loop's least damped mode (503), the softest links' whole-slide velocity
 NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
-                                                "no saturated sample: the FFRF plant's second-order geometry (504)",
+                                                "no saturated sample: the FFRF plant's link stretches at second "
+                                                "order (504); met on the nonlinear plant",
     # known surface: with the set point's rotation rate (decision 503, fourth session) two of the three positions met
     ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 2.38 % (target 2 %), position 0.73 %, "
                                                                 "38 N, no saturated sample (before the rotation rate "
@@ -164,11 +170,20 @@ NOT_MET = {
                                                     "closure at C at 1.94 s)",
 }
 
-_CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario) for s in ZOO.expand()))
+#: where a target is not met on the nonlinear plant's line rows (variant, scenario) -> measured: none (504)
+NOT_MET_NONLINEAR: dict[tuple[str, str], str] = {}
+
+_CASES = list(dict.fromkeys((variant_label(s.config.flat()), s.config.scenario,
+                             s.config.plant.get("formulation", "ffrf")) for s in ZOO.expand()))
 
 
-#: the full zoo (168 runs, ~1 min of wall time on 2 cores, 2 min CPU), run with the ``slow`` tests; set
-#: ``LAMBDA_EXU_FULL_ZOO=0`` to skip it
+def _not_met(case: tuple[str, str, str]) -> str | None:
+    variant, scenario, plant = case
+    return (NOT_MET if plant == "ffrf" else NOT_MET_NONLINEAR).get((variant, scenario))
+
+
+#: the full zoo (252 runs, 84 of them on the nonlinear plant: ~4 min of wall time on 2 cores), run with the
+#: ``slow`` tests; set ``LAMBDA_EXU_FULL_ZOO=0`` to skip it
 FULL = pytest.mark.skipif(os.environ.get("LAMBDA_EXU_FULL_ZOO", "1") == "0",
                           reason="the full zoo skipped (LAMBDA_EXU_FULL_ZOO=0)")
 
@@ -185,9 +200,10 @@ def full_zoo(tmp_path_factory):
 @FULL
 def test_full_zoo(full_zoo):
     table = full_zoo
-    assert len(table) == 168 and set(table["status"]) <= {"ok", "refused", "failed"}
+    assert len(table) == 252 and set(table["status"]) <= {"ok", "refused", "failed"}
     flex = table[table["controller"] == "flexible"]
-    nominal = flex[(flex["variant"] == "nominal") & (flex["scenario"] == "line-fast")].iloc[0]
+    nominal = flex[(flex["variant"] == "nominal") & (flex["scenario"] == "line-fast")
+                   & (flex["plant"] == "ffrf")].iloc[0]
     assert nominal["status"] == "ok" and nominal["value"] < 0.5 and nominal["saturated_samples"] == 0
     # no line of the zoo needs more than 80 % of the drives (measured: at most 77 N of 120 N allowed)
     lines = flex[flex["scenario"].str.startswith("line")]
@@ -197,10 +213,35 @@ def test_full_zoo(full_zoo):
 @pytest.mark.slow
 @FULL
 @pytest.mark.parametrize("case", [
-    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=NOT_MET[c])) if c in NOT_MET else c
-    for c in _CASES], ids=[f"{v}-{s}" for v, s in _CASES])
+    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=_not_met(c))) if _not_met(c) else c
+    for c in _CASES], ids=[f"{v}-{s}-{p}" for v, s, p in _CASES])
 def test_flexible_controller_meets_the_zoo_targets(full_zoo, case):
-    variant, scenario = case
+    variant, scenario, plant = case
     row = full_zoo[(full_zoo["controller"] == "flexible") & (full_zoo["variant"] == variant)
-                   & (full_zoo["scenario"] == scenario)].iloc[0]
+                   & (full_zoo["scenario"] == scenario) & (full_zoo["plant"] == plant)].iloc[0]
     assert row["flexible_target"] == "met", (row["value"], row["peak_drive_force_n"], row["saturated_samples"])
+
+
+@pytest.mark.slow
+@FULL
+def test_flexible_controller_better_than_the_rigid_one_on_every_zoo_row(full_zoo):
+    """Issue 17: on every variant, scenario and plant the flexible controller's headline metric, osc (lines) and
+    second metric (contact) are better than the rigid controller's on the same robot."""
+    key = ["variant", "scenario", "plant"]
+    flex = full_zoo[full_zoo["controller"] == "flexible"].set_index(key)
+    rigid = full_zoo[full_zoo["controller"] == "rigid"].set_index(key)
+    assert len(flex) == len(rigid) == 126
+    worse = []
+    for index, f in flex.iterrows():
+        r = rigid.loc[index]
+        if f["status"] != "ok" or r["status"] != "ok":
+            continue
+        if not f["value"] < r["value"]:
+            worse.append((index, "headline", f["value"], r["value"]))
+        if index[1].startswith("line") and not f["osc_mm"] < r["osc_mm"]:
+            worse.append((index, "osc", f["osc_mm"], r["osc_mm"]))
+        if index[1] == "known-surface" and not f["second_pct"] < r["second_pct"]:
+            worse.append((index, "position", f["second_pct"], r["second_pct"]))
+        if index[1] == "unknown-surface" and not f["second_pct"] > r["second_pct"]:
+            worse.append((index, "velocity", f["second_pct"], r["second_pct"]))
+    assert not worse, worse
