@@ -324,30 +324,30 @@ def report(study: StudyConfig | None, out_dir: str | Path, run_info: Mapping[str
 # ---------------------------------------------------------------------------------------------
 # the paper study's summary
 # ---------------------------------------------------------------------------------------------
-#: what the ablation study measured (noise-free, default robot, 120 runs, before the contact-effort departure
-#: of decision 017, since which paper+11-contact-onset runs as the former default did: equal contact metrics,
-#: no line part; ablation_needs.csv): claim key -> (met as printed, the step of the add chain from which on it
-#: is met, the departures whose removal breaks it).
-#: The as-printed controller fails on line-slow (0.9995 s), line-fast (0.685 s) and the known surface (0.791 s)
-#: and, with the drives at the 150 N limit, the unknown surface at a force accuracy of 1.4 % or a failure near 1 s
-#: (that run is chaotic: docs/decisions/104-speed.md).
+#: what the ablation study measured (`lambda-exu study ablation`, noise-free, default robot, on commit 8f59f42 of
+#: 2026-12-25: ablation_needs.csv): claim key -> (met as printed, the step of the add chain from which on it is
+#: met, the departures whose removal breaks it). The as-printed controller fails on every scenario: line-slow at
+#: 0.9995 s and the known surface at 0.776 s (joint C unreachable), line-fast at 0.6855 s (a carriage left the
+#: rail), the unknown surface at 1.585 s (loop closure at C violated; that run at the drive limits is chaotic:
+#: docs/decisions/104-speed.md). A change of the defaults can move these; the paper study's summary names this
+#: source when no ablation_needs.csv is found.
 MEASURED: dict[str, tuple[bool, str, str]] = {
     "line-slow.nrmse": (False, "paper+2-lqr", ""),
-    "line-fast.nrmse": (False, "paper+9-elastic-ff", "elastic-ff"),
+    "line-fast.nrmse": (False, "paper+9-elastic-ff", "dynamic-inverse, accel-ff, elastic-ff"),
     "line-slow.rms_m.flexible_better": (False, "paper+9-elastic-ff", "elastic-ff"),
     "line-slow.max_m.flexible_better": (False, "paper+9-elastic-ff", "elastic-ff"),
-    "line-slow.osc_m.flexible_better": (False, "paper+9-elastic-ff", "elastic-ff"),
+    "line-slow.osc_m.flexible_better": (False, "paper+9-elastic-ff", "accel-ff, elastic-ff"),
     "line-fast.rms_m.flexible_better": (False, "paper+2-lqr", ""),
     "line-fast.max_m.flexible_better": (False, "paper+2-lqr", ""),
     "line-fast.osc_m.flexible_better": (False, "paper+2-lqr", ""),
     "line.rms_m.gap": (False, "paper+2-lqr", ""),
     "line.osc_m.gap": (False, "paper+2-lqr", ""),
-    "known-surface.position_nrmse": (False, "paper+3-dynamic-inverse", "mu, dynamic-inverse"),
-    "known-surface.force_nrmse": (False, "paper+2-lqr", "mu"),
-    "known-surface.position_nrmse.flexible_better": (False, "paper+2-lqr", "mu"),
-    "known-surface.force_nrmse.flexible_better": (False, "paper+2-lqr", "mu"),
+    "known-surface.position_nrmse": (False, "paper+5-observer", "mu, lqr, dynamic-inverse"),
+    "known-surface.force_nrmse": (False, "paper+3-dynamic-inverse", "mu, lqr, dynamic-inverse"),
+    "known-surface.position_nrmse.flexible_better": (False, "paper+3-dynamic-inverse", "mu, lqr"),
+    "known-surface.force_nrmse.flexible_better": (False, "paper+3-dynamic-inverse", "mu, lqr, dynamic-inverse"),
     "unknown-surface.force_accuracy": (False, "paper+5-observer", "mu, lqr, dynamic-inverse, observer"),
-    "unknown-surface.velocity_accuracy": (False, "paper+11-contact-onset", "mu, lqr, dynamic-inverse, contact-onset"),
+    "unknown-surface.velocity_accuracy": (False, "paper+11-contact-onset", "mu, lqr, dynamic-inverse, observer"),
     "unknown-surface.force_accuracy.flexible_better": (False, "paper+3-dynamic-inverse", "mu"),
     "unknown-surface.velocity_accuracy_slide.flexible_better": (False, "paper+3-dynamic-inverse", "mu"),
 }
@@ -357,7 +357,7 @@ def paper_summary_lines(search: Sequence[str | Path] = ()) -> list[str]:
     """The paper study's summary paragraph on the ablation: which claims the as-printed controller meets and
     what each other claim needs, from the first ``ablation_needs.csv`` found in ``search`` (files or
     directories), else from :data:`MEASURED`."""
-    source = "the documented ablation measurement (studies/ablation.py MEASURED)"
+    source = "the documented ablation measurement (studies/ablation.py MEASURED, commit 8f59f42, 2026-12-25)"
     needs: dict[str, tuple[bool, str, str]] = dict(MEASURED)
     for place in search:
         path = Path(place)
