@@ -22,7 +22,8 @@ known / unknown surface
     :class:`~control.estimation.EstimatorOptions`; ``position``: of :class:`~control.position.PositionOptions`.
     ``position_gains = "pd"``: the hand-tuned PD of the paper's eq. (10), no q_e feedback (ablation).
     Flexible model, unknown surface: unless ``impedance.slide_shaper`` or ``slide_shaper_hz`` is given, the
-    slide's ramps are ZV-shaped at :func:`slide_shaper_frequency` (decision 503; ablation key ``slide-shaper``).
+    slide's ramps are ZV-shaped at :func:`slide_shaper_frequency` (decision 503; ablation key ``slide-shaper``);
+    with ``impedance.slide_shaper_modes = 2`` a second ZV stage at the loop's second pole pair (decision 019).
 
 both
     ``model_robot`` and ``calibrate`` (which the scenario applies to the robot it gives:
@@ -243,16 +244,20 @@ def slide_shaper_frequency(model, robot: RobotParameters, gains) -> float | None
     ratio (flexible model; the first mode under the loop, ζ ≈ 0.35 on the zoo's robots). The unknown surface's
     slide ramps are ZV-shaped against it (:class:`control.setpoints.SpeedProfile`, decision 503). None when the
     loop has no complex pole pair (nothing to shape against)."""
+    freqs = slide_shaper_frequencies(model, robot, gains)
+    return freqs[0] if freqs else None
+
+
+def slide_shaper_frequencies(model, robot: RobotParameters, gains) -> list[float]:
+    """The natural frequencies in Hz of all complex pole pairs of the contact position loop (as
+    :func:`slide_shaper_frequency`), least damped first (nominal robot: 3.62 Hz at ζ 0.37, 7.08 Hz at ζ 0.80)."""
     from control.position import DEFAULT_OUTPUT_WEIGHT, error_dynamics
 
     m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
     A, B = error_dynamics(m, m.initial_state(robot.s_nominal))
     poles = np.linalg.eigvals(A - B @ gains.K)
-    pairs = [p for p in poles if p.imag > 1e-9 * abs(p)]
-    if not pairs:
-        return None
-    least = min(pairs, key=lambda p: -p.real / abs(p))
-    return float(abs(least) / (2.0 * np.pi))
+    pairs = sorted((p for p in poles if p.imag > 1e-9 * abs(p)), key=lambda p: -p.real / abs(p))
+    return [float(abs(p) / (2.0 * np.pi)) for p in pairs]
 
 
 def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, sample_time: float,
@@ -275,9 +280,13 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
     if (task.kind == "unknown-surface" and model.flexible and gains is not None and "slide_shaper" not in given
             and "slide_shaper_hz" not in given):
         # the slide's ramps shaped against the contact loop's least damped mode (decision 503)
-        f_s = slide_shaper_frequency(model, robot, gains)
+        freqs = slide_shaper_frequencies(model, robot, gains)
+        f_s = freqs[0] if freqs else None
         if f_s is not None and 0.5 / f_s < task.slide_ramp:  # a ZV span shorter than the ramp (SpeedProfile)
             imp = replace(imp, slide_shaper="zv", slide_shaper_hz=f_s)
+            if imp.slide_shaper_modes == 2 and len(freqs) > 1 and 0.5 / f_s + 0.5 / freqs[1] < task.slide_ramp:
+                # a second ZV stage against the loop's second pair (decision 019, fifth session; off by default)
+                imp = replace(imp, slide_shaper_hz2=freqs[1])
     common = {"force_law": task.force_law or "paper", "options": imp, "start": task.start,
               "sample_time": sample_time, "estimator_options": est, "position_gains": gains,
               "position_options": pos}

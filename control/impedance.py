@@ -182,6 +182,12 @@ class ImpedanceOptions:
         unless told otherwise (docs/decisions/503-contact-gains-from-the-model.md).
     slide_shaper_hz : float
         Frequency in Hz the shaper cancels.
+    slide_shaper_hz2 : float
+        With ``"zv"``: a second ZV stage at this frequency in Hz (0: none; :class:`SpeedProfile`).
+    slide_shaper_modes : int
+        For the registered flexible controller's rule (:mod:`control.factories`): shape against the contact
+        position loop's 1 (default) or 2 least damped complex pole pairs (the second a ZV stage at the second
+        pair's natural frequency; decision 019, fifth session: off, a trade).
     contact_onset : bool
         Time the unknown surface's press and slide from the contact's estimated onset
         (:attr:`ContactDetector.onset`) instead of the moment it is declared.
@@ -293,6 +299,8 @@ class ImpedanceOptions:
     detector_filter_hz: float = 30.0
     slide_shaper: str = "none"
     slide_shaper_hz: float = 5.0
+    slide_shaper_hz2: float = 0.0
+    slide_shaper_modes: int = 1
     contact_onset: bool = True
     contact_ramp: float = 0.2
     press_ramp: float = 0.1
@@ -344,6 +352,8 @@ class ImpedanceOptions:
         for name in ("friction_observer_hz", "known_friction_observer_hz"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0 Hz")
+        if self.slide_shaper_modes not in (1, 2):
+            raise ParameterError("impedance.slide_shaper_modes", self.slide_shaper_modes, "1 or 2")
         if not 0.0 <= self.slide_gain_cosine <= 1.0:
             raise ParameterError("impedance.slide_gain_cosine", self.slide_gain_cosine, "in [0, 1] (0: off)")
         if not self.friction_strain_floor > 0:
@@ -683,7 +693,7 @@ class ImpedanceController:
             self.profile = known_path.profile
         else:
             self.profile = SpeedProfile(float(v_d), float(slide_length), float(slide_ramp), opt.slide_shaper,
-                                        opt.slide_shaper_hz)
+                                        opt.slide_shaper_hz, opt.slide_shaper_hz2)
             self.setpoints = UnknownSurfaceSetpoints(float(v_d), self.profile, slide_direction, self.model,
                                                      self.force_law, opt, dt)
         self.reset()

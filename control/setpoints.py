@@ -110,6 +110,10 @@ class SpeedProfile:
         Input shaper of the ramps.
     shaper_hz : float
         Frequency of the shaped mode in Hz (its span ``1/(2 f)`` per step must be shorter than ``ramp``).
+    shaper_hz2 : float
+        With ``shaper = "zv"``: a second ZV stage against a second mode of this frequency in Hz (0: none). The
+        impulses are the convolution of both ZV shapers (¼ each at 0, Δ₁, Δ₂, Δ₁ + Δ₂; Δ half a period), so the
+        acceleration has no energy at either frequency; the span ``Δ₁ + Δ₂`` must be shorter than ``ramp``.
     """
 
     speed: float
@@ -117,6 +121,7 @@ class SpeedProfile:
     ramp: float = 0.15
     shaper: str = "none"
     shaper_hz: float = 2.6
+    shaper_hz2: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.speed > 0:
@@ -130,6 +135,8 @@ class SpeedProfile:
         if self.shaper != "none":
             if not self.shaper_hz > 0:
                 raise ParameterError("shaper_hz", self.shaper_hz, "> 0 Hz")
+            if not self.shaper_hz2 >= 0 or (self.shaper_hz2 > 0 and self.shaper != "zv"):
+                raise ParameterError("shaper_hz2", self.shaper_hz2, ">= 0 Hz (> 0 only with the 'zv' shaper)")
             if not self.span < self.ramp:
                 raise ParameterError("shaper_hz", self.shaper_hz, f"a span {self.span:.3g} s shorter than the ramp")
         # what sample() needs at every call, computed once (the same operations): whether shaped, the (base)
@@ -140,16 +147,21 @@ class SpeedProfile:
         else:
             half = 0.5 / self.shaper_hz
             times, amps = _SHAPERS[self.shaper]
-            plan = (True, self.ramp - self.span, cruise + self.span,
-                    tuple((tk * half, ak) for tk, ak in zip(times, amps, strict=True)))
+            impulses = tuple((tk * half, ak) for tk, ak in zip(times, amps, strict=True))
+            if self.shaper_hz2 > 0:  # the convolution with a second ZV stage
+                half2 = 0.5 / self.shaper_hz2
+                impulses = tuple((tk + dk, ak * bk) for tk, ak in impulses for dk, bk in ((0.0, 0.5), (half2, 0.5)))
+            plan = (True, self.ramp - self.span, cruise + self.span, impulses)
         object.__setattr__(self, "_plan", plan)
         object.__setattr__(self, "_duration", 0.0 if self.length == 0 else 2.0 * self.ramp + cruise)
 
     @property
     def span(self) -> float:
         """Time from the shaper's first to its last impulse in s (0 without a shaper)."""
-        times = _SHAPERS[self.shaper][0]
-        return times[-1] * 0.5 / self.shaper_hz if self.shaper != "none" else 0.0
+        if self.shaper == "none":
+            return 0.0
+        span = _SHAPERS[self.shaper][0][-1] * 0.5 / self.shaper_hz
+        return span + (0.5 / self.shaper_hz2 if self.shaper_hz2 > 0 else 0.0)
 
     @property
     def cruise_time(self) -> float:

@@ -238,6 +238,39 @@ def test_shaped_speed_profile_keeps_the_windows_and_leaves_no_residual_oscillati
         SpeedProfile(0.3, 0.2, 0.5, shaper="ei")
 
 
+def test_two_stage_zv_profile_leaves_no_residual_oscillation_at_either_mode():
+    # decision 019, fifth session: a second ZV stage (shaper_hz2) convolved with the first; independent truth as
+    # above (undamped oscillators at both frequencies driven by the first ramp's acceleration), the windows kept
+    f1, f2, T, Tc = 3.62, 7.08, 0.5, 1.0 / 6.0
+    plain = SpeedProfile(0.3, 0.2, T)
+    one = SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=f1)
+    two = SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=f1, shaper_hz2=f2)
+    assert two.span == pytest.approx(0.5 / f1 + 0.5 / f2, rel=1e-12)
+    assert (two.duration, two.cruise_time) == pytest.approx((plain.duration, plain.cruise_time), rel=1e-12)
+    t = np.linspace(0.0, two.duration + 0.2, 40001)
+    s, v, a = np.array([two.sample(x) for x in t]).T
+    assert s[-1] == pytest.approx(0.2, rel=1e-12)
+    np.testing.assert_allclose(np.gradient(s, t), v, atol=2e-4)
+    np.testing.assert_allclose(np.gradient(v, t), a, atol=5e-3)
+    cruise = (t > T + 1e-6) & (t < T + Tc - 1e-6)
+    np.testing.assert_allclose(v[cruise], 0.3, rtol=1e-12)
+    up = t <= T
+
+    def residual(prof, f):
+        w = 2.0 * math.pi * f
+        acc = np.array([prof.sample(x)[2] for x in t[up]])
+        return abs(np.trapezoid(acc * np.exp(-1j * w * t[up]), t[up])) / w
+
+    for f in (f1, f2):
+        assert residual(two, f) < 1e-3 * residual(plain, f)
+    assert residual(one, f2) > 0.1 * residual(plain, f2)  # one stage leaves the second mode excited
+    assert SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=f1, shaper_hz2=0.0).sample(0.2) == one.sample(0.2)
+    with pytest.raises(ParameterError, match="shaper_hz2"):
+        SpeedProfile(0.3, 0.2, T, shaper="zvd", shaper_hz=f1, shaper_hz2=f2)
+    with pytest.raises(ParameterError, match="shaper_hz"):
+        SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=2.0, shaper_hz2=1.5)  # span 0.58 s > the ramp
+
+
 def test_known_path_approaches_then_slides_along_the_tangent():
     prof = SpeedProfile(0.3, 0.2, 0.4)
     path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.0], prof, t_start=0.05, approach_time=0.4,
@@ -531,6 +564,32 @@ def test_slide_shaper_at_the_contact_loops_least_damped_mode():
     given = _unknown_surface_controller("flexible", _variant(), {"impedance": {"slide_shaper": "zvd"}})
     assert given.profile.shaper == "zvd" and given.profile.shaper_hz == 5.0
     assert _unknown_surface_controller("flexible-no-slide-shaper", _variant()).profile.shaper == "none"
+
+
+def test_slide_shaper_second_stage_at_the_contact_loops_second_pole_pair():
+    # off by default (decision 019, fifth session); with slide_shaper_modes = 2 the second stage is at the natural
+    # frequency of the loop's second complex pair, from the same eigenvalues as the first
+    from control.factories import OUTPUT_COST, position_gains, slide_shaper_frequencies
+    from control.force_laws import force_loop_scale
+    from control.impedance import ImpedanceOptions
+    from control.models import controller_model
+    from control.position import DEFAULT_OUTPUT_WEIGHT, error_dynamics
+
+    robot = _variant()
+    model = controller_model(robot, "flexible")
+    gains = position_gains(model, robot, "output", OUTPUT_COST, force_loop_scale(robot, 1e-3))
+    m = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT)
+    A, B = error_dynamics(m, m.initial_state(robot.s_nominal))
+    pairs = sorted((p for p in np.linalg.eigvals(A - B @ gains.K) if p.imag > 0), key=lambda p: -p.real / abs(p))
+    freqs = slide_shaper_frequencies(model, robot, gains)
+    assert freqs == pytest.approx([abs(p) / (2 * math.pi) for p in pairs], rel=1e-12) and len(freqs) >= 2
+    assert freqs[0] < freqs[1]  # nominal: 3.6 Hz (zeta 0.37), 7.1 Hz (zeta 0.80)
+    assert _unknown_surface_controller("flexible", robot).profile.shaper_hz2 == 0.0
+    two = _unknown_surface_controller("flexible", robot, {"impedance": {"slide_shaper_modes": 2}}).profile
+    assert (two.shaper, two.shaper_hz, two.shaper_hz2) == ("zv", pytest.approx(freqs[0], rel=1e-12),
+                                                          pytest.approx(freqs[1], rel=1e-12))
+    with pytest.raises(ParameterError, match="slide_shaper_modes"):
+        ImpedanceOptions(slide_shaper_modes=3)
 
 
 @pytest.mark.parametrize("kind", ["flexible", "rigid"])
