@@ -134,7 +134,13 @@ class ImpedanceOptions:
     theta_samples : int
         Samples between the two contact-point positions of eq. (13).
     theta_time_constant : float
-        Time constant in s of the low-pass on θ (unknown surface).
+        Time constant in s of the low-pass on θ (known surface; the unknown surface's with
+        ``theta_ramp_fraction`` = 0).
+    theta_ramp_fraction : float
+        Unknown surface: θ's time constant as this fraction of the slide's ramp time (0.2: five time constants in
+        a ramp, so that the direction of a wall other than the guessed one is found within the first ramp, and
+        turned no faster than that needs; 0: ``theta_time_constant``). See
+        docs/decisions/019-force-estimate-under-noise.md (fifth session).
     theta_min_speed : float
         θ is updated only while the commanded speed exceeds this fraction of ``v_d`` (-).
     approach_speed : float
@@ -280,6 +286,7 @@ class ImpedanceOptions:
     theta_samples: int = 10
     theta_time_constant: float = 0.05
     theta_min_speed: float = 0.5
+    theta_ramp_fraction: float = 0.2
     approach_speed: float = 0.05
     approach_ramp: float = 0.2
     settle: float = 0.3
@@ -329,6 +336,8 @@ class ImpedanceOptions:
                      "approach_ramp", "max_depth", "friction_velocity"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0")
+        if not self.theta_ramp_fraction >= 0:
+            raise ParameterError("impedance.theta_ramp_fraction", self.theta_ramp_fraction, ">= 0 (0: off)")
         if not (isinstance(self.theta_samples, int) and self.theta_samples >= 1):
             raise ParameterError("impedance.theta_samples", self.theta_samples, "an integer >= 1")
         if not self.settle >= 0:

@@ -783,6 +783,9 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         self.slide_direction = float(slide_direction)
         self.governor = (SlideGovernor(self._limits, profile.ramp, self.sample_time) if options.slide_governor
                          else None)
+        if options.theta_ramp_fraction > 0 and profile.ramp > 0:
+            # θ's low-pass from the slide's ramp: five time constants in a ramp (decision 019, fifth session)
+            self._a_theta = 1.0 - math.exp(-self.sample_time / (options.theta_ramp_fraction * profile.ramp))
 
     def start(self, state) -> None:
         state.theta = math.pi / 2 - self.slide_direction

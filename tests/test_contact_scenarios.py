@@ -273,9 +273,11 @@ def _not_met(measured: str):
 
 
 _WORST = [pytest.param({"wall_stiffness": 1e3}),
-          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.55 % on a wall rising 10 deg, where the gain "
-                                                          "is rescaled to its static limit (decision 019)")),
-          pytest.param({"tilt_deg": -10.0})]  # 99.46 % (online friction estimate 018, rotation feed-forward 019)
+          pytest.param({"tilt_deg": 10.0}, marks=_not_met("98.997 % on a wall rising 10 deg, where the gain "
+                                                          "is rescaled to its static limit (decision 019; 98.55 % "
+                                                          "before theta's time constant from the ramp, fifth "
+                                                          "session)")),
+          pytest.param({"tilt_deg": -10.0})]  # 99.45 % (online friction estimate 018, rotation feed-forward 019)
 
 
 @pytest.mark.parametrize("change", _WORST, ids=["soft-wall", "tilt+10", "tilt-10"])

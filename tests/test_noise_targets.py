@@ -150,11 +150,14 @@ _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
                                               "surface's rotation rate, decision 503)",
-    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.95 % (whole-slide velocity 97.25 %, met; the SPEC "
-                                                "wall's own seeds: 99.12 % worst of 5, met)",
-    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.71 % (whole-slide velocity 96.17 %, met)",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.74 % (whole-slide velocity 96.23 %, met)",
-    ("damping-x0.1", "unknown-surface", "realistic"): "force accuracy 98.99 %",
+    # unknown surface: the force sensor's noise in the slide's ramps (decision 019, fifth session: without it
+    # 99.54-99.59 % on the mu 0.2 / 0.3 walls); damping x0.1 met since theta's time constant comes from the ramp
+    # (99.02 %, was 98.99 %)
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.98 % (98.95 % before the fifth session; "
+                                                "whole-slide velocity 97.10 %, met; the SPEC wall's own seeds: "
+                                                "99.12 % worst of 5, met)",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.78 % (98.71 %; whole-slide velocity 96.18 %, met)",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.78 % (98.74 %; whole-slide velocity 96.34 %, met)",
 }
 
 
