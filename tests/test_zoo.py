@@ -151,15 +151,17 @@ NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "known-surface"): "force NRMSE 2.72 % (target 2 %), position 1.012 % (target 1 %), "
                                                   "24 N (before the rotation rate 3.52 % / 1.31 %; was 28 %, 261 "
                                                   "saturated)",
-    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.34 % (target 1 %), velocity 95.3 % "
+    # unknown surface (decision 019, fifth session: theta's time constant from the ramp; 1.34 / 2.05 / 1.50 % before;
+    # the optional second ZV stage, slide_shaper_modes = 2: 1.29 / 1.71 / 1.38 %, velocity 96.1 / 94.4 / 94.7 %)
+    ("long link 0.805 m (+15 %), C at middle", "unknown-surface"): "force error 1.32 % (target 1 %), velocity 95.3 % "
                                                                   "(met; set point's rotation rate 1.49 %; A_n not "
                                                                   "slowed: 1.57 % / 94.9 %), 26 N (was 9.3 %, 285 "
                                                                   "saturated)",
-    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.05 %, velocity 92.6 %, 12 N, no "
+    ("long link 0.805 m (+15 %), C at 0.35 m", "unknown-surface"): "force error 2.03 %, velocity 92.6 %, 12 N, no "
                                                                   "contact loss (set point's rotation rate 2.41 %; "
                                                                   "A_n not slowed 2.65 % / 91.4 %; was 65 %, 1064 "
                                                                   "saturated, 11 losses)",
-    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 1.50 %, velocity 93.1 %, 13 N (set point's rotation "
+    ("thickness 1.2 mm (-20 %)", "unknown-surface"): "force error 1.48 %, velocity 92.9 %, 13 N (set point's rotation "
                                                     "rate 1.91 %; A_n not slowed 2.03 % / 92.6 %; was failed: loop "
                                                     "closure at C at 1.94 s)",
 }
