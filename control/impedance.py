@@ -134,7 +134,13 @@ class ImpedanceOptions:
     theta_samples : int
         Samples between the two contact-point positions of eq. (13).
     theta_time_constant : float
-        Time constant in s of the low-pass on θ (unknown surface).
+        Time constant in s of the low-pass on θ (known surface; the unknown surface's with
+        ``theta_ramp_fraction`` = 0).
+    theta_ramp_fraction : float
+        Unknown surface: θ's time constant as this fraction of the slide's ramp time (0.2: five time constants in
+        a ramp, so that the direction of a wall other than the guessed one is found within the first ramp, and
+        turned no faster than that needs; 0: ``theta_time_constant``). See
+        docs/decisions/019-force-estimate-under-noise.md (fifth session).
     theta_min_speed : float
         θ is updated only while the commanded speed exceeds this fraction of ``v_d`` (-).
     approach_speed : float
@@ -182,6 +188,12 @@ class ImpedanceOptions:
         unless told otherwise (docs/decisions/503-contact-gains-from-the-model.md).
     slide_shaper_hz : float
         Frequency in Hz the shaper cancels.
+    slide_shaper_hz2 : float
+        With ``"zv"``: a second ZV stage at this frequency in Hz (0: none; :class:`SpeedProfile`).
+    slide_shaper_modes : int
+        For the registered flexible controller's rule (:mod:`control.factories`): shape against the contact
+        position loop's 1 (default) or 2 least damped complex pole pairs (the second a ZV stage at the second
+        pair's natural frequency; decision 019, fifth session: off, a trade).
     contact_onset : bool
         Time the unknown surface's press and slide from the contact's estimated onset
         (:attr:`ContactDetector.onset`) instead of the moment it is declared.
@@ -274,6 +286,7 @@ class ImpedanceOptions:
     theta_samples: int = 10
     theta_time_constant: float = 0.05
     theta_min_speed: float = 0.5
+    theta_ramp_fraction: float = 0.2
     approach_speed: float = 0.05
     approach_ramp: float = 0.2
     settle: float = 0.3
@@ -293,6 +306,8 @@ class ImpedanceOptions:
     detector_filter_hz: float = 30.0
     slide_shaper: str = "none"
     slide_shaper_hz: float = 5.0
+    slide_shaper_hz2: float = 0.0
+    slide_shaper_modes: int = 1
     contact_onset: bool = True
     contact_ramp: float = 0.2
     press_ramp: float = 0.1
@@ -321,6 +336,8 @@ class ImpedanceOptions:
                      "approach_ramp", "max_depth", "friction_velocity"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0")
+        if not self.theta_ramp_fraction >= 0:
+            raise ParameterError("impedance.theta_ramp_fraction", self.theta_ramp_fraction, ">= 0 (0: off)")
         if not (isinstance(self.theta_samples, int) and self.theta_samples >= 1):
             raise ParameterError("impedance.theta_samples", self.theta_samples, "an integer >= 1")
         if not self.settle >= 0:
@@ -344,6 +361,8 @@ class ImpedanceOptions:
         for name in ("friction_observer_hz", "known_friction_observer_hz"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"impedance.{name}", getattr(self, name), "> 0 Hz")
+        if self.slide_shaper_modes not in (1, 2):
+            raise ParameterError("impedance.slide_shaper_modes", self.slide_shaper_modes, "1 or 2")
         if not 0.0 <= self.slide_gain_cosine <= 1.0:
             raise ParameterError("impedance.slide_gain_cosine", self.slide_gain_cosine, "in [0, 1] (0: off)")
         if not self.friction_strain_floor > 0:
@@ -683,7 +702,7 @@ class ImpedanceController:
             self.profile = known_path.profile
         else:
             self.profile = SpeedProfile(float(v_d), float(slide_length), float(slide_ramp), opt.slide_shaper,
-                                        opt.slide_shaper_hz)
+                                        opt.slide_shaper_hz, opt.slide_shaper_hz2)
             self.setpoints = UnknownSurfaceSetpoints(float(v_d), self.profile, slide_direction, self.model,
                                                      self.force_law, opt, dt)
         self.reset()
