@@ -86,7 +86,7 @@ from control.force_laws import (
     tool_length,
     tool_normal_cosine,
 )
-from control.laws import PositionLaw, friction_sensitivity, impedance_sample
+from control.laws import PositionLaw, friction_sensitivity, impedance_sample, tool_lever_force_floats
 from control.models import ControllerModel, solve_floats
 from control.noise_bandwidth import noise_scale
 from control.position import DEFAULT_OUTPUT_WEIGHT, PositionGains, PositionOptions, default_gains
@@ -211,6 +211,13 @@ class ImpedanceOptions:
     known_friction_adapt_hz, known_friction_observer_hz : float
         The same on the known surface; off (0 Hz) by default / 10 Hz: 10 / 10 Hz meets the μ = 0.3 wall's known
         targets but leaves the known force NRMSE not converged in the plant (decision 018).
+    known_tip_lever : bool
+        Known surface, flexible model: the estimated contact force acts at the tool's tip, i.e. with the moment
+        ``l d × F_c`` of the tool's lever on the link's end (:func:`control.laws.tool_lever_force_floats`; the
+        plant applies it, the friction estimate's observer models it), in the drives' compensation, the model's
+        ``q̈`` and the elastic set point; off (the default): at E. Off because on it is worse with the default
+        ``μ̂ = 0`` (SPEC wall position NRMSE 0.381 → 0.748 %); with a friction estimate it is what makes the
+        compensation want ``μ̂ ≈ 0.75 μ`` instead of ``≈ 0.5 μ`` (docs/decisions/018, fifth session).
     friction_max : float
         Upper bound of ``μ̂`` (-); 0.5.
     friction_strain_floor : float
@@ -306,6 +313,7 @@ class ImpedanceOptions:
     friction_observer_hz: float = 5.0
     known_friction_adapt_hz: float = 0.0
     known_friction_observer_hz: float = 10.0
+    known_tip_lever: bool = False
     friction_max: float = 0.5
     friction_strain_floor: float = 0.72e-6
     rotation_feedforward: bool = True
@@ -719,6 +727,7 @@ class ImpedanceController:
             self._mu_observer.reset()
         self.mu_hat = self.options.friction_estimate
         self._qe_lever = 0.0
+        self._lever_in = None
         self.state = ImpedanceState(tips=deque(maxlen=self.options.theta_samples + 1))
         self.setpoints.start(self.state)
 
@@ -858,6 +867,21 @@ class ImpedanceController:
                 (F[c], F[c + 1], F[c + 2]), KP, KD, KE, law._force_limits, q_e, qd[0], qd[1], qd[2], spf,
                 float(est.qe_ddot_error), law._compensate, touching, bool(self.options.compensate_contact_force),
                 w, da0, da1, dq0, dq1, Fc0, Fc1)
+            lever_acc = None
+            if touching and self.known and self.options.known_tip_lever:
+                # the contact force at the tool's tip (decision 018, fifth session): the lever's generalized force
+                ja, mb, fa = ix["J_c"] + n_i * n_i, ix["M_bar"], ix["f_bar"]
+                L0, L1, L2 = tool_lever_force_floats((F[ja], F[ja + 1], F[ja + 2]), self.r,
+                                                     tool_length(f, self.k, self.l0), d0, d1, Fc0, Fc1)
+                if self.options.compensate_contact_force:
+                    c0, c1 = law.contact_compensation_floats(F, (L0, L1, L2))
+                    u0, u1 = u0 - c0, u1 - c1
+                Q0, Q1, Q2 = Q0 + L0, Q1 + L1, Q2 + L2
+                lim0, lim1 = self._force_limits_list
+                a0, a1, a2 = solve_floats(F[mb:mb + 9], (F[fa] + min(max(u0, -lim0), lim0) + Q0,
+                                                         F[fa + 1] + min(max(u1, -lim1), lim1) + Q1, F[fa + 2] + Q2))
+                lever_acc = solve_floats(F[mb:mb + 9], (L0, L1, L2))[2]
+            self._lever_in = lever_acc
             st.Q_contact = np.array([Q0, Q1, Q2]) if touching else np.zeros(3)
             if touching and mu_obs is not None and was and v_path is not None:
                 self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c)
@@ -937,7 +961,8 @@ class ImpedanceController:
         lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), float(self.r), lever,
                                               float(d[1]), -float(d[0]), (E00, E01, E02, E10, E11, E12),
                                               F0, F1, dF0, dF1)
-        self._qe_lever = lever_acc - self.mu_hat * s
+        # (with known_tip_lever the model's q_e_ddot has the lever's share already)
+        self._qe_lever = (lever_acc if self._lever_in is None else 0.0) - self.mu_hat * s
         vp0, vp1 = v_path.tolist() if isinstance(v_path, np.ndarray) else v_path
         if s == 0.0 or math.hypot(vp0, vp1) < 3.0 * opt.friction_velocity:
             return

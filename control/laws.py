@@ -176,6 +176,18 @@ def friction_sensitivity_floats(Mb, jc, r, lever, dd0, dd1, JE, F0, F1, dF0, dF1
     return lever_acc, s
 
 
+def tool_lever_force_floats(jc, r, lever, d0, d1, F0, F1):
+    """The generalized force of the tool's lever: a force ``(F0, F1)`` (N) on the tool's tip, ``lever`` (m) along
+    the tool axis ``d = (d0, d1)`` from E, acts on the link's end as the same force and the moment
+    ``lever d × F``; the moment's part of ``J_tipᵀ F`` is ``J_leverᵀ F`` with ``J_lever = lever (∂d/∂β) ∂β/∂q_i``,
+    ``∂d/∂β = (d1, −d0)`` and ``∂β/∂q_i = −(J_c[α1] + [0, 0, r])`` (eq. 12; ``jc`` the row of α1, 3 floats, ``r``
+    the mode's tip slope, 0 for a rigid link). Returns the three floats of ``J_leverᵀ F`` (the known surface's
+    ``known_tip_lever``, :class:`control.impedance.ImpedanceOptions`; the friction estimate's observer applies the
+    same lever, :func:`friction_sensitivity_floats`)."""
+    m = lever * (d1 * F0 - d0 * F1)
+    return -m * (jc[0] + 0.0), -m * (jc[1] + 0.0), -m * (jc[2] + r)
+
+
 _FRICTION_SENSITIVITY = None
 
 

@@ -147,9 +147,12 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
 #: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds;
 #: docs/decisions/019-force-estimate-under-noise.md, 503's last section)
 _WALL_NOT_MET = {
-    ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met)",
+    ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met): the breakaway lag of "
+                                       "a friction the controller is not told; the online estimate on meets it "
+                                       "(0.82 %) but moves the SPEC wall 0.38 -> 0.69 % (decision 018, fifth session)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
-                                              "surface's rotation rate, decision 503)",
+                                              "surface's rotation rate, decision 503; estimate on with the tool's "
+                                              "lever 1.38 / 2.73 %, decision 018, fifth session)",
     ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.95 % (whole-slide velocity 97.25 %, met; the SPEC "
                                                 "wall's own seeds: 99.12 % worst of 5, met)",
     ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.71 % (whole-slide velocity 96.17 %, met)",
