@@ -270,6 +270,12 @@ class ImpedanceOptions:
         Hz; 0: off, ``ẋ_c + δ̇ d`` only, as before. 10 Hz, the contact estimator's velocity corner
         (``CONTACT_ESTIMATOR.velocity_filter_hz``): the rate is a velocity estimate, kept below the long link's
         second mode (docs/decisions/503-contact-gains-from-the-model.md, fourth session).
+    known_tip_anchor : bool
+        Known surface, flexible model, from the press on: the set point ``E_d`` of eq. (15) moved along the tool axis by the
+        estimated contact point's lag behind the planned one along the path times ``t̂ · d``, with its rate, so that
+        the press depth δ is set at the tip where it is, not where it was planned
+        (:meth:`control.setpoints.KnownSurfaceSetpoints.tip_anchor`); False: eq. (15) as before
+        (docs/decisions/503-contact-gains-from-the-model.md, fifth session).
     tangent_integral : float
         Known surface: gain in 1/s of the integral of the estimated contact point's error along the path
         added to the set point while sliding and holding (0: off). 3/s, below the first mode and the position
@@ -305,6 +311,7 @@ class ImpedanceOptions:
     press_ramp: float = 0.1
     tangent_integral: float = 3.0
     known_rotation_hz: float = 10.0
+    known_tip_anchor: bool = False
     force_estimator: str = "kalman"
     force_rate_noise: float = 5e-4
     force_bias_noise: float = 0.02

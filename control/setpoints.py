@@ -612,6 +612,40 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         s = -(self.l0 - depth) * state.beta_rate
         return s * d1, -s * d0
 
+    def tip_anchor(self, state, t: float, f: float, d: np.ndarray, E_dot: np.ndarray, v_c: np.ndarray,
+                   offset: float = 0.0, offset_rate: float = 0.0) -> tuple[float, float]:
+        """The shift ``s`` (m) of the set point along the tool axis that puts the press depth δ at the estimated
+        contact point, and its rate (m/s): ``E_d = x_c − (l0 − δ) d − s d``.
+
+        Eq. (15) sets ``E_d = x_c − (l0 − δ) d`` as if the tip were at the planned contact point ``x_c``; where it
+        lags behind along the path by ``e = (x_c + o t̂ − x̂) · t̂`` (``x̂`` the estimated contact point
+        ``E + (l0 − f/k) d``, the last of ``state.tips``; ``o`` the path integral added to the set point; ``t̂`` the
+        path's tangent) the tool's length from ``E_d`` to the tip differs from ``l0 − δ`` by ``e (t̂ · d)``, and the
+        force law has to make that up (the tool stands 43° off the nominal wall's normal: ``t̂ · d`` = 0.68). So
+        ``s = e (t̂ · d)``; its rate ``ṡ = (v_c · t̂ + ȯ − v̂ · t̂)(t̂ · d)`` with the tip's estimated velocity
+        ``v̂ = Ė + (l0 − f/k) β̇ ∂d/∂β`` (``Ė`` the estimator's, ``β̇`` the tool's filtered rotation rate
+        ``state.beta_rate`` as of the last sample; the tool's compression rate, along ``d``, left out), ``d`` held (its rate is
+        :meth:`rotation_rate`'s). ``x_c`` and ``v_c`` of ``t`` (the sample the tip was estimated at), ``v_c`` given
+        (the set point's planned velocity). Flexible model only: the rigid model's contact point is off by the
+        link's bending (its ``tip_estimate_rms`` 9.4 mm on the nominal known surface, the flexible one's 0.24 mm).
+        Decision 503, fifth session."""
+        return self._tip_anchor_floats(state, t, f, float(d[0]), float(d[1]), float(E_dot[0]), float(E_dot[1]),
+                                       float(v_c[0]), float(v_c[1]), offset, offset_rate)
+
+    def _tip_anchor_floats(self, state, t: float, f: float, d0: float, d1: float, ev0: float, ev1: float,
+                           vc0: float, vc1: float, offset: float, offset_rate: float) -> tuple[float, float]:
+        """:meth:`tip_anchor` on floats."""
+        path = self.path
+        xn0, xn1 = path.sample_floats(t)[:2]
+        p0, p1 = state.tips[-1].tolist()
+        g0, g1 = path._floats[4:6]  # the tangent
+        gd = g0 * d0 + g1 * d1
+        lag = (xn0 + offset * g0 - p0) * g0 + (xn1 + offset * g1 - p1) * g1
+        lv = self.l0 - f / self.k
+        br = state.beta_rate
+        v_tip = (ev0 + lv * br * d1) * g0 + (ev1 - lv * br * d0) * g1
+        return lag * gd, (vc0 * g0 + vc1 * g1 + offset_rate - v_tip) * gd
+
     def update(self, state, terms, t: float, t_next: float, f: float, d: np.ndarray, E_dot: np.ndarray,
                x_out: np.ndarray, alpha1: float):
         """The set point for ``t_next``; returns ``(Setpoint, phase, depth δ in m, desired contact point)``.
@@ -651,6 +685,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         ld = self.l0 - depth
         Ed0, Ed1 = xc0 - ld * d0, xc1 - ld * d1  # E_d = x_c - (l0 - depth) d
         ki = self.options.tangent_integral
+        offset, offset_rate = 0.0, 0.0  # the path integral as added to E_d at this sample, and its rate
         if ki > 0 and phase in ("slide", "hold") and state.tips and not held:
             # the contact point's error along the path, integrated (a friction the controller is not told of)
             xn0, xn1 = path.sample_floats(t)[:2]
@@ -658,8 +693,16 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
             g0, g1 = path._floats[4:6]  # the tangent
             err = (xn0 - p0) * g0 + (xn1 - p1) * g1  # (x_now - tip) . tangent
             state.tangent_offset += ki * dt * err
+            offset, offset_rate = state.tangent_offset, ki * err
             Ed0, Ed1 = Ed0 + state.tangent_offset * g0, Ed1 + state.tangent_offset * g1
         Edd0, Edd1 = vc0 + depth_rate * d0, vc1 + depth_rate * d1  # E_d_dot = v_c + depth_rate d
+        if self.flexible and self.options.known_tip_anchor and phase != "approach" and state.tips:
+            # the press depth at the estimated contact point: E_d moved along the tool axis by the tip's lag along
+            # the path (decision 503, fifth session), its rate from the estimated motion unless a drive saturates
+            s_, r_ = self._tip_anchor_floats(state, t, f, d0, d1, ev0, ev1, vc0, vc1, offset, offset_rate)
+            Ed0, Ed1 = Ed0 - s_ * d0, Ed1 - s_ * d1
+            if not held:
+                Edd0, Edd1 = Edd0 - r_ * d0, Edd1 - r_ * d1
         if self.options.known_rotation_hz > 0 and not held:
             # the set point's own rate: d turns with the link (beta of eq. 12), and E_d with it (not while a drive
             # saturates: the link's rotation is then the saturation's, which the rate would feed back)
