@@ -271,9 +271,9 @@ class ImpedanceOptions:
         (``CONTACT_ESTIMATOR.velocity_filter_hz``): the rate is a velocity estimate, kept below the long link's
         second mode (docs/decisions/503-contact-gains-from-the-model.md, fourth session).
     known_tip_anchor : bool
-        Known surface, flexible model, from the press on: the set point ``E_d`` of eq. (15) moved along the tool axis by the
-        estimated contact point's lag behind the planned one along the path times ``t̂ · d``, with its rate, so that
-        the press depth δ is set at the tip where it is, not where it was planned
+        Known surface, flexible model, from the press on: the set point ``E_d`` of eq. (15) moved along the tool
+        axis by the estimated contact point's lag behind the planned one along the path times ``t̂ · d``, with its
+        rate, so that the press depth δ is set at the tip where it is, not where it was planned
         (:meth:`control.setpoints.KnownSurfaceSetpoints.tip_anchor`); False: eq. (15) as before
         (docs/decisions/503-contact-gains-from-the-model.md, fifth session).
     tangent_integral : float

@@ -624,11 +624,11 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         force law has to make that up (the tool stands 43° off the nominal wall's normal: ``t̂ · d`` = 0.68). So
         ``s = e (t̂ · d)``; its rate ``ṡ = (v_c · t̂ + ȯ − v̂ · t̂)(t̂ · d)`` with the tip's estimated velocity
         ``v̂ = Ė + (l0 − f/k) β̇ ∂d/∂β`` (``Ė`` the estimator's, ``β̇`` the tool's filtered rotation rate
-        ``state.beta_rate`` as of the last sample; the tool's compression rate, along ``d``, left out), ``d`` held (its rate is
-        :meth:`rotation_rate`'s). ``x_c`` and ``v_c`` of ``t`` (the sample the tip was estimated at), ``v_c`` given
-        (the set point's planned velocity). Flexible model only: the rigid model's contact point is off by the
-        link's bending (its ``tip_estimate_rms`` 9.4 mm on the nominal known surface, the flexible one's 0.24 mm).
-        Decision 503, fifth session."""
+        ``state.beta_rate`` as of the last sample; the tool's compression rate, along ``d``, left out), ``d`` held
+        (its rate is :meth:`rotation_rate`'s). ``x_c`` and ``v_c`` of ``t`` (the sample the tip was estimated at),
+        ``v_c`` given (the set point's planned velocity). Flexible model only: the rigid model's contact point is
+        off by the link's bending (its ``tip_estimate_rms`` 9.4 mm on the nominal known surface, the flexible
+        one's 0.24 mm). Decision 503, fifth session."""
         return self._tip_anchor_floats(state, t, f, float(d[0]), float(d[1]), float(E_dot[0]), float(E_dot[1]),
                                        float(v_c[0]), float(v_c[1]), offset, offset_rate)
 

@@ -79,7 +79,6 @@ def test_tip_anchor_rate_is_the_rate_of_its_shift_along_a_motion_of_the_tip():
     # the tip E + l d(beta) moves with E_dot and the tool's rotation beta_dot; the plan moves with v_c and the path
     # integral with offset_rate: the shift's rate against a central difference of the shift (d held, as documented)
     sp = _known_setpoints()
-    g = sp.path.tangent
     beta, beta_dot, f = 0.75, -0.4, 1.2
     lever = sp.l0 - f / sp.k
     d = np.array([np.sin(beta), np.cos(beta)])
