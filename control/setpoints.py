@@ -696,13 +696,13 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
             offset, offset_rate = state.tangent_offset, ki * err
             Ed0, Ed1 = Ed0 + state.tangent_offset * g0, Ed1 + state.tangent_offset * g1
         Edd0, Edd1 = vc0 + depth_rate * d0, vc1 + depth_rate * d1  # E_d_dot = v_c + depth_rate d
-        if self.flexible and self.options.known_tip_anchor and phase != "approach" and state.tips:
+        if self.flexible and self.options.known_tip_anchor and phase != "approach" and state.tips and not held:
             # the press depth at the estimated contact point: E_d moved along the tool axis by the tip's lag along
-            # the path (decision 503, fifth session), its rate from the estimated motion unless a drive saturates
+            # the path, with its rate (decision 503, fifth session); not while a drive saturates (8 N drives: force
+            # NRMSE 3.7 %, held through the saturation 11.8 %)
             s_, r_ = self._tip_anchor_floats(state, t, f, d0, d1, ev0, ev1, vc0, vc1, offset, offset_rate)
             Ed0, Ed1 = Ed0 - s_ * d0, Ed1 - s_ * d1
-            if not held:
-                Edd0, Edd1 = Edd0 - r_ * d0, Edd1 - r_ * d1
+            Edd0, Edd1 = Edd0 - r_ * d0, Edd1 - r_ * d1
         if self.options.known_rotation_hz > 0 and not held:
             # the set point's own rate: d turns with the link (beta of eq. 12), and E_d with it (not while a drive
             # saturates: the link's rotation is then the saturation's, which the rate would feed back)
