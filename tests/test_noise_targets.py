@@ -151,8 +151,8 @@ _WALL_NOT_MET = {
                                        "a friction the controller is not told; the online estimate on meets it "
                                        "(0.82 %) but moves the SPEC wall 0.38 -> 0.69 % (decision 018, fifth session)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
-                                              "surface's rotation rate, decision 503; estimate on with the tool's "
-                                              "lever 1.38 / 2.73 %, decision 018, fifth session)",
+                                              "surface's rotation rate, decision 503; with its anchor at the contact "
+                                              "point, off: 1.14 / 1.53 %, 503 fifth session)",
     ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.95 % (whole-slide velocity 97.25 %, met; the SPEC "
                                                 "wall's own seeds: 99.12 % worst of 5, met)",
     ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.71 % (whole-slide velocity 96.17 %, met)",

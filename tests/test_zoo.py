@@ -142,7 +142,9 @@ NOT_MET = {
     ("thickness 1.2 mm (-20 %)", "line-fast"): "NRMSE 0.702 % (target 0.5 %), osc 1.061 mm (target 1 mm), 57 N, "
                                                 "no saturated sample: the FFRF plant's second-order geometry (504)",
     # known surface: with the set point's rotation rate (decision 503, fourth session) two of the three positions met;
-    # the force error is the first slide ramp's (58-70 %), E's tracking along the wall normal (503, fifth session)
+    # the force error is the first slide ramp's (58-70 %), E's tracking along the wall normal; the set point's anchor
+    # at the contact point (impedance.known_tip_anchor, off: not converged in the plant) gives C middle 1.93 / 0.95 %,
+    # C at 0.35 m 2.31 / 0.85 %, 1.2 mm 1.94 / 0.91 % (503, fifth session)
     ("long link 0.805 m (+15 %), C at middle", "known-surface"): "force NRMSE 2.38 % (target 2 %), position 0.73 %, "
                                                                 "38 N, no saturated sample (before the rotation rate "
                                                                 "3.01 % / 0.93 %; was 6.4 %, 102 saturated)",
