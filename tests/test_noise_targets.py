@@ -147,9 +147,12 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
 #: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds;
 #: docs/decisions/019-force-estimate-under-noise.md, 503's last section)
 _WALL_NOT_MET = {
-    ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met)",
+    ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met): the breakaway lag of "
+                                       "a friction the controller is not told; the online estimate on meets it "
+                                       "(0.82 %) but moves the SPEC wall 0.38 -> 0.69 % (decision 018, fifth session)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
-                                              "surface's rotation rate, decision 503)",
+                                              "surface's rotation rate, decision 503; with its anchor at the contact "
+                                              "point, off: 1.14 / 1.53 %, 503 fifth session)",
     # unknown surface: the force sensor's noise in the slide's ramps (decision 019, fifth session: without it
     # 99.54-99.59 % on the mu 0.2 / 0.3 walls); damping x0.1 met since theta's time constant comes from the ramp
     # (99.02 %, was 98.99 %)
