@@ -698,15 +698,19 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         Ed0, Ed1 = xc0 - ld * d0, xc1 - ld * d1  # E_d = x_c - (l0 - depth) d
         ki = self.options.tangent_integral
         offset, offset_rate = 0.0, 0.0  # the path integral as added to E_d at this sample, and its rate
-        if ki > 0 and phase in ("slide", "hold") and state.tips and not held:
-            # the contact point's error along the path, integrated (a friction the controller is not told of)
-            xn0, xn1 = path.sample_floats(t)[:2]
-            p0, p1 = state.tips[-1].tolist()
+        if ki > 0 and phase in ("slide", "hold") and state.tips:
+            # the contact point's error along the path, integrated (a friction the controller is not told of);
+            # while a drive saturates the integration stops and the offset stays in E_d (anti-windup without a
+            # jump of the set point)
             g0, g1 = path._floats[4:6]  # the tangent
-            err = (xn0 - p0) * g0 + (xn1 - p1) * g1  # (x_now - tip) . tangent
-            state.tangent_offset += ki * dt * err
-            offset, offset_rate = state.tangent_offset, ki * err
-            Ed0, Ed1 = Ed0 + state.tangent_offset * g0, Ed1 + state.tangent_offset * g1
+            if not held:
+                xn0, xn1 = path.sample_floats(t)[:2]
+                p0, p1 = state.tips[-1].tolist()
+                err = (xn0 - p0) * g0 + (xn1 - p1) * g1  # (x_now - tip) . tangent
+                state.tangent_offset += ki * dt * err
+                offset_rate = ki * err
+            offset = state.tangent_offset
+            Ed0, Ed1 = Ed0 + offset * g0, Ed1 + offset * g1
         Edd0, Edd1 = vc0 + depth_rate * d0, vc1 + depth_rate * d1  # E_d_dot = v_c + depth_rate d
         if self.flexible and self.options.known_tip_anchor and phase != "approach" and state.tips and not held:
             # the press depth at the estimated contact point: E_d moved along the tool axis by the tip's lag along
