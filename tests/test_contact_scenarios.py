@@ -136,6 +136,9 @@ def _check_no_windup(base, held, free):
     assert held.metrics["contact_losses"] == 0
     if base.known:
         assert held.metrics["force_nrmse"] < 0.05 < 0.2 < free.metrics["force_nrmse"]  # the paper's 5 % bound
+        # the path integral's offset kept in E_d while its integration is held (fifth session): 0.93 %; with the
+        # offset dropped for the saturated samples (before) 2.04 %
+        assert held.metrics["force_nrmse"] < 0.015
     else:
         assert held.metrics["force_accuracy"] > 0.99 > free.metrics["force_accuracy"]  # the paper's 99 %
 
@@ -144,7 +147,7 @@ def _check_no_windup(base, held, free):
 def test_saturation_does_not_wind_up_the_set_point_nor_lose_the_contact(base):
     # drives of 8 N (the default tasks peak at 17 N): with the anti-windup (decisions 503, 505) the force law's
     # integration, the force reference (and the known surface's rotation rate) hold while a drive saturates.
-    # Measured: known surface force NRMSE 2.04 %, 476 saturated samples, no contact loss (without it: 94 %, 4
+    # Measured: known surface force NRMSE 0.93 %, 340 saturated samples, no contact loss (without it: 94 %, 4
     # losses, the press depth wound up; 3.2 % before the rotation rate, decision 503); unknown surface (its slide's
     # ramps not shaped) force accuracy 99.37 %, 110 saturated samples, no loss (without the anti-windup and the
     # slide governor: 91.7 %)
