@@ -203,13 +203,23 @@ def _load_module(module_name: str, path):
     return module
 
 
-def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str, n: int) -> Callable | None:
-    """The loop closure's Newton iteration and ``_projected`` (eqs. 1-9) in one numba function, for
-    :meth:`control.models.ControllerModel.evaluate`: ``fused(q0, q_i_dot, p) -> (status, q, flat)`` from the
-    closed-form start ``q0`` (tuples of floats), ``status`` 0 when the residual reached 1e-12 m within 20
-    iterations (else the caller runs the Python iteration, which raises with its message). The same operations
-    as :meth:`control.models.ControllerModel._closure_list` followed by the projected function; None when numba
-    is off or unavailable or the compilation fails.
+def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str, n: int, size: int
+                      ) -> Callable | None:
+    """The closed-form start of the loop closure, its Newton iteration and ``_projected`` (eqs. 1-9) in one numba
+    function, for :meth:`control.models.ControllerModel.evaluate`::
+
+        status, alpha1, alpha2 = into(q_i, ax, ay, a, b, q_i_dot, p, out)
+
+    ``q_i``, ``q_i_dot`` tuples of floats, ``(ax, ay)`` the chord A→C in the long link's frame and ``a`` its length
+    (``math.hypot(ax, ay)``, computed by the caller: CPython's ``hypot`` is its own algorithm, not the C
+    library's), ``b`` the short link's length, ``p`` the parameters as a float array; the flat terms (``size``
+    floats, :class:`control.models.ModelTerms`) are written into the float array ``out``. ``status`` 0 when the
+    residual reached 1e-12 m within 20 iterations, 1 when it did not, 2 when the closed-form start is unreachable
+    (the caller then runs the Python functions, which raise with their message). The same operations as
+    :meth:`control.models.ControllerModel._closure_start` (:func:`lambda_exu.kinematics.loop_angles`),
+    :meth:`~control.models.ControllerModel._closure_list` and the projected function: the same numbers. Arrays in
+    and out instead of tuples: numba boxes a 125-float tuple and unboxes 34 parameters in more time than the
+    arithmetic takes (docs/decisions/104-speed.md). None when numba is off or unavailable or the compilation fails.
 
     Parameters
     ----------
@@ -219,9 +229,12 @@ def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str
         The generated sources of the two functions (:func:`control._derivation.generated_code`).
     n : int
         Number of generalized coordinates.
+    size : int
+        Number of floats of the projected function's flat output.
     """
     if not numba_enabled():
         return None
+    n_i = n - 2
     try:
         parts = []
         names = []
@@ -231,39 +244,63 @@ def compiled_evaluate(flexible: bool, closure_source: str, projected_source: str
             names.append(re.match(r"def (\w+)\(", text).group(1))
             parts.append(text)
         closure, projected = names
-        n_i = n - 2
+        # the projected function writing its flat output into ``out`` (the same expressions, stored element-wise)
+        text = parts[1]
+        ret = text.rindex("\n    return (")
+        body = text[:ret].replace(f"def {projected}(q, qid, p):", f"def {projected}_into(q, qid, p, out):", 1)
+        if body == text[:ret]:
+            raise ValueError("unexpected projected source (no 'def ...(q, qid, p):')")
+        store = "".join(f"    out[{k}] = res[{k}]\n" for k in range(size))
+        parts.append(body + "\n    res = (" + text[ret + len("\n    return ("):] + "\n" + store + "    return 0\n")
+        qi = ", ".join(f"q{k}" for k in range(n_i))
         q = ", ".join(f"q{k}" for k in range(n))
-        newton = (f"def evaluate_fused(q, qid, p):\n"
-                  f"    {q}, = q\n"
-                  f"    for _ in range(20):\n"
-                  f"        out = {closure}(({q},), p)\n"
-                  f"        c0 = out[0]\n"
-                  f"        c1 = out[1]\n"
-                  f"        if max(abs(c0), abs(c1)) <= 1e-12:\n"
-                  f"            return 0, ({q},), {projected}(({q},), qid, p)\n"
-                  f"        ca, cb = out[{2 + n_i}], out[{3 + n_i}]\n"
-                  f"        cc, cd = out[{2 + n + n_i}], out[{3 + n + n_i}]\n"
-                  f"        det = ca * cd - cb * cc\n"
-                  f"        if det == 0.0:\n"
-                  f"            break\n"
-                  f"        q{n_i} -= cd / det * c0 + -cb / det * c1\n"
-                  f"        q{n_i + 1} -= -cc / det * c0 + ca / det * c1\n"
-                  f"    return 1, ({q},), {projected}(({q},), qid, p)\n")
+        into = (f"def evaluate_into(qi, ax, ay, a, b, qid, p, out):\n"
+                f"    {qi}, = qi\n"
+                # lambda_exu.kinematics.loop_angles(q0, q1, a, b), then alpha1 = g1 - atan2(ay, ax)
+                f"    d = q1 - q0\n"
+                f"    lo = abs(a - b)\n"
+                f"    hi = a + b\n"
+                f"    if not (lo < d and d < hi):\n"
+                f"        return 2, 0.0, 0.0\n"
+                f"    xc = (d * d + a * a - b * b) / (2.0 * d)\n"
+                f"    t = a * a - xc * xc\n"
+                f"    if 0.0 > t:  # max(t, 0.0) as Python's max computes it\n"
+                f"        t = 0.0\n"
+                f"    yc = sqrt(t)\n"
+                f"    q{n_i} = atan2(yc, xc) - atan2(ay, ax)\n"
+                f"    q{n_i + 1} = atan2(yc, xc - d)\n"
+                f"    for _ in range(20):\n"
+                f"        c = {closure}(({q},), p)\n"
+                f"        c0 = c[0]\n"
+                f"        c1 = c[1]\n"
+                f"        if max(abs(c0), abs(c1)) <= 1e-12:\n"
+                f"            {projected}_into(({q},), qid, p, out)\n"
+                f"            return 0, q{n_i}, q{n_i + 1}\n"
+                f"        ca, cb = c[{2 + n_i}], c[{3 + n_i}]\n"
+                f"        cc, cd = c[{2 + n + n_i}], c[{3 + n + n_i}]\n"
+                f"        det = ca * cd - cb * cc\n"
+                f"        if det == 0.0:\n"
+                f"            break\n"
+                f"        q{n_i} -= cd / det * c0 + -cb / det * c1\n"
+                f"        q{n_i + 1} -= -cc / det * c0 + ca / det * c1\n"
+                f"    return 1, q{n_i}, q{n_i + 1}\n")
         jit = "\n".join(f"{name} = numba.njit(cache=True, nogil=True)({name})"
-                        for name in (closure, projected, "evaluate_fused"))
-        fused = _load(f"evaluate-{'flexible' if flexible else 'rigid'}",
-                      "\n\n".join(parts) + "\n\n" + newton + "\n" + jit + "\n", "evaluate_fused")
+                        for name in (closure, f"{projected}_into", "evaluate_into"))
+        fn = _load(f"evaluate-{'flexible' if flexible else 'rigid'}",
+                   "\n\n".join([parts[0], parts[2]]) + "\n\n" + into + "\n" + jit + "\n", "evaluate_into")
     except Exception:  # noqa: BLE001 - a failed compilation leaves the Python functions in place
         return None
+    import numpy as np
+
     from control._derivation import PARAMETER_NAMES
 
     try:  # compile (or load from numba's cache) now, with the argument types of every later call
-        fused(tuple([0.1] * (n - 2) + [1.0, 2.0]), (0.0,) * n_i, (1.0,) * len(PARAMETER_NAMES))
+        fn((0.1,) * n_i, 1.0, 0.0, 1.0, 1.0, (0.0,) * n_i, np.ones(len(PARAMETER_NAMES)), np.empty(size))
     except ArithmeticError:  # compiled; these dummy numbers just divide by zero somewhere
         pass
     except Exception:  # noqa: BLE001
         return None
-    return fused
+    return fn
 
 
 def forget_choices() -> None:

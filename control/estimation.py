@@ -362,6 +362,7 @@ class SensorEstimator:
             self._ls_row = g @ P / (g @ g)
         self._ls_list = self._ls_row.tolist()
         self._observer = self.options.rate == "observer"
+        self._flexible, self._filter_qe = bool(model.flexible), bool(self.options.filter_qe)
         hz = self.options.velocity_filter_hz
         self._a_vel = 1.0 - float(np.exp(-2.0 * np.pi * hz * self.sample_time)) if hz > 0 else 0.0
         self._v: tuple[float, float] | None = None
@@ -394,7 +395,7 @@ class SensorEstimator:
         """
         # on plain floats: numpy's per-call overhead costs more than this arithmetic
         s, s_dot = reading.s, reading.s_dot
-        if not self.model.flexible:
+        if not self._flexible:
             return make_estimate(float(reading.t), np.array(s, dtype=float), np.array(s_dot, dtype=float), 0.0)
         strain = reading.strain
         if type(strain) is not np.ndarray or strain.shape != self._ls_row.shape:
@@ -404,13 +405,16 @@ class SensorEstimator:
         qe = 0.0
         for r_k, e_k in zip(self._ls_list, strain.tolist(), strict=True):
             qe += r_k * e_k
+        rate = self._rate
         if self._observer:
-            qe_f, qe_dot = self._rate.update(qe, 0.0 if q_i_ddot is None else float(q_i_ddot[2]))
+            qe_f, qe_dot = rate.update(qe, 0.0 if q_i_ddot is None else float(q_i_ddot[2]))
+            d = rate.d
         else:
-            qe_f, qe_dot = self._rate.update(qe)
-        qe_use = qe_f if self.options.filter_qe else qe
-        d = self._rate.d if self._observer else 0.0
-        (s0, s1), (sd0, sd1) = _floats2(s), _floats2(s_dot)
+            qe_f, qe_dot = rate.update(qe)
+            d = 0.0
+        qe_use = qe_f if self._filter_qe else qe
+        s0, s1 = s.tolist() if type(s) is np.ndarray else _floats2(s)
+        sd0, sd1 = s_dot.tolist() if type(s_dot) is np.ndarray else _floats2(s_dot)
         if self._a_vel > 0.0:
             if self._v is None or q_i_ddot is None:
                 self._v = (sd0, sd1)

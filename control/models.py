@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from control._derivation import PARAMETER_NAMES, derived_functions, projected_function
+from control._derivation import PARAMETER_NAMES, PROJECTED_LAYOUT, derived_functions, projected_function
 from fem_data.errors import LambdaExuError, ParameterError
 from fem_data.parameters import RobotParameters
 from lambda_exu.kinematics import loop_angles
@@ -230,6 +230,9 @@ def link_inertia(robot: RobotParameters) -> LinkInertia:
     return LinkInertia(G_long=G_long, G_short=G_short, mode=mode)
 
 
+_new_object = object.__new__
+
+
 class ModelTerms:
     """All terms of eqs. (1)-(9) evaluated at one state (read-only views of one flat array).
 
@@ -288,6 +291,15 @@ class ModelTerms:
         self.q_i_dot = q_i_dot
         self.B = B
         self.B_bar = B_bar
+
+    @classmethod
+    def _of_list(cls, flat: list, index: dict, q: np.ndarray, q_i_dot: np.ndarray, B: np.ndarray,
+                 B_bar: np.ndarray) -> ModelTerms:
+        """``ModelTerms(flat, ...)`` for a list ``flat`` without the constructor's checks (the per-sample path)."""
+        self = _new_object(cls)
+        self._list, self._arr, self._index = flat, None, index
+        self.q, self.q_i_dot, self.B, self.B_bar = q, q_i_dot, B, B_bar
+        return self
 
     @property
     def _flat(self) -> np.ndarray:
@@ -397,7 +409,12 @@ class ControllerModel:
         self.B[0, 0] = self.B[1, 1] = 1.0
         self._B_bar = np.eye(self.n_i)[:, :2]  # eq. (5): J_c^T B, with J_c = [I; .] and B = [I_2; 0]
         self.output_weight = 1.0
+        # the closure's start (lambda_exu.kinematics.loop_angles) and Newton iteration and eqs. (1)-(9) in one
+        # numba call writing into one float array (None: numba off, the Python path)
         self._fused = _fused_evaluate(self.flexible)
+        self._start_constants = (values["a"], values["uxC"], values["uyC"], values["b"])
+        self._parameter_array = np.array(self.parameters)
+        self._out = np.empty(start)
 
     # ------------------------------------------------------------------ raw terms
     def _raw(self, q: np.ndarray, q_dot: np.ndarray) -> list[np.ndarray]:
@@ -487,11 +504,12 @@ class ControllerModel:
         q_i_dot = np.asarray(q_i_dot, dtype=float)
         if q_d is None:
             if self._fused is not None:
-                # numba: the closure's Newton iteration and eqs. (1)-(9) in one call (the same numbers)
-                status, q, flat = self._fused(tuple(self._closure_start(q_i.tolist())), tuple(q_i_dot.tolist()),
-                                              self.parameters)
-                if status == 0:
-                    return ModelTerms(list(flat), self._index, np.array(q), q_i_dot, self.B, self._B_bar)
+                # numba: the closure's start and Newton iteration and eqs. (1)-(9) in one call (the same numbers)
+                qi = q_i.tolist()
+                fused = self._fused_call(qi, q_i_dot.tolist())
+                if fused is not None:
+                    return ModelTerms._of_list(fused[1], self._index, np.array(fused[0]), q_i_dot, self.B,
+                                               self._B_bar)
             q_list = self._closure_list(q_i.tolist())[0]  # (raises what the iteration found)
         else:
             q_list = [*q_i.tolist(), *np.asarray(q_d, dtype=float).tolist()]
@@ -514,8 +532,33 @@ class ControllerModel:
             All blocks of :class:`ModelTerms`, flat; block ``name`` is ``flat[a:b]`` with
             ``a, b, shape = model._index[name]``.
         """
+        if self._fused is not None:
+            fused = self._fused_call([float(v) for v in q_i], [float(v) for v in q_i_dot])
+            if fused is not None:
+                q_list = [*q_i, fused[0][-2], fused[0][-1]]
+                return q_list, fused[1]
         q_list = self._closure_list(q_i)[0]
         return q_list, self._projected(q_list, q_i_dot, self.parameters)
+
+    def _fused_call(self, qi: list, qid: list) -> tuple[list, list] | None:
+        """``(q, flat)`` from the numba function (:func:`control.compiled.compiled_evaluate`: the closed-form
+        start of :meth:`_closure_start`, the iteration of :meth:`_closure_list`, the projected function; the same
+        numbers) for ``q_i``, ``q̇_i`` as lists of floats; None when it did not converge or the start is unreachable
+        (the Python path then raises its error)."""
+        a, uxC, uyC, b = self._start_constants
+        if self.flexible:
+            qe = qi[2]
+            ax, ay = a + uxC * qe, uyC * qe
+        else:
+            ax, ay = a, 0.0
+        out = self._out
+        status, alpha1, alpha2 = self._fused(tuple(qi), ax, ay, math.hypot(ax, ay), b, tuple(qid),
+                                             self._parameter_array, out)
+        if status != 0:
+            return None
+        qi.append(alpha1)
+        qi.append(alpha2)
+        return qi, out.tolist()
 
     def _solve_closure(self, q_i: np.ndarray, tol: float = 1e-12, max_iter: int = 20) -> tuple[np.ndarray, list]:
         """``q = [q_i, q_d]`` on the assembly branch and the flat closure output ``C`` there."""
@@ -619,6 +662,7 @@ class ControllerModel:
         values["uyE"] *= mu / self.output_weight
         other._values = values
         other.parameters = tuple(float(values[name]) for name in PARAMETER_NAMES)
+        other._parameter_array = np.array(other.parameters)
         other.output_weight = float(mu)
         return other
 
@@ -634,7 +678,10 @@ def _fused_evaluate(flexible: bool):
     from control.compiled import compiled_evaluate
 
     code = generated_code(flexible)
-    return compiled_evaluate(flexible, code["sources"]["closure"], code["sources"]["projected"], int(code["n"]))
+    n = int(code["n"])
+    dims = {"n": n, "i": n - 2, "2": 2}
+    size = sum(math.prod(dims[c] for c in shape) if len(shape) > 1 else dims[shape] for _, shape in PROJECTED_LAYOUT)
+    return compiled_evaluate(flexible, code["sources"]["closure"], code["sources"]["projected"], n, size)
 
 
 def _inv2_list(a: float, b: float, c: float, d: float) -> np.ndarray:

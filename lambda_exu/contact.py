@@ -161,18 +161,20 @@ class ContactLaw:
         self.tool, self.wall, self.min_cos = tool, wall, min_cos
         self.normal = wall.unit_normal
         self.point = wall.point
+        # what a call reads, taken once (one tuple unpacked per call instead of ~15 attribute reads)
+        n0, n1 = self.normal
+        w0, w1 = self.point
+        self._constants = (n0, n1, w0, w1, tool.free_length, tool.stiffness, tool.stroke, tool.stop_stiffness,
+                           wall.stiffness, wall.damping, wall.friction, wall.friction_velocity, min_cos)
 
     def __call__(self, Ex: float, Ey: float, Evx: float, Evy: float, dx: float, dy: float, ddx: float,
                  ddy: float) -> ContactFloats:
         """Evaluate at the end-effector position ``Ex, Ey`` (m) and velocity ``Evx, Evy`` (m/s), the unit
         vector of the tool axis ``dx, dy`` and its time derivative ``ddx, ddy`` (1/s)."""
-        tool, wall = self.tool, self.wall
-        n0, n1 = self.normal
-        w0, w1 = self.point
-        l0 = tool.free_length
+        n0, n1, w0, w1, l0, k, stroke, ks, k_wall, damping, mu, v_f, min_cos = self._constants
         g = (Ex - w0) * n0 + (Ey - w1) * n1
         cos_a = -(dx * n0 + dy * n1)
-        if not cos_a >= self.min_cos:
+        if not cos_a >= min_cos:
             return ContactFloats(False, -math.inf, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0,
                                  tool_tip(Ex, Ey, dx, dy, l0), False)
         delta = l0 - g / cos_a
@@ -180,12 +182,10 @@ class ContactLaw:
             return ContactFloats(False, delta, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, tool_tip(Ex, Ey, dx, dy, l0),
                                  False)
         # series springs: solve k_tool(c) = k_w (delta - c) for the compression c (closed form per branch)
-        k_w = wall.stiffness * cos_a * cos_a
-        k = tool.stiffness
+        k_w = k_wall * cos_a * cos_a
         c = k_w * delta / (k + k_w)
-        if c > tool.stroke:
-            ks = tool.stop_stiffness
-            c = (k_w * delta + ks * tool.stroke) / (k + ks + k_w)
+        if c > stroke:
+            c = (k_w * delta + ks * stroke) / (k + ks + k_w)
         f_axis = k_w * (delta - c)
         lc = l0 - c
         tip_x, tip_y = tool_tip(Ex, Ey, dx, dy, lc)
@@ -193,19 +193,19 @@ class ContactLaw:
         g_dot = Evx * n0 + Evy * n1
         cos_dot = -(ddx * n0 + ddy * n1)
         delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
-        k_t = tool.stiffness if c <= tool.stroke else tool.stiffness + tool.stop_stiffness
+        k_t = k if c <= stroke else k + ks
         ratio = k_t / (k_t + k_w)
-        f_axis = max(0.0, f_axis + wall.damping * cos_a * cos_a * ratio * ratio * delta_dot)
+        f_axis = max(0.0, f_axis + damping * cos_a * cos_a * ratio * ratio * delta_dot)
         # the force along the tool axis is the axial part of the wall's normal force: f_axis = F_n cos_a
         F_n = f_axis / cos_a
         # friction against the tip's velocity along the tangent t = (-n1, n0)
         v_t = (Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0
-        F_t = -wall.friction * F_n * math.tanh(v_t / wall.friction_velocity)
+        F_t = -mu * F_n * math.tanh(v_t / v_f)
         fx, fy = F_n * n0 + F_t * -n1, F_n * n1 + F_t * n0
         rx, ry = tip_x - Ex, tip_y - Ey
-        sensor = tool.stiffness * min(c, tool.stroke)
+        sensor = k * min(c, stroke)
         return ContactFloats(True, delta, c, sensor, F_n, F_t, (fx, fy), rx * fy - ry * fx, (tip_x, tip_y),
-                             c > tool.stroke)
+                             c > stroke)
 
 
 def contact_force(

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["OutputMap", "end_effector", "joint_c_gap", "tool_tip"]
+__all__ = ["OutputMap", "end_effector", "joint_c_gap", "tool_tip", "tool_frame_cs"]
 
 # rows of y = c + W q; the gauge strains follow at N_LIN
 I_S1, I_XL, I_RE, I_RCL, I_RZ, I_XS, I_RCS, N_LIN = 0, 2, 5, 7, 9, 10, 13, 15
@@ -72,6 +72,19 @@ def joint_c_gap(ca, sa, cb, sb, xl, yl, rCx, rCy, xs, ys, rCsx, rCsy):
 def tool_tip(Ex, Ey, dx, dy, length):
     """Tool tip ``E + length d`` (floats or arrays)."""
     return Ex + length * dx, Ey + length * dy
+
+
+def tool_frame_cs(ca: float, sa: float, y: list, yd: list) -> tuple[float, float, float, float, float, float, float,
+                                                                   float]:
+    """:meth:`OutputMap.tool_frame` with ``ca, sa = cos φ1, sin φ1`` of the long link's frame angle ``y[I_XL + 2]``
+    already computed (the step hook's loop-closure check needs them too): E, E_dot, d and d_dot (floats)."""
+    xl, yl, phl, rEx, rEy = y[I_XL:I_RE + 2]
+    vxl, vyl, wl, vEx, vEy = yd[I_XL:I_RE + 2]
+    Ex, Ey, Evx, Evy = end_effector(ca, sa, xl, yl, rEx, rEy, vxl, vyl, wl, vEx, vEy)
+    phi = phl + y[I_RZ]
+    dx, dy = math.cos(phi), math.sin(phi)
+    rate = wl + yd[I_RZ]
+    return Ex, Ey, Evx, Evy, dx, dy, -rate * dy, rate * dx
 
 
 class OutputMap:
@@ -141,13 +154,8 @@ class OutputMap:
     @staticmethod
     def tool_frame(y: list, yd: list) -> tuple[float, float, float, float, float, float, float, float]:
         """E, E_dot, the tool axis d and d_dot from the rows ``y``, ``yd`` (lists): the contact law's inputs."""
-        xl, yl, phl, rEx, rEy = y[I_XL:I_RE + 2]
-        vxl, vyl, wl, vEx, vEy = yd[I_XL:I_RE + 2]
-        Ex, Ey, Evx, Evy = end_effector(math.cos(phl), math.sin(phl), xl, yl, rEx, rEy, vxl, vyl, wl, vEx, vEy)
-        phi = phl + y[I_RZ]
-        dx, dy = math.cos(phi), math.sin(phi)
-        rate = wl + yd[I_RZ]
-        return Ex, Ey, Evx, Evy, dx, dy, -rate * dy, rate * dx
+        phl = y[I_XL + 2]
+        return tool_frame_cs(math.cos(phl), math.sin(phl), y, yd)
 
     def truth(self, q: np.ndarray, v: np.ndarray) -> dict[str, Any]:
         """Ground truth of one state (see :meth:`lambda_exu.plant.LambdaPlant.truth_from_coordinates`)."""

@@ -9,6 +9,7 @@ the recorded ground truth are derived after the run in one vectorized pass of th
 from __future__ import annotations
 
 import math
+import operator
 import time
 from typing import Any
 
@@ -18,6 +19,8 @@ from lambda_exu.outputs import OutputMap, tool_tip
 from lambda_exu.result import SimulationError, SimulationResult
 
 __all__ = ["Recorder"]
+
+_CONTACT_FIELDS = operator.attrgetter("tip", "force", "normal_force", "compression", "in_contact", "stop_engaged")
 
 
 class Recorder:
@@ -109,13 +112,15 @@ class Recorder:
             return {"tip": tip, "contact_force": np.zeros((k, 2)), "normal_force": np.zeros(k),
                     "tool_compression": np.zeros(k), "in_contact": np.zeros(k, dtype=bool),
                     "stop_engaged": np.zeros(k, dtype=bool)}
+        # the six fields of every record in one pass (zip of an attrgetter's tuples)
+        tip, force, normal, compression, inside, stop = zip(*map(_CONTACT_FIELDS, cs), strict=True) if k else ((),) * 6
         return {
-            "tip": np.array([c.tip for c in cs], dtype=float).reshape(k, 2),
-            "contact_force": np.array([c.force for c in cs], dtype=float).reshape(k, 2),
-            "normal_force": np.array([c.normal_force for c in cs], dtype=float),
-            "tool_compression": np.array([c.compression for c in cs], dtype=float),
-            "in_contact": np.array([c.in_contact for c in cs], dtype=bool),
-            "stop_engaged": np.array([c.stop_engaged for c in cs], dtype=bool),
+            "tip": np.array(tip, dtype=float).reshape(k, 2),
+            "contact_force": np.array(force, dtype=float).reshape(k, 2),
+            "normal_force": np.array(normal, dtype=float),
+            "tool_compression": np.array(compression, dtype=float),
+            "in_contact": np.array(inside, dtype=bool),
+            "stop_engaged": np.array(stop, dtype=bool),
         }
 
     def finalize(self, error: tuple[str, float, str] | None, run_meta: dict[str, Any], wall_t0: float,

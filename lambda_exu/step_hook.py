@@ -25,14 +25,14 @@ from typing import Any
 import numpy as np
 
 from lambda_exu.contact import ContactLaw
-from lambda_exu.outputs import N_LIN, OutputMap
+from lambda_exu.outputs import N_LIN, OutputMap, joint_c_gap, tool_frame_cs
 from lambda_exu.recorder import Recorder
 from lambda_exu.sensors import Controller, SensorModel, SensorReading
 
 __all__ = ["StepHook"]
 
 isfinite, perf_counter = math.isfinite, time.perf_counter
-loop_residual = OutputMap.loop_residual
+cos, sin, sqrt = math.cos, math.sin, math.sqrt
 tool_frame = OutputMap.tool_frame
 
 
@@ -74,6 +74,7 @@ class StepHook:
         i_s1, i_s2 = plant.i_slider_x
         s_dot_index = slice(i_s1, i_s2 + 1, i_s2 - i_s1) if i_s2 > i_s1 else np.array([i_s1, i_s2])
         self.sensors = SensorModel(robot.sensors, s_dot_index, N_LIN)
+        self.read = self.sensors.read
         sd = self.system_data = mbs.systemData
         self.get_q, self.get_v, self.set_load = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, mbs.SetLoadParameter
         self.rails = (robot.slider1.x_min, robot.slider1.x_max, robot.slider2.x_min, robot.slider2.x_max)
@@ -118,25 +119,29 @@ class StepHook:
                 return self._fail("not finite", t, "coordinates contain NaN or inf")
             y_arr = self.lin_c + self.lin_dot(q)
             y = y_arr.tolist()
-            s1, s2 = y[0], y[1]
+            s1, s2, xl, yl, phl, _, _, rCx, rCy, _, xs, ys, phs, rCsx, rCsy = y[:N_LIN]
             r1min, r1max, r2min, r2max = self.rails
             if s1 < r1min or s1 > r1max or s2 < r2min or s2 > r2max:
                 return self._fail_rail(t, s1, s2)
-            loop = loop_residual(y)
+            # the loop closure at C (OutputMap.loop_residual, with cos/sin of the long frame's angle kept for
+            # the contact's tool frame: the same operations)
+            ca, sa = cos(phl), sin(phl)
+            dx, dy = joint_c_gap(ca, sa, cos(phs), sin(phs), xl, yl, rCx, rCy, xs, ys, rCsx, rCsy)
+            loop = sqrt(dx * dx + dy * dy)
             if loop > self.loop_tolerance:
                 return self._fail("constraint violated", t,
                                   f"loop closure at C off by {loop:.3g} m (> {self.loop_tolerance:g} m)")
             contact = None
             force = 0.0
-            if self.wall is not None:
-                contact = self._apply_contact(y, v)
+            if self.contact_law is not None:
+                contact = self._apply_contact(tool_frame_cs(ca, sa, y, self.lin_dot(v).tolist()))
                 force = contact.sensor_force
             reading = None
             eps = self.eps
             nxt = self.next_sample
             if t >= nxt - eps:
                 # the nominal instant k Ts, not Exudyn's time with its accumulated round-off
-                reading = self.sensors.read(nxt if t - nxt <= eps else t, y_arr, v, force)
+                reading = self.read(nxt if t - nxt <= eps else t, y_arr, v, force)
                 if not self._control(t, reading):
                     return False
             recorder = self.recorder
@@ -144,7 +149,7 @@ class StepHook:
             if t >= nxt - eps and recorder.count < recorder.n_max:
                 t_rec = nxt if t - nxt <= eps else t
                 if reading is None:
-                    reading = self.sensors.read(t_rec, y_arr, v, force)
+                    reading = self.read(t_rec, y_arr, v, force)
                 recorder.store(t_rec, q, v, reading, contact, self.u)
             return True
         except Exception as err:  # keep what was computed; report where it failed
@@ -164,17 +169,19 @@ class StepHook:
         return self._fail("limit hit", t,
                           f"carriage {i + 1} at s{i + 1} = {s_i:.4g} m left the rail [{lo:g}, {hi:g}] m")
 
-    def _apply_contact(self, y: list, v: np.ndarray) -> Any:
-        """The contact at this state, its force and moment set as the loads at E for this step."""
-        contact = self.contact_law(*tool_frame(y, self.lin_dot(v).tolist()))
-        f_load = self.contact_force_load
+    def _apply_contact(self, frame: tuple) -> Any:
+        """The contact at the tool frame ``frame`` (:meth:`OutputMap.tool_frame`), its force and moment set as the
+        loads at E for this step."""
+        contact = self.contact_law(*frame)
         if contact.in_contact:
-            self.set_load(f_load, "loadVector", [contact.force[0], contact.force[1], 0.0])
+            fx, fy = contact.force
+            self.set_load(self.contact_force_load, "loadVector", [fx, fy, 0.0])
             self.set_moment(contact.moment)
+            self.was_in_contact = True
         elif self.was_in_contact:
-            self.set_load(f_load, "loadVector", [0.0, 0.0, 0.0])
+            self.set_load(self.contact_force_load, "loadVector", [0.0, 0.0, 0.0])
             self.set_moment(0.0)
-        self.was_in_contact = contact.in_contact
+            self.was_in_contact = False
         return contact
 
     def _control(self, t: float, reading: SensorReading) -> bool:

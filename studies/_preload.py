@@ -12,7 +12,20 @@ Failures are ignored (the fork server skips a preload module that fails, and a w
 itself).
 """
 
+# ruff: noqa: E402 - OpenBLAS's setting must come before numpy's import
 from __future__ import annotations
+
+import os
+import sys
+
+# OpenBLAS (numpy's and scipy's) keeps its idle threads spinning for 2^28 cycles (about 0.1 s) after each of its
+# threaded calls: 0.02-0.13 s CPU per paper run on this project's 2-core machine (10-30 % of the run), taken from
+# the other worker of a 2-worker study. 2^4 cycles instead: the idle threads sleep at once and wake on the next
+# threaded call. The thread count, and so every number, is unchanged. OpenBLAS reads it when it loads: here, in the
+# fork server, before numpy (the workers inherit it); an explicit setting wins. docs/decisions/104-speed.md
+os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
+#: the setting the workers' OpenBLAS loaded with ("" if numpy was loaded before this module: then it had no effect)
+OPENBLAS_THREAD_TIMEOUT = "" if "numpy" in sys.modules else os.environ["OPENBLAS_THREAD_TIMEOUT"]
 
 import numpy  # noqa: F401
 import scipy.linalg  # noqa: F401

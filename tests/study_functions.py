@@ -139,4 +139,5 @@ def environment(config) -> dict:
 
     return {"mark": os.environ.get("LAMBDA_EXU_TEST_MARK", ""), "preloaded": "studies.contact" in sys.modules,
             "pid": os.getpid(), "x": float(config.scenario_options.get("x", 0.0)),
-            "numba_model": flexible_model(load_robot())._fused is not None}
+            "numba_model": flexible_model(load_robot())._fused is not None,
+            "openblas_thread_timeout": getattr(sys.modules.get("studies._preload"), "OPENBLAS_THREAD_TIMEOUT", "")}

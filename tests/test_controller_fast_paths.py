@@ -347,6 +347,29 @@ def test_fused_evaluate_equals_the_two_step_path(make):
         assert terms.flat_list == list(model._projected(q_list, q_i_dot.tolist(), model.parameters))
 
 
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_fused_evaluate_equals_the_python_functions_bit_for_bit(make):
+    """evaluate and evaluate_list (numba, when enabled: the closed-form start, the closure's iteration and eqs.
+    (1)-(9) in one call writing into an array) give the bits of the plain Python functions (every float's hex,
+    the signs of zeros included), and an unreachable pose still raises the Python path's error."""
+    from control._derivation import _compiled
+    from fem_data.errors import ParameterError
+
+    model = make(ROBOT)
+    python = _compiled(model.flexible)["projected"]
+    for q_i, q_i_dot in _states(model, 300):
+        q_list, _ = model._closure_list(q_i.tolist())
+        ref = [float(v).hex() for v in python(q_list, q_i_dot.tolist(), model.parameters)]
+        terms = model.evaluate(q_i, q_i_dot)
+        assert [v.hex() for v in terms.q.tolist()] == [v.hex() for v in q_list]
+        assert [float(v).hex() for v in terms.flat_list] == ref
+        q, flat = model.evaluate_list(q_i.tolist(), q_i_dot.tolist())
+        assert q == q_list and [float(v).hex() for v in flat] == ref
+    far = model.initial_state((0.0, 3.0))  # the carriages too far apart: C unreachable
+    with pytest.raises(ParameterError, match="unreachable"):
+        model.evaluate(far, np.zeros(model.n_i))
+
+
 def test_friction_sensitivity_compiled_equals_python():
     """The friction estimate's model terms: numba's compilation (when enabled) equals the Python function."""
     from control.laws import friction_sensitivity, friction_sensitivity_floats

@@ -333,6 +333,8 @@ def test_process_workers_forked_warm_with_the_study_environment(tmp_path, monkey
         assert list(table["status"]) == ["ok", "ok"]
         assert list(table["mark"]) == [mark, mark]
         assert table["preloaded"].astype(str).str.lower().eq("true").all()
+        # the server set OpenBLAS's idle-thread timeout before numpy loaded (studies._preload)
+        assert table["openblas_thread_timeout"].astype(str).eq(os.environ.get("OPENBLAS_THREAD_TIMEOUT", "4")).all()
     # numba switched off for a study after the server chose it: the workers use the Python functions
     from control.compiled import numba_enabled
 
