@@ -759,6 +759,10 @@ class LambdaPlant:
 #: how many plants :func:`shared_plant` keeps per process (least recently used dropped first)
 SHARED_PLANTS = 8
 _shared: OrderedDict = OrderedDict()
+#: the sensors' fields a plant's build does not read (noise levels, quantization, seed: only the sensor model of a
+#: run does, from ``plant.robot`` when it is simulated), set to these values in a shared plant's key
+_SENSOR_NOISE_FREE = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
+                      "encoder_resolution": 0.0, "seed": 0}
 
 
 def shared_plant(robot: RobotParameters, s0: tuple[float, float] | None = None, wall: Wall | None = None,
@@ -769,18 +773,22 @@ def shared_plant(robot: RobotParameters, s0: tuple[float, float] | None = None, 
     The scenarios of a study run in long-lived workers; the runs of one plant (e.g. the rigid and the flexible
     controller on one scenario) then share its Exudyn system instead of building it again (about 0.1-0.2 s
     each). :meth:`LambdaPlant.simulate` starts every run from the initial state with zero loads, and the
-    recorded results of a reused plant are bit-identical to a fresh one's (tested). The nonlinear formulation
-    is always built afresh. See docs/decisions/104-speed.md.
+    recorded results of a reused plant are bit-identical to a fresh one's (tested). Robots that differ only in
+    their sensors' noise, quantization and seed (every run of a study has its own seed) share a plant: the build
+    does not read them, and the returned plant's :attr:`robot` is this call's, whose sensors the run's sensor model
+    uses. The nonlinear formulation is always built afresh. See docs/decisions/104-speed.md.
     """
     if options is not None and options.formulation != "ffrf":
         return LambdaPlant(robot, s0=s0, wall=wall, options=options)
-    key = (robot, None if s0 is None else tuple(float(v) for v in s0), wall, options)
     try:
+        key = (robot.replace(sensors=_SENSOR_NOISE_FREE), None if s0 is None else tuple(float(v) for v in s0), wall,
+               options)
         plant = _shared.pop(key)
     except KeyError:
         plant = LambdaPlant(robot, s0=s0, wall=wall, options=options)
-    except TypeError:  # unhashable arguments: not shared
+    except (TypeError, ValueError, AttributeError):  # unhashable or unusual arguments: not shared
         return LambdaPlant(robot, s0=s0, wall=wall, options=options)
+    plant.robot = robot
     _shared[key] = plant
     while len(_shared) > SHARED_PLANTS:
         _shared.popitem(last=False)

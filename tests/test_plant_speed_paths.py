@@ -297,6 +297,29 @@ def test_a_shared_plant_gives_a_fresh_plants_results_bit_for_bit():
     assert plant_module.shared_plant(ROBOT, options=opts) is not plant_module.shared_plant(ROBOT, options=opts)
 
 
+def test_a_shared_plant_serves_robots_that_differ_in_sensor_noise_only():
+    """Robots that differ only in their sensors' noise, quantization and seed share one plant (its build does not
+    read them), which runs with the sensors of the robot it was asked for: the same bits as a fresh plant of that
+    robot; other gauge positions make another plant."""
+    from fem_data.parameters import SENSOR_PRESETS
+    from lambda_exu.plant import shared_plant
+
+    noisy = [ROBOT.replace(sensors={**SENSOR_PRESETS["realistic"], "seed": seed}) for seed in (11, 12)]
+    first = shared_plant(ROBOT)
+    for robot in noisy:
+        plant = shared_plant(robot)
+        assert plant is first and plant.robot is robot
+        push = HoldController([30.0, 30.0], until=0.1)
+        run, fresh = plant.simulate(push, 0.2), LambdaPlant(robot).simulate(push, 0.2)
+        for key, value in fresh.data.items():
+            if isinstance(value, np.ndarray):
+                np.testing.assert_array_equal(run.data[key], value, err_msg=key)
+    assert not np.array_equal(shared_plant(noisy[0]).simulate(None, 0.05)["sensor_s"],
+                              shared_plant(noisy[1]).simulate(None, 0.05)["sensor_s"])  # each its own noise
+    moved = ROBOT.replace(sensors={"gauge_positions": (0.12, 0.25, 0.45)})
+    assert shared_plant(moved) is not first
+
+
 def _moment_generalized_forces(plant: LambdaPlant, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """At the coordinates ``q``: the generalized forces of a unit moment about z at E applied (a) as a torque on a
     MarkerSuperElementRigid at E (the contact moment's former implementation) and (b) as the plant applies it."""
