@@ -268,6 +268,9 @@ def _impedance_controller(model, robot: RobotParameters, task: ControllerTask, s
     from control.position import PositionOptions
 
     imp = impedance_options(task.settle, options)
+    if task.approach_speed is not None:  # a stretched task's approach (studies.contact: scenario.time_scale)
+        imp = replace(imp, approach_speed=float(task.approach_speed),
+                      approach_ramp=float(task.approach_ramp if task.approach_ramp is not None else imp.approach_ramp))
     est = options.get("estimator")
     # given fields over the contact default
     est = _options(EstimatorOptions, est, "estimator", base=CONTACT_ESTIMATOR) if est else None

@@ -97,6 +97,10 @@ class ControllerTask:
         Contact tasks: the press time before the slide in s.
     force_law : str or None
         Contact tasks: the force law asked for (``"paper"`` or ``"jung"``).
+    approach_speed, approach_ramp : float or None
+        ``"unknown-surface"``: the approach speed toward the wall (m/s) and its ramp time (s) the task asks for (a
+        task stretched in time: the controller's own divided / multiplied by the time scale); None: the
+        controller's own (the paper's controllers: ``ImpedanceOptions.approach_speed`` / ``approach_ramp``).
     """
 
     kind: str
@@ -110,6 +114,8 @@ class ControllerTask:
     slide_direction: float | None = None
     settle: float | None = None
     force_law: str | None = None
+    approach_speed: float | None = None
+    approach_ramp: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in TASK_KINDS:

@@ -58,6 +58,13 @@ __all__ = [
     "check_drive_need",
     "shortest_feasible_duration",
     "plan_line",
+    "CONTACT_FEEDBACK_MARGIN",
+    "PLANNING_FRICTION",
+    "ContactMotion",
+    "contact_drive_forces",
+    "contact_drive_need",
+    "shortest_feasible_scale",
+    "plan_contact_scale",
 ]
 
 _BLEND_PEAKS = (1.0, 35.0 / 16.0, 7.5132, 52.5)
@@ -351,6 +358,9 @@ class DriveNeed:
         The drives' limits, N.
     margin, fraction : float
         The feedback margin and the allowed fraction of the limit used.
+    pooled : bool
+        The need is the largest estimate over both drives and both models times ``1 + margin``, the same for each
+        drive (contact tasks, :func:`contact_drive_need`); False: per drive (lines).
     """
 
     duration: float
@@ -361,6 +371,16 @@ class DriveNeed:
     force_limit_n: np.ndarray
     margin: float
     fraction: float
+    pooled: bool = False
+
+    @property
+    def estimate_n(self) -> float:
+        """The estimate the worst drive's need is taken from (the feed-forward or rigid peak; pooled: over both
+        drives), N."""
+        if self.pooled:
+            return float(max(np.max(self.feedforward_n), np.max(self.rigid_n)))
+        k = self.worst
+        return float(max(self.feedforward_n[k], self.rigid_n[k]))
 
     @property
     def worst(self) -> int:
@@ -382,9 +402,11 @@ class DriveNeed:
         return float(self.need_n[self.worst])
 
     def as_dict(self) -> dict[str, float]:
-        """Scalars for a results row: ``drive_need_n``, ``drive_feedforward_n``, ``drive_allowed_n``."""
+        """Scalars for a results row: ``drive_need_n``, ``drive_feedforward_n``, ``drive_allowed_n`` (pooled: the
+        feed-forward is :attr:`estimate_n`)."""
         k = self.worst
-        return {"drive_need_n": float(self.need_n[k]), "drive_feedforward_n": float(self.feedforward_n[k]),
+        ff = self.estimate_n if self.pooled else float(self.feedforward_n[k])
+        return {"drive_need_n": float(self.need_n[k]), "drive_feedforward_n": ff,
                 "drive_allowed_n": float(self.limit_n[k])}
 
 
@@ -620,3 +642,302 @@ def plan_line(robot: RobotParameters, trajectory: LineTrajectory, stretch: bool 
     T = shortest_feasible_duration(robot, trajectory, margin, fraction)
     stretched = _with_duration(trajectory, T)
     return stretched, drive_need(robot, stretched, margin, fraction)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# contact tasks: the drive-force need of a press-and-slide task (docs/decisions/506-contact-drive-need.md)
+# ---------------------------------------------------------------------------------------------------------------
+#: contact tasks: the closed loop's peak drive force over the pre-run estimate's peak, as a fraction of the
+#: estimate (measured on the nominal robot and the zoo's variants: docs/decisions/506-contact-drive-need.md)
+CONTACT_FEEDBACK_MARGIN = 3.0
+
+#: the Coulomb coefficient a contact task is planned for (the tangential force ``μ N`` against the planned
+#: sliding): the controller does not know its wall's friction (its own prior, ``ImpedanceOptions.friction_estimate``,
+#: is 0); 0.3 bounds the walls of the studies (SPEC's 0.1, the friction study's 0.3). Decision 506.
+PLANNING_FRICTION = 0.3
+
+
+@dataclass(frozen=True, eq=False)
+class ContactMotion:
+    """A contact task's planned motion, on a time grid: the point ``point`` at ``lever`` along the tool axis from
+    E follows its path while the surface pushes on the tool with ``force``.
+
+    Known surface: ``point`` is the desired contact point and ``lever = l0 − δ`` (the tool's planned length, δ the
+    press depth), so ``E = point − lever d`` (eq. 15, ``d`` the tool axis of the deflected link, eq. 12); unknown
+    surface: ``point`` is E itself and ``lever = 0``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+        Equally spaced times in s.
+    point : ndarray, shape (k, 2)
+        The point's path in m.
+    lever : ndarray, shape (k,)
+        Its distance from E along the tool axis in m.
+    tool_force : ndarray, shape (k,)
+        The planned axial tool force in N (compression positive; 0 off the surface).
+    normal : ndarray, shape (k, 2)
+        The surface's unit normal toward the robot as the task gives it (the unknown surface: the guessed wall's).
+    velocity : ndarray, shape (k, 2)
+        The planned velocity of the contact point in m/s (the friction acts against it).
+    acceleration : ndarray, shape (k, 2)
+        The planned acceleration the controller commands, m/s² (the path's).
+    duration : float
+        The task's duration in s (what the need's message names).
+    friction : float
+        The Coulomb coefficient planned for (:data:`PLANNING_FRICTION`).
+    friction_velocity : float
+        Its regularization speed in m/s (the controller's, ``ImpedanceOptions.friction_velocity``).
+
+    The surface's force on the tool is :func:`control.impedance.contact_force_estimate` of these (the
+    controller's own map from the axial force to the contact force), acting at E.
+    """
+
+    t: np.ndarray
+    point: np.ndarray
+    lever: np.ndarray
+    tool_force: np.ndarray
+    normal: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    duration: float
+    friction: float = PLANNING_FRICTION
+    friction_velocity: float = 0.003
+
+    def __post_init__(self) -> None:
+        names = (("t", (-1,)), ("point", (-1, 2)), ("lever", (-1,)), ("tool_force", (-1,)), ("normal", (-1, 2)),
+                 ("velocity", (-1, 2)), ("acceleration", (-1, 2)))
+        for name, shape in names:
+            object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float).reshape(shape))
+        k = self.t.size
+        if k < 3 or any(len(getattr(self, name)) != k for name, _ in names):
+            raise ParameterError("contact motion", k, "at least 3 samples, the same number in every series")
+
+    def contact_force(self, k: int, d: np.ndarray) -> np.ndarray:
+        """The surface's force on the tool at sample ``k`` for the tool axis ``d`` (N, shape (2,))."""
+        from control.impedance import contact_force_estimate
+
+        f = float(self.tool_force[k])
+        if f <= 0.0:
+            return np.zeros(2)
+        return contact_force_estimate(f, d, self.normal[k], self.velocity[k], self.friction, self.friction_velocity)
+
+
+def _pose_for_point(model, robot: RobotParameters, s: np.ndarray, q_e: float, point: np.ndarray,
+                    lever: float) -> tuple[np.ndarray, np.ndarray]:
+    """The carriages that put ``E + lever d`` at ``point`` for the elastic coordinate ``q_e`` (Newton, warm
+    started at ``s``; ``d = (cos φ, sin φ)``, ``φ = α1 + r q_e`` the tool axis of eq. 12), and ``d``."""
+    flexible = model.flexible
+    n_i = model.n_i
+    r = float(model.inertia.mode.tip_slope) if flexible else 0.0
+    zero = np.zeros(n_i)
+    for _ in range(30):
+        q = np.array([s[0], s[1], q_e]) if flexible else s
+        terms = model.evaluate(q, zero)
+        phi = float(terms.q[n_i]) + r * q_e
+        d = np.array([math.cos(phi), math.sin(phi)])
+        d_perp = np.array([-math.sin(phi), math.cos(phi)])
+        A = terms.J[:, :2] + lever * np.outer(d_perp, terms.J_c[n_i, :2])
+        ds = np.linalg.solve(A, terms.x + lever * d - point)
+        s = s - ds
+        if abs(ds[0]) + abs(ds[1]) < 1e-11:
+            break
+    return s, d
+
+
+def contact_drive_forces(robot: RobotParameters, motion: ContactMotion, flexible: bool = True) -> np.ndarray:
+    """The drive forces a contact task's planned motion asks of the contact controller's position law: its
+    dynamic inverse (eq. 10 without errors) with the surface's force compensated.
+
+    Along the grid, the carriages put the planned point where :class:`ContactMotion` says (the deflected link's
+    E and tool axis, :func:`_pose_for_point`). The flexible model's ``q_e`` is the quasi-static deflection that the
+    contact controller's elastic set point commands (:meth:`control.setpoints.SurfaceSetpoints.elastic_setpoint`):
+    the elastic row of eq. (6) with ``q̈_e = q̇_e = 0`` under the contact force and the commanded acceleration
+    (``q̈_s`` from ``J_s q̈_s = a``, ``a`` the planned acceleration). The rates ``q̇_i`` are central differences
+    of the poses. Then, as the position law does (:class:`control.laws.PositionLaw`, on the output ``x_μ`` of
+    :data:`control.position.DEFAULT_OUTPUT_WEIGHT` for the flexible model),
+
+        ``u = (J_μ M̄⁻¹ B̄)⁻¹ (a − J̇_μ q̇_i − J_μ M̄⁻¹ (f̄ + Q))``,  ``Q = J_Eᵀ F_c``
+
+    (``F_c`` the surface's force on the tool at E, :meth:`ContactMotion.contact_force`; gravity and friction as
+    the model has them). No second differences: a kink of the planned force (the tip meeting the wall) does
+    not become a spike.
+
+    Parameters
+    ----------
+    robot : RobotParameters
+        The robot the controller is given.
+    motion : ContactMotion
+    flexible : bool
+        The flexible model (True) or the rigid one (``q_e = 0``, output E).
+
+    Returns
+    -------
+    ndarray, shape (k, 2)
+        Drive forces in N on ``motion.t``.
+
+    Raises
+    ------
+    TrajectoryError
+        The start outside the workspace or off the rails (from its inverse kinematics).
+    """
+    from control.models import flexible_model, rigid_model
+    from control.position import DEFAULT_OUTPUT_WEIGHT
+
+    model = flexible_model(robot) if flexible else rigid_model(robot)
+    out_model = model.with_output_weight(DEFAULT_OUTPUT_WEIGHT) if flexible else model
+    n_i = model.n_i
+    t = motion.t
+    n = t.size
+    dt = float(t[1] - t[0])
+    try:
+        s = np.asarray(carriages_for_tip(robot, motion.point[0] - motion.lever[0] * _start_axis(robot)), dtype=float)
+    except ParameterError as err:
+        raise TrajectoryError(err.name, err.value, err.limit, float(t[0])) from None
+    k_e = float(model.inertia.mode.modal_stiffness) if flexible else 1.0
+    zero = np.zeros(n_i)
+    Q_all = np.zeros((n, n_i))
+    q_all = np.zeros((n, n_i))
+    qe = 0.0
+    for k in range(n):
+        a = motion.acceleration[k]
+        for _ in range(30):  # flexible: the elastic row, quasi-static, and the pose that goes with q_e
+            s, d = _pose_for_point(model, robot, s, qe, motion.point[k], motion.lever[k])
+            q = np.array([s[0], s[1], qe]) if flexible else s.copy()
+            terms = model.evaluate(q, zero)
+            F_c = motion.contact_force(k, d)
+            Q = terms.J.T @ F_c
+            if not flexible:
+                break
+            try:
+                a_s = np.linalg.solve(terms.J[:, :2], a)
+            except np.linalg.LinAlgError:
+                a_s = np.zeros(2)
+            step = (float(terms.f_bar[2]) + float(Q[2]) - float(terms.M_bar[2, :2] @ a_s)) / k_e
+            qe += step
+            if abs(step) < 1e-10:
+                break
+        q_all[k], Q_all[k] = q, Q
+    q_dot = np.gradient(q_all, dt, axis=0)
+    u = np.zeros((n, 2))
+    for k in range(n):
+        terms = out_model.evaluate(q_all[k], q_dot[k])
+        JM = terms.J @ np.linalg.inv(terms.M_bar)
+        rhs = motion.acceleration[k] - terms.J_dot_q_dot - JM @ (terms.f_bar + Q_all[k])
+        u[k] = np.linalg.solve(JM @ terms.B_bar, rhs)
+    return u
+
+
+def _start_axis(robot: RobotParameters) -> np.ndarray:
+    """The unloaded tool axis at the nominal pose (rigid kinematics), for the first pose's guess."""
+    from lambda_exu.kinematics import rigid_pose
+
+    pose = rigid_pose(robot, *robot.s_nominal)
+    return np.array([math.cos(pose.alpha1), math.sin(pose.alpha1)])
+
+
+def contact_drive_need(robot: RobotParameters, motion: ContactMotion, margin: float = CONTACT_FEEDBACK_MARGIN,
+                       fraction: float = DRIVE_FRACTION) -> DriveNeed:
+    """The drive-force need of a contact task (:func:`contact_drive_forces`): the largest ``|F_k|`` of the flexible
+    and of the rigid model over both drives, times ``1 + margin``, for each drive, against ``fraction ·
+    force_limit`` (a task is planned once, for every controller). Pooled over the drives because what the margin
+    stands for, the closed loop's reaction to the contact's onset and to the phases' switches, lands on either
+    drive, not in proportion to each drive's feed-forward (decision 506). ``DriveNeed.duration`` is
+    ``motion.duration``."""
+    if not (math.isfinite(margin) and margin >= 0):
+        raise ParameterError("feasibility.margin", margin, "a finite number >= 0")
+    if not (0 < fraction <= 1):
+        raise ParameterError("feasibility.fraction", fraction, "in (0, 1]")
+    ff = np.abs(contact_drive_forces(robot, motion, flexible=True)).max(axis=0)
+    rigid = np.abs(contact_drive_forces(robot, motion, flexible=False)).max(axis=0)
+    limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
+    peak = max(float(np.max(ff)), float(np.max(rigid)))
+    return DriveNeed(duration=float(motion.duration), feedforward_n=ff, rigid_n=rigid,
+                     need_n=np.full(2, peak * (1.0 + margin)), limit_n=fraction * limits,
+                     force_limit_n=limits, margin=float(margin), fraction=float(fraction), pooled=True)
+
+
+def shortest_feasible_scale(feasible, rtol: float = 2e-3, max_scale: float = 20.0) -> float:
+    """The smallest time scale ``x`` (≥ 1) with ``feasible(x)`` true, by doubling and bisection (the need falls
+    as the task slows); the feasible end of the final bracket (relative width ``rtol``).
+
+    Raises
+    ------
+    TrajectoryError
+        Still infeasible at ``max_scale``.
+    """
+    if feasible(1.0):
+        return 1.0
+    lo, hi = 1.0, 2.0
+    while not feasible(hi):
+        lo, hi = hi, 2.0 * hi
+        if hi > max_scale:
+            raise TrajectoryError("scenario.time_scale", hi, f"a feasible time scale <= {max_scale:g} (the drives' "
+                                  "need does not fall below the allowed force)")
+    while hi - lo > rtol * hi:
+        mid = 0.5 * (lo + hi)
+        if feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def plan_contact_scale(robot: RobotParameters, motion_at, scale: float = 1.0, stretch: bool = False,
+                       margin: float = CONTACT_FEEDBACK_MARGIN, fraction: float = DRIVE_FRACTION,
+                       what: str = "contact task") -> tuple[float, DriveNeed]:
+    """The time scale a contact task is run at, and its :func:`contact_drive_need`.
+
+    Parameters
+    ----------
+    robot : RobotParameters
+        The robot the controller is given.
+    motion_at : callable
+        ``motion_at(scale) -> ContactMotion``: the task's planned motion at a time scale (1: as given).
+    scale : float
+        The time scale asked for (a number > 0).
+    stretch : bool
+        A task over the allowed part is stretched to the shortest feasible scale (≥ ``scale``) instead of refused.
+    margin, fraction : float
+        See :func:`contact_drive_need`.
+    what : str
+        The task's name in the message.
+
+    Returns
+    -------
+    scale : float
+        ``scale``, or the stretched one.
+    need : DriveNeed
+        At the returned scale.
+
+    Raises
+    ------
+    TrajectoryError
+        Without ``stretch``, a need over ``fraction`` of a drive's limit: ``slider{k}.force_limit`` with the need
+        as its value; the message names the drive limit, the allowed part, the need (estimate + margin) and the
+        shortest feasible time scale.
+    """
+    need = contact_drive_need(robot, motion_at(scale), margin, fraction)
+    if need.feasible:
+        return scale, need
+
+    def feasible(x: float) -> bool:
+        return contact_drive_need(robot, motion_at(scale * x), margin, fraction).feasible
+
+    try:
+        shortest = scale * shortest_feasible_scale(feasible)
+        text = (f"shortest feasible time scale {shortest:.4g} (scenario.time_scale = 'auto' stretches the task "
+                "to it)")
+    except TrajectoryError as err:
+        if stretch:
+            raise
+        shortest, text = math.nan, f"no feasible time scale ({err})"
+    if stretch:
+        return shortest, contact_drive_need(robot, motion_at(shortest), margin, fraction)
+    k = need.worst
+    raise TrajectoryError(
+        f"slider{k + 1}.force_limit", round(need.peak_need_n, 3),
+        f"a need of at most {100 * fraction:g} % of the drive limit {need.force_limit_n[k]:g} N "
+        f"(= {need.limit_n[k]:.4g} N): the controller needs {need.peak_need_n:.4g} N for this "
+        f"{need.duration:.4g} s {what} at time scale {scale:.4g} (estimate {need.estimate_n:.4g} N + "
+        f"{100 * margin:g} % feedback margin); {text}")
