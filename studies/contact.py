@@ -72,6 +72,7 @@ import numpy as np
 from control.force_laws import FORCE_LAWS
 from control.impedance import ImpedanceOptions, KnownSurfacePath, SpeedProfile
 from control.registry import ControllerTask, get_controller
+from control.trajectory import PLANNING_FRICTION, ContactMotion, DriveNeed, contact_drive_need, plan_contact_scale
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
@@ -87,7 +88,8 @@ from studies.line import (
 )
 from studies.scenarios import register
 
-__all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "contact_task", "known_path", "run_contact",
+__all__ = ["ContactScenario", "CONTACT_SCENARIOS", "wall_for", "contact_task", "known_path", "approach_for",
+           "contact_motion", "plan_contact", "run_contact",
            "contact_metrics", "describe_contact", "known_surface", "unknown_surface", "plot_known", "plot_unknown",
            "plot_contact"]
 
@@ -128,6 +130,17 @@ class ContactScenario:
         Known surface: rest before the approach in s.
     force_law : str
         ``"paper"`` or ``"jung"``.
+    time_scale : float or "auto"
+        The task's timing is stretched by this factor (a number > 0; default 1, the task as above): the approach
+        time and the slide's ramps times it, the sliding speed and the unknown surface's approach speed divided by
+        it, its approach ramp times it (press and hold stay). Every task is checked before the run against the
+        controller's drive-force need (:func:`plan_contact`: more than 80 % of a drive's limit is refused, naming
+        the need and the shortest feasible time scale); ``"auto"`` stretches a refused task to that scale instead.
+        The row reports ``time_scale``, ``duration_s`` and the need as run.
+    check_drives : bool
+        Refuse (or with ``"auto"`` stretch) a task over the drives' allowed force (default True); False runs the
+        task as given whatever its need (saturation studies, e.g. the anti-windup's tests; the row still
+        reports the need).
     """
 
     name: str
@@ -147,8 +160,16 @@ class ContactScenario:
     hold: float = 0.2
     t_start: float = 0.05
     force_law: str = "paper"
+    time_scale: float | str = 1.0
+    check_drives: bool = True
 
     def __post_init__(self) -> None:
+        if self.time_scale != "auto" and not (isinstance(self.time_scale, (int, float))
+                                              and not isinstance(self.time_scale, bool)
+                                              and math.isfinite(self.time_scale) and self.time_scale > 0):
+            raise ParameterError("scenario.time_scale", self.time_scale, "a number > 0 or 'auto'")
+        if not isinstance(self.check_drives, bool):
+            raise ParameterError("scenario.check_drives", self.check_drives, "true or false")
         for key in ("f_d", "speed", "ramp", "gap", "approach_time"):
             if not getattr(self, key) > 0:
                 raise ParameterError(f"scenario.{key}", getattr(self, key), "> 0")
@@ -169,6 +190,16 @@ class ContactScenario:
         if self.tool_stiffness is None:
             return robot
         return robot.replace(tool={"stiffness": float(self.tool_stiffness)})
+
+    def scaled(self, scale: float) -> ContactScenario:
+        """The task stretched in time by ``scale`` (``time_scale`` then 1): ``approach_time`` and ``ramp`` times
+        it, ``speed`` divided by it (the slide's distance, the press and the hold unchanged); ``scale = 1``
+        returns this scenario with ``time_scale = 1``. The unknown surface's approach is the controller's:
+        :func:`approach_for`."""
+        if scale == 1.0:
+            return replace(self, time_scale=1.0)
+        return replace(self, approach_time=self.approach_time * scale, speed=self.speed / scale,
+                       ramp=self.ramp * scale, settle=self.settle * scale, time_scale=1.0)
 
 
 CONTACT_SCENARIOS = {
@@ -215,19 +246,23 @@ def _t_end(scenario: ContactScenario, geometry: dict[str, np.ndarray], options: 
     return t_contact + scenario.settle + prof.duration + scenario.hold + 0.1
 
 
-def contact_task(scenario: ContactScenario, robot: RobotParameters, geometry: dict[str, np.ndarray]) -> ControllerTask:
+def contact_task(scenario: ContactScenario, robot: RobotParameters, geometry: dict[str, np.ndarray],
+                 approach: tuple[float, float] | None = None) -> ControllerTask:
     """What the contact scenario gives the controller.
 
     Both surfaces: ``start`` (E at the nominal pose), ``f_d``, ``v_d``, ``slide_length``, ``slide_ramp``,
     ``settle``, ``force_law``. Known surface: ``known_path`` (approach along the tool axis, press, slide along the
     wall; :func:`known_path`). Unknown surface: ``slide_direction = 0`` (the only hint: slide toward +x; the
-    controller finds the wall's tangent from the measured motion, eq. 13).
+    controller finds the wall's tangent from the measured motion, eq. 13) and, for a stretched task,
+    ``approach = (approach_speed, approach_ramp)`` (:func:`approach_for`; None: the controller's own).
     """
     common = {"start": rigid_pose(robot, *robot.s_nominal).E, "f_d": scenario.f_d, "v_d": scenario.speed,
               "slide_length": scenario.slide_length, "slide_ramp": scenario.ramp, "settle": scenario.settle,
               "force_law": scenario.force_law}
     if scenario.known:
         return ControllerTask("known-surface", known_path=known_path(scenario, geometry), **common)
+    if approach is not None:
+        common.update(approach_speed=float(approach[0]), approach_ramp=float(approach[1]))
     return ControllerTask("unknown-surface", slide_direction=0.0, **common)
 
 
@@ -239,6 +274,125 @@ def known_path(scenario: ContactScenario, geometry: dict[str, np.ndarray]) -> Kn
     """The desired contact-point path on the known wall (:func:`wall_for`'s geometry)."""
     return KnownSurfacePath(geometry["tip_start"], geometry["contact_start"], geometry["tangent"], _profile(scenario),
                             t_start=scenario.t_start, approach_time=scenario.approach_time, settle=scenario.settle)
+
+
+#: grid step of the contact tasks' drive-need estimate at time scale 1, s (times the scale for a stretched task;
+#: the nominal tasks' estimate differs by < 0.01 % from 1 ms's, docs/decisions/506-contact-drive-need.md)
+_NEED_STEP = 4e-3
+
+
+def approach_for(scenario: ContactScenario, controller_options: Mapping[str, Any] | None,
+                 scale: float = 1.0) -> tuple[float, float]:
+    """The unknown surface's approach speed (m/s) and ramp (s) at the time scale ``scale``: the controller's own
+    (``controller_options["impedance"]``'s ``approach_speed`` / ``approach_ramp``, else the
+    :class:`~control.impedance.ImpedanceOptions` defaults, 0.05 m/s and 0.2 s) divided / multiplied by ``scale``."""
+    given = dict((controller_options or {}).get("impedance", {}) or {})
+    base = ImpedanceOptions()
+    speed = float(given.get("approach_speed", base.approach_speed))
+    ramp = float(given.get("approach_ramp", base.approach_ramp))
+    return speed / scale, ramp * scale
+
+
+def contact_motion(scenario: ContactScenario, robot: RobotParameters, geometry: dict[str, np.ndarray],
+                   approach: tuple[float, float] | None = None, friction: float = PLANNING_FRICTION,
+                   step: float = _NEED_STEP) -> ContactMotion:
+    """The task's planned motion for the drive-need estimate (:func:`control.trajectory.contact_drive_need`),
+    from what the controller is given: the robot's tool, ``f_d``, the planned path and the wall as the task gives
+    it (never the simulated wall's friction: the tangential force is planned with ``friction``).
+
+    * Known surface: the contact point on the :func:`known_path` (approach, press, slide with its ramps, hold) at
+      the tool's planned length ``l0 − δ``, the press depth ``δ = (f_d/k) σ`` ramping with the approach as the
+      controller's (then ``f_d/k``); the axial force is the planned compression's, ``k (σ (L + f_d/k) − L)``
+      once the unloaded tip passes the wall (``L`` the approach's length), ``f_d`` from the press on.
+    * Unknown surface (the controller does not know the wall; the nominal plan on the guessed one, the normal ⊥
+      the slide's +x): E approaches along the start tool axis at ``approach`` (speed, ramp; default the
+      controller's, :func:`approach_for`) for the scenario's gap plus ``f_d/k`` (a rest-to-rest
+      :class:`~control.impedance.SpeedProfile`, its final ramp standing for the contact ramp's fade-out), the
+      force rising as the tip passes the gap; the press; E slides along +x with the scenario's profile; hold.
+
+    The contact point's planned velocity (the friction's direction) is the path's.
+    """
+    tool = robot.tool
+    k_tool = tool.stiffness
+    f_d = scenario.f_d
+    l0 = tool.free_length
+    L = float(np.linalg.norm(geometry["contact_start"] - geometry["tip_start"]))
+    if scenario.known:
+        path = known_path(scenario, geometry)
+        t_end = path.t_slide_end + scenario.hold
+        t = np.arange(0.0, t_end + 0.5 * step, step)
+        sampled = [path.sample_floats(float(x)) for x in t]
+        point = np.array([v[:2] for v in sampled])
+        velocity = np.array([v[2:4] for v in sampled])
+        acceleration = np.array([v[4:6] for v in sampled])
+        sigma = np.array([path.approach_fraction(float(x)) if x < path.t_press else 1.0 for x in t])
+        depth = f_d / k_tool * sigma
+        force = np.where(t < path.t_press, k_tool * np.maximum(0.0, sigma * (L + f_d / k_tool) - L), f_d)
+        normal = np.tile(geometry["normal"], (t.size, 1))
+        return ContactMotion(t, point, l0 - depth, force, normal, velocity, acceleration, float(t_end), friction)
+    speed, ramp = approach if approach is not None else approach_for(scenario, None)
+    d0 = geometry["tool_axis"]
+    E0 = rigid_pose(robot, *robot.s_nominal).E
+    travel = L + f_d / k_tool
+    app = SpeedProfile(speed, travel, min(ramp, travel / speed))
+    slide = _profile(scenario)
+    t_press = app.duration
+    t_slide = t_press + scenario.settle
+    t_end = t_slide + slide.duration + scenario.hold
+    t = np.arange(0.0, t_end + 0.5 * step, step)
+    tangent = np.array([1.0, 0.0])  # the task's hint, slide_direction = 0
+    normal0 = np.array([-tangent[1], tangent[0]])
+    normal0 = -normal0 if float(normal0 @ d0) > 0 else normal0
+    point = np.zeros((t.size, 2))
+    velocity = np.zeros((t.size, 2))
+    acceleration = np.zeros((t.size, 2))
+    force = np.zeros(t.size)
+    for j, x in enumerate(t):
+        a_dist, _, a_acc = app.sample(float(x))
+        s_dist, s_speed, s_acc = slide.sample(float(x) - t_slide)
+        point[j] = E0 + a_dist * d0 + s_dist * tangent
+        velocity[j] = s_speed * tangent  # the tip slides with E (friction against the slide)
+        acceleration[j] = a_acc * d0 + s_acc * tangent
+        force[j] = f_d if x >= t_press else k_tool * max(0.0, a_dist - L)
+    normal = np.tile(normal0, (t.size, 1))
+    return ContactMotion(t, point, np.zeros(t.size), force, normal, velocity, acceleration, float(t_end), friction)
+
+
+def plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_robot: RobotParameters | None = None,
+                 controller_options: Mapping[str, Any] | None = None
+                 ) -> tuple[ContactScenario, float, tuple[float, float] | None, DriveNeed]:
+    """The contact task as it will be run: the scenario at the time scale run (``time_scale`` applied, ``"auto"``
+    resolved to the shortest feasible scale when the task is refused), that scale, the unknown surface's approach
+    for the task (None at scale 1: the controller's own) and the drive need.
+
+    The need (:func:`control.trajectory.plan_contact_scale` of :func:`contact_motion`) is computed on
+    ``planning_robot`` (the robot the controller is given, with the scenario's tool; default ``robot``) for every
+    controller, so that all controllers run the same task.
+
+    With ``scenario.check_drives`` False the task is run at its ``time_scale`` (``"auto"``: 1) whatever its need.
+
+    Raises
+    ------
+    TrajectoryError
+        Without ``"auto"``, a task that needs more than 80 % of a drive's limit (the message names the limit, the
+        need and the shortest feasible time scale).
+    """
+    plan_robot = scenario.robot_for(planning_robot or robot)
+    _, geo = wall_for(scenario, plan_robot)
+
+    def motion_at(x: float) -> ContactMotion:
+        # the grid stretched with the task: the same samples per ramp at every scale
+        return contact_motion(scenario.scaled(x), plan_robot, geo, approach_for(scenario, controller_options, x),
+                              step=_NEED_STEP * max(1.0, x))
+
+    auto = scenario.time_scale == "auto"
+    scale = 1.0 if auto else float(scenario.time_scale)
+    if scenario.check_drives:
+        scale, need = plan_contact_scale(plan_robot, motion_at, scale, stretch=auto, what=scenario.name)
+    else:  # run as given; the need is reported
+        need = contact_drive_need(plan_robot, motion_at(scale))
+    approach = None if scale == 1.0 or scenario.known else approach_for(scenario, controller_options, scale)
+    return scenario.scaled(scale), scale, approach, need
 
 
 def run_contact(scenario: ContactScenario, controller: str, robot: RobotParameters | None = None,
@@ -278,10 +432,11 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     """
     robot = scenario.robot_for(robot or load_robot())
     controller_options = dict(controller_options or {})
-    wall, geo = wall_for(scenario, robot)
-    task = contact_task(scenario, robot, geo)
-    factory = get_controller(controller)
     model_robot, model_record = controller_model(robot, controller_options)
+    scenario, scale, approach, need = plan_contact(scenario, robot, model_robot, controller_options)
+    wall, geo = wall_for(scenario, robot)
+    task = contact_task(scenario, robot, geo, approach)
+    factory = get_controller(controller)
     ctrl = factory(scenario.robot_for(model_robot), task, robot.sample_time,
                    MappingProxyType(controller_options))
     plant = shared_plant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
@@ -295,7 +450,9 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
         res = err.result
     wall_s = time.perf_counter() - t0
     _attach_log(res, ctrl, robot, geo, task)
-    m = {**contact_metrics(res, ctrl, scenario, robot, geo, task), **model_record}
+    m = {**contact_metrics(res, ctrl, scenario, robot, geo, task),
+         # the task as run (a stretched one: a longer duration) and its planned drive need
+         "duration_s": need.duration, "time_scale": scale, **need.as_dict(), **model_record}
     info = {"status": res.meta["status"], "error": res.meta["error"], "wall_s": wall_s, "sim_s": t_end,
             "controller_s": res.meta.get("controller_s", math.nan),
             "controller_us_per_sample": res.meta.get("controller_us_per_sample", math.nan),
@@ -412,8 +569,17 @@ def _scenario_from_config(name: str, options: Mapping[str, Any]) -> ContactScena
     if unknown:
         key = sorted(unknown)[0]
         raise ParameterError(f"scenario.{key}", options[key], f"a known option of {name} (one of {sorted(known)})")
-    kw = {k: (v if k == "force_law" or v is None else float(v)) for k, v in options.items()}
+    kw = {k: (v if k in ("force_law", "check_drives") or v is None or (k == "time_scale" and v == "auto")
+              else _number(k, v)) for k, v in options.items()}
     return replace(base, **kw)
+
+
+def _number(key: str, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"scenario.{key}", value,
+                             "a number" + (" > 0 or 'auto'" if key == "time_scale" else "")) from None
 
 
 def _run_config(config) -> dict[str, Any]:

@@ -109,7 +109,7 @@ def test_default_scenarios_metrics_from_ground_truth(default_runs):
 
 def test_drive_saturation_is_applied_and_reported():
     robot = default_robot().replace(slider1={"force_limit": 3.0}, slider2={"force_limit": 3.0})
-    sc = replace(KNOWN, slide_length=0.0, hold=0.0, settle=0.1)
+    sc = replace(KNOWN, slide_length=0.0, hold=0.0, settle=0.1, check_drives=False)  # (a need the check refuses)
     oc = run_contact(sc, "rigid", robot)
     res = oc.result
     assert oc.metrics["saturated_samples"] > 0
@@ -122,7 +122,9 @@ def _limited_robot(limit: float):
 
 
 def _saturated_runs(base, shaper: str | None):
-    # held: the defaults (the anti-windup and the slide governor on); free: neither
+    # held: the defaults (the anti-windup and the slide governor on); free: neither. Run as given: the drive-need
+    # check (decision 506) refuses the task on 8 N drives
+    base = replace(base, check_drives=False)
     robot = _limited_robot(8.0)
     imp = {} if shaper is None else {"slide_shaper": shaper}
     held = run_contact(base, "flexible", robot, controller_options={"impedance": imp})
@@ -171,8 +173,9 @@ def test_slide_governor_keeps_the_force_when_the_drives_cannot_slide_as_planned(
     # design: whole-slide velocity accuracy against the planned profile 56.9 / 56.9 % (without: 81.3 / 86.3 %)
     robot = _limited_robot(6.0)
     imp = {} if shaper is None else {"slide_shaper": shaper}
-    on = run_contact(UNKNOWN, "flexible", robot, controller_options={"impedance": imp}).metrics
-    off = run_contact(UNKNOWN, "flexible", robot, controller_options={"impedance": {**imp, "slide_governor": False}})
+    task = replace(UNKNOWN, check_drives=False)  # run as given (the drive-need check refuses it, decision 506)
+    on = run_contact(task, "flexible", robot, controller_options={"impedance": imp}).metrics
+    off = run_contact(task, "flexible", robot, controller_options={"impedance": {**imp, "slide_governor": False}})
     off = off.metrics
     assert on["contact_losses"] == 0
     assert 1.0 - on["force_accuracy"] < 2.0 / 3.0 * (1.0 - off["force_accuracy"])  # a third of the error less

@@ -110,8 +110,11 @@ def test_time_scale_option():
     for bad in ("fast", -1.0, 0.0):
         with pytest.raises(ParameterError, match="scenario.time_scale"):
             check_run(ScenarioConfig("line-fast").with_value("scenario.time_scale", bad))
-    with pytest.raises(ParameterError, match="scenario.time_scale"):
-        check_run(ScenarioConfig("known-surface").with_value("scenario.time_scale", "auto"))
+    # the contact scenarios take it too (decision 506), and refuse a bad one the same way
+    check_run(ScenarioConfig("known-surface").with_value("scenario.time_scale", "auto"))
+    for bad in ("fast", -1.0):
+        with pytest.raises(ParameterError, match="scenario.time_scale"):
+            check_run(ScenarioConfig("known-surface").with_value("scenario.time_scale", bad))
 
 
 def test_run_refuses_before_the_run_and_stretches_with_auto(capsys):
