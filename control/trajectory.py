@@ -745,7 +745,8 @@ def _pose_for_point(model, robot: RobotParameters, s: np.ndarray, q_e: float, po
     return s, d
 
 
-def contact_drive_forces(robot: RobotParameters, motion: ContactMotion, flexible: bool = True) -> np.ndarray:
+def contact_drive_forces(robot: RobotParameters, motion: ContactMotion, flexible: bool = True,
+                         poses: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """The drive forces a contact task's planned motion asks of the contact controller's position law: its
     dynamic inverse (eq. 10 without errors) with the surface's force compensated.
 
@@ -770,11 +771,15 @@ def contact_drive_forces(robot: RobotParameters, motion: ContactMotion, flexible
     motion : ContactMotion
     flexible : bool
         The flexible model (True) or the rigid one (``q_e = 0``, output E).
+    poses : bool
+        Also return the independent coordinates found.
 
     Returns
     -------
-    ndarray, shape (k, 2)
+    u : ndarray, shape (k, 2)
         Drive forces in N on ``motion.t``.
+    q_i : ndarray, shape (k, n_i)
+        With ``poses``: ``[s1, s2, q_e]`` (flexible) or ``[s1, s2]`` per sample, m.
 
     Raises
     ------
@@ -825,7 +830,7 @@ def contact_drive_forces(robot: RobotParameters, motion: ContactMotion, flexible
         JM = terms.J @ np.linalg.inv(terms.M_bar)
         rhs = motion.acceleration[k] - terms.J_dot_q_dot - JM @ (terms.f_bar + Q_all[k])
         u[k] = np.linalg.solve(JM @ terms.B_bar, rhs)
-    return u
+    return (u, q_all) if poses else u
 
 
 def _start_axis(robot: RobotParameters) -> np.ndarray:

@@ -87,9 +87,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=finite_float, default=None,
                    help="line scenarios: override the motion time in s (a contact scenario refuses it)")
     p.add_argument("--time-scale", type=_time_scale, default=None, metavar="FACTOR|auto",
-                   help="line scenarios: run the motion in FACTOR x its duration; 'auto': a line the drives cannot "
-                        "do within 80 %% of their limit (the flexible controller's need) is stretched to the "
-                        "shortest feasible duration instead of refused (sets scenario.time_scale)")
+                   help="run the task in FACTOR x its time (a line's duration; a contact task's approach, press and "
+                        "slide ramps, its speeds divided); 'auto': a task the drives cannot do within 80 %% of their "
+                        "limit (the controller's planned need) is stretched to the shortest feasible time instead of "
+                        "refused (sets scenario.time_scale)")
     c = p.add_argument_group("contact scenarios")
     c.add_argument("--force-law", choices=("paper", "jung"), default=None,
                    help="force law of the impedance part: the paper's eqs. (15)/(17) or the Jung-Hsia-Bonitz "
