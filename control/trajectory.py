@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -844,7 +844,9 @@ def _start_axis(robot: RobotParameters) -> np.ndarray:
 def contact_drive_need(robot: RobotParameters, motion: ContactMotion, margin: float = CONTACT_FEEDBACK_MARGIN,
                        fraction: float = DRIVE_FRACTION) -> DriveNeed:
     """The drive-force need of a contact task (:func:`contact_drive_forces`): the largest ``|F_k|`` of the flexible
-    and of the rigid model over both drives, times ``1 + margin``, for each drive, against ``fraction ·
+    and of the rigid model over both drives, with the planned friction ``motion.friction`` and without (the friction
+    is a bound, not a value: the forces are affine in it, so the ends of ``[0, μ]`` bound them; the friction raises
+    one drive's force and lowers the other's), times ``1 + margin``, for each drive, against ``fraction ·
     force_limit`` (a task is planned once, for every controller). Pooled over the drives because what the margin
     stands for, the closed loop's reaction to the contact's onset and to the phases' switches, lands on either
     drive, not in proportion to each drive's feed-forward (decision 506). ``DriveNeed.duration`` is
@@ -855,6 +857,10 @@ def contact_drive_need(robot: RobotParameters, motion: ContactMotion, margin: fl
         raise ParameterError("feasibility.fraction", fraction, "in (0, 1]")
     ff = np.abs(contact_drive_forces(robot, motion, flexible=True)).max(axis=0)
     rigid = np.abs(contact_drive_forces(robot, motion, flexible=False)).max(axis=0)
+    if motion.friction > 0.0:  # the forces are affine in μ: the bound of [0, μ] is at its ends
+        frictionless = replace(motion, friction=0.0)
+        ff = np.maximum(ff, np.abs(contact_drive_forces(robot, frictionless, flexible=True)).max(axis=0))
+        rigid = np.maximum(rigid, np.abs(contact_drive_forces(robot, frictionless, flexible=False)).max(axis=0))
     limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
     peak = max(float(np.max(ff)), float(np.max(rigid)))
     return DriveNeed(duration=float(motion.duration), feedforward_n=ff, rigid_n=rigid,
