@@ -28,6 +28,13 @@ need is that feed-forward's peak plus a stated feedback margin (:data:`FEEDBACK_
 need exceeds :data:`DRIVE_FRACTION` (80 %) of a drive's limit is refused, naming the limit, the need and the
 shortest feasible duration (bisection on the duration), or stretched to that duration on request. See
 docs/decisions/501-drive-need-feasibility.md for the margin and its measurements.
+
+Contact tasks (:class:`ContactMotion`, :func:`contact_drive_forces`, :func:`contact_drive_need`,
+:func:`plan_contact_scale`): the planned path of the contact point (or of E) with the planned tool force; the
+drive forces of the contact controller's position law without errors (its dynamic inverse at the quasi-static
+deflection, the surface's force compensated), their peak over both drives times ``1 +``
+:data:`CONTACT_FEEDBACK_MARGIN`, against the same 80 %; refused naming the shortest feasible time scale, or
+stretched to it (docs/decisions/506-contact-drive-need.md).
 """
 
 from __future__ import annotations

@@ -54,6 +54,12 @@ constant-speed part) and the planned speed profile are the scenario's, for every
 (:func:`contact_metrics`): the known path's slide; on the unknown surface the ground-truth first contact +
 ``settle``, with ``SpeedProfile(speed, slide_length, ramp)``.
 
+Before the run every task is checked against the controller's drive-force need (:func:`plan_contact`,
+docs/decisions/506-contact-drive-need.md): a task that needs more than 80 % of a drive's limit is refused,
+naming the limit, the need and the shortest feasible ``time_scale``, or with ``time_scale = "auto"`` stretched to
+it; the row reports ``time_scale``, ``duration_s``, ``drive_need_n``, ``drive_feedforward_n``,
+``drive_allowed_n``.
+
 ``run_contact(scenario, controller, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw
 the figures from several outcomes (rigid vs flexible).
 """
