@@ -933,7 +933,7 @@ def plan_contact_scale(robot: RobotParameters, motion_at, scale: float = 1.0, st
     TrajectoryError
         Without ``stretch``, a need over ``fraction`` of a drive's limit: ``slider{k}.force_limit`` with the need
         as its value; the message names the drive limit, the allowed part, the need (estimate + margin) and the
-        shortest feasible time scale.
+        shortest feasible time scale with its duration.
     """
     need = contact_drive_need(robot, motion_at(scale), margin, fraction)
     if need.feasible:
@@ -944,8 +944,8 @@ def plan_contact_scale(robot: RobotParameters, motion_at, scale: float = 1.0, st
 
     try:
         shortest = scale * shortest_feasible_scale(feasible)
-        text = (f"shortest feasible time scale {shortest:.4g} (scenario.time_scale = 'auto' stretches the task "
-                "to it)")
+        text = (f"shortest feasible time scale {shortest:.4g}, a duration of {motion_at(shortest).duration:.4g} s "
+                "(scenario.time_scale = 'auto' stretches the task to it)")
     except TrajectoryError as err:
         if stretch:
             raise

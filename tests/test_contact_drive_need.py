@@ -210,6 +210,7 @@ def test_cli_refuses_the_task_with_exit_code_2(tmp_path, capsys):
     err = captured.err
     assert err.count("\n") == 1 and captured.out == ""
     assert "slider1.force_limit" in err and "drive limit 6 N" in err and "shortest feasible time scale" in err
+    assert re.search(r"a duration of [0-9.]+ s", err)
 
 
 def test_auto_on_six_newton_drives_keeps_the_known_surface_without_saturation():
