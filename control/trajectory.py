@@ -58,6 +58,7 @@ __all__ = [
     "check_feasibility",
     "line_trajectory",
     "DRIVE_FRACTION",
+    "NOISE_FREE_SENSORS",
     "FEEDBACK_MARGIN",
     "DriveNeed",
     "feedforward_drive_forces",
@@ -420,9 +421,11 @@ class DriveNeed:
 #: how many :func:`feedforward_drive_forces` results a process keeps (least recently used dropped first)
 _DRIVE_FORCES_KEPT = 16
 _drive_forces: OrderedDict = OrderedDict()
-#: the sensors' noise fields, set to zero in the key of a kept result (the feed-forward does not read the sensors)
-_NOISE_FREE = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
-               "encoder_resolution": 0.0, "seed": 0}
+#: the sensors' noise fields, set to zero in the key of a kept result (the feed-forward does not read the sensors;
+#: nor does :func:`studies.contact.plan_contact`)
+NOISE_FREE_SENSORS = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
+                      "encoder_resolution": 0.0, "seed": 0}
+_NOISE_FREE = NOISE_FREE_SENSORS
 
 
 def feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,

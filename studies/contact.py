@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from types import MappingProxyType
@@ -78,7 +79,14 @@ import numpy as np
 from control.force_laws import FORCE_LAWS
 from control.impedance import ImpedanceOptions, KnownSurfacePath, SpeedProfile
 from control.registry import ControllerTask, get_controller
-from control.trajectory import PLANNING_FRICTION, ContactMotion, DriveNeed, contact_drive_need, plan_contact_scale
+from control.trajectory import (
+    NOISE_FREE_SENSORS,
+    PLANNING_FRICTION,
+    ContactMotion,
+    DriveNeed,
+    contact_drive_need,
+    plan_contact_scale,
+)
 from fem_data.errors import ParameterError
 from fem_data.parameters import RobotParameters, Wall, load_robot
 from lambda_exu.kinematics import rigid_pose
@@ -364,9 +372,40 @@ def contact_motion(scenario: ContactScenario, robot: RobotParameters, geometry: 
     return ContactMotion(t, point, np.zeros(t.size), force, normal, velocity, acceleration, float(t_end), friction)
 
 
+#: how many :func:`plan_contact` results a process keeps (least recently used dropped first)
+_PLANS_KEPT = 16
+_plans: OrderedDict = OrderedDict()
+
+
 def plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_robot: RobotParameters | None = None,
                  controller_options: Mapping[str, Any] | None = None
                  ) -> tuple[ContactScenario, float, tuple[float, float] | None, DriveNeed]:
+    """:func:`_plan_contact`, kept per process for the same robot mechanics, scenario and approach.
+
+    A study plans each contact task once per run (rigid and flexible controller, noise-free and noisy sensors):
+    the same numbers each time, computed once (about 0.45 s per task; decision 506). The key is the planning robot
+    with its sensors' noise fields zeroed (the plan reads the mechanics only, as
+    :func:`control.trajectory.feedforward_drive_forces`), the scenario and the controller's approach
+    (:func:`approach_for`). A refused task is not kept (it raises every time).
+    """
+    try:
+        plan_robot = scenario.robot_for(planning_robot or robot)
+        key = (plan_robot.replace(sensors=NOISE_FREE_SENSORS), scenario, approach_for(scenario, controller_options))
+        hash(key)
+    except Exception:  # noqa: BLE001 - anything unusual: not kept
+        return _plan_contact(scenario, robot, planning_robot, controller_options)
+    hit = _plans.pop(key, None)
+    if hit is None:
+        hit = _plan_contact(scenario, robot, planning_robot, controller_options)
+    _plans[key] = hit
+    while len(_plans) > _PLANS_KEPT:
+        _plans.popitem(last=False)
+    return hit
+
+
+def _plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_robot: RobotParameters | None = None,
+                  controller_options: Mapping[str, Any] | None = None
+                  ) -> tuple[ContactScenario, float, tuple[float, float] | None, DriveNeed]:
     """The contact task as it will be run: the scenario at the time scale run (``time_scale`` applied, ``"auto"``
     resolved to the shortest feasible scale when the task is refused), that scale, the unknown surface's approach
     for the task (None at scale 1: the controller's own) and the drive need.

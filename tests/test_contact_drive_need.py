@@ -258,3 +258,19 @@ def test_both_controllers_run_the_same_stretched_task():
     rigid = run_contact(replace(KNOWN, time_scale="auto"), "rigid", weak).metrics
     assert rigid["time_scale"] == flex["time_scale"] and rigid["duration_s"] == flex["duration_s"]
     assert rigid["contact_losses"] == 0
+
+
+def test_a_kept_plan_is_the_plan_and_noisy_sensors_share_it():
+    # plan_contact keeps its result per robot mechanics (decision 506): the kept plan equals one computed afresh,
+    # a robot differing only in its sensors' noise gets the same plan, another tool stiffness does not
+    from studies import contact as C
+
+    C._plans.clear()
+    fresh = C._plan_contact(UNKNOWN, ROBOT)
+    kept = C.plan_contact(UNKNOWN, ROBOT)
+    noisy = ROBOT.replace(sensors={"strain_noise": 1e-6, "force_noise": 0.02, "seed": 7})
+    assert C.plan_contact(UNKNOWN, noisy) is kept and len(C._plans) == 1
+    assert kept[1] == fresh[1] and kept[0] == fresh[0]
+    np.testing.assert_array_equal(kept[3].need_n, fresh[3].need_n)
+    stiff = C.plan_contact(replace(UNKNOWN, tool_stiffness=200.0), ROBOT)
+    assert len(C._plans) == 2 and stiff[3].estimate_n != kept[3].estimate_n
