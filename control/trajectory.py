@@ -561,28 +561,43 @@ def shortest_feasible_duration(robot: RobotParameters, trajectory: LineTrajector
         If the line is infeasible for a reason time does not cure (workspace, rails), or still infeasible at
         ``max_duration``.
     """
+    def feasible(duration: float) -> bool:
+        return _feasible(robot, _with_duration(trajectory, duration), margin, fraction)
+
     lo = float(trajectory.duration)
     if _feasible(robot, trajectory, margin, fraction):
         hi = lo
         lo = hi / 2.0
-        while _feasible(robot, _with_duration(trajectory, lo), margin, fraction):
+        while feasible(lo):
             hi, lo = lo, lo / 2.0
             if lo < 1e-3:
                 return hi
-    else:
-        hi = 2.0 * lo
-        while not _feasible(robot, _with_duration(trajectory, hi), margin, fraction):
-            lo, hi = hi, 2.0 * hi
-            if hi > max_duration:
-                raise TrajectoryError("duration", hi, f"a feasible duration <= {max_duration:g} s (the drives' "
-                                      "need does not fall below the allowed force)")
+        return _bisect(feasible, lo, hi, rtol)
+    return _double_and_bisect(feasible, lo, max_duration, rtol, "duration",
+                              f"a feasible duration <= {max_duration:g} s")
+
+
+def _bisect(feasible, lo: float, hi: float, rtol: float) -> float:
+    """Bisection of ``[lo, hi]`` (``feasible(lo)`` false, ``feasible(hi)`` true) to relative width ``rtol``; the
+    feasible end."""
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
-        if _feasible(robot, _with_duration(trajectory, mid), margin, fraction):
+        if feasible(mid):
             hi = mid
         else:
             lo = mid
     return hi
+
+
+def _double_and_bisect(feasible, lo: float, limit: float, rtol: float, name: str, wanted: str) -> float:
+    """From an infeasible ``lo``: doubling until ``feasible``, then :func:`_bisect`; a
+    :class:`TrajectoryError` named ``name`` (``wanted`` its limit) when the doubling passes ``limit``."""
+    hi = 2.0 * lo
+    while not feasible(hi):
+        lo, hi = hi, 2.0 * hi
+        if hi > limit:
+            raise TrajectoryError(name, hi, f"{wanted} (the drives' need does not fall below the allowed force)")
+    return _bisect(feasible, lo, hi, rtol)
 
 
 def check_drive_need(robot: RobotParameters, trajectory: LineTrajectory, margin: float = FEEDBACK_MARGIN,
@@ -610,13 +625,21 @@ def check_drive_need(robot: RobotParameters, trajectory: LineTrajectory, margin:
     if need.feasible:
         return need
     k = need.worst
-    shortest = _shortest_text(robot, trajectory, margin, fraction)
-    raise TrajectoryError(
+    raise _refusal(need, "the flexible controller", f"{trajectory.duration:.4g} s line",
+                   f"feed-forward {max(need.feedforward_n[k], need.rigid_n[k]):.4g} N",
+                   _shortest_text(robot, trajectory, margin, fraction))
+
+
+def _refusal(need: DriveNeed, who: str, task: str, estimate: str, shortest: str) -> TrajectoryError:
+    """The refusal of a task whose ``need`` is over the allowed part of a drive's limit: named
+    ``slider{k}.force_limit`` (the worst drive), the need as its value; the message names the limit, the allowed
+    part, the need (``estimate`` + the margin) and ``shortest`` (the shortest feasible duration or time scale)."""
+    k = need.worst
+    return TrajectoryError(
         f"slider{k + 1}.force_limit", round(need.peak_need_n, 3),
-        f"a need of at most {100 * fraction:g} % of the drive limit {need.force_limit_n[k]:g} N "
-        f"(= {need.limit_n[k]:.4g} N): the flexible controller needs {need.peak_need_n:.4g} N for this "
-        f"{trajectory.duration:.4g} s line (feed-forward {max(need.feedforward_n[k], need.rigid_n[k]):.4g} N + "
-        f"{100 * margin:g} % feedback margin); {shortest}")
+        f"a need of at most {100 * need.fraction:g} % of the drive limit {need.force_limit_n[k]:g} N "
+        f"(= {need.limit_n[k]:.4g} N): {who} needs {need.peak_need_n:.4g} N for this {task} ({estimate} + "
+        f"{100 * need.margin:g} % feedback margin); {shortest}")
 
 
 def _shortest_text(robot, trajectory, margin, fraction) -> str:
@@ -889,19 +912,8 @@ def shortest_feasible_scale(feasible, rtol: float = 2e-3, max_scale: float = 20.
     """
     if feasible(1.0):
         return 1.0
-    lo, hi = 1.0, 2.0
-    while not feasible(hi):
-        lo, hi = hi, 2.0 * hi
-        if hi > max_scale:
-            raise TrajectoryError("scenario.time_scale", hi, f"a feasible time scale <= {max_scale:g} (the drives' "
-                                  "need does not fall below the allowed force)")
-    while hi - lo > rtol * hi:
-        mid = 0.5 * (lo + hi)
-        if feasible(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    return _double_and_bisect(feasible, 1.0, max_scale, rtol, "scenario.time_scale",
+                              f"a feasible time scale <= {max_scale:g}")
 
 
 def plan_contact_scale(robot: RobotParameters, motion_at, scale: float = 1.0, stretch: bool = False,
@@ -955,10 +967,5 @@ def plan_contact_scale(robot: RobotParameters, motion_at, scale: float = 1.0, st
         shortest, text = math.nan, f"no feasible time scale ({err})"
     if stretch:
         return shortest, contact_drive_need(robot, motion_at(shortest), margin, fraction)
-    k = need.worst
-    raise TrajectoryError(
-        f"slider{k + 1}.force_limit", round(need.peak_need_n, 3),
-        f"a need of at most {100 * fraction:g} % of the drive limit {need.force_limit_n[k]:g} N "
-        f"(= {need.limit_n[k]:.4g} N): the controller needs {need.peak_need_n:.4g} N for this "
-        f"{need.duration:.4g} s {what} at time scale {scale:.4g} (estimate {need.estimate_n:.4g} N + "
-        f"{100 * margin:g} % feedback margin); {text}")
+    raise _refusal(need, "the controller", f"{need.duration:.4g} s {what} at time scale {scale:.4g}",
+                   f"estimate {need.estimate_n:.4g} N", text)
