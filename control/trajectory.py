@@ -760,22 +760,31 @@ def _pose_for_point(model, robot: RobotParameters, s: np.ndarray, q_e: float, po
                     lever: float) -> tuple[np.ndarray, np.ndarray]:
     """The carriages that put ``E + lever d`` at ``point`` for the elastic coordinate ``q_e`` (Newton, warm
     started at ``s``; ``d = (cos φ, sin φ)``, ``φ = α1 + r q_e`` the tool axis of eq. 12), and ``d``."""
+    from control.models import solve_floats
+
     flexible = model.flexible
     n_i = model.n_i
     r = float(model.inertia.mode.tip_slope) if flexible else 0.0
     zero = np.zeros(n_i)
+    ix = model._index  # the blocks' offsets in the model's flat output (ModelTerms.flat_list)
+    ox, oJ, oc = ix["x"][0], ix["J"][0], ix["J_c"][0] + n_i * n_i  # x, J, the row of alpha1 in J_c
+    p0, p1 = float(point[0]), float(point[1])
+    lever = float(lever)
+    s0, s1 = float(s[0]), float(s[1])
     for _ in range(30):
-        q = np.array([s[0], s[1], q_e]) if flexible else s
-        terms = model.evaluate(q, zero)
+        terms = model.evaluate(np.array([s0, s1, q_e]) if flexible else np.array([s0, s1]), zero)
+        F = terms.flat_list
         phi = float(terms.q[n_i]) + r * q_e
-        d = np.array([math.cos(phi), math.sin(phi)])
-        d_perp = np.array([-math.sin(phi), math.cos(phi)])
-        A = terms.J[:, :2] + lever * np.outer(d_perp, terms.J_c[n_i, :2])
-        ds = np.linalg.solve(A, terms.x + lever * d - point)
-        s = s - ds
-        if abs(ds[0]) + abs(ds[1]) < 1e-11:
+        c, sn = math.cos(phi), math.sin(phi)
+        # A = J[:, :2] + lever (d_perp ⊗ J_c[alpha1, :2]), d_perp = (-sin, cos); rhs = x + lever d - point
+        j0, j1 = F[oc], F[oc + 1]
+        A = (F[oJ] - lever * sn * j0, F[oJ + 1] - lever * sn * j1,
+             F[oJ + n_i] + lever * c * j0, F[oJ + n_i + 1] + lever * c * j1)
+        ds0, ds1 = solve_floats(A, (F[ox] + lever * c - p0, F[ox + 1] + lever * sn - p1))
+        s0, s1 = s0 - ds0, s1 - ds1
+        if abs(ds0) + abs(ds1) < 1e-11:
             break
-    return s, d
+    return np.array([s0, s1]), np.array([c, sn])
 
 
 def contact_drive_forces(robot: RobotParameters, motion: ContactMotion, flexible: bool = True,
