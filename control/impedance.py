@@ -97,9 +97,10 @@ from control.setpoints import (
     Setpoint,
     SpeedProfile,
     UnknownSurfaceSetpoints,
+    _array2,
     lowpass_coefficient,
 )
-from control.state import ImpedanceState
+from control.state import IMPEDANCE_LOG_KEYS, ImpedanceState
 from fem_data.errors import ParameterError
 from lambda_exu.kinematics import carriages_for_tip
 from lambda_exu.sensors import SensorReading
@@ -754,6 +755,7 @@ class ImpedanceController:
         self.mu_hat = self.options.friction_estimate
         self._qe_lever = 0.0
         self._lever_in = None
+        self._log_appends = None
         self.state = ImpedanceState(tips=deque(maxlen=self.options.theta_samples + 1))
         self.setpoints.start(self.state)
 
@@ -845,7 +847,7 @@ class ImpedanceController:
         f_raw = float(reading.force)
         beta = tool_angle_beta(alpha1, q_e, self.r)
         d0, d1 = math.sin(beta), math.cos(beta)  # direction(beta)
-        st.d = d = np.array([d0, d1])
+        st.d = _array2(d0, d1)
         st.f_detect += self._a_detect * (f_raw - st.f_detect)
         was = self.detector.in_contact
         contact = self.detector.update(st.f_detect, t)
@@ -949,14 +951,15 @@ class ImpedanceController:
                                                         fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
         st.u_command = (u0, u1)  # for the set point's anti-windup (SurfaceSetpoints.saturated)
         lever = tool_length(f, self.k, self.l0)
-        st.tips.append(np.array([E0 + lever * d0, E1 + lever * d1]))
-        st.E_now = E = np.array([E0, E1])
+        # the contact point, E and the 2-vectors passed to the set points as pairs of floats (they read floats)
+        st.tips.append((E0 + lever * d0, E1 + lever * d1))
+        st.E_now = E = (E0, E1)
         t_next = t + self.sample_time
-        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, d, np.array([Ed0, Ed1]),
-                                                      np.array([x0, x1]), alpha1)
+        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, (d0, d1), (Ed0, Ed1), (x0, x1),
+                                                      alpha1)
         st.setpoint = sp
         self._log(st, t, phase, contact, f, beta, depth, x_c, sp, E, q_e)
-        return np.array([u0, u1])
+        return _array2(u0, u1)
 
     def _adapt_friction(self, f: float, d, normal, v_path, J_E, terms, F_c) -> None:
         """Update ``μ̂`` (:attr:`mu_hat`) from the link's bending the model does not explain (in contact).
@@ -995,19 +998,24 @@ class ImpedanceController:
         target = self._mu_observer.d / s
         self.mu_hat = min(max(self.mu_hat + self._a_mu * (target - self.mu_hat), 0.0), opt.friction_max)
 
-    @staticmethod
-    def _log(st: ImpedanceState, t, phase, contact, f, beta, depth, x_c, sp, E, q_e) -> None:
+    def _log(self, st: ImpedanceState, t, phase, contact, f, beta, depth, x_c, sp, E, q_e) -> None:
         log = st.log
-        log["t"].append(t)
-        log["phase"].append(PHASES[phase])
-        log["contact"].append(contact)
-        log["force"].append(f)
-        log["beta"].append(beta)
-        log["theta"].append(st.theta)
-        log["depth"].append(depth)
-        log["E_desired"].append(st.E_desired)
-        log["x_contact_desired"].append(x_c)
-        log["v_command"].append(sp[1])
-        log["E_estimate"].append(E)
-        log["q_e"].append(q_e)
-        log["q_e_desired"].append(st.qe_bar)
+        appends = self._log_appends
+        if appends is None or appends[0] is not log:
+            # the lists' append methods, bound once per log (IMPEDANCE_LOG_KEYS' order)
+            appends = self._log_appends = (log, *(log[k].append for k in IMPEDANCE_LOG_KEYS))
+        (_, a_t, a_phase, a_contact, a_force, a_beta, a_theta, a_depth, a_E_desired, a_x_contact, a_v_command,
+         a_E_estimate, a_q_e, a_q_e_desired) = appends
+        a_t(t)
+        a_phase(PHASES[phase])
+        a_contact(contact)
+        a_force(f)
+        a_beta(beta)
+        a_theta(st.theta)
+        a_depth(depth)
+        a_E_desired(st.E_desired)
+        a_x_contact(x_c)
+        a_v_command(sp[1])
+        a_E_estimate(E)
+        a_q_e(q_e)
+        a_q_e_desired(st.qe_bar)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
@@ -54,6 +55,15 @@ _NAN2.flags.writeable = False
 _NO_FF = ((0.0, 0.0), (0.0, 0.0))
 
 
+def _array2(a: float, b: float, _empty=np.empty) -> np.ndarray:
+    """``np.array([a, b])`` of two Python floats (the same float64 array; filled instead of converted from a
+    list, which costs numpy's dtype and shape discovery: ≈ 0.17 against 0.29 µs)."""
+    x = _empty(2)
+    x[0] = a
+    x[1] = b
+    return x
+
+
 class Setpoint(NamedTuple):
     """What the position law tracks at one sample (frozen).
 
@@ -71,6 +81,21 @@ class Setpoint(NamedTuple):
     xd_ddot: np.ndarray
     qe_d: float = 0.0
     qed_d: float = 0.0
+
+
+#: ``Setpoint`` of a 5-tuple ``(x_d, xd_dot, xd_ddot, qe_d, qed_d)`` without the Python-level ``__new__`` (the
+#: per-sample path; the same object)
+_setpoint = partial(tuple.__new__, Setpoint)
+
+
+def _sigma(u: float) -> float:
+    """σ of the 7th-order blend (:func:`control.trajectory.blend7`) as a float: the same number, without the call
+    outside ``(0, 1)`` where blend7 clips ``u`` and σ is exactly 0 or 1 (NaN and the inside: blend7 itself)."""
+    if u >= 1.0:
+        return 1.0
+    if u <= 0.0:
+        return 0.0
+    return float(blend7(u)[0])
 
 
 def _blend_integral(u: float) -> float:
@@ -245,6 +270,9 @@ class KnownSurfacePath:
         t_press = self.t_start + self.approach_time
         t_slide = t_press + self.settle
         object.__setattr__(self, "_times", (t_press, t_slide, t_slide + self.profile.duration))
+        # sample_floats' last time and result: the known surface's set point samples the path at t_next and, at
+        # the next sample, at that same t again (a pure function of t: the same floats)
+        object.__setattr__(self, "_last", [None, None])
 
     @property
     def t_press(self) -> float:
@@ -263,7 +291,7 @@ class KnownSurfacePath:
 
     def approach_fraction(self, t: float) -> float:
         """σ of the approach at ``t`` (0 before, 1 after)."""
-        return float(blend7((t - self.t_start) / self.approach_time)[0])
+        return _sigma((t - self.t_start) / self.approach_time)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired contact point, its velocity and acceleration at ``t`` (m, m/s, m/s²)."""
@@ -272,6 +300,16 @@ class KnownSurfacePath:
 
     def sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
         """:meth:`sample` as six floats ``(x, y, v_x, v_y, a_x, a_y)``."""
+        last = self._last
+        if t == last[0] and type(t) is float:
+            return last[1]
+        out = self._sample_floats(t)
+        if type(t) is float:
+            last[0], last[1] = t, out
+        return out
+
+    def _sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """:meth:`sample_floats` computed."""
         p0, p1, c0, c1, t0, t1 = self._floats
         t_press, t_slide, _ = self._times
         if t < t_press:
@@ -381,6 +419,13 @@ class SurfaceSetpoints:
         self._a_static = lowpass_coefficient(20.0, dt)
         self._a_theta = 1.0 - math.exp(-dt / options.theta_time_constant)
         self._limits = (float(self.robot.slider1.force_limit), float(self.robot.slider2.force_limit))
+        # read once for the per-sample float paths: where the blocks start in the model's flat list
+        # (ModelTerms.flat_list), the mode's tip displacement u_E and tip slope r (flexible model)
+        ix = model._index
+        self._ix_elastic = (ix["J"][0], ix["J_dot_q_dot"][0], ix["M_bar"][0], ix["f_bar"][0] + 2)
+        self._ix_alpha1_dot = ix["q_dot"][0] + model.n_i
+        self._u_E = model._u_E if self.flexible else (0.0, 0.0)
+        self._tip_slope = float(mode.tip_slope) if self.flexible else 0.0
 
     def start(self, state) -> None:
         """Initialize ``state`` for a new run (θ, a planned feed-forward)."""
@@ -398,7 +443,7 @@ class SurfaceSetpoints:
         if T <= 0 or state.governor is None:
             return None
         t0, f0 = state.governor
-        s = float(blend7((t - t0) / T)[0])
+        s = _sigma((t - t0) / T)
         return f0 + (self.force_law.f_d - f0) * s
 
     def on_contact(self, state, t: float) -> None:
@@ -442,15 +487,15 @@ class SurfaceSetpoints:
         if not self.flexible:
             return 0.0
         # the model's blocks on floats (ModelTerms.flat_list; docs/decisions/104-speed.md)
-        F, ix = terms.flat_list, self.model._index
+        F = terms.flat_list
+        a, b, m, fe = self._ix_elastic
         Q_e = float(state.Q_contact[2]) if state.Q_contact is not None else 0.0
         q_ff, qd_ff = 0.0, 0.0
-        ff = self._ff_sample(state, t_next) if t_next is not None else None
+        ff = self._ff_sample(state, t_next) if t_next is not None and state.feedforward is not None else None
         if ff is not None:
             q_ff, qd_ff = ff[3], ff[4]
             inertial = 0.0
         else:
-            a, b, m = ix["J"][0], ix["J_dot_q_dot"][0], ix["M_bar"][0]
             x0, x1 = float(xd_ddot[0]), float(xd_ddot[1])
             try:  # J_s q_dd_s = xd_ddot - J_dot q_dot (J_s the carriages' columns of J)
                 a0, a1 = solve_floats((F[a], F[a + 1], F[a + 3], F[a + 4]), (x0 - F[b], x1 - F[b + 1]))
@@ -458,7 +503,7 @@ class SurfaceSetpoints:
                 a0 = a1 = 0.0
             inertial = F[m + 6] * a0 + F[m + 7] * a1
         q_e = state.q_e
-        q_star = q_e + (F[ix["f_bar"][0] + 2] + self._d_e * state.q_e_dot + Q_e - inertial) / self._k_e - q_ff
+        q_star = q_e + (F[fe] + self._d_e * state.q_e_dot + Q_e - inertial) / self._k_e - q_ff
         if state.qe_static is None:
             state.qe_static = q_star
         state.qe_static += self._a_static * (q_star - state.qe_static)
@@ -495,7 +540,7 @@ class SurfaceSetpoints:
     def _ff_corrections(self, state, t: float) -> tuple:
         """Velocity and acceleration of ``−(1 − μ) Δ(q_e,ff)`` from the table (m/s, m/s²; arrays), pairs of zeros
         outside it."""
-        ff = self._ff_sample(state, t)
+        ff = self._ff_sample(state, t) if state.feedforward is not None else None
         if ff is None:
             return _NO_FF
         _, v, a = state.feedforward_path.sample(t)
@@ -505,11 +550,10 @@ class SurfaceSetpoints:
         """θ of eq. (13) from the contact point's motion over ``theta_samples``, low-passed."""
         if len(state.tips) <= self.options.theta_samples:
             return
-        a, b = state.tips[0], state.tips[-1]
-        (a0, a1), (b0, b1) = a.tolist(), b.tolist()
+        (a0, a1), (b0, b1) = state.tips[0], state.tips[-1]  # (pairs of floats, or arrays)
         if math.hypot(b0 - a0, b1 - a1) < 1e-9:
             return
-        theta_m = motion_angle(b, a)
+        theta_m = motion_angle((b0, b1), (a0, a1))
         state.theta = wrap_angle(state.theta + self._a_theta * wrap_angle(theta_m - state.theta))
         state.normal_estimated = True
 
@@ -519,6 +563,16 @@ class SurfaceSetpoints:
         if not self.flexible:
             return E_d
         return E_d - self.model.tip_deflection(alpha1, qe_d, 1.0 - self.mu)
+
+    def _output_setpoint_floats(self, E0: float, E1: float, alpha1: float, qe_d: float) -> tuple[float, float]:
+        """:meth:`output_setpoint` of ``E_d = (E0, E1)`` as a pair of floats (the same operations as
+        :meth:`control.models.ControllerModel.tip_deflection` and the subtraction)."""
+        if not self.flexible:
+            return E0, E1
+        ux, uy = self._u_E
+        c, s = math.cos(alpha1), math.sin(alpha1)
+        w = (1.0 - self.mu) * qe_d
+        return E0 - w * (c * ux - s * uy), E1 - w * (s * ux + c * uy)
 
     def velocity_correction(self, state, e_v: np.ndarray) -> np.ndarray:
         """``R(θ) A_n R(θ)ᵀ e_v`` of eqs. (16)/(18) (m/s), on floats (:meth:`velocity_correction_reference`)."""
@@ -616,10 +670,8 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
 
     def _rotation_rate_floats(self, state, terms, depth: float, d0: float, d1: float) -> tuple[float, float]:
         """:meth:`rotation_rate` for the tool axis ``(d0, d1)``, as a pair of floats (advances ``state.beta_rate``)."""
-        model = self.model
-        alpha1_dot = terms.flat_list[model._index["q_dot"][0] + model.n_i]
-        r = float(model.inertia.mode.tip_slope) if self.flexible else 0.0
-        beta_dot = -(alpha1_dot + r * state.q_e_dot)
+        alpha1_dot = terms.flat_list[self._ix_alpha1_dot]
+        beta_dot = -(alpha1_dot + self._tip_slope * state.q_e_dot)
         state.beta_rate += self._a_rotation * (beta_dot - state.beta_rate)
         s = -(self.l0 - depth) * state.beta_rate
         return s * d1, -s * d0
@@ -649,7 +701,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         """:meth:`tip_anchor` on floats."""
         path = self.path
         xn0, xn1 = path.sample_floats(t)[:2]
-        p0, p1 = state.tips[-1].tolist()
+        p0, p1 = state.tips[-1]  # (a pair of floats, or an array)
         g0, g1 = path._floats[4:6]  # the tangent
         gd = g0 * d0 + g1 * d1
         lag = (xn0 + offset * g0 - p0) * g0 + (xn1 + offset * g1 - p1) * g1
@@ -705,7 +757,7 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
             g0, g1 = path._floats[4:6]  # the tangent
             if not held:
                 xn0, xn1 = path.sample_floats(t)[:2]
-                p0, p1 = state.tips[-1].tolist()
+                p0, p1 = state.tips[-1]  # (a pair of floats, or an array)
                 err = (xn0 - p0) * g0 + (xn1 - p1) * g1  # (x_now - tip) . tangent
                 state.tangent_offset += ki * dt * err
                 offset_rate = ki * err
@@ -725,15 +777,15 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
             q0, q1 = self._rotation_rate_floats(state, terms, depth, d0, d1)
             Edd0, Edd1 = Edd0 + q0, Edd1 + q1
         # eq. (16): x'_d_dot = x_d_dot + R A_n R^T e_v
-        state.v_path = np.array([vc0, vc1])
+        state.v_path = (vc0, vc1)
         c0, c1 = self._velocity_correction_floats(state, Edd0 - ev0, Edd1 - ev1)
-        state.E_desired = E_d = np.array([Ed0, Ed1])
-        state.qe_bar = self.elastic_setpoint(state, terms, (ac0, ac1), t_next)
+        state.E_desired = (Ed0, Ed1)
+        state.qe_bar = qe_bar = self.elastic_setpoint(state, terms, (ac0, ac1), t_next)
         dv, da = self._ff_corrections(state, t_next)
-        sp = Setpoint(self.output_setpoint(E_d, alpha1, state.qe_bar),
-                      np.array([Edd0 + c0 + float(dv[0]), Edd1 + c1 + float(dv[1])]),
-                      np.array([ac0 + float(da[0]), ac1 + float(da[1])]), state.qe_bar, state.qe_rate)
-        return sp, phase, depth, np.array([xc0, xc1])
+        sp = _setpoint((_array2(*self._output_setpoint_floats(Ed0, Ed1, alpha1, qe_bar)),
+                        _array2(Edd0 + c0 + float(dv[0]), Edd1 + c1 + float(dv[1])),
+                        _array2(ac0 + float(da[0]), ac1 + float(da[1])), qe_bar, state.qe_rate))
+        return sp, phase, depth, (xc0, xc1)
 
 
 class SlideGovernor:
@@ -840,7 +892,7 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
     def approach_speed(self, t: float) -> float:
         """Commanded approach speed along the tool axis at ``t`` (m/s), ramped in."""
         opt = self.options
-        return opt.approach_speed * float(blend7(t / opt.approach_ramp)[0])
+        return opt.approach_speed * _sigma(t / opt.approach_ramp)
 
     @property
     def ramp_time(self) -> float:
@@ -893,12 +945,14 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         """
         return np.array(self._rotation_feedforward_floats(state, f, float(d[0]), float(d[1])))
 
-    def _rotation_feedforward_floats(self, state, f: float, d0: float, d1: float) -> tuple[float, float]:
-        """:meth:`rotation_feedforward` for the tool axis ``(d0, d1)``, as a pair of floats."""
-        n0, n1 = self._normal_floats(state)
+    def _rotation_feedforward_floats(self, state, f: float, d0: float, d1: float,
+                                     normal: tuple[float, float] | None = None) -> tuple[float, float]:
+        """:meth:`rotation_feedforward` for the tool axis ``(d0, d1)``, as a pair of floats (``normal``: this
+        sample's :meth:`_normal_floats` if already known)."""
+        n0, n1 = self._normal_floats(state) if normal is None else normal
         nd = tool_normal_cosine(n0, n1, d0, d1)
         q_rate = state.q_e_dot if self.options.rotation_feedforward_rate == "estimate" else state.qe_rate
-        beta_dot = -float(self.model.inertia.mode.tip_slope) * q_rate
+        beta_dot = -self._tip_slope * q_rate
         length = tool_length(f, self.k, self.l0)
         s = -length * beta_dot * (n0 * d1 - n1 * d0) / nd
         return s * d0, s * d1
@@ -915,7 +969,12 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         its static stability limit and a long hold after the slide limit-cycles without this factor).
         """
         n0, n1 = self._normal_floats(state)
-        cos = min(abs(n0 * float(d[0]) + n1 * float(d[1])), 1.0)
+        return self._slide_gain_factor_floats(state, n0, n1, float(d[0]), float(d[1]))
+
+    @staticmethod
+    def _slide_gain_factor_floats(state, n0: float, n1: float, d0: float, d1: float) -> float:
+        """:meth:`slide_gain_factor` for the normal ``(n0, n1)`` and the tool axis ``(d0, d1)``."""
+        cos = min(abs(n0 * d0 + n1 * d1), 1.0)
         return (cos / state.slide_gain_cosine) ** 2
 
     def slide_window(self, state) -> tuple[float, float] | None:
@@ -937,18 +996,18 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         dt = self.sample_time
         d0, d1 = float(d[0]), float(d[1])
         if state.x_ref is None:
-            state.x_ref = x_out.copy()
+            state.x_ref = np.array(x_out, dtype=float)  # (a copy; x_out an array or a pair)
         r0, r1 = state.x_ref.tolist()
         if state.t_contact is None:
             # approach along the tool axis at a (ramped) speed until contact is detected
             v_app = self.approach_speed(t_next)
             a_app = (v_app - self.approach_speed(t)) / dt
             xd0, xd1 = v_app * d0, v_app * d1  # xd_dot = v_app d
-            state.x_ref = x_next = np.array([r0 + xd0 * dt, r1 + xd1 * dt])  # x_ref + xd_dot dt
+            state.x_ref = x_next = _array2(r0 + xd0 * dt, r1 + xd1 * dt)  # x_ref + xd_dot dt
             state.E_desired = x_next
             aa0, aa1 = a_app * d0, a_app * d1
             state.qe_bar = self.elastic_setpoint(state, terms, (aa0, aa1))
-            return (Setpoint(x_next, np.array([xd0, xd1]), np.array([aa0, aa1]), state.qe_bar, state.qe_rate),
+            return (_setpoint((x_next, _array2(xd0, xd1), _array2(aa0, aa1), state.qe_bar, state.qe_rate)),
                     "approach", math.nan, _NAN2)
         tau = t_next - state.t_contact - opt.settle
         if self.governor is not None:  # the slide's clock governed by the drives' headroom (SlideGovernor)
@@ -970,7 +1029,7 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             self.plan_slide(state, state.E_now, direction(state.theta), self.profile, t_next)
         # eq. (19): e_v = v_d (sin th, cos th) - [v_x, v_y];  eq. (18): x'_d_dot = v_d t_hat + R A_n R^T e_v
         vc0, vc1 = v * th0, v * th1  # v_cmd
-        state.v_path = np.array([vc0, vc1])
+        state.v_path = (vc0, vc1)
         xd0, xd1 = vc0, vc1
         if v > 0:
             c0, c1 = self._velocity_correction_floats(state, vc0 - float(E_dot[0]), vc1 - float(E_dot[1]))
@@ -978,22 +1037,25 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         f_ref = self.force_reference(state, t)
         if f_ref is not None and self.force_law.name == "paper":
             # the approach speed fades out over the contact ramp instead of stopping in one sample
-            fade = 1.0 - float(blend7((t_next - state.governor[0]) / opt.contact_ramp)[0])
+            fade = 1.0 - _sigma((t_next - state.governor[0]) / opt.contact_ramp)
             vf = state.v_contact * fade
             xd0, xd1 = xd0 + vf * d0, xd1 + vf * d1
         held = self.saturated(state)
+        normal = None  # this sample's estimated normal (θ and d do not change below), read once
         if phase == "slide" and opt.rotation_feedforward and self.flexible and not held:
             # (not while a drive saturates: the feed-forward would push the set point on, as the law's integral)
-            c0, c1 = self._rotation_feedforward_floats(state, f, d0, d1)
+            normal = self._normal_floats(state)
+            c0, c1 = self._rotation_feedforward_floats(state, f, d0, d1, normal)
             xd0, xd1 = xd0 + c0, xd1 + c1
         f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
         if state.normal_estimated and state.slide_gain_cosine > 0.0:
-            offset *= self.slide_gain_factor(state, d)
+            n0, n1 = self._normal_floats(state) if normal is None else normal
+            offset *= self._slide_gain_factor_floats(state, n0, n1, d0, d1)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide
             xd0, xd1 = xd0 + rate * d0, xd1 + rate * d1
-            x_next = np.array([r0 + (vc0 + rate * d0) * dt, r1 + (vc1 + rate * d1) * dt])
+            x_next = _array2(r0 + (vc0 + rate * d0) * dt, r1 + (vc1 + rate * d1) * dt)
         else:
             # eq. (17) along the tool axis: the measured position (advanced over the sample) + (P_j/k) f_e;
             # across it the set point integrates the commanded slide (no drift from a steady disturbance)
@@ -1001,11 +1063,11 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
             # (re-anchored also while a drive saturates: eq. 17 has no memory to wind up; decision 505)
             o0, o1 = float(x_out[0]), float(x_out[1])  # (x_out + xd_dot dt + offset d - x_ref) . d
             along = (o0 + xd0 * dt + offset * d0 - r0) * d0 + (o1 + xd1 * dt + offset * d1 - r1) * d1
-            x_next = np.array([r0 + along * d0, r1 + along * d1])
+            x_next = _array2(r0 + along * d0, r1 + along * d1)
         state.x_ref = state.E_desired = x_next  # (replaced, never changed in place)
         at0, at1 = a * th0, a * th1
         state.qe_bar = self.elastic_setpoint(state, terms, (at0, at1), t_next)
         dv, da = self._ff_corrections(state, t_next)
-        sp = Setpoint(x_next, np.array([xd0 + float(dv[0]), xd1 + float(dv[1])]),
-                      np.array([at0 + float(da[0]), at1 + float(da[1])]), state.qe_bar, state.qe_rate)
+        sp = _setpoint((x_next, _array2(xd0 + float(dv[0]), xd1 + float(dv[1])),
+                        _array2(at0 + float(da[0]), at1 + float(da[1])), state.qe_bar, state.qe_rate))
         return sp, phase, math.nan, _NAN2
