@@ -382,3 +382,48 @@ def test_friction_sensitivity_compiled_equals_python():
         args = (tuple(F[m:m + 9]), tuple(F[a:a + 3]), 2.1, 0.08, *RNG.normal(0.0, 1.0, 2).tolist(),
                 tuple(RNG.normal(0.0, 1.0, 6).tolist()), *RNG.normal(0.0, 2.0, 4).tolist())
         assert compiled(*args) == friction_sensitivity_floats(*args)
+
+
+def _hex(values):
+    return [float(v).hex() for v in values]
+
+
+def test_blend_sigma_shortcut_equals_blend7_bit_for_bit():
+    """control.setpoints._sigma (no blend7 call outside (0, 1)) gives blend7's σ, the sign of a zero included."""
+    from control.setpoints import _sigma
+    from control.trajectory import blend7
+
+    us = [-1e300, -2.0, -1e-300, -0.0, 0.0, 1e-300, 1e-9, 0.25, 0.5, 1.0 - 1e-16, 1.0, 1.0 + 1e-16, 3.0, 1e300,
+          *RNG.uniform(-0.5, 1.5, 300).tolist()]
+    assert _hex(_sigma(u) for u in us) == _hex(float(blend7(u)[0]) for u in us)
+    assert np.isnan(_sigma(float("nan"))) and np.isnan(float(blend7(float("nan"))[0]))
+
+
+def test_known_path_sample_floats_once_per_time_equals_a_fresh_sample():
+    """KnownSurfacePath.sample_floats keeps its last sample: a repeated time gives the floats of a fresh call."""
+    from control.setpoints import KnownSurfacePath, SpeedProfile
+
+    path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.2], SpeedProfile(0.3, 0.2, 0.15))
+    fresh = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.2], SpeedProfile(0.3, 0.2, 0.15))
+    ts = [0.0, 0.05, 0.2, 0.449, 0.45, 0.75, 0.8, 1.0, path.t_slide_end, 2.0, *RNG.uniform(0.0, 2.0, 200).tolist()]
+    for t in ts:
+        first = path.sample_floats(t)
+        assert _hex(path.sample_floats(t)) == _hex(first) == _hex(fresh._sample_floats(t))
+        assert _hex(path.sample_floats(np.float64(t))) == _hex(first)  # (another type: sampled, not kept)
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_output_setpoint_float_path_equals_reference(make):
+    """SurfaceSetpoints._output_setpoint_floats gives output_setpoint's array (the tip deflection and the
+    subtraction) bit for bit, and _array2 is np.array of the pair."""
+    from control.impedance import ImpedanceController
+    from control.setpoints import KnownSurfacePath, SpeedProfile, _array2
+
+    path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.0], SpeedProfile(0.3, 0.2, 0.5))
+    sp = ImpedanceController(make(ROBOT), 1.0, known_path=path).setpoints
+    for E_d, alpha1, qe_d in zip(RNG.normal(0.5, 0.3, (50, 2)), RNG.uniform(-3.0, 3.0, 50),
+                                 RNG.normal(0.0, 0.01, 50), strict=True):
+        ref = sp.output_setpoint(E_d, float(alpha1), float(qe_d))
+        fast = _array2(*sp._output_setpoint_floats(*E_d.tolist(), float(alpha1), float(qe_d)))
+        assert fast.dtype == ref.dtype and fast.shape == ref.shape and _hex(fast) == _hex(ref)
+        assert _array2(*E_d.tolist()).tobytes() == np.array(E_d.tolist()).tobytes()
