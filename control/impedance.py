@@ -693,6 +693,7 @@ class ImpedanceController:
         # where the blocks the sample reads start in the model's flat output (ModelTerms.flat_list)
         ix = self.model._index
         self._offsets = {name: ix[name][0] for name in ("q_dot", "x", "J", "J_dot_q_dot", "f_bar", "M_bar", "J_c")}
+        self._ix_friction = (self._offsets["J_c"] + self.model.n_i * self.model.n_i, self._offsets["M_bar"])
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         self._force_limits_list = self._force_limits.tolist()
         self._a_force = lowpass_coefficient(opt.force_filter_hz, dt)
@@ -854,7 +855,7 @@ class ImpedanceController:
         normal = None
         if self.force_filter is not None and was:
             # in contact: the tool force from the Kalman filter on the motion (ForceKalman)
-            normal = self.setpoints._normal_floats(st)
+            normal = self.setpoints._normal_pair(st, d0, d1)
             # the tool's rotation: the link's angle and its bending at the elastic set point's rate (decision 019)
             st.f = self.force_filter.update(st.f, f_raw, (Ed0, Ed1), (d0, d1), normal,
                                             -(alpha1_dot + self.r * st.qe_rate),
@@ -862,6 +863,7 @@ class ImpedanceController:
         else:
             st.f += self._a_force * (f_raw - st.f)
         f = st.f
+        lever = tool_length(f, self.k, self.l0)  # the tool's loaded length at this sample's force
         if contact and not was and st.t_contact is None:
             # the contact began before it was declared: the slide is timed from the estimated onset
             st.t_contact = self.detector.onset if self.options.contact_onset else t
@@ -876,17 +878,21 @@ class ImpedanceController:
         F_c = None
         if touching:
             if normal is None:
-                normal = self.setpoints._normal_floats(st)
+                normal = self.setpoints._normal_pair(st, d0, d1)
             F_c = _contact_force_floats(f, (d0, d1), normal, v_path, self.mu_hat, self.options.friction_velocity)
         if flexible and law.floats:
             # eq. (10), J_E, Q = J_E^T F_c, its compensation and the model's q_i_ddot in one float function
             # (control.laws.impedance_sample_floats; compiled by numba when enabled)
             sp = st.setpoint
-            x_d, xd_dot, xd_ddot = sp.x_d, sp.xd_dot, sp.xd_ddot
-            spf = ((*x_d.tolist(), *xd_dot.tolist(), *xd_ddot.tolist(), float(sp.qe_d), float(sp.qed_d))
-                   if type(x_d) is np.ndarray and type(xd_dot) is np.ndarray and type(xd_ddot) is np.ndarray
-                   else (*map(float, x_d), *map(float, xd_dot), *map(float, xd_ddot), float(sp.qe_d),
-                         float(sp.qed_d)))
+            pf = st.setpoint_floats
+            if pf is not None and pf[0] is sp:  # the set point's floats, kept by the surface set points
+                spf = pf[1]
+            else:
+                x_d, xd_dot, xd_ddot = sp.x_d, sp.xd_dot, sp.xd_ddot
+                spf = ((*x_d.tolist(), *xd_dot.tolist(), *xd_ddot.tolist(), float(sp.qe_d), float(sp.qed_d))
+                       if type(x_d) is np.ndarray and type(xd_dot) is np.ndarray and type(xd_ddot) is np.ndarray
+                       else (*map(float, x_d), *map(float, xd_dot), *map(float, xd_ddot), float(sp.qe_d),
+                             float(sp.qed_d)))
             KP, KD, KE = law._gains4
             a, b, m, c = ix["J_dot_q_dot"], ix["f_bar"], ix["M_bar"], ix["J_c"] + 9
             Fc0, Fc1 = F_c if touching else (0.0, 0.0)
@@ -899,8 +905,7 @@ class ImpedanceController:
             if touching and self.known and self.options.known_tip_lever:
                 # the contact force at the tool's tip (decision 018, fifth session): the lever's generalized force
                 ja, mb, fa = ix["J_c"] + n_i * n_i, ix["M_bar"], ix["f_bar"]
-                L0, L1, L2 = tool_lever_force_floats((F[ja], F[ja + 1], F[ja + 2]), self.r,
-                                                     tool_length(f, self.k, self.l0), d0, d1, Fc0, Fc1)
+                L0, L1, L2 = tool_lever_force_floats((F[ja], F[ja + 1], F[ja + 2]), self.r, lever, d0, d1, Fc0, Fc1)
                 if self.options.compensate_contact_force:
                     c0, c1 = law.contact_compensation_floats(F, (L0, L1, L2))
                     u0, u1 = u0 - c0, u1 - c1
@@ -912,7 +917,8 @@ class ImpedanceController:
             self._lever_in = lever_acc
             st.Q_contact = np.array([Q0, Q1, Q2]) if touching else np.zeros(3)
             if touching and mu_obs is not None and was and v_path is not None:
-                self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c)
+                self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c,
+                                     lever)
             st.q_i_ddot = (a0, a1, a2)
         else:
             if law.floats:
@@ -929,7 +935,7 @@ class ImpedanceController:
                 else:
                     J_E = ((J[0], J[1]), (J[2], J[3]))
                 if mu_obs is not None and was and v_path is not None:
-                    self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c)
+                    self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c, lever)
                 Fc0, Fc1 = F_c
                 Q = [J_E[0][k] * Fc0 + J_E[1][k] * Fc1 for k in range(n_i)]
                 st.Q_contact = np.array(Q)
@@ -950,7 +956,6 @@ class ImpedanceController:
                 st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
                                                         fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
         st.u_command = (u0, u1)  # for the set point's anti-windup (SurfaceSetpoints.saturated)
-        lever = tool_length(f, self.k, self.l0)
         # the contact point, E and the 2-vectors passed to the set points as pairs of floats (they read floats)
         st.tips.append((E0 + lever * d0, E1 + lever * d1))
         st.E_now = E = (E0, E1)
@@ -961,7 +966,7 @@ class ImpedanceController:
         self._log(st, t, phase, contact, f, beta, depth, x_c, sp, E, q_e)
         return _array2(u0, u1)
 
-    def _adapt_friction(self, f: float, d, normal, v_path, J_E, terms, F_c) -> None:
+    def _adapt_friction(self, f: float, d, normal, v_path, J_E, terms, F_c, lever: float | None = None) -> None:
         """Update ``μ̂`` (:attr:`mu_hat`) from the link's bending the model does not explain (in contact).
 
         The observer ``_mu_observer`` fits the gauges' ``q_e`` with the model's ``q̈_e`` and a disturbance state
@@ -973,21 +978,21 @@ class ImpedanceController:
         ``0 … friction_max`` (docs/decisions/018-online-friction-estimate.md).
 
         On floats: ``d``, ``normal``, ``v_path`` and ``F_c`` 2-vectors (arrays or pairs), ``J_E`` the
-        end-effector Jacobian (2 rows of 3), ``terms`` the model's terms (:class:`control.models.ModelTerms`).
+        end-effector Jacobian (2 rows of 3), ``terms`` the model's terms (:class:`control.models.ModelTerms`);
+        ``lever`` the tool's loaded length at ``f`` if known (:func:`control.force_laws.tool_length`).
         """
         opt = self.options
         dmu = 0.01
         G0, G1 = _contact_force_floats(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity)
         F0, F1 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
         dF0, dF1 = (G0 - F0) / dmu, (G1 - F1) / dmu
-        lever = tool_length(f, self.k, self.l0)
-        model = self.model
+        if lever is None:
+            lever = tool_length(f, self.k, self.l0)
         F = terms.flat_list
-        ix = self._offsets
-        a, m = ix["J_c"] + model.n_i * model.n_i, ix["M_bar"]  # the row of alpha1 in J_c; M_bar
+        a, m = self._ix_friction  # the row of alpha1 in J_c; M_bar
         (E00, E01, E02), (E10, E11, E12) = J_E[0], J_E[1]
         # the lever's share of the estimated contact force and the sensitivity s (control.laws)
-        lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), float(self.r), lever,
+        lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), self.r, lever,
                                               float(d[1]), -float(d[0]), (E00, E01, E02, E10, E11, E12),
                                               F0, F1, dF0, dF1)
         # (with known_tip_lever the model's q_e_ddot has the lever's share already)

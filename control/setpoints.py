@@ -473,6 +473,10 @@ class SurfaceSetpoints:
         n0, n1 = self.normal(state).tolist()
         return n0, n1
 
+    def _normal_pair(self, state, d0: float, d1: float) -> tuple[float, float]:
+        """:meth:`_normal_floats` with ``state.d`` given as the floats ``(d0, d1)`` (the per-sample path)."""
+        return self._normal_floats(state)
+
     # ------------------------------------------------------------------ shared pieces
     def elastic_setpoint(self, state, terms, xd_ddot: np.ndarray, t_next: float | None = None) -> float:
         """The elastic set point ``q_e,d`` in m (flexible model; 0 for the rigid one); sets ``state.qe_rate``.
@@ -652,6 +656,9 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
     def _normal_floats(self, state) -> tuple[float, float]:
         return self._known_normal_floats
 
+    def _normal_pair(self, state, d0: float, d1: float) -> tuple[float, float]:
+        return self._known_normal_floats
+
     def slide_window(self, state) -> tuple[float, float]:
         """Start and end of the slide in s."""
         return self.path.t_slide, self.path.t_slide_end
@@ -782,9 +789,12 @@ class KnownSurfaceSetpoints(SurfaceSetpoints):
         state.E_desired = (Ed0, Ed1)
         state.qe_bar = qe_bar = self.elastic_setpoint(state, terms, (ac0, ac1), t_next)
         dv, da = self._ff_corrections(state, t_next)
-        sp = _setpoint((_array2(*self._output_setpoint_floats(Ed0, Ed1, alpha1, qe_bar)),
-                        _array2(Edd0 + c0 + float(dv[0]), Edd1 + c1 + float(dv[1])),
-                        _array2(ac0 + float(da[0]), ac1 + float(da[1])), qe_bar, state.qe_rate))
+        x0, x1 = self._output_setpoint_floats(Ed0, Ed1, alpha1, qe_bar)
+        v0, v1 = Edd0 + c0 + float(dv[0]), Edd1 + c1 + float(dv[1])
+        a0, a1 = ac0 + float(da[0]), ac1 + float(da[1])
+        qe_rate = state.qe_rate
+        sp = _setpoint((_array2(x0, x1), _array2(v0, v1), _array2(a0, a1), qe_bar, qe_rate))
+        state.setpoint_floats = (sp, (x0, x1, v0, v1, a0, a1, float(qe_bar), float(qe_rate)))
         return sp, phase, depth, (xc0, xc1)
 
 
@@ -928,8 +938,12 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
 
     def _normal_floats(self, state) -> tuple[float, float]:
         """:meth:`normal` as a pair of floats."""
-        s, c = math.sin(state.theta), math.cos(state.theta)  # t_hat = direction(theta) = (s, c), n_hat = (-c, s)
         d0, d1 = state.d.tolist()
+        return self._normal_pair(state, d0, d1)
+
+    def _normal_pair(self, state, d0: float, d1: float) -> tuple[float, float]:
+        """:meth:`_normal_floats` with ``state.d`` given as the floats ``(d0, d1)``."""
+        s, c = math.sin(state.theta), math.cos(state.theta)  # t_hat = direction(theta) = (s, c), n_hat = (-c, s)
         return (-c, s) if -c * d0 + s * d1 < 0 else (c, -s)
 
     def rotation_feedforward(self, state, f: float, d: np.ndarray) -> np.ndarray:
@@ -1044,13 +1058,13 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         normal = None  # this sample's estimated normal (θ and d do not change below), read once
         if phase == "slide" and opt.rotation_feedforward and self.flexible and not held:
             # (not while a drive saturates: the feed-forward would push the set point on, as the law's integral)
-            normal = self._normal_floats(state)
+            normal = self._normal_pair(state, d0, d1)
             c0, c1 = self._rotation_feedforward_floats(state, f, d0, d1, normal)
             xd0, xd1 = xd0 + c0, xd1 + c1
         f_ref = self.force_reference(state, t) if held else f_ref
         offset, rate = self.force_law.unknown_step(f, dt, f_ref)
         if state.normal_estimated and state.slide_gain_cosine > 0.0:
-            n0, n1 = self._normal_floats(state) if normal is None else normal
+            n0, n1 = self._normal_pair(state, d0, d1) if normal is None else normal
             offset *= self._slide_gain_factor_floats(state, n0, n1, d0, d1)
         if self.force_law.name == "jung":
             # position-based impedance: the set point integrates the press rate along d and the slide
@@ -1068,6 +1082,10 @@ class UnknownSurfaceSetpoints(SurfaceSetpoints):
         at0, at1 = a * th0, a * th1
         state.qe_bar = self.elastic_setpoint(state, terms, (at0, at1), t_next)
         dv, da = self._ff_corrections(state, t_next)
-        sp = _setpoint((x_next, _array2(xd0 + float(dv[0]), xd1 + float(dv[1])),
-                        _array2(at0 + float(da[0]), at1 + float(da[1])), state.qe_bar, state.qe_rate))
+        v0, v1 = xd0 + float(dv[0]), xd1 + float(dv[1])
+        a0, a1 = at0 + float(da[0]), at1 + float(da[1])
+        qe_bar, qe_rate = state.qe_bar, state.qe_rate
+        sp = _setpoint((x_next, _array2(v0, v1), _array2(a0, a1), qe_bar, qe_rate))
+        x0, x1 = x_next.tolist()
+        state.setpoint_floats = (sp, (x0, x1, v0, v1, a0, a1, float(qe_bar), float(qe_rate)))
         return sp, phase, math.nan, _NAN2

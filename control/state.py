@@ -58,20 +58,25 @@ class ImpedanceState(ControllerState):
         Tool axis ``(sin β, cos β)`` at the last sample (eq. 12).
     q_e, q_e_dot : float
         Estimated elastic coordinate and rate at the last sample (0 for the rigid model).
-    E_now : ndarray, shape (2,) or None
-        Estimated end-effector position at the last sample, m.
-    tips : deque of ndarray
-        The last ``theta_samples + 1`` estimated contact points (eq. 13).
+    E_now : tuple of float or None
+        Estimated end-effector position at the last sample, m (a pair of floats).
+    tips : deque of tuple
+        The last ``theta_samples + 1`` estimated contact points (eq. 13), pairs of floats (the set points also
+        read 2-arrays).
     theta : float
         Direction of motion along the surface θ, rad (eq. 13: from +y toward +x).
     t_contact : float or None
         Time of the first detected contact, s.
     setpoint : Setpoint or None
         The set point computed at the last sample for this one (eq. 14).
-    E_desired : ndarray, shape (2,) or None
-        Desired end-effector position of that set point, m.
-    v_path : ndarray, shape (2,) or None
-        Planned contact-point velocity, m/s (the assumed friction acts against it).
+    setpoint_floats : tuple or None
+        ``(setpoint, floats)``: the surface set points' :attr:`setpoint` and its eight numbers
+        ``(*x_d, *xd_dot, *xd_ddot, qe_d, qed_d)`` as floats, for the position law's float path (used only while
+        ``setpoint_floats[0] is setpoint``).
+    E_desired : ndarray or tuple of float, shape (2,), or None
+        Desired end-effector position of that set point, m (the known surface: a pair of floats).
+    v_path : tuple of float or None
+        Planned contact-point velocity, m/s (the assumed friction acts against it), a pair of floats.
     Q_contact : ndarray, shape (n_i,) or None
         Estimated generalized contact force on the model's ``q_i``, N.
     qe_bar, qe_rate : float
@@ -116,13 +121,14 @@ class ImpedanceState(ControllerState):
     d: np.ndarray | None = None
     q_e: float = 0.0
     q_e_dot: float = 0.0
-    E_now: np.ndarray | None = None
+    E_now: tuple | None = None
     tips: deque = field(default_factory=deque)
     theta: float = 0.0
     t_contact: float | None = None
     setpoint: Any = None
-    E_desired: np.ndarray | None = None
-    v_path: np.ndarray | None = None
+    setpoint_floats: tuple | None = None
+    E_desired: np.ndarray | tuple | None = None
+    v_path: tuple | None = None
     Q_contact: np.ndarray | None = None
     qe_bar: float = 0.0
     qe_rate: float = 0.0
