@@ -424,7 +424,17 @@ class SensorEstimator:
                 v0, v1 = self._v[0] + T * float(q_i_ddot[0]), self._v[1] + T * float(q_i_ddot[1])
                 self._v = (v0 + a * (sd0 - v0), v1 + a * (sd1 - v1))
             sd0, sd1 = self._v
-        return make_estimate(float(reading.t), np.array([s0, s1, qe_use]), np.array([sd0, sd1, qe_dot]), qe, d)
+        return make_estimate(float(reading.t), _array3(s0, s1, qe_use), _array3(sd0, sd1, qe_dot), qe, d)
+
+
+def _array3(a: float, b: float, c: float, _empty=np.empty) -> np.ndarray:
+    """``np.array([a, b, c])`` of three numbers, one of them a float (the same float64 array; filled instead of
+    converted from a list: numpy's dtype and shape discovery costs about as much as the rest of the call)."""
+    x = _empty(3)
+    x[0] = a
+    x[1] = b
+    x[2] = c
+    return x
 
 
 def _floats2(a) -> list:

@@ -98,6 +98,7 @@ from control.setpoints import (
     SpeedProfile,
     UnknownSurfaceSetpoints,
     _array2,
+    _array3,
     lowpass_coefficient,
 )
 from control.state import IMPEDANCE_LOG_KEYS, ImpedanceState
@@ -915,7 +916,7 @@ class ImpedanceController:
                                                          F[fa + 1] + min(max(u1, -lim1), lim1) + Q1, F[fa + 2] + Q2))
                 lever_acc = solve_floats(F[mb:mb + 9], (L0, L1, L2))[2]
             self._lever_in = lever_acc
-            st.Q_contact = np.array([Q0, Q1, Q2]) if touching else np.zeros(3)
+            st.Q_contact = _array3(Q0, Q1, Q2) if touching else np.zeros(3)
             if touching and mu_obs is not None and was and v_path is not None:
                 self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c,
                                      lever)

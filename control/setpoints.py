@@ -64,6 +64,15 @@ def _array2(a: float, b: float, _empty=np.empty) -> np.ndarray:
     return x
 
 
+def _array3(a: float, b: float, c: float, _empty=np.empty) -> np.ndarray:
+    """``np.array([a, b, c])`` of three Python floats, as :func:`_array2`."""
+    x = _empty(3)
+    x[0] = a
+    x[1] = b
+    x[2] = c
+    return x
+
+
 class Setpoint(NamedTuple):
     """What the position law tracks at one sample (frozen).
 
@@ -270,9 +279,9 @@ class KnownSurfacePath:
         t_press = self.t_start + self.approach_time
         t_slide = t_press + self.settle
         object.__setattr__(self, "_times", (t_press, t_slide, t_slide + self.profile.duration))
-        # sample_floats' last time and result: the known surface's set point samples the path at t_next and, at
-        # the next sample, at that same t again (a pure function of t: the same floats)
-        object.__setattr__(self, "_last", [None, None])
+        # sample_floats' two latest times and results: the known surface's set point samples the path at t_next
+        # and at t, and at the next sample at that t_next again as its t (a pure function of t: the same floats)
+        object.__setattr__(self, "_last", [None, None, None, None])
 
     @property
     def t_press(self) -> float:
@@ -301,11 +310,18 @@ class KnownSurfacePath:
     def sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:
         """:meth:`sample` as six floats ``(x, y, v_x, v_y, a_x, a_y)``."""
         last = self._last
-        if t == last[0] and type(t) is float:
+        if type(t) is not float:
+            return self._sample_floats(t)
+        if t == last[0]:
             return last[1]
+        if t == last[2]:
+            return last[3]
         out = self._sample_floats(t)
-        if type(t) is float:
-            last[0], last[1] = t, out
+        t0 = last[0]
+        if t0 is None or t > t0:  # (the two latest times kept: t_next replaces the older, t is then found)
+            last[2], last[3], last[0], last[1] = t0, last[1], t, out
+        else:
+            last[2], last[3] = t, out
         return out
 
     def _sample_floats(self, t: float) -> tuple[float, float, float, float, float, float]:

@@ -400,7 +400,8 @@ def test_blend_sigma_shortcut_equals_blend7_bit_for_bit():
 
 
 def test_known_path_sample_floats_once_per_time_equals_a_fresh_sample():
-    """KnownSurfacePath.sample_floats keeps its last sample: a repeated time gives the floats of a fresh call."""
+    """KnownSurfacePath.sample_floats keeps its last two samples: a repeated time gives the floats of a fresh call
+    (as the known surface's set point samples it: t + dt and t at each sample)."""
     from control.setpoints import KnownSurfacePath, SpeedProfile
 
     path = KnownSurfacePath([0.8, 0.54], [0.81, 0.555], [1.0, 0.2], SpeedProfile(0.3, 0.2, 0.15))
@@ -410,6 +411,9 @@ def test_known_path_sample_floats_once_per_time_equals_a_fresh_sample():
         first = path.sample_floats(t)
         assert _hex(path.sample_floats(t)) == _hex(first) == _hex(fresh._sample_floats(t))
         assert _hex(path.sample_floats(np.float64(t))) == _hex(first)  # (another type: sampled, not kept)
+    for t in np.arange(0.0, 2.0, 1e-3).tolist():
+        for tt in (t + 1e-3, t, t + 1e-3):
+            assert _hex(path.sample_floats(tt)) == _hex(fresh._sample_floats(tt))
 
 
 @pytest.mark.parametrize("make", [rigid_model, flexible_model])
