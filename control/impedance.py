@@ -803,7 +803,14 @@ class ImpedanceController:
         st = self.state
         model = self.model
         est = self.estimator.update(reading, st.q_i_ddot)
-        terms = model.evaluate(est.q_i, est.q_i_dot)
+        q_i, q_i_dot = est.q_i, est.q_i_dot
+        if type(q_i) is np.ndarray and type(q_i_dot) is np.ndarray and q_i.dtype == q_i_dot.dtype == np.float64:
+            # the model evaluated with the estimate's lists (ControllerModel.evaluate_arrays_lists: the same terms)
+            qd = q_i_dot.tolist()
+            terms, q_list = model.evaluate_arrays_lists(q_i, q_i_dot, q_i.tolist(), qd)
+        else:
+            terms = model.evaluate(q_i, q_i_dot)
+            qd, q_list = terms.q_i_dot.tolist(), terms.q.tolist()
         st.estimate, st.terms = est, terms
         t = float(est.t)
         mu_obs = self._mu_observer
@@ -817,10 +824,9 @@ class ImpedanceController:
         ix = self._offsets
         n_i = model.n_i
         flexible = self.flexible
-        qd = est.q_i_dot.tolist()
-        alpha1 = float(terms.q[n_i])
+        alpha1 = q_list[n_i]
         alpha1_dot = F[ix["q_dot"] + n_i]
-        q_e = float(est.q_i[2]) if flexible else 0.0
+        q_e = q_list[2] if flexible else 0.0
         q_e_dot = qd[2] if flexible else 0.0
         st.q_e, st.q_e_dot = q_e, q_e_dot
         a = ix["x"]

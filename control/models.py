@@ -516,6 +516,19 @@ class ControllerModel:
         flat = self._projected(q_list, q_i_dot.tolist(), self.parameters)
         return ModelTerms(flat, self._index, np.array(q_list), q_i_dot, self.B, self._B_bar)
 
+    def evaluate_arrays_lists(self, q_i: np.ndarray, q_i_dot: np.ndarray, qi: list,
+                              qid: list) -> tuple[ModelTerms, list]:
+        """:meth:`evaluate` of the float arrays ``q_i``, ``q_i_dot`` given with their lists ``qi``, ``qid``
+        (``q_i.tolist()``, ``q_i_dot.tolist()``; not changed) for the per-sample path: ``(terms, q)``, ``q`` the
+        list of ``terms.q`` (the same numbers as :meth:`evaluate`)."""
+        if self._fused is not None:
+            fused = self._fused_call(list(qi), qid)
+            if fused is not None:
+                q = fused[0]
+                return ModelTerms._of_list(fused[1], self._index, np.array(q), q_i_dot, self.B, self._B_bar), q
+        terms = self.evaluate(q_i, q_i_dot)
+        return terms, terms.q.tolist()
+
     def evaluate_list(self, q_i: list, q_i_dot: list) -> tuple[list, list]:
         """Float fast path of :meth:`evaluate` (same numbers): plain lists in, ``(q, flat)`` out.
 

@@ -431,3 +431,18 @@ def test_output_setpoint_float_path_equals_reference(make):
         fast = _array2(*sp._output_setpoint_floats(*E_d.tolist(), float(alpha1), float(qe_d)))
         assert fast.dtype == ref.dtype and fast.shape == ref.shape and _hex(fast) == _hex(ref)
         assert _array2(*E_d.tolist()).tobytes() == np.array(E_d.tolist()).tobytes()
+
+
+@pytest.mark.parametrize("make", [rigid_model, flexible_model])
+def test_evaluate_with_the_estimates_lists_equals_evaluate_bit_for_bit(make):
+    """ControllerModel.evaluate_arrays_lists (the impedance controller's per-sample call) gives evaluate's terms
+    and q, and leaves the lists it is given as they were."""
+    model = make(ROBOT)
+    for q_i, q_i_dot in _states(model, 100):
+        ref = model.evaluate(q_i, q_i_dot)
+        qi, qid = q_i.tolist(), q_i_dot.tolist()
+        terms, q = model.evaluate_arrays_lists(q_i, q_i_dot, qi, qid)
+        assert qi == q_i.tolist() and qid == q_i_dot.tolist()
+        assert _hex(q) == _hex(ref.q.tolist()) == _hex(terms.q.tolist())
+        assert _hex(terms.flat_list) == _hex(ref.flat_list)
+        assert terms.q_i_dot is q_i_dot
