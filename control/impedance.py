@@ -97,9 +97,11 @@ from control.setpoints import (
     Setpoint,
     SpeedProfile,
     UnknownSurfaceSetpoints,
+    _array2,
+    _array3,
     lowpass_coefficient,
 )
-from control.state import ImpedanceState
+from control.state import IMPEDANCE_LOG_KEYS, ImpedanceState
 from fem_data.errors import ParameterError
 from lambda_exu.kinematics import carriages_for_tip
 from lambda_exu.sensors import SensorReading
@@ -692,6 +694,7 @@ class ImpedanceController:
         # where the blocks the sample reads start in the model's flat output (ModelTerms.flat_list)
         ix = self.model._index
         self._offsets = {name: ix[name][0] for name in ("q_dot", "x", "J", "J_dot_q_dot", "f_bar", "M_bar", "J_c")}
+        self._ix_friction = (self._offsets["J_c"] + self.model.n_i * self.model.n_i, self._offsets["M_bar"])
         self._force_limits = np.array([robot.slider1.force_limit, robot.slider2.force_limit])
         self._force_limits_list = self._force_limits.tolist()
         self._a_force = lowpass_coefficient(opt.force_filter_hz, dt)
@@ -754,6 +757,7 @@ class ImpedanceController:
         self.mu_hat = self.options.friction_estimate
         self._qe_lever = 0.0
         self._lever_in = None
+        self._log_appends = None
         self.state = ImpedanceState(tips=deque(maxlen=self.options.theta_samples + 1))
         self.setpoints.start(self.state)
 
@@ -799,7 +803,14 @@ class ImpedanceController:
         st = self.state
         model = self.model
         est = self.estimator.update(reading, st.q_i_ddot)
-        terms = model.evaluate(est.q_i, est.q_i_dot)
+        q_i, q_i_dot = est.q_i, est.q_i_dot
+        if type(q_i) is np.ndarray and type(q_i_dot) is np.ndarray and q_i.dtype == q_i_dot.dtype == np.float64:
+            # the model evaluated with the estimate's lists (ControllerModel.evaluate_arrays_lists: the same terms)
+            qd = q_i_dot.tolist()
+            terms, q_list = model.evaluate_arrays_lists(q_i, q_i_dot, q_i.tolist(), qd)
+        else:
+            terms = model.evaluate(q_i, q_i_dot)
+            qd, q_list = terms.q_i_dot.tolist(), terms.q.tolist()
         st.estimate, st.terms = est, terms
         t = float(est.t)
         mu_obs = self._mu_observer
@@ -813,10 +824,9 @@ class ImpedanceController:
         ix = self._offsets
         n_i = model.n_i
         flexible = self.flexible
-        qd = est.q_i_dot.tolist()
-        alpha1 = float(terms.q[n_i])
+        alpha1 = q_list[n_i]
         alpha1_dot = F[ix["q_dot"] + n_i]
-        q_e = float(est.q_i[2]) if flexible else 0.0
+        q_e = q_list[2] if flexible else 0.0
         q_e_dot = qd[2] if flexible else 0.0
         st.q_e, st.q_e_dot = q_e, q_e_dot
         a = ix["x"]
@@ -845,14 +855,14 @@ class ImpedanceController:
         f_raw = float(reading.force)
         beta = tool_angle_beta(alpha1, q_e, self.r)
         d0, d1 = math.sin(beta), math.cos(beta)  # direction(beta)
-        st.d = d = np.array([d0, d1])
+        st.d = _array2(d0, d1)
         st.f_detect += self._a_detect * (f_raw - st.f_detect)
         was = self.detector.in_contact
         contact = self.detector.update(st.f_detect, t)
         normal = None
         if self.force_filter is not None and was:
             # in contact: the tool force from the Kalman filter on the motion (ForceKalman)
-            normal = self.setpoints._normal_floats(st)
+            normal = self.setpoints._normal_pair(st, d0, d1)
             # the tool's rotation: the link's angle and its bending at the elastic set point's rate (decision 019)
             st.f = self.force_filter.update(st.f, f_raw, (Ed0, Ed1), (d0, d1), normal,
                                             -(alpha1_dot + self.r * st.qe_rate),
@@ -860,6 +870,7 @@ class ImpedanceController:
         else:
             st.f += self._a_force * (f_raw - st.f)
         f = st.f
+        lever = tool_length(f, self.k, self.l0)  # the tool's loaded length at this sample's force
         if contact and not was and st.t_contact is None:
             # the contact began before it was declared: the slide is timed from the estimated onset
             st.t_contact = self.detector.onset if self.options.contact_onset else t
@@ -874,17 +885,21 @@ class ImpedanceController:
         F_c = None
         if touching:
             if normal is None:
-                normal = self.setpoints._normal_floats(st)
+                normal = self.setpoints._normal_pair(st, d0, d1)
             F_c = _contact_force_floats(f, (d0, d1), normal, v_path, self.mu_hat, self.options.friction_velocity)
         if flexible and law.floats:
             # eq. (10), J_E, Q = J_E^T F_c, its compensation and the model's q_i_ddot in one float function
             # (control.laws.impedance_sample_floats; compiled by numba when enabled)
             sp = st.setpoint
-            x_d, xd_dot, xd_ddot = sp.x_d, sp.xd_dot, sp.xd_ddot
-            spf = ((*x_d.tolist(), *xd_dot.tolist(), *xd_ddot.tolist(), float(sp.qe_d), float(sp.qed_d))
-                   if type(x_d) is np.ndarray and type(xd_dot) is np.ndarray and type(xd_ddot) is np.ndarray
-                   else (*map(float, x_d), *map(float, xd_dot), *map(float, xd_ddot), float(sp.qe_d),
-                         float(sp.qed_d)))
+            pf = st.setpoint_floats
+            if pf is not None and pf[0] is sp:  # the set point's floats, kept by the surface set points
+                spf = pf[1]
+            else:
+                x_d, xd_dot, xd_ddot = sp.x_d, sp.xd_dot, sp.xd_ddot
+                spf = ((*x_d.tolist(), *xd_dot.tolist(), *xd_ddot.tolist(), float(sp.qe_d), float(sp.qed_d))
+                       if type(x_d) is np.ndarray and type(xd_dot) is np.ndarray and type(xd_ddot) is np.ndarray
+                       else (*map(float, x_d), *map(float, xd_dot), *map(float, xd_ddot), float(sp.qe_d),
+                             float(sp.qed_d)))
             KP, KD, KE = law._gains4
             a, b, m, c = ix["J_dot_q_dot"], ix["f_bar"], ix["M_bar"], ix["J_c"] + 9
             Fc0, Fc1 = F_c if touching else (0.0, 0.0)
@@ -897,8 +912,7 @@ class ImpedanceController:
             if touching and self.known and self.options.known_tip_lever:
                 # the contact force at the tool's tip (decision 018, fifth session): the lever's generalized force
                 ja, mb, fa = ix["J_c"] + n_i * n_i, ix["M_bar"], ix["f_bar"]
-                L0, L1, L2 = tool_lever_force_floats((F[ja], F[ja + 1], F[ja + 2]), self.r,
-                                                     tool_length(f, self.k, self.l0), d0, d1, Fc0, Fc1)
+                L0, L1, L2 = tool_lever_force_floats((F[ja], F[ja + 1], F[ja + 2]), self.r, lever, d0, d1, Fc0, Fc1)
                 if self.options.compensate_contact_force:
                     c0, c1 = law.contact_compensation_floats(F, (L0, L1, L2))
                     u0, u1 = u0 - c0, u1 - c1
@@ -908,9 +922,10 @@ class ImpedanceController:
                                                          F[fa + 1] + min(max(u1, -lim1), lim1) + Q1, F[fa + 2] + Q2))
                 lever_acc = solve_floats(F[mb:mb + 9], (L0, L1, L2))[2]
             self._lever_in = lever_acc
-            st.Q_contact = np.array([Q0, Q1, Q2]) if touching else np.zeros(3)
+            st.Q_contact = _array3(Q0, Q1, Q2) if touching else np.zeros(3)
             if touching and mu_obs is not None and was and v_path is not None:
-                self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c)
+                self._adapt_friction(f, (d0, d1), normal, v_path, ((E00, E01, E02), (E10, E11, E12)), terms, F_c,
+                                     lever)
             st.q_i_ddot = (a0, a1, a2)
         else:
             if law.floats:
@@ -927,7 +942,7 @@ class ImpedanceController:
                 else:
                     J_E = ((J[0], J[1]), (J[2], J[3]))
                 if mu_obs is not None and was and v_path is not None:
-                    self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c)
+                    self._adapt_friction(f, (d0, d1), normal, v_path, J_E, terms, F_c, lever)
                 Fc0, Fc1 = F_c
                 Q = [J_E[0][k] * Fc0 + J_E[1][k] * Fc1 for k in range(n_i)]
                 st.Q_contact = np.array(Q)
@@ -948,17 +963,17 @@ class ImpedanceController:
                 st.q_i_ddot = solve_floats(F[b:b + 9], (fb0 + min(max(u0, -lim0), lim0) + Q[0],
                                                         fb1 + min(max(u1, -lim1), lim1) + Q[1], fb2 + 0.0 + Q[2]))
         st.u_command = (u0, u1)  # for the set point's anti-windup (SurfaceSetpoints.saturated)
-        lever = tool_length(f, self.k, self.l0)
-        st.tips.append(np.array([E0 + lever * d0, E1 + lever * d1]))
-        st.E_now = E = np.array([E0, E1])
+        # the contact point, E and the 2-vectors passed to the set points as pairs of floats (they read floats)
+        st.tips.append((E0 + lever * d0, E1 + lever * d1))
+        st.E_now = E = (E0, E1)
         t_next = t + self.sample_time
-        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, d, np.array([Ed0, Ed1]),
-                                                      np.array([x0, x1]), alpha1)
+        sp, phase, depth, x_c = self.setpoints.update(st, terms, t, t_next, f, (d0, d1), (Ed0, Ed1), (x0, x1),
+                                                      alpha1)
         st.setpoint = sp
         self._log(st, t, phase, contact, f, beta, depth, x_c, sp, E, q_e)
-        return np.array([u0, u1])
+        return _array2(u0, u1)
 
-    def _adapt_friction(self, f: float, d, normal, v_path, J_E, terms, F_c) -> None:
+    def _adapt_friction(self, f: float, d, normal, v_path, J_E, terms, F_c, lever: float | None = None) -> None:
         """Update ``μ̂`` (:attr:`mu_hat`) from the link's bending the model does not explain (in contact).
 
         The observer ``_mu_observer`` fits the gauges' ``q_e`` with the model's ``q̈_e`` and a disturbance state
@@ -970,21 +985,21 @@ class ImpedanceController:
         ``0 … friction_max`` (docs/decisions/018-online-friction-estimate.md).
 
         On floats: ``d``, ``normal``, ``v_path`` and ``F_c`` 2-vectors (arrays or pairs), ``J_E`` the
-        end-effector Jacobian (2 rows of 3), ``terms`` the model's terms (:class:`control.models.ModelTerms`).
+        end-effector Jacobian (2 rows of 3), ``terms`` the model's terms (:class:`control.models.ModelTerms`);
+        ``lever`` the tool's loaded length at ``f`` if known (:func:`control.force_laws.tool_length`).
         """
         opt = self.options
         dmu = 0.01
         G0, G1 = _contact_force_floats(f, d, normal, v_path, self.mu_hat + dmu, opt.friction_velocity)
         F0, F1 = F_c.tolist() if isinstance(F_c, np.ndarray) else F_c
         dF0, dF1 = (G0 - F0) / dmu, (G1 - F1) / dmu
-        lever = tool_length(f, self.k, self.l0)
-        model = self.model
+        if lever is None:
+            lever = tool_length(f, self.k, self.l0)
         F = terms.flat_list
-        ix = self._offsets
-        a, m = ix["J_c"] + model.n_i * model.n_i, ix["M_bar"]  # the row of alpha1 in J_c; M_bar
+        a, m = self._ix_friction  # the row of alpha1 in J_c; M_bar
         (E00, E01, E02), (E10, E11, E12) = J_E[0], J_E[1]
         # the lever's share of the estimated contact force and the sensitivity s (control.laws)
-        lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), float(self.r), lever,
+        lever_acc, s = friction_sensitivity()(tuple(F[m:m + 9]), (F[a], F[a + 1], F[a + 2]), self.r, lever,
                                               float(d[1]), -float(d[0]), (E00, E01, E02, E10, E11, E12),
                                               F0, F1, dF0, dF1)
         # (with known_tip_lever the model's q_e_ddot has the lever's share already)
@@ -995,19 +1010,24 @@ class ImpedanceController:
         target = self._mu_observer.d / s
         self.mu_hat = min(max(self.mu_hat + self._a_mu * (target - self.mu_hat), 0.0), opt.friction_max)
 
-    @staticmethod
-    def _log(st: ImpedanceState, t, phase, contact, f, beta, depth, x_c, sp, E, q_e) -> None:
+    def _log(self, st: ImpedanceState, t, phase, contact, f, beta, depth, x_c, sp, E, q_e) -> None:
         log = st.log
-        log["t"].append(t)
-        log["phase"].append(PHASES[phase])
-        log["contact"].append(contact)
-        log["force"].append(f)
-        log["beta"].append(beta)
-        log["theta"].append(st.theta)
-        log["depth"].append(depth)
-        log["E_desired"].append(st.E_desired)
-        log["x_contact_desired"].append(x_c)
-        log["v_command"].append(sp[1])
-        log["E_estimate"].append(E)
-        log["q_e"].append(q_e)
-        log["q_e_desired"].append(st.qe_bar)
+        appends = self._log_appends
+        if appends is None or appends[0] is not log:
+            # the lists' append methods, bound once per log (IMPEDANCE_LOG_KEYS' order)
+            appends = self._log_appends = (log, *(log[k].append for k in IMPEDANCE_LOG_KEYS))
+        (_, a_t, a_phase, a_contact, a_force, a_beta, a_theta, a_depth, a_E_desired, a_x_contact, a_v_command,
+         a_E_estimate, a_q_e, a_q_e_desired) = appends
+        a_t(t)
+        a_phase(PHASES[phase])
+        a_contact(contact)
+        a_force(f)
+        a_beta(beta)
+        a_theta(st.theta)
+        a_depth(depth)
+        a_E_desired(st.E_desired)
+        a_x_contact(x_c)
+        a_v_command(sp[1])
+        a_E_estimate(E)
+        a_q_e(q_e)
+        a_q_e_desired(st.qe_bar)
