@@ -10,7 +10,8 @@ at run time (``DYNAMIC_ARCH``). Measured on one AMD EPYC machine, line-slow flex
 value: 2.2e-8 relative with the kernel chosen for it (Zen, as with ``OPENBLAS_CORETYPE=Haswell``), 2.1e-9 with
 ``SkylakeX``, 2.1e-8 with ``Sandybridge``; the rigid rows and numba on/off agree to 1e-9. A refactoring is
 checked to 1e-9 on one machine, before and after side by side (``LAMBDA_EXU_REGRESSION_RTOL=1e-9`` after the
-file was regenerated there). This is a regression file, not a truth: the truths (beam theory, the
+file was regenerated there; or ``tests/regen_paper_metrics.py``, which writes these rows on the base tree and
+compares them on the changed one). This is a regression file, not a truth: the truths (beam theory, the
 unreduced FE, energy, the paper's benchmarks) are asserted elsewhere.
 """
 
