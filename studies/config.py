@@ -838,7 +838,8 @@ def check_run(config: ScenarioConfig) -> dict[str, Any]:
     t_end = described.get("t_end")
     if isinstance(t_end, (int, float)) and not (math.isfinite(t_end) and t_end <= MAX_SIMULATED_S):
         raise ParameterError(f"{config.scenario} end time t_end", t_end,
-                             f"<= {MAX_SIMULATED_S:g} s of simulated time (shorten scenario.duration / hold)")
+                             f"<= {MAX_SIMULATED_S:g} s of simulated time (shorten the task: scenario.duration, "
+                             "time_scale, settle or hold)")
     check_plant_options(config.plant)
     get_controller(config.controller)
     if config.controller in ("rigid", "flexible"):

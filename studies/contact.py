@@ -727,13 +727,19 @@ def plot_contact(outcomes: Sequence[ScenarioOutcome], title: str | None = None):
 # ---------------------------------------------------------------------------------------------- registry
 def describe_contact(config) -> dict[str, Any]:
     """The contact scenario's parameters resolved from ``config`` (every :class:`ContactScenario` field, with
-    ``wall_stiffness`` and ``tool_stiffness`` as they act: the wall's penalty in N/m, the tool's k in N/m);
+    ``wall_stiffness`` and ``tool_stiffness`` as they act: the wall's penalty in N/m, the tool's k in N/m) and
+    ``t_end``, the simulated time at the time scale asked for (:func:`studies.config.check_run` bounds it);
     raises :class:`~fem_data.errors.ParameterError` for an unknown or invalid option."""
     scenario = _scenario_from_config(config.scenario, dict(config.scenario_options))
     robot = scenario.robot_for(config.robot_parameters())
-    wall, _ = wall_for(scenario, robot)
+    wall, geo = wall_for(scenario, robot)
     out = {f.name: getattr(scenario, f.name) for f in fields(scenario)}
     out.update(wall_stiffness=wall.stiffness, tool_stiffness=robot.tool.stiffness)
+    # the simulated time at the time scale asked for ("auto": as given; its stretch is bounded by the planner)
+    scale = 1.0 if scenario.time_scale == "auto" else float(scenario.time_scale)
+    speed, ramp = approach_for(scenario, config.controller_options, scale)
+    out["t_end"] = _t_end(scenario.scaled(scale), geo, replace(ImpedanceOptions(), approach_speed=speed,
+                                                                approach_ramp=ramp))
     return out
 
 
