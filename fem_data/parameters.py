@@ -489,6 +489,17 @@ class RobotParameters:
         """A copy with nested overrides, e.g. ``robot.replace(long_link={"length": 0.8})``."""
         return _merge(self, overrides, "")
 
+    def with_noise_free_sensors(self) -> RobotParameters:
+        """This robot with its sensors' noise levels, quantization and seed at zero (the gauges' positions kept):
+        the key of what is computed from the mechanics alone and kept per process (a shared plant, a line's
+        feed-forward, a contact task's plan), so that runs differing only in their sensors' noise share it."""
+        return self.replace(sensors=_NOISE_FREE_SENSORS)
+
+
+#: the sensors' fields :meth:`RobotParameters.with_noise_free_sensors` sets to zero
+_NOISE_FREE_SENSORS = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
+                       "encoder_resolution": 0.0, "seed": 0}
+
 
 def default_robot() -> RobotParameters:
     """The project's nominal robot (SPEC section 2)."""

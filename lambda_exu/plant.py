@@ -759,10 +759,6 @@ class LambdaPlant:
 #: how many plants :func:`shared_plant` keeps per process (least recently used dropped first)
 SHARED_PLANTS = 8
 _shared: OrderedDict = OrderedDict()
-#: the sensors' fields a plant's build does not read (noise levels, quantization, seed: only the sensor model of a
-#: run does, from ``plant.robot`` when it is simulated), set to these values in a shared plant's key
-_SENSOR_NOISE_FREE = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
-                      "encoder_resolution": 0.0, "seed": 0}
 
 
 def shared_plant(robot: RobotParameters, s0: tuple[float, float] | None = None, wall: Wall | None = None,
@@ -781,7 +777,9 @@ def shared_plant(robot: RobotParameters, s0: tuple[float, float] | None = None, 
     if options is not None and options.formulation != "ffrf":
         return LambdaPlant(robot, s0=s0, wall=wall, options=options)
     try:
-        key = (robot.replace(sensors=_SENSOR_NOISE_FREE), None if s0 is None else tuple(float(v) for v in s0), wall,
+        # a plant's build does not read the sensors' noise, quantization or seed (only a run's sensor model does,
+        # from ``plant.robot``): zeroed in the key
+        key = (robot.with_noise_free_sensors(), None if s0 is None else tuple(float(v) for v in s0), wall,
                options)
         plant = _shared.pop(key)
     except KeyError:
