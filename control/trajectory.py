@@ -58,10 +58,10 @@ __all__ = [
     "check_feasibility",
     "line_trajectory",
     "DRIVE_FRACTION",
-    "NOISE_FREE_SENSORS",
     "FEEDBACK_MARGIN",
     "DriveNeed",
     "feedforward_drive_forces",
+    "KeptResults",
     "drive_need",
     "check_drive_need",
     "shortest_feasible_duration",
@@ -418,14 +418,40 @@ class DriveNeed:
                 "drive_allowed_n": float(self.limit_n[k])}
 
 
-#: how many :func:`feedforward_drive_forces` results a process keeps (least recently used dropped first)
-_DRIVE_FORCES_KEPT = 16
-_drive_forces: OrderedDict = OrderedDict()
-#: the sensors' noise fields, set to zero in the key of a kept result (the feed-forward does not read the sensors;
-#: nor does :func:`studies.contact.plan_contact`)
-NOISE_FREE_SENSORS = {"encoder_noise": 0.0, "encoder_velocity_noise": 0.0, "strain_noise": 0.0, "force_noise": 0.0,
-                      "encoder_resolution": 0.0, "seed": 0}
-_NOISE_FREE = NOISE_FREE_SENSORS
+class KeptResults:
+    """The ``size`` most recently used results of a computation, kept per process under a hashable key (least
+    recently used dropped first): the line's feed-forward here, a contact task's plan
+    (:func:`studies.contact.plan_contact`)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = int(size)
+        self._kept: OrderedDict = OrderedDict()
+
+    def get(self, key_of, compute):
+        """``compute()``, or the result kept under ``key_of()``; a key that cannot be made or hashed (anything
+        unusual in the arguments) is computed and not kept."""
+        try:
+            key = key_of()
+            hash(key)
+        except Exception:  # noqa: BLE001 - anything unusual: not kept
+            return compute()
+        hit = self._kept.pop(key, None)
+        if hit is None:
+            hit = compute()
+        self._kept[key] = hit
+        while len(self._kept) > self.size:
+            self._kept.popitem(last=False)
+        return hit
+
+    def clear(self) -> None:
+        self._kept.clear()
+
+    def __len__(self) -> int:
+        return len(self._kept)
+
+
+#: the :func:`feedforward_drive_forces` results a process keeps
+_drive_forces = KeptResults(16)
 
 
 def feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,
@@ -437,19 +463,11 @@ def feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,
     fields zeroed (the feed-forward reads the mechanics only), the line's end points, duration and start, and
     ``dt``. See docs/decisions/104-speed.md.
     """
-    try:
-        key = (robot.replace(sensors=_NOISE_FREE), tuple(trajectory.start.tolist()), tuple(trajectory.end.tolist()),
-               float(trajectory.duration), float(trajectory.t_start), None if dt is None else float(dt))
-        hash(key)
-    except Exception:  # noqa: BLE001 - anything unusual: not kept
-        return _feedforward_drive_forces(robot, trajectory, dt)
-    hit = _drive_forces.pop(key, None)
-    if hit is None:
-        hit = _feedforward_drive_forces(robot, trajectory, dt)
-    _drive_forces[key] = hit
-    while len(_drive_forces) > _DRIVE_FORCES_KEPT:
-        _drive_forces.popitem(last=False)
-    return hit[0].copy(), hit[1].copy()
+    t, u = _drive_forces.get(
+        lambda: (robot.with_noise_free_sensors(), tuple(trajectory.start.tolist()), tuple(trajectory.end.tolist()),
+                 float(trajectory.duration), float(trajectory.t_start), None if dt is None else float(dt)),
+        lambda: _feedforward_drive_forces(robot, trajectory, dt))
+    return t.copy(), u.copy()
 
 
 def _feedforward_drive_forces(robot: RobotParameters, trajectory: LineTrajectory,

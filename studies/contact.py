@@ -68,7 +68,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from types import MappingProxyType
@@ -80,10 +79,10 @@ from control.force_laws import FORCE_LAWS
 from control.impedance import ImpedanceOptions, KnownSurfacePath, SpeedProfile
 from control.registry import ControllerTask, get_controller
 from control.trajectory import (
-    NOISE_FREE_SENSORS,
     PLANNING_FRICTION,
     ContactMotion,
     DriveNeed,
+    KeptResults,
     contact_drive_need,
     plan_contact_scale,
 )
@@ -251,12 +250,14 @@ def wall_for(scenario: ContactScenario, robot: RobotParameters) -> tuple[Wall, d
     return Wall(**kw), geometry
 
 
-def _t_end(scenario: ContactScenario, geometry: dict[str, np.ndarray], options: ImpedanceOptions) -> float:
+def _t_end(scenario: ContactScenario, geometry: dict[str, np.ndarray], approach: tuple[float, float]) -> float:
+    """The simulated time of the task; the unknown surface's approach at ``approach = (speed m/s, ramp s)``."""
     prof = SpeedProfile(scenario.speed, scenario.slide_length, scenario.ramp)
     if scenario.known:
         return scenario.t_start + scenario.approach_time + scenario.settle + prof.duration + scenario.hold
     dist = float(np.linalg.norm(geometry["contact_start"] - geometry["tip_start"]))
-    t_contact = options.approach_ramp / 2 + dist / options.approach_speed + 0.05
+    speed, ramp = approach
+    t_contact = ramp / 2 + dist / speed + 0.05
     return t_contact + scenario.settle + prof.duration + scenario.hold + 0.1
 
 
@@ -372,38 +373,30 @@ def contact_motion(scenario: ContactScenario, robot: RobotParameters, geometry: 
     return ContactMotion(t, point, np.zeros(t.size), force, normal, velocity, acceleration, float(t_end), friction)
 
 
-#: how many :func:`plan_contact` results a process keeps (least recently used dropped first)
-_PLANS_KEPT = 16
-_plans: OrderedDict = OrderedDict()
+#: the :func:`plan_contact` results a process keeps
+_plans = KeptResults(16)
 
 
 def plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_robot: RobotParameters | None = None,
                  controller_options: Mapping[str, Any] | None = None
                  ) -> tuple[ContactScenario, float, tuple[float, float] | None, DriveNeed]:
-    """:func:`_plan_contact`, kept per process for the same robot mechanics, scenario and approach.
+    """The contact task as it will be run (:func:`_plan_contact`), kept per process for the same robot mechanics,
+    scenario and approach.
 
     A study plans each contact task once per run (rigid and flexible controller, noise-free and noisy sensors):
-    the same numbers each time, computed once (about 0.45 s per task; decision 506). The key is the planning robot
-    with its sensors' noise fields zeroed (the plan reads the mechanics only, as
-    :func:`control.trajectory.feedforward_drive_forces`), the scenario and the controller's approach
-    (:func:`approach_for`). A refused task is not kept (it raises every time).
+    the same numbers each time, computed once (0.17-0.19 s per task; decision 506). The key is the planning robot
+    (``planning_robot``, default ``robot``, with the scenario's tool) with noise-free sensors
+    (:meth:`~fem_data.parameters.RobotParameters.with_noise_free_sensors`: the plan reads the mechanics only), the
+    scenario and the controller's approach (:func:`approach_for`). A refused task is not kept (it raises every
+    time).
     """
-    try:
-        plan_robot = scenario.robot_for(planning_robot or robot)
-        key = (plan_robot.replace(sensors=NOISE_FREE_SENSORS), scenario, approach_for(scenario, controller_options))
-        hash(key)
-    except Exception:  # noqa: BLE001 - anything unusual: not kept
-        return _plan_contact(scenario, robot, planning_robot, controller_options)
-    hit = _plans.pop(key, None)
-    if hit is None:
-        hit = _plan_contact(scenario, robot, planning_robot, controller_options)
-    _plans[key] = hit
-    while len(_plans) > _PLANS_KEPT:
-        _plans.popitem(last=False)
-    return hit
+    plan_robot = scenario.robot_for(planning_robot or robot)
+    return _plans.get(
+        lambda: (plan_robot.with_noise_free_sensors(), scenario, approach_for(scenario, controller_options)),
+        lambda: _plan_contact(scenario, plan_robot, controller_options))
 
 
-def _plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_robot: RobotParameters | None = None,
+def _plan_contact(scenario: ContactScenario, plan_robot: RobotParameters,
                   controller_options: Mapping[str, Any] | None = None
                   ) -> tuple[ContactScenario, float, tuple[float, float] | None, DriveNeed]:
     """The contact task as it will be run: the scenario at the time scale run (``time_scale`` applied, ``"auto"``
@@ -411,8 +404,8 @@ def _plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_ro
     for the task (None at scale 1: the controller's own) and the drive need.
 
     The need (:func:`control.trajectory.plan_contact_scale` of :func:`contact_motion`) is computed on
-    ``planning_robot`` (the robot the controller is given, with the scenario's tool; default ``robot``) for every
-    controller, so that all controllers run the same task.
+    ``plan_robot`` (the robot the controller is given, with the scenario's tool) for every controller, so that all
+    controllers run the same task.
 
     With ``scenario.check_drives`` False the task is run at its ``time_scale`` (``"auto"``: 1) whatever its need.
 
@@ -422,7 +415,6 @@ def _plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_ro
         Without ``"auto"``, a task that needs more than 80 % of a drive's limit (the message names the limit, the
         need and the shortest feasible time scale).
     """
-    plan_robot = scenario.robot_for(planning_robot or robot)
     _, geo = wall_for(scenario, plan_robot)
 
     def motion_at(x: float) -> ContactMotion:
@@ -485,7 +477,8 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     ctrl = factory(scenario.robot_for(model_robot), task, robot.sample_time,
                    MappingProxyType(controller_options))
     plant = shared_plant(robot, s0=robot.s_nominal, wall=wall, options=plant_options)
-    t_end = _t_end(scenario, geo, _approach_options(ctrl))
+    opts = _approach_options(ctrl)
+    t_end = _t_end(scenario, geo, (opts.approach_speed, opts.approach_ramp))
     t0 = time.perf_counter()
     try:
         res = plant.simulate(ctrl, t_end, raise_on_failure=True)
@@ -737,9 +730,7 @@ def describe_contact(config) -> dict[str, Any]:
     out.update(wall_stiffness=wall.stiffness, tool_stiffness=robot.tool.stiffness)
     # the simulated time at the time scale asked for ("auto": as given; its stretch is bounded by the planner)
     scale = 1.0 if scenario.time_scale == "auto" else float(scenario.time_scale)
-    speed, ramp = approach_for(scenario, config.controller_options, scale)
-    out["t_end"] = _t_end(scenario.scaled(scale), geo, replace(ImpedanceOptions(), approach_speed=speed,
-                                                                approach_ramp=ramp))
+    out["t_end"] = _t_end(scenario.scaled(scale), geo, approach_for(scenario, config.controller_options, scale))
     return out
 
 

@@ -211,27 +211,36 @@ def test_speed_profile_distance_is_the_integral_of_speed():
         SpeedProfile(0.3, 0.05, 0.4)
 
 
-@pytest.mark.parametrize("shaper", ["zv", "zvd"])
-def test_shaped_speed_profile_keeps_the_windows_and_leaves_no_residual_oscillation(shaper):
-    f_n, T, Tc = 5.0, 0.5, 1.0 / 6.0
-    plain = SpeedProfile(0.3, 0.2, T)
-    prof = SpeedProfile(0.3, 0.2, T, shaper=shaper, shaper_hz=f_n)
+def _shaped_profile_grid(prof: SpeedProfile, plain: SpeedProfile, ramp: float, cruise_time: float) -> np.ndarray:
+    """Check a shaped profile against its plain twin (the same windows, the distance, rates consistent, the same
+    constant-speed window) and return its time grid."""
     assert (prof.duration, prof.cruise_time) == pytest.approx((plain.duration, plain.cruise_time), rel=1e-12)
     t = np.linspace(0.0, prof.duration + 0.2, 40001)
     s, v, a = np.array([prof.sample(x) for x in t]).T
     assert s[-1] == pytest.approx(0.2, rel=1e-12)
     np.testing.assert_allclose(np.gradient(s, t), v, atol=2e-4)
     np.testing.assert_allclose(np.gradient(v, t), a, atol=5e-3)
-    cruise = (t > T + 1e-6) & (t < T + Tc - 1e-6)
+    cruise = (t > ramp + 1e-6) & (t < ramp + cruise_time - 1e-6)
     np.testing.assert_allclose(v[cruise], 0.3, rtol=1e-12)  # the same constant-speed window
-    # independent truth: an undamped oscillator at f_n driven by the acceleration (x'' + w^2 x = a); its
-    # residual amplitude after the first ramp is |integral of a(t) exp(-i w t) dt| / w
-    w = 2.0 * math.pi * f_n
-    up = t <= T
-    residual = {}
-    for name, acc in (("plain", np.array([plain.sample(x)[2] for x in t[up]])), (shaper, a[up])):
-        residual[name] = abs(np.trapezoid(acc * np.exp(-1j * w * t[up]), t[up])) / w
-    assert residual[shaper] < 1e-3 * residual["plain"]
+    return t
+
+
+def _residual(prof: SpeedProfile, f: float, t: np.ndarray) -> float:
+    """Independent truth: an undamped oscillator at ``f`` Hz driven by the profile's acceleration on ``t``
+    (x'' + w^2 x = a); its residual amplitude after the grid is |integral of a(t) exp(-i w t) dt| / w."""
+    w = 2.0 * math.pi * f
+    acc = np.array([prof.sample(x)[2] for x in t])
+    return abs(np.trapezoid(acc * np.exp(-1j * w * t), t)) / w
+
+
+@pytest.mark.parametrize("shaper", ["zv", "zvd"])
+def test_shaped_speed_profile_keeps_the_windows_and_leaves_no_residual_oscillation(shaper):
+    f_n, T, Tc = 5.0, 0.5, 1.0 / 6.0
+    plain = SpeedProfile(0.3, 0.2, T)
+    prof = SpeedProfile(0.3, 0.2, T, shaper=shaper, shaper_hz=f_n)
+    t = _shaped_profile_grid(prof, plain, T, Tc)
+    up = t[t <= T]  # after the first ramp
+    assert _residual(prof, f_n, up) < 1e-3 * _residual(plain, f_n, up)
     with pytest.raises(ParameterError, match="shaper_hz"):
         SpeedProfile(0.3, 0.2, 0.1, shaper="zvd", shaper_hz=2.0)  # span 0.5 s longer than the ramp
     with pytest.raises(ParameterError, match="shaper"):
@@ -246,24 +255,11 @@ def test_two_stage_zv_profile_leaves_no_residual_oscillation_at_either_mode():
     one = SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=f1)
     two = SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=f1, shaper_hz2=f2)
     assert two.span == pytest.approx(0.5 / f1 + 0.5 / f2, rel=1e-12)
-    assert (two.duration, two.cruise_time) == pytest.approx((plain.duration, plain.cruise_time), rel=1e-12)
-    t = np.linspace(0.0, two.duration + 0.2, 40001)
-    s, v, a = np.array([two.sample(x) for x in t]).T
-    assert s[-1] == pytest.approx(0.2, rel=1e-12)
-    np.testing.assert_allclose(np.gradient(s, t), v, atol=2e-4)
-    np.testing.assert_allclose(np.gradient(v, t), a, atol=5e-3)
-    cruise = (t > T + 1e-6) & (t < T + Tc - 1e-6)
-    np.testing.assert_allclose(v[cruise], 0.3, rtol=1e-12)
-    up = t <= T
-
-    def residual(prof, f):
-        w = 2.0 * math.pi * f
-        acc = np.array([prof.sample(x)[2] for x in t[up]])
-        return abs(np.trapezoid(acc * np.exp(-1j * w * t[up]), t[up])) / w
-
+    t = _shaped_profile_grid(two, plain, T, Tc)
+    up = t[t <= T]
     for f in (f1, f2):
-        assert residual(two, f) < 1e-3 * residual(plain, f)
-    assert residual(one, f2) > 0.1 * residual(plain, f2)  # one stage leaves the second mode excited
+        assert _residual(two, f, up) < 1e-3 * _residual(plain, f, up)
+    assert _residual(one, f2, up) > 0.1 * _residual(plain, f2, up)  # one stage leaves the second mode excited
     assert SpeedProfile(0.3, 0.2, T, shaper="zv", shaper_hz=f1, shaper_hz2=0.0).sample(0.2) == one.sample(0.2)
     with pytest.raises(ParameterError, match="shaper_hz2"):
         SpeedProfile(0.3, 0.2, T, shaper="zvd", shaper_hz=f1, shaper_hz2=f2)
