@@ -29,6 +29,11 @@ both
     ``model_robot`` and ``calibrate`` (which the scenario applies to the robot it gives:
     :func:`studies.line.controller_model`) and ``estimator``.
 
+known surface
+    ``calibrate_wall``: the wall's friction identified by a probe pass first (read by the scenario:
+    :func:`studies.contact.probe_wall`), then told to the controller as ``impedance.friction_estimate`` with
+    ``impedance.known_tip_lever`` on.
+
 Presets (:data:`DEPARTURES`, :func:`preset_options`): ``flexible-paper`` is the flexible controller as the
 paper prints it, with only the changes it cannot run without (the stable sign of eq. 10, f̄ from eq. 4, the
 rotation of eqs. 16/18, the incremental eq. 15, the slide integrated across the tool axis); ``flexible-printed``
@@ -71,6 +76,8 @@ _COMMON_OPTIONS = ("model_robot", "calibrate", "estimator")
 _LINE_OPTIONS = ("gains",)
 #: options of the contact tasks
 _CONTACT_OPTIONS = ("impedance", "position_gains", "position_cost", "position")
+#: options of the known-surface task only (calibrate_wall: read by the scenario, studies.contact.probe_wall)
+_KNOWN_OPTIONS = ("calibrate_wall",)
 #: the line task's ``gains`` choices
 _GAIN_CHOICES = ("default", "lqr", "lqr-output", "pd")
 
@@ -86,6 +93,8 @@ def accepted_options(task_kind: str | None = None) -> list[str]:
         keys |= line
     if task_kind != "line":
         keys |= set(_CONTACT_OPTIONS)
+    if task_kind in (None, "known-surface"):
+        keys |= set(_KNOWN_OPTIONS)
     return sorted(keys)
 
 

@@ -60,6 +60,13 @@ naming the limit, the need and the shortest feasible ``time_scale``, or with ``t
 it; the row reports ``time_scale``, ``duration_s``, ``drive_need_n``, ``drive_feedforward_n``,
 ``drive_allowed_n``.
 
+Known surface, ``controller.calibrate_wall = true``: before the task a probe pass on the same wall
+(:func:`probe_wall`: the rigid controller slides the task's path five times slower, assuming no friction) gives
+the wall's Coulomb coefficient from the drives' quasi-static balance (:mod:`control.friction_id`, sensor data
+only); the task then runs with ``impedance.friction_estimate`` its lower 2σ bound and ``known_tip_lever`` on
+(docs/decisions/020-wall-friction-probe.md). The row reports ``wall_friction_identified``, its ``_std``, the
+``wall_friction_used`` and the probe's ``wall_friction_samples`` and ``wall_friction_residual``.
+
 ``run_contact(scenario, controller, ...) -> ScenarioOutcome``; :func:`plot_known` / :func:`plot_unknown` draw
 the figures from several outcomes (rigid vs flexible).
 """
@@ -76,6 +83,12 @@ from typing import Any
 import numpy as np
 
 from control.force_laws import FORCE_LAWS
+from control.friction_id import (
+    FrictionIdentification,
+    FrictionIdentificationError,
+    FrictionProbe,
+    identify_wall_friction,
+)
 from control.impedance import ImpedanceOptions, KnownSurfacePath, SpeedProfile
 from control.registry import ControllerTask, get_controller
 from control.trajectory import (
@@ -83,6 +96,7 @@ from control.trajectory import (
     ContactMotion,
     DriveNeed,
     KeptResults,
+    contact_drive_forces,
     contact_drive_need,
     plan_contact_scale,
 )
@@ -375,6 +389,17 @@ def contact_motion(scenario: ContactScenario, robot: RobotParameters, geometry: 
 
 #: the :func:`plan_contact` results a process keeps
 _plans = KeptResults(16)
+_probes = KeptResults(16)
+
+#: the friction probe's slide: the task's time stretched by this factor (its speed divided by it; the nominal
+#: task's 0.17 s at full speed become 1.5 s at 0.06 m/s)
+PROBE_TIME_SCALE = 5.0
+#: the probe's window: the constant-speed part without its first fifth (the ramp's transient)
+PROBE_SKIP = 0.2
+#: the probe's sensor-noise seed is the run's plus this (an experiment of its own, not the task's noise)
+PROBE_SEED_OFFSET = 7919
+#: the known surface's compensation uses ``μ̂ − PROBE_SIGMAS σ`` (at least 0): decision 020
+PROBE_SIGMAS = 2.0
 
 
 def plan_contact(scenario: ContactScenario, robot: RobotParameters, planning_robot: RobotParameters | None = None,
@@ -432,6 +457,67 @@ def _plan_contact(scenario: ContactScenario, plan_robot: RobotParameters,
     return scenario.scaled(scale), scale, approach, need
 
 
+def probe_wall(scenario: ContactScenario, robot: RobotParameters,
+               model_robot: RobotParameters | None = None) -> FrictionIdentification:
+    """The known wall's Coulomb coefficient, identified from a probe pass on the plant (kept per process).
+
+    The pass is the known-surface task on the same wall, its time stretched by :data:`PROBE_TIME_SCALE`, under the
+    rigid controller assuming a frictionless wall (its drive forces carry 5-9 times less of the gauges' and
+    encoders' noise than the flexible controller's: decision 020); its sensor noise is seeded apart from the
+    task's (:data:`PROBE_SEED_OFFSET`). :func:`control.friction_id.identify_wall_friction` reads the coefficient
+    from the commanded forces, encoders, gauges and force sensor over the planned constant-speed part (less its
+    first :data:`PROBE_SKIP`), with the robot the controller believes (``model_robot``, default ``robot``) and the
+    wall's known geometry.
+
+    Parameters
+    ----------
+    scenario : ContactScenario
+        A known-surface scenario (its wall and path; its own time scale is not used).
+    robot : RobotParameters
+        The plant's robot.
+    model_robot : RobotParameters, optional
+        The robot the controller believes.
+    controller_options : mapping, optional
+        Only ``model_robot`` and ``calibrate`` are passed to the probe's controller.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown-surface scenario (its wall is not known; it estimates μ online, decision 018).
+    FrictionIdentificationError
+        A probe whose data do not support the identification (the cause named).
+    """
+    if not scenario.known:
+        raise ParameterError("controller.calibrate_wall", True, "a known-surface task (the unknown surface's wall "
+                             "is not known to probe; it estimates its friction online, decision 018)")
+    model_robot = model_robot or robot
+    probe = replace(scenario, time_scale=PROBE_TIME_SCALE, check_drives=True)
+    plant = robot.replace(sensors={"seed": robot.sensors.seed + PROBE_SEED_OFFSET}) if robot.sensors.seed else robot
+    return _probes.get(lambda: (plant, probe, scenario.robot_for(model_robot)),
+                       lambda: _probe_wall(probe, plant, scenario.robot_for(model_robot)))
+
+
+def _probe_wall(probe: ContactScenario, plant_robot: RobotParameters, model_robot: RobotParameters
+                ) -> FrictionIdentification:
+    scaled = probe.scaled(PROBE_TIME_SCALE)
+    wall, geo = wall_for(scaled, plant_robot)
+    # the planned carriage path from the controller's robot and the known wall (no friction planned)
+    motion = contact_motion(scaled, model_robot, geo, friction=0.0, step=model_robot.sample_time)
+    _, poses = contact_drive_forces(model_robot, motion, flexible=True, poses=True)
+    ctrl = FrictionProbe(motion.t, poses[:, :2], plant_robot.sample_time)
+    plant = shared_plant(plant_robot, s0=plant_robot.s_nominal, wall=wall)
+    try:
+        res = plant.simulate(ctrl, float(motion.t[-1]), raise_on_failure=True)
+    except SimulationError as err:
+        raise FrictionIdentificationError(f"friction probe: the probe pass failed: {err}") from None
+    path = known_path(scaled, geo)
+    profile = _profile(scaled)
+    start = path.t_slide + profile.ramp
+    window = (start + PROBE_SKIP * profile.cruise_time, start + profile.cruise_time)
+    limit = min(model_robot.slider1.force_limit, model_robot.slider2.force_limit)  # the data sheet's
+    return identify_wall_friction(res.data, model_robot, geo["normal"], geo["tangent"], window, limit)
+
+
 def run_contact(scenario: ContactScenario, controller: str, robot: RobotParameters | None = None,
                 controller_options: Mapping[str, Any] | None = None, plant_options: PlantOptions | None = None,
                 raise_on_failure: bool = False) -> ScenarioOutcome:
@@ -470,6 +556,16 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     robot = scenario.robot_for(robot or load_robot())
     controller_options = dict(controller_options or {})
     model_robot, model_record = controller_model(robot, controller_options)
+    if controller_options.pop("calibrate_wall", False):
+        ident = probe_wall(scenario, robot, model_robot)
+        impedance = dict(controller_options.get("impedance", {}))
+        if "friction_estimate" in impedance:
+            raise ParameterError("controller.impedance.friction_estimate", impedance["friction_estimate"],
+                                 "not given with controller.calibrate_wall (the probe identifies it)")
+        impedance.setdefault("known_tip_lever", True)
+        impedance["friction_estimate"] = ident.lower_bound(PROBE_SIGMAS)
+        controller_options["impedance"] = impedance
+        model_record = {**model_record, **ident.to_dict(), "wall_friction_used": impedance["friction_estimate"]}
     scenario, scale, approach, need = plan_contact(scenario, robot, model_robot, controller_options)
     wall, geo = wall_for(scenario, robot)
     task = contact_task(scenario, robot, geo, approach)
