@@ -128,6 +128,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="identify the controller's model on this plant through its sensors first (the experiment "
                         "of `lambda-exu calibrate`, cached by the plant's hash), starting from the default robot "
                         "or --model: controller.calibrate = true")
+    p.add_argument("--calibrate-wall", action="store_true", dest="calibrate_wall",
+                   help="known surface: identify the wall's friction by a probe pass on the plant first (a slow "
+                        "PD-driven slide, the drives' quasi-static balance; sensor data only) and tell it to the "
+                        "controller with the tool's lever: controller.calibrate_wall = true")
 
 
 # ---------------------------------------------------------------------------------------------- configuration
@@ -160,6 +164,8 @@ def configs_from_args(args: argparse.Namespace) -> list:
             config = config.with_value("controller.model_robot", model)
         if getattr(args, "calibrate", False):
             config = config.with_value("controller.calibrate", True)
+        if getattr(args, "calibrate_wall", False):
+            config = config.with_value("controller.calibrate_wall", True)
         if args.gains == "lqr":
             config = config.with_value("controller.gains", "lqr")
         if args.sensors is not None:
