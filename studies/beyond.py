@@ -734,12 +734,18 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
         return _empty_result(out_dir, "no runs in results.csv")
     params = [p for p in ENVIRONMENT_PARAMETERS if p.path in table.columns or p.path in _varied(study)]
     classified = classify_one_at_a_time(table, study, params)
-    data = pd.DataFrame({"scenario": table["scenario"], "controller": table["controller"],
+    # the known surface with its wall's friction identified first (controller.calibrate_wall): a line of its own
+    calibrated = (table["controller.calibrate_wall"].astype(str).str.lower() == "true"
+                  if "controller.calibrate_wall" in table.columns else pd.Series(False, index=table.index))
+    data = pd.DataFrame({"scenario": np.where(calibrated, table["scenario"] + " (wall calibrated)",
+                                              table["scenario"]),
+                         "controller": table["controller"],
                          "parameter": classified["parameter"], "value": classified["value"],
                          "deviation": classified["deviation"],
                          "status": table["status"], "force_accuracy": _num(table, "force_accuracy"),
                          "force_nrmse": _num(table, "force_nrmse"),
                          "velocity_accuracy": _num(table, "velocity_accuracy"),
+                         "velocity_accuracy_slide": _num(table, "velocity_accuracy_slide"),
                          "position_nrmse": _num(table, "position_nrmse"),
                          "contact_losses": _num(table, "contact_losses"), "error": table.get("error", "")})
     fig = _one_at_a_time_figure(_expand_nominal(data, params, study), params,
@@ -754,10 +760,49 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
     worst = float(ok["force_accuracy"].min()) if len(ok) and ok["force_accuracy"].notna().any() else None
     verdict = ("not measured" if worst is None or len(ok) < len(sel) else ("met" if worst >= 0.98 else "not met"))
     extra = {"flexible_unknown_worst_force_accuracy": worst, "target_force_accuracy_98pct": verdict}
+    walls = _wall_verdicts(data)
+    extra.update(walls)
     title = ("Environment: contact metrics\n\nTarget (issue 5): unknown surface, flexible controller, force accuracy "
              f"≥ 98 % over the wall stiffness and tilt points: {verdict}"
-             + (f" (worst {100 * worst:.3g} %)" if worst is not None else ""))
+             + (f" (worst {100 * worst:.3g} %)" if worst is not None else "")
+             + "\n\nTargets (issue 12), flexible controller over the wall friction and damping points (the nominal "
+               "one included), none of them told to the controller: known surface position NRMSE ≤ 1 %, force "
+               "NRMSE ≤ 2 %; unknown surface force accuracy ≥ 99 %, whole-slide velocity ≥ 95 %; no contact loss:\n"
+             + "\n".join(f"- {k}: {v}" for k, v in walls.items() if k.startswith("target_walls")))
     return _finish(study, out_dir, fig, data, title, extra)
+
+
+#: issue 12's wall targets per scenario label: (metric, bound, larger is better)
+_WALL_TARGETS = {"known-surface": (("position_nrmse", 0.01, False), ("force_nrmse", 0.02, False)),
+                 "known-surface (wall calibrated)": (("position_nrmse", 0.01, False), ("force_nrmse", 0.02, False)),
+                 "unknown-surface": (("force_accuracy", 0.99, True), ("velocity_accuracy_slide", 0.95, True))}
+
+
+def _wall_verdicts(data: pd.DataFrame) -> dict[str, Any]:
+    """Issue 12's wall targets for the flexible controller over the friction and damping points (and the
+    nominal one): per scenario label ``target_walls_<label>`` "met" / "not met (<metric> <worst>)" / "not
+    measured"."""
+    out: dict[str, Any] = {}
+    sel = data[(data["controller"] == "flexible")
+               & data["parameter"].isin(["nominal", "wall friction μ", "wall damping"])]
+    for label, targets in _WALL_TARGETS.items():
+        rows = sel[sel["scenario"] == label]
+        key = f"target_walls_{label}"
+        if rows.empty:
+            continue
+        if (rows["status"] != "ok").any():
+            out[key] = f"not met ({int((rows['status'] != 'ok').sum())} failed runs)"
+            continue
+        missed = []
+        for metric, bound, larger in targets:
+            values = pd.to_numeric(rows.get(metric), errors="coerce")
+            worst = float(values.min() if larger else values.max())
+            if not (worst >= bound if larger else worst <= bound):
+                missed.append(f"{metric} {100 * worst:.3g} %")
+        if (pd.to_numeric(rows["contact_losses"], errors="coerce") > 0).any():
+            missed.append("contact lost")
+        out[key] = "met" if not missed else "not met (" + ", ".join(missed) + ")"
+    return out
 
 
 def _varied(study: StudyConfig) -> set[str]:

@@ -32,11 +32,14 @@ SEEDS_FULL = 5
 
 
 @functools.cache
-def _run(scenario: str, controller: str, sensors: str | None, replicate: int = 0, wall: tuple = ()) -> dict:
+def _run(scenario: str, controller: str, sensors: str | None, replicate: int = 0, wall: tuple = (),
+         calibrate_wall: bool = False) -> dict:
     options = dict(wall)
     config = ScenarioConfig(scenario, controller=controller, sensors=sensors, scenario_options=options)
+    # the seed of the uncalibrated run, so that the calibrated run sees the same sensor noise in its task
     config = ScenarioConfig(scenario, controller=controller, sensors=sensors, scenario_options=options,
-                            seed=derive_seed(2024, config, replicate))
+                            seed=derive_seed(2024, config, replicate),
+                            controller_options={"calibrate_wall": True} if calibrate_wall else {})
     out = run_scenario(config)
     assert out["status"] == "ok", out.get("error")
     return out
@@ -149,10 +152,13 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
 _WALL_NOT_MET = {
     ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met): the breakaway lag of "
                                        "a friction the controller is not told; the online estimate on meets it "
-                                       "(0.82 %) but moves the SPEC wall 0.38 -> 0.69 % (decision 018, fifth session)",
+                                       "(0.82 %) but moves the SPEC wall 0.38 -> 0.69 % (decision 018, fifth session); "
+                                       "met with the wall's friction identified first (calibrate_wall, 0.57 %, "
+                                       "decision 020, the test below)",
     ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
                                               "surface's rotation rate, decision 503; with its anchor at the contact "
-                                              "point, off: 1.14 / 1.53 %, 503 fifth session)",
+                                              "point, off: 1.14 / 1.53 %, 503 fifth session); met with "
+                                              "calibrate_wall (0.58 / 1.27 %, decision 020)",
     # unknown surface: the force sensor's noise in the slide's ramps (decision 019, fifth session: without it
     # 99.54-99.59 % on the mu 0.2 / 0.3 walls); damping x0.1 met since theta's time constant comes from the ramp
     # (99.02 %, was 98.99 %)
@@ -184,3 +190,25 @@ def test_wall_friction_and_damping_not_told_to_the_controller(wall, scenario, se
         else:
             assert run["force_accuracy"] >= 0.99 and run["velocity_accuracy_slide"] >= 0.95, (
                 rep, run["force_accuracy"], run["velocity_accuracy_slide"])
+
+
+def _calibrated_case(wall: str, sensors: str | None):
+    return pytest.param(wall, sensors, id=f"{wall}-{sensors or 'noise-free'}",
+                        marks=[pytest.mark.slow] if sensors else [])
+
+
+@pytest.mark.parametrize("wall,sensors", [_calibrated_case(w, se) for w in WALLS for se in (None, "realistic")])
+def test_known_surface_with_the_wall_calibrated_meets_the_targets_on_every_wall(wall, sensors):
+    """Issue 12 item 3: the wall's friction identified by a probe pass (``controller.calibrate_wall``,
+    docs/decisions/020-wall-friction-probe.md) and told to the known surface's compensation with the tool's lever.
+    Measured (force / position NRMSE, worst of noise-free and the two seeds): μ 0 0.73 / 0.30 %, 0.05 0.84 /
+    0.29 %, 0.1 0.77 / 0.32 %, 0.2 1.49 / 0.50 %, 0.3 1.27 / 0.58 %, damping × 0.1 0.89 / 0.33 %, × 10 0.80 /
+    0.35 % (uncalibrated μ 0.3: 1.21 / 1.16 % noise-free, 2.11 / 1.17 % realistic, the xfails above); the
+    identified μ within 0.005 of the wall's (asserted: 0.02)."""
+    for rep in range(SEEDS_FAST if sensors else 1):
+        run = _run("known-surface", "flexible", sensors, rep, tuple(sorted(WALLS[wall].items())), True)
+        assert run["status"] == "ok" and run["contact_losses"] == 0 and run["saturated_samples"] == 0
+        assert run["position_nrmse"] <= 0.01 and run["force_nrmse"] <= 0.02, (rep, run["position_nrmse"],
+                                                                               run["force_nrmse"])
+        assert run["drive_force_step_rms_n"] <= 2.0
+        assert abs(run["wall_friction_identified"] - WALLS[wall].get("wall_friction", 0.1)) < 0.02

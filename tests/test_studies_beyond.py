@@ -37,7 +37,7 @@ def _expected_runs(name: str) -> int:
     return n
 
 
-@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 208), ("convergence", 20), ("environment", 56),
+@pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 208), ("convergence", 20), ("environment", 84),
                                         ("convergence-nonlinear", 18)])
 def test_beyond_tomls_load_and_expand(name, runs):
     assert name in available_studies()
@@ -229,6 +229,30 @@ def test_environment_target_verdict_on_synthetic_results(tmp_path, tilted_accura
     assert result["target_force_accuracy_98pct"] == verdict
     assert result["flexible_unknown_worst_force_accuracy"] == pytest.approx(min(tilted_accuracy, 0.99))
     assert (tmp_path / "figures" / "environment.png").is_file()
+
+
+@pytest.mark.slow
+def test_environment_wall_verdicts_per_scenario_on_synthetic_results(tmp_path):
+    """Issue 12's wall targets: each scenario label judged on its own friction and damping points; a miss names the
+    metric and its worst value; the wall stiffness and tilt points are not part of these targets."""
+    from studies.beyond import environment_report
+
+    study = load_study(study_path("environment"))
+
+    def metric_of(config):
+        calibrated = bool(config.controller_options.get("calibrate_wall"))
+        rough = config.scenario_options.get("wall_friction") == 0.3
+        soft = config.scenario_options.get("wall_stiffness") == 1e3
+        position = 0.0116 if (rough and not calibrated) else 0.005
+        slide = 0.94 if (rough and config.scenario == "unknown-surface") else 0.96
+        return {"force_accuracy": 0.97 if soft else 0.995, "force_nrmse": 0.008, "velocity_accuracy": 0.99,
+                "velocity_accuracy_slide": slide, "position_nrmse": position, "contact_losses": 0}
+
+    _fake_results(tmp_path, study, metric_of)
+    result = environment_report(study, tmp_path)
+    assert result["target_walls_known-surface"] == "not met (position_nrmse 1.16 %)"
+    assert result["target_walls_known-surface (wall calibrated)"] == "met"
+    assert result["target_walls_unknown-surface"] == "not met (velocity_accuracy_slide 94 %)"
 
 
 @pytest.mark.slow
