@@ -81,7 +81,8 @@ class FrictionIdentification:
         ``|mean(F_n cos a) − mean(f)| / mean(f)``, ``cos a = −n · d``: the identified normal force against the
         independent force sensor, which reads the tool spring's compression, the normal force's share along the
         tool axis (the tool is rigid sideways: the friction reaches the link past the spring,
-        :mod:`lambda_exu.contact`).
+        :mod:`lambda_exu.contact`). This follows the plant's tool model; the massless tip's axial balance would
+        have the sensor read the whole axial component ``−F · d`` (docs/decisions/112-tool-axial-balance.md).
     """
 
     mu: float
