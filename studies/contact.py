@@ -557,11 +557,11 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
     controller_options = dict(controller_options or {})
     model_robot, model_record = controller_model(robot, controller_options)
     if controller_options.pop("calibrate_wall", False):
-        ident = probe_wall(scenario, robot, model_robot)
         impedance = dict(controller_options.get("impedance", {}))
-        if "friction_estimate" in impedance:
+        if "friction_estimate" in impedance:  # refused before the probe's work
             raise ParameterError("controller.impedance.friction_estimate", impedance["friction_estimate"],
                                  "not given with controller.calibrate_wall (the probe identifies it)")
+        ident = probe_wall(scenario, robot, model_robot)
         impedance.setdefault("known_tip_lever", True)
         impedance["friction_estimate"] = ident.lower_bound(PROBE_SIGMAS)
         controller_options["impedance"] = impedance
