@@ -78,11 +78,12 @@ class FrictionIdentification:
     tool_force : float
         Mean tool force sensor reading over the same samples in N.
     residual : float
-        ``|mean(F_n cos a) − mean(f)| / mean(f)``, ``cos a = −n · d``: the identified normal force against the
+        ``|mean(F_n cos a) − mean(f)| / mean(f)``, ``cos a = −n · d`` (with ``axial_friction``:
+        ``|mean(−F · d) − mean(f)| / mean(f)``): the identified normal force against the
         independent force sensor, which reads the tool spring's compression, the normal force's share along the
         tool axis (the tool is rigid sideways: the friction reaches the link past the spring,
-        :mod:`lambda_exu.contact`). This follows the plant's tool model; the massless tip's axial balance would
-        have the sensor read the whole axial component ``−F · d`` (docs/decisions/112-tool-axial-balance.md).
+        :mod:`lambda_exu.contact`), or, with the massless tip's axial balance (``axial_friction``), the whole axial
+        component (docs/decisions/112-tool-axial-balance.md).
     """
 
     mu: float
@@ -167,7 +168,8 @@ def tip_force(model: ControllerModel, terms, u, lever: float, r: float) -> np.nd
 
 
 def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotParameters, normal, tangent,
-                           window: tuple[float, float], force_limit: float | None = None) -> FrictionIdentification:
+                           window: tuple[float, float], force_limit: float | None = None,
+                           axial_friction: bool = False) -> FrictionIdentification:
     """The wall's Coulomb coefficient from a probe pass's recording (sensor readings and commanded forces only).
 
     Parameters
@@ -183,6 +185,12 @@ def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotPara
         The constant-speed part of the planned slide in s (the plan's, not a measurement).
     force_limit : float, optional
         The drives' force limit in N: a sample at it is refused (the balance needs the force the drive gave).
+    axial_friction : bool
+        What the tool's force sensor reads, for the residual: the identified force's whole axial component
+        ``−F · d`` (True: the tool spring carries the friction's axial share, as the massless tip's balance says)
+        or the normal force's share ``F_n cos a`` alone (False: the plant's default tool,
+        :class:`lambda_exu.contact.ContactLaw`). A property of the tool's construction, which the lab knows; it does
+        not enter ``μ̂``.
 
     Raises
     ------
@@ -208,7 +216,7 @@ def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotPara
         k = int(sel[np.argmax(np.any(np.abs(u) >= force_limit, axis=1))])
         raise FrictionIdentificationError(f"friction probe: a drive at its limit {force_limit:g} N at t = "
                                           f"{t[k]:.3f} s (the balance needs the force the drive gave)")
-    Fn, Ft, cos_a = balance_forces(recording, robot, normal, tangent, sel)
+    Fn, Ft, cos_a, axial = balance_forces(recording, robot, normal, tangent, sel)
     mean_n = float(Fn.mean())
     if not mean_n > 0.0:
         raise FrictionIdentificationError(f"friction probe: the identified normal force {mean_n:.3g} N is not "
@@ -217,7 +225,8 @@ def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotPara
     size = sel.size // BATCHES
     batches = [Ft[b * size:(b + 1) * size].mean() / Fn[b * size:(b + 1) * size].mean() for b in range(BATCHES)]
     std = float(np.std(batches, ddof=1) / math.sqrt(BATCHES))
-    residual = abs(float((Fn * cos_a).mean()) - float(f.mean())) / float(f.mean())
+    read = axial if axial_friction else Fn * cos_a  # what the force sensor should read
+    residual = abs(float(read.mean()) - float(f.mean())) / float(f.mean())
     if not std <= MAX_STD:
         raise FrictionIdentificationError(f"friction probe: mu = {mu:.3f} +- {std:.3f}, the standard deviation "
                                           f"over {MAX_STD:g} (too little data for the drives' noise: a longer "
@@ -231,9 +240,10 @@ def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotPara
 
 
 def balance_forces(recording: Mapping[str, np.ndarray], robot: RobotParameters, normal, tangent,
-                   sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per sample of ``sel`` (indices into the recording): the balancing tip force's normal component ``F_n`` and its
-    friction ``F_t`` against ``tangent`` (N), and ``cos a = −n · d`` of the tool axis; see the module docstring."""
+    friction ``F_t`` against ``tangent`` (N), ``cos a = −n · d`` of the tool axis and the force's axial component
+    ``−F · d`` (N); see the module docstring."""
     from control.models import flexible_model
 
     model = flexible_model(robot)
@@ -246,7 +256,7 @@ def balance_forces(recording: Mapping[str, np.ndarray], robot: RobotParameters, 
     s = np.asarray(recording["sensor_s"], dtype=float)[sel]
     sd = np.asarray(recording["sensor_s_dot"], dtype=float)[sel]
     eps = np.asarray(recording["sensor_strain"], dtype=float)[sel]
-    Fn, Ft, cos_a = np.empty(sel.size), np.empty(sel.size), np.empty(sel.size)
+    Fn, Ft, cos_a, axial = np.empty(sel.size), np.empty(sel.size), np.empty(sel.size), np.empty(sel.size)
     for j in range(sel.size):
         q_e = modal_coordinate(eps[j], mode.gauge_strain)
         terms = model.evaluate(np.array([s[j, 0], s[j, 1], q_e]), np.array([sd[j, 0], sd[j, 1], 0.0]))
@@ -254,5 +264,7 @@ def balance_forces(recording: Mapping[str, np.ndarray], robot: RobotParameters, 
         F = tip_force(model, terms, u[j], lever, mode.tip_slope)
         beta = 0.5 * math.pi - (float(terms.q[model.n_i]) + mode.tip_slope * q_e)
         Fn[j], Ft[j] = F @ n, -(F @ tt)
-        cos_a[j] = -(n[0] * math.sin(beta) + n[1] * math.cos(beta))
-    return Fn, Ft, cos_a
+        d0, d1 = math.sin(beta), math.cos(beta)
+        cos_a[j] = -(n[0] * d0 + n[1] * d1)
+        axial[j] = -(F[0] * d0 + F[1] * d1)
+    return Fn, Ft, cos_a, axial

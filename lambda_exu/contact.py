@@ -36,6 +36,19 @@ tip's tangential velocity along the wall.
 Forces on the robot. The force on the tool tip ``F_tip = F_n n + F_t t`` is
 transferred to E (the tool is rigid sideways) together with the moment
 ``(tip - E) x F_tip``.
+
+The friction's axial share. By default (as the plant has always been) the spring carries
+``F_n cos_a``, the normal force's share along the axis, and the friction's share ``F_t (t . d)``
+reaches E past it. The massless tip's balance along the axis says the spring carries both::
+
+    f = F_n c_eff,   c_eff = cos_a - s (t . d),   s = F_t / F_n = -mu tanh(v_t / v_reg),
+
+so that the wall seen along the axis is ``k_w cos_a c_eff`` (its damping likewise) and
+``F_n = f / c_eff``. ``ContactLaw(..., axial_friction=True)`` (``PlantOptions.tool_axial_friction``)
+evaluates this: ``s`` from the tip's tangential speed at the loaded length of a first pass without
+friction, then once more at the loaded length of that pass; ``c_eff`` bounded below by ``cos_a / 5``
+(a tool that jams, ``mu |t . d| >= cos_a``, is outside this model). With ``mu = 0`` both are the
+same. See docs/decisions/112-tool-axial-balance.md.
 """
 
 from __future__ import annotations
@@ -155,10 +168,14 @@ class ContactLaw:
         The wall.
     min_cos : float
         Smallest ``-(d . n)`` for which contact is evaluated.
+    axial_friction : bool
+        The spring carries the friction's axial share too (the massless tip's balance; module docstring);
+        False: only the normal force's (the default).
     """
 
-    def __init__(self, tool: Tool, wall: Wall, min_cos: float = MIN_COS):
+    def __init__(self, tool: Tool, wall: Wall, min_cos: float = MIN_COS, axial_friction: bool = False):
         self.tool, self.wall, self.min_cos = tool, wall, min_cos
+        self.axial_friction = bool(axial_friction)
         self.normal = wall.unit_normal
         self.point = wall.point
         # what a call reads, taken once (one tuple unpacked per call instead of ~15 attribute reads)
@@ -181,6 +198,8 @@ class ContactLaw:
         if delta <= 0.0:
             return ContactFloats(False, delta, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, tool_tip(Ex, Ey, dx, dy, l0),
                                  False)
+        if self.axial_friction:
+            return self._balanced(Ex, Ey, Evx, Evy, dx, dy, ddx, ddy, g, cos_a, delta)
         # series springs: solve k_tool(c) = k_w (delta - c) for the compression c (closed form per branch)
         k_w = k_wall * cos_a * cos_a
         c = k_w * delta / (k + k_w)
@@ -208,6 +227,37 @@ class ContactLaw:
                              c > stroke)
 
 
+    def _balanced(self, Ex, Ey, Evx, Evy, dx, dy, ddx, ddy, g, cos_a, delta) -> ContactFloats:
+        """The law in contact with the friction's axial share in the spring (``axial_friction``; module
+        docstring)."""
+        n0, n1, w0, w1, l0, k, stroke, ks, k_wall, damping, mu, v_f, min_cos = self._constants
+        td = -n1 * dx + n0 * dy  # t . d, t = (-n1, n0)
+        c = k_wall * cos_a * cos_a * delta / (k + k_wall * cos_a * cos_a)  # a first pass without friction
+        for _ in range(2):
+            lc = l0 - c
+            s = -mu * math.tanh(((Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0) / v_f)
+            c_eff = max(cos_a - s * td, 0.2 * cos_a)
+            k_w = k_wall * cos_a * c_eff
+            c = k_w * delta / (k + k_w)
+            if c > stroke:
+                c = (k_w * delta + ks * stroke) / (k + ks + k_w)
+        f_axis = k_w * (delta - c)
+        lc = l0 - c
+        tip_x, tip_y = tool_tip(Ex, Ey, dx, dy, lc)
+        g_dot = Evx * n0 + Evy * n1
+        cos_dot = -(ddx * n0 + ddy * n1)
+        delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
+        k_t = k if c <= stroke else k + ks
+        ratio = k_t / (k_t + k_w)
+        f_axis = max(0.0, f_axis + damping * cos_a * c_eff * ratio * ratio * delta_dot)
+        F_n = f_axis / c_eff
+        F_t = s * F_n
+        fx, fy = F_n * n0 + F_t * -n1, F_n * n1 + F_t * n0
+        rx, ry = tip_x - Ex, tip_y - Ey
+        return ContactFloats(True, delta, c, k * min(c, stroke), F_n, F_t, (fx, fy), rx * fy - ry * fx,
+                             (tip_x, tip_y), c > stroke)
+
+
 def contact_force(
     tool: Tool,
     wall: Wall | None,
@@ -216,6 +266,7 @@ def contact_force(
     d: np.ndarray,
     d_dot: np.ndarray | None = None,
     min_cos: float = MIN_COS,
+    axial_friction: bool = False,
 ) -> ContactState:
     """Evaluate tool and wall at the end-effector state (:class:`ContactLaw` on 2-vectors).
 
@@ -233,6 +284,8 @@ def contact_force(
         Its time derivative (1/s), for the tip velocity; zero if omitted.
     min_cos : float
         Smallest ``-(d . n)`` for which contact is evaluated.
+    axial_friction : bool
+        As in :class:`ContactLaw`.
 
     Returns
     -------
@@ -246,7 +299,7 @@ def contact_force(
         return ContactState(False, -math.inf, 0.0, 0.0, 0.0, 0.0, zero2, 0.0, tip, zero2, False)
     Evx, Evy = np.asarray(E_dot, dtype=float).reshape(2).tolist()
     ddx, ddy = (0.0, 0.0) if d_dot is None else np.asarray(d_dot, dtype=float).reshape(2).tolist()
-    law = ContactLaw(tool, wall, min_cos)
+    law = ContactLaw(tool, wall, min_cos, axial_friction)
     c = law(Ex, Ey, Evx, Evy, dx, dy, ddx, ddy)
     n0, n1 = law.normal
     return ContactState(c.in_contact, c.overlap, c.compression, c.sensor_force, c.normal_force, c.friction_force,

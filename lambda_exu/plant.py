@@ -127,6 +127,11 @@ class PlantOptions:
     beam_elements : (int, int) or None
         Elements of the (long, short) link of the nonlinear plant; ``None``: its converged default.
         Not used by the FFRF plant.
+    tool_axial_friction : bool
+        The tool spring (and its force sensor) carries the wall friction's share along the tool axis too, as the
+        massless tip's balance says (:class:`lambda_exu.contact.ContactLaw`, ``axial_friction``); False (the
+        default, the paper study's plant): only the normal force's share. Off by default until the contact
+        results are re-measured with it: docs/decisions/112-tool-axial-balance.md.
     """
 
     step_size: float | None = None
@@ -144,8 +149,11 @@ class PlantOptions:
     solution_file: str | None = None
     formulation: str = "ffrf"
     beam_elements: tuple[int, int] | None = None
+    tool_axial_friction: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.tool_axial_friction, bool):
+            raise ParameterError("tool_axial_friction", self.tool_axial_friction, "true or false")
         if self.formulation not in FORMULATIONS:
             raise ParameterError("formulation", self.formulation, f"one of {', '.join(map(repr, FORMULATIONS))}")
         if self.beam_elements is not None:

@@ -80,7 +80,8 @@ class StepHook:
         self.rails = (robot.slider1.x_min, robot.slider1.x_max, robot.slider2.x_min, robot.slider2.x_max)
         self.loop_tolerance = opt.loop_tolerance
         self.wall = plant.wall
-        self.contact_law = ContactLaw(robot.tool, plant.wall) if plant.wall is not None else None
+        self.contact_law = (ContactLaw(robot.tool, plant.wall, axial_friction=opt.tool_axial_friction)
+                            if plant.wall is not None else None)
         self.contact_force_load = plant.contact_force_load
         moment_object = getattr(plant, "contact_moment_object", None)
         if moment_object is not None:  # the FFRF plant: the moment as generalized forces (plant._build)

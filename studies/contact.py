@@ -61,7 +61,7 @@ it; the row reports ``time_scale``, ``duration_s``, ``drive_need_n``, ``drive_fe
 ``drive_allowed_n``.
 
 Known surface, ``controller.calibrate_wall = true``: before the task a probe pass on the same wall
-(:func:`probe_wall`: the rigid controller slides the task's path five times slower, assuming no friction) gives
+(:func:`probe_wall`: a PD on the encoders follows the task's carriage path five times slower) gives
 the wall's Coulomb coefficient from the drives' quasi-static balance (:mod:`control.friction_id`, sensor data
 only); the task then runs with ``impedance.friction_estimate`` its lower 2σ bound and ``known_tip_lever`` on
 (docs/decisions/020-wall-friction-probe.md). The row reports ``wall_friction_identified``, its ``_std``, the
@@ -457,17 +457,17 @@ def _plan_contact(scenario: ContactScenario, plan_robot: RobotParameters,
     return scenario.scaled(scale), scale, approach, need
 
 
-def probe_wall(scenario: ContactScenario, robot: RobotParameters,
-               model_robot: RobotParameters | None = None) -> FrictionIdentification:
+def probe_wall(scenario: ContactScenario, robot: RobotParameters, model_robot: RobotParameters | None = None,
+               plant_options: PlantOptions | None = None) -> FrictionIdentification:
     """The known wall's Coulomb coefficient, identified from a probe pass on the plant (kept per process).
 
-    The pass is the known-surface task on the same wall, its time stretched by :data:`PROBE_TIME_SCALE`, under the
-    rigid controller assuming a frictionless wall (its drive forces carry 5-9 times less of the gauges' and
-    encoders' noise than the flexible controller's: decision 020); its sensor noise is seeded apart from the
-    task's (:data:`PROBE_SEED_OFFSET`). :func:`control.friction_id.identify_wall_friction` reads the coefficient
-    from the commanded forces, encoders, gauges and force sensor over the planned constant-speed part (less its
-    first :data:`PROBE_SKIP`), with the robot the controller believes (``model_robot``, default ``robot``) and the
-    wall's known geometry.
+    The pass is the known-surface task's carriage path on the same wall, its time stretched by
+    :data:`PROBE_TIME_SCALE`, followed by a PD on the encoders (:class:`control.friction_id.FrictionProbe`: no force
+    feedback, no gauges, no friction assumed; decision 020); its sensor noise is seeded apart from the task's
+    (:data:`PROBE_SEED_OFFSET`). :func:`control.friction_id.identify_wall_friction` reads the coefficient from the
+    commanded forces, encoders, gauges and force sensor over the planned constant-speed part (less its first
+    :data:`PROBE_SKIP`), with the robot the controller believes (``model_robot``, default ``robot``) and the wall's
+    known geometry.
 
     Parameters
     ----------
@@ -477,8 +477,9 @@ def probe_wall(scenario: ContactScenario, robot: RobotParameters,
         The plant's robot.
     model_robot : RobotParameters, optional
         The robot the controller believes.
-    controller_options : mapping, optional
-        Only ``model_robot`` and ``calibrate`` are passed to the probe's controller.
+    plant_options : PlantOptions, optional
+        The run's plant options: the probe runs on the same plant (step, formulation, tool model); with
+        ``tool_axial_friction`` the identification's residual compares the sensor with the whole axial force.
 
     Raises
     ------
@@ -493,19 +494,19 @@ def probe_wall(scenario: ContactScenario, robot: RobotParameters,
     model_robot = model_robot or robot
     probe = replace(scenario, time_scale=PROBE_TIME_SCALE, check_drives=True)
     plant = robot.replace(sensors={"seed": robot.sensors.seed + PROBE_SEED_OFFSET}) if robot.sensors.seed else robot
-    return _probes.get(lambda: (plant, probe, scenario.robot_for(model_robot)),
-                       lambda: _probe_wall(probe, plant, scenario.robot_for(model_robot)))
+    return _probes.get(lambda: (plant, probe, scenario.robot_for(model_robot), plant_options),
+                       lambda: _probe_wall(probe, plant, scenario.robot_for(model_robot), plant_options))
 
 
-def _probe_wall(probe: ContactScenario, plant_robot: RobotParameters, model_robot: RobotParameters
-                ) -> FrictionIdentification:
+def _probe_wall(probe: ContactScenario, plant_robot: RobotParameters, model_robot: RobotParameters,
+                plant_options: PlantOptions | None) -> FrictionIdentification:
     scaled = probe.scaled(PROBE_TIME_SCALE)
     wall, geo = wall_for(scaled, plant_robot)
     # the planned carriage path from the controller's robot and the known wall (no friction planned)
     motion = contact_motion(scaled, model_robot, geo, friction=0.0, step=model_robot.sample_time)
     _, poses = contact_drive_forces(model_robot, motion, flexible=True, poses=True)
     ctrl = FrictionProbe(motion.t, poses[:, :2], plant_robot.sample_time)
-    plant = shared_plant(plant_robot, s0=plant_robot.s_nominal, wall=wall)
+    plant = shared_plant(plant_robot, s0=plant_robot.s_nominal, wall=wall, options=plant_options)
     try:
         res = plant.simulate(ctrl, float(motion.t[-1]), raise_on_failure=True)
     except SimulationError as err:
@@ -515,7 +516,8 @@ def _probe_wall(probe: ContactScenario, plant_robot: RobotParameters, model_robo
     start = path.t_slide + profile.ramp
     window = (start + PROBE_SKIP * profile.cruise_time, start + profile.cruise_time)
     limit = min(model_robot.slider1.force_limit, model_robot.slider2.force_limit)  # the data sheet's
-    return identify_wall_friction(res.data, model_robot, geo["normal"], geo["tangent"], window, limit)
+    axial = plant_options is not None and plant_options.tool_axial_friction  # the tool's construction
+    return identify_wall_friction(res.data, model_robot, geo["normal"], geo["tangent"], window, limit, axial)
 
 
 def run_contact(scenario: ContactScenario, controller: str, robot: RobotParameters | None = None,
@@ -561,7 +563,7 @@ def run_contact(scenario: ContactScenario, controller: str, robot: RobotParamete
         if "friction_estimate" in impedance:  # refused before the probe's work
             raise ParameterError("controller.impedance.friction_estimate", impedance["friction_estimate"],
                                  "not given with controller.calibrate_wall (the probe identifies it)")
-        ident = probe_wall(scenario, robot, model_robot)
+        ident = probe_wall(scenario, robot, model_robot, plant_options)
         impedance.setdefault("known_tip_lever", True)
         impedance["friction_estimate"] = ident.lower_bound(PROBE_SIGMAS)
         controller_options["impedance"] = impedance

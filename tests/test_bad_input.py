@@ -122,6 +122,7 @@ ROWS = [
     (["study", "paper", "--dry-run", "--set", "controller.gainz=lqr"], ["controller.gainz", "lqr"]),
     (["study", "paper", "--dry-run", "--set", "scenario.bogus=1"], ["scenario.bogus"]),
     (["study", "paper", "--dry-run", "--set", "plant.bogus=1"], ["plant.bogus", "step_size"]),
+    (["run", "known-surface", "--set", "plant.tool_axial_friction=1"], ["plant.tool_axial_friction", "true or false"]),
     (["study", "paper", "--dry-run", "--set", "controller=nosuch"], ["controller", "nosuch"]),
     (["study", "paper", "--out", "garbage"], ["results.csv", "study runner"]),
     (["study", "speed", "--out", "other"], ["other", "'paper'"]),

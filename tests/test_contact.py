@@ -81,3 +81,38 @@ def test_wall_damping_never_pulls():
     wall = _wall_above(stiffness=1e5, damping=1e6, friction=0.0)
     s = contact_force(TOOL, wall, E=np.array([0.5, 0.86]), E_dot=np.array([0.0, -10.0]), d=np.array([0.0, 1.0]))
     assert s.normal_force >= 0.0
+
+
+def _sliding_tilted(mu, angle_deg, v, axial_friction, damping=0.0, rate=0.0):
+    a = math.radians(angle_deg)
+    d = np.array([math.sin(a), math.cos(a)])  # the tool tilted by a from the wall's inward normal (0, 1)
+    E = np.array([0.3, 0.9 - 0.9 * TOOL.free_length * math.cos(a)])  # unloaded tip 10 % of l0 inside the wall
+    return d, contact_force(TOOL, _wall_above(friction=mu, damping=damping), E=E, E_dot=np.array([v, 0.0]), d=d,
+                            d_dot=rate * np.array([d[1], -d[0]]), axial_friction=axial_friction)
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.3])
+@pytest.mark.parametrize("angle_deg", [20.0, 43.0, 60.0])
+@pytest.mark.parametrize("v", [0.05, -0.05])
+def test_axial_friction_balances_the_massless_tip_along_the_tool(mu, angle_deg, v):
+    """With ``axial_friction`` the spring's force on the massless tip (``k c`` along ``d``) balances the wall's force
+    (``F_n n + F_t t``) along the tool axis, friction included; the default law misses exactly the friction's
+    axial share ``F_t (t . d)`` (docs/decisions/112-tool-axial-balance.md)."""
+    d, s = _sliding_tilted(mu, angle_deg, v, True)
+    assert s.in_contact and not s.stop_engaged
+    assert s.sensor_force + float(s.force @ d) == pytest.approx(0.0, abs=1e-12)
+    assert abs(s.friction_force) == pytest.approx(mu * s.normal_force, rel=1e-9)  # sliding: tanh = ±1
+    assert np.sign(s.friction_force) == -np.sign(v)
+    d, base = _sliding_tilted(mu, angle_deg, v, False)
+    assert base.sensor_force + float(base.force @ d) == pytest.approx(
+        base.friction_force * float(base.tangent @ d), rel=1e-9)
+    assert abs(base.friction_force * float(base.tangent @ d)) > 0.01 * base.sensor_force
+
+
+@pytest.mark.parametrize("v, rate, damping", [(0.05, 0.0, 0.0), (-0.02, 0.3, 50.0), (0.0, 0.0, 50.0)])
+def test_axial_friction_without_friction_is_the_default_law(v, rate, damping):
+    _, ref = _sliding_tilted(0.0, 43.0, v, False, damping, rate)
+    _, s = _sliding_tilted(0.0, 43.0, v, True, damping, rate)
+    assert s.in_contact
+    assert (s.sensor_force, s.normal_force, s.moment) == (ref.sensor_force, ref.normal_force, ref.moment)
+    assert np.array_equal(s.force, ref.force) and np.array_equal(s.tip, ref.tip)

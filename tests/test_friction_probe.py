@@ -23,6 +23,7 @@ from control.friction_id import (
 from control.models import flexible_model, long_link_mode
 from fem_data.errors import ParameterError
 from fem_data.parameters import load_robot, sensor_preset
+from lambda_exu.plant import PlantOptions
 from studies.config import ScenarioConfig
 from studies.scenarios import run_scenario
 
@@ -71,6 +72,20 @@ def test_probe_identifies_the_walls_friction_noise_free(mu):
     assert ident.samples >= 500
 
 
+def test_probe_on_the_tool_with_axial_friction_and_its_residual_tells_the_tool_models_apart(monkeypatch):
+    """On the plant whose tool spring carries the friction's axial share (``plant.tool_axial_friction``, decision
+    112) the probe identifies the same friction (measured 0.2965 ± 0.016 at μ = 0.3, residual 0.06 %); read with the
+    default tool's sensor model the same kind of pass does not explain the sensor (residual 8 % at μ = 0.1) and is
+    refused."""
+    balanced = PlantOptions(tool_axial_friction=True)
+    ident = sc.probe_wall(replace(KNOWN, wall_friction=0.3), load_robot(), plant_options=balanced)
+    assert abs(ident.mu - 0.3) < 0.02 and ident.std < 0.03 and ident.residual < 0.01
+    real = sc.identify_wall_friction
+    monkeypatch.setattr(sc, "identify_wall_friction", lambda *args: real(*args[:6], False))
+    with pytest.raises(FrictionIdentificationError, match="axial share"):
+        sc.probe_wall(replace(KNOWN, wall_friction=0.1), load_robot(), plant_options=balanced)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mu", [0.0, 0.3])
 def test_probe_identifies_the_walls_friction_with_realistic_sensors(mu):
@@ -81,11 +96,14 @@ def test_probe_identifies_the_walls_friction_with_realistic_sensors(mu):
         assert abs(ident.mu - mu) < 0.03 and ident.std < 0.03, (seed, ident)
 
 
-def test_calibrated_known_surface_beats_the_uncalibrated_one_on_the_rough_wall():
-    # mu = 0.3, noise-free: position NRMSE 1.16 % uncalibrated (target 1 %) against 0.57 % calibrated
+@pytest.mark.parametrize("plant", [{}, {"tool_axial_friction": True}], ids=["plant-default", "tool-axial-friction"])
+def test_calibrated_known_surface_beats_the_uncalibrated_one_on_the_rough_wall(plant):
+    # mu = 0.3, noise-free, force / position NRMSE: the default plant 1.22 / 1.16 % uncalibrated (target 1 %)
+    # against 0.83 / 0.57 % calibrated; the tool with the friction's axial share (decision 112) 1.56 / 1.71 %
+    # against 0.85 / 0.48 %
     wall = {"wall_friction": 0.3}
-    plain = run_scenario(ScenarioConfig("known-surface", controller="flexible", scenario_options=wall))
-    cal = run_scenario(ScenarioConfig("known-surface", controller="flexible", scenario_options=wall,
+    plain = run_scenario(ScenarioConfig("known-surface", controller="flexible", scenario_options=wall, plant=plant))
+    cal = run_scenario(ScenarioConfig("known-surface", controller="flexible", scenario_options=wall, plant=plant,
                                       controller_options={"calibrate_wall": True}))
     assert plain["status"] == cal["status"] == "ok"
     assert plain["position_nrmse"] > 0.01
