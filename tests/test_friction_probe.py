@@ -107,6 +107,8 @@ def test_calibrated_known_surface_beats_the_uncalibrated_one_on_the_rough_wall(p
                                       controller_options={"calibrate_wall": True}))
     assert plain["status"] == cal["status"] == "ok"
     assert plain["position_nrmse"] > 0.01
+    if plant:  # the option reaches the plant: 1.56 % force NRMSE against the default tool's 1.22 %
+        assert plain["force_nrmse"] > 0.014
     assert cal["position_nrmse"] < 0.008 and cal["force_nrmse"] < 0.015
     assert cal["position_nrmse"] < 0.7 * plain["position_nrmse"]
     # the compensation uses the lower 2-sigma bound of the identified value
