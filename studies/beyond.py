@@ -735,10 +735,7 @@ def environment_report(study: StudyConfig, out_dir: str | Path,
     params = [p for p in ENVIRONMENT_PARAMETERS if p.path in table.columns or p.path in _varied(study)]
     classified = classify_one_at_a_time(table, study, params)
     # the known surface with its wall's friction identified first (controller.calibrate_wall): a line of its own
-    calibrated = (table["controller.calibrate_wall"].astype(str).str.lower() == "true"
-                  if "controller.calibrate_wall" in table.columns else pd.Series(False, index=table.index))
-    data = pd.DataFrame({"scenario": np.where(calibrated, table["scenario"] + " (wall calibrated)",
-                                              table["scenario"]),
+    data = pd.DataFrame({"scenario": _calibrated_label(table),
                          "controller": table["controller"],
                          "parameter": classified["parameter"], "value": classified["value"],
                          "deviation": classified["deviation"],
@@ -778,16 +775,18 @@ _WALL_TARGETS = {"known-surface": (("position_nrmse", 0.01, False), ("force_nrms
                  "unknown-surface": (("force_accuracy", 0.99, True), ("velocity_accuracy_slide", 0.95, True))}
 
 
-def _wall_verdicts(data: pd.DataFrame) -> dict[str, Any]:
-    """Issue 12's wall targets for the flexible controller over the friction and damping points (and the
-    nominal one): per scenario label ``target_walls_<label>`` "met" / "not met (<metric> <worst>)" / "not
-    measured"."""
+def _wall_verdicts(data: pd.DataFrame, prefix: str = "target_walls") -> dict[str, Any]:
+    """Issue 12's wall targets (:data:`_WALL_TARGETS`) for the flexible controller over the friction and damping
+    points (and the nominal one) of ``data`` (a one-at-a-time table with ``parameter``, or any table whose rows are
+    all wall points): per scenario label ``<prefix>_<label>`` "met" / "not met (<metric> <worst>)" /
+    "not met (<n> failed runs)"; a label without rows is left out."""
     out: dict[str, Any] = {}
-    sel = data[(data["controller"] == "flexible")
-               & data["parameter"].isin(["nominal", "wall friction μ", "wall damping"])]
+    sel = data[data["controller"] == "flexible"]
+    if "parameter" in sel.columns:
+        sel = sel[sel["parameter"].isin(["nominal", "wall friction μ", "wall damping"])]
     for label, targets in _WALL_TARGETS.items():
         rows = sel[sel["scenario"] == label]
-        key = f"target_walls_{label}"
+        key = f"{prefix}_{label}"
         if rows.empty:
             continue
         if (rows["status"] != "ok").any():
@@ -803,6 +802,79 @@ def _wall_verdicts(data: pd.DataFrame) -> dict[str, Any]:
             missed.append("contact lost")
         out[key] = "met" if not missed else "not met (" + ", ".join(missed) + ")"
     return out
+
+
+def _calibrated_label(table: pd.DataFrame) -> pd.Series:
+    """The scenario, with " (wall calibrated)" where ``controller.calibrate_wall`` is on."""
+    calibrated = (table["controller.calibrate_wall"].astype(str).str.lower() == "true"
+                  if "controller.calibrate_wall" in table.columns else pd.Series(False, index=table.index))
+    return pd.Series(np.where(calibrated, table["scenario"] + " (wall calibrated)", table["scenario"]),
+                     index=table.index)
+
+
+# ---------------------------------------------------------------------------------------------
+# the tool's axial balance (decision 112)
+# ---------------------------------------------------------------------------------------------
+_TOOLS = {False: "default tool", True: "tool with axial friction"}
+
+
+def tool_balance_report(study: StudyConfig, out_dir: str | Path,
+                        run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The contact scenarios over the wall's friction on the plant's default tool and on the tool whose spring
+    carries the friction's axial share (``plant.tool_axial_friction``, docs/decisions/112-tool-axial-balance.md),
+    the known surface with and without its wall calibrated (decision 020).
+
+    Writes ``figures/<study>.{png,pdf}`` (known-surface position and force NRMSE, unknown-surface force and
+    whole-slide velocity accuracy against μ; a line per scenario label, controller and tool) and
+    ``<study>_table.{csv,md}``; ``report.json`` holds issue 12's wall targets per tool,
+    ``target_walls_<tool>_<label>`` (the flexible controller over every μ of the study).
+    """
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    table = study_results(out_dir, study)
+    if table.empty:
+        return _empty_result(out_dir, "no runs in results.csv")
+    axial = (table["plant.tool_axial_friction"].astype(str).str.lower() == "true"
+             if "plant.tool_axial_friction" in table.columns else pd.Series(False, index=table.index))
+    mu = (_num(table, "scenario.wall_friction") if "scenario.wall_friction" in table.columns
+          else pd.Series(np.nan, index=table.index))
+    data = pd.DataFrame({"scenario": _calibrated_label(table), "controller": table["controller"],
+                         "tool": [_TOOLS[bool(a)] for a in axial], "wall_friction": mu.fillna(0.1),
+                         "status": table["status"], "position_nrmse": _num(table, "position_nrmse"),
+                         "force_nrmse": _num(table, "force_nrmse"), "force_accuracy": _num(table, "force_accuracy"),
+                         "velocity_accuracy_slide": _num(table, "velocity_accuracy_slide"),
+                         "wall_friction_identified": _num(table, "wall_friction_identified"),
+                         "wall_friction_used": _num(table, "wall_friction_used"),
+                         "drive_force_step_rms_n": _num(table, "drive_force_step_rms_n"),
+                         "peak_drive_force_n": _num(table, "peak_drive_force_n"),
+                         "contact_losses": _num(table, "contact_losses"), "error": table.get("error", "")})
+    data = data.sort_values(["scenario", "controller", "tool", "wall_friction"], kind="stable").reset_index(drop=True)
+    extra: dict[str, Any] = {}
+    for flag, tool in _TOOLS.items():
+        prefix = f"target_walls_{'axial' if flag else 'default'}"
+        extra.update(_wall_verdicts(data[data["tool"] == tool], prefix=prefix))
+    panels = (("known", "position_nrmse", "known surface: position NRMSE (%)"),
+              ("known", "force_nrmse", "known surface: force NRMSE (%)"),
+              ("unknown", "force_accuracy", "unknown surface: force accuracy (%)"),
+              ("unknown", "velocity_accuracy_slide", "unknown surface: whole-slide velocity accuracy (%)"))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
+    for ax, (kind, metric, label) in zip(axes.flat, panels, strict=True):
+        rows = data[data["scenario"].str.startswith(kind) & (data["status"] == "ok")]
+        for (scen, ctrl, tool), grp in rows.groupby(["scenario", "controller", "tool"], sort=True):
+            style = "-" if tool == _TOOLS[False] else "--"
+            ax.plot(grp["wall_friction"], 100 * grp[metric], style, marker="o" if ctrl == "flexible" else "s",
+                    label=f"{scen}, {ctrl}, {tool}")
+        ax.set_xlabel("wall friction μ (-)")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        if len(rows):
+            ax.legend(fontsize=6)
+    title = ("The tool's axial balance (decision 112): contact metrics vs the wall's friction\n\nTargets (issue 12), "
+             "flexible controller over every μ: known surface position NRMSE ≤ 1 %, force NRMSE ≤ 2 %; unknown "
+             "surface force accuracy ≥ 99 %, whole-slide velocity ≥ 95 %; no contact loss:\n"
+             + "\n".join(f"- {k}: {v}" for k, v in extra.items()))
+    return _finish(study, out_dir, fig, data, title, extra)
 
 
 def _varied(study: StudyConfig) -> set[str]:

@@ -38,7 +38,7 @@ def _expected_runs(name: str) -> int:
 
 
 @pytest.mark.parametrize("name, runs", [("speed", 14), ("robustness", 208), ("convergence", 20), ("environment", 84),
-                                        ("convergence-nonlinear", 18)])
+                                        ("convergence-nonlinear", 18), ("tool-balance", 60)])
 def test_beyond_tomls_load_and_expand(name, runs):
     assert name in available_studies()
     study = load_study(study_path(name))
@@ -253,6 +253,34 @@ def test_environment_wall_verdicts_per_scenario_on_synthetic_results(tmp_path):
     assert result["target_walls_known-surface"] == "not met (position_nrmse 1.16 %)"
     assert result["target_walls_known-surface (wall calibrated)"] == "met"
     assert result["target_walls_unknown-surface"] == "not met (velocity_accuracy_slide 94 %)"
+
+
+@pytest.mark.slow
+def test_tool_balance_verdicts_per_tool_on_synthetic_results(tmp_path):
+    """The tool-balance report judges issue 12's wall targets per tool and scenario label over every μ."""
+    from studies.beyond import tool_balance_report
+
+    study = load_study(study_path("tool-balance"))
+    assert {r.config.plant.get("tool_axial_friction") for r in study.expand()} == {False, True}
+
+    def metric_of(config):
+        axial = config.plant.get("tool_axial_friction")
+        calibrated = bool(config.controller_options.get("calibrate_wall"))
+        mu = config.scenario_options["wall_friction"]
+        position = 0.017 if (axial and not calibrated and mu >= 0.2) else 0.005
+        return {"force_accuracy": 0.978 if (axial and mu == 0.3) else 0.995, "force_nrmse": 0.008,
+                "velocity_accuracy_slide": 0.96, "position_nrmse": position, "contact_losses": 0}
+
+    _fake_results(tmp_path, study, metric_of)
+    result = tool_balance_report(study, tmp_path)
+    assert result["target_walls_default_known-surface"] == "met"
+    assert result["target_walls_axial_known-surface"] == "not met (position_nrmse 1.7 %)"
+    assert result["target_walls_axial_known-surface (wall calibrated)"] == "met"
+    assert result["target_walls_default_unknown-surface"] == "met"
+    assert result["target_walls_axial_unknown-surface"] == "not met (force_accuracy 97.8 %)"
+    table = pd.read_csv(tmp_path / "tool-balance_table.csv")
+    assert len(table) == 60 and set(table["tool"]) == {"default tool", "tool with axial friction"}
+    assert (tmp_path / "figures" / "tool-balance.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow
