@@ -199,9 +199,11 @@ class ContactLaw:
             return ContactFloats(False, delta, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, tool_tip(Ex, Ey, dx, dy, l0),
                                  False)
         if self.axial_friction:
-            return self._balanced(Ex, Ey, Evx, Evy, dx, dy, ddx, ddy, g, cos_a, delta)
+            s, c_eff = self._friction_share(Evx, Evy, dx, dy, ddx, ddy, cos_a, delta)
+        else:  # the normal force's axial share only: f_axis = F_n cos_a
+            s, c_eff = None, cos_a
         # series springs: solve k_tool(c) = k_w (delta - c) for the compression c (closed form per branch)
-        k_w = k_wall * cos_a * cos_a
+        k_w = k_wall * cos_a * c_eff
         c = k_w * delta / (k + k_w)
         if c > stroke:
             c = (k_w * delta + ks * stroke) / (k + ks + k_w)
@@ -214,48 +216,40 @@ class ContactLaw:
         delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
         k_t = k if c <= stroke else k + ks
         ratio = k_t / (k_t + k_w)
-        f_axis = max(0.0, f_axis + damping * cos_a * cos_a * ratio * ratio * delta_dot)
-        # the force along the tool axis is the axial part of the wall's normal force: f_axis = F_n cos_a
-        F_n = f_axis / cos_a
-        # friction against the tip's velocity along the tangent t = (-n1, n0)
-        v_t = (Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0
-        F_t = -mu * F_n * math.tanh(v_t / v_f)
+        f_axis = max(0.0, f_axis + damping * cos_a * c_eff * ratio * ratio * delta_dot)
+        # the force along the tool axis: f_axis = F_n c_eff
+        F_n = f_axis / c_eff
+        if s is None:
+            # friction against the tip's velocity along the tangent t = (-n1, n0)
+            v_t = (Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0
+            F_t = -mu * F_n * math.tanh(v_t / v_f)
+        else:
+            F_t = s * F_n
         fx, fy = F_n * n0 + F_t * -n1, F_n * n1 + F_t * n0
         rx, ry = tip_x - Ex, tip_y - Ey
         sensor = k * min(c, stroke)
         return ContactFloats(True, delta, c, sensor, F_n, F_t, (fx, fy), rx * fy - ry * fx, (tip_x, tip_y),
                              c > stroke)
 
-
-    def _balanced(self, Ex, Ey, Evx, Evy, dx, dy, ddx, ddy, g, cos_a, delta) -> ContactFloats:
-        """The law in contact with the friction's axial share in the spring (``axial_friction``; module
-        docstring)."""
+    def _friction_share(self, Evx, Evy, dx, dy, ddx, ddy, cos_a, delta) -> tuple[float, float]:
+        """With ``axial_friction``: the friction's ratio ``s = F_t / F_n`` and ``c_eff = cos_a − s (t · d)``
+        (module docstring), ``s`` from the tip's tangential speed at the loaded length of a first pass without
+        friction, then once more at the loaded length of that pass."""
         n0, n1, w0, w1, l0, k, stroke, ks, k_wall, damping, mu, v_f, min_cos = self._constants
         td = -n1 * dx + n0 * dy  # t . d, t = (-n1, n0)
-        c = k_wall * cos_a * cos_a * delta / (k + k_wall * cos_a * cos_a)  # a first pass without friction
-        for _ in range(2):
+        k_w = k_wall * cos_a * cos_a
+        c = k_w * delta / (k + k_w)  # the first pass, without friction
+        for last in (False, True):
             lc = l0 - c
             s = -mu * math.tanh(((Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0) / v_f)
             c_eff = max(cos_a - s * td, 0.2 * cos_a)
+            if last:
+                return s, c_eff
             k_w = k_wall * cos_a * c_eff
             c = k_w * delta / (k + k_w)
             if c > stroke:
                 c = (k_w * delta + ks * stroke) / (k + ks + k_w)
-        f_axis = k_w * (delta - c)
-        lc = l0 - c
-        tip_x, tip_y = tool_tip(Ex, Ey, dx, dy, lc)
-        g_dot = Evx * n0 + Evy * n1
-        cos_dot = -(ddx * n0 + ddy * n1)
-        delta_dot = -(g_dot * cos_a - g * cos_dot) / (cos_a * cos_a)
-        k_t = k if c <= stroke else k + ks
-        ratio = k_t / (k_t + k_w)
-        f_axis = max(0.0, f_axis + damping * cos_a * c_eff * ratio * ratio * delta_dot)
-        F_n = f_axis / c_eff
-        F_t = s * F_n
-        fx, fy = F_n * n0 + F_t * -n1, F_n * n1 + F_t * n0
-        rx, ry = tip_x - Ex, tip_y - Ey
-        return ContactFloats(True, delta, c, k * min(c, stroke), F_n, F_t, (fx, fy), rx * fy - ry * fx,
-                             (tip_x, tip_y), c > stroke)
+        raise AssertionError("unreachable")
 
 
 def contact_force(
