@@ -61,6 +61,18 @@ def test_run_is_a_one_run_study_with_the_same_row(tmp_path, capsys):
     assert "controller.gains" not in read_results(out).columns and len(read_results(out)) == 1
 
 
+def test_run_text_gives_the_control_effort_of_the_json(capsys):
+    """The human line carries the drive effort (rms, change per sample, peak) as the JSON gives it."""
+    argv = ["run", "line-fast", "--controller", "flexible", "--set", "scenario.hold=0.2"]
+    assert main([*argv, "--json"]) == 0
+    data = _json(capsys)
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert (f"drives: rms {data['drive_force_rms_n']:.2f} N, change per sample rms "
+            f"{data['drive_force_step_rms_n']:.3f} N, peak {data['peak_drive_force_n']:.1f} N") in text
+    assert 0.0 < data["drive_force_step_rms_n"] < data["drive_force_rms_n"] < data["peak_drive_force_n"]
+
+
 @pytest.mark.slow
 def test_both_controllers_and_nothing_kept_without_out(tmp_path, capsys, monkeypatch):
     scratch = tmp_path / "scratch"

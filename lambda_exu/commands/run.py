@@ -228,6 +228,12 @@ def _text(out: dict[str, Any]) -> str:
     if out["status"] != "ok":
         return f"{head} ({out['error']})"
     tail = f"; {out['sim_s']:g} s simulated in {out['wall_s']:.2f} s"
+    if "drive_force_rms_n" in out:  # control effort, part of every result
+        tail = (f"; drives: rms {out['drive_force_rms_n']:.2f} N, change per sample rms "
+                f"{out['drive_force_step_rms_n']:.3f} N, peak {out['peak_drive_force_n']:.1f} N" + tail)
+    if "wall_friction_identified" in out:  # calibrate_wall
+        tail = (f"; wall friction identified {out['wall_friction_identified']:.4f} ± "
+                f"{out['wall_friction_identified_std']:.4f} (used {out['wall_friction_used']:.4f})" + tail)
     if "nrmse" in out:
         body = (f"rms {out['rms_m'] * 1e3:.3f} mm, max {out['max_m'] * 1e3:.3f} mm, osc {out['osc_m'] * 1e3:.3f} mm, "
                 f"NRMSE {out['nrmse'] * 100:.3f} %")
