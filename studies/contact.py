@@ -516,7 +516,7 @@ def _probe_wall(probe: ContactScenario, plant_robot: RobotParameters, model_robo
     start = path.t_slide + profile.ramp
     window = (start + PROBE_SKIP * profile.cruise_time, start + profile.cruise_time)
     limit = min(model_robot.slider1.force_limit, model_robot.slider2.force_limit)  # the data sheet's
-    axial = plant_options is not None and plant_options.tool_axial_friction  # the tool's construction
+    axial = (plant_options or PlantOptions()).tool_axial_friction  # the tool's construction
     return identify_wall_friction(res.data, model_robot, geo["normal"], geo["tangent"], window, limit, axial)
 
 
