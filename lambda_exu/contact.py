@@ -37,18 +37,18 @@ Forces on the robot. The force on the tool tip ``F_tip = F_n n + F_t t`` is
 transferred to E (the tool is rigid sideways) together with the moment
 ``(tip - E) x F_tip``.
 
-The friction's axial share. By default (as the plant has always been) the spring carries
-``F_n cos_a``, the normal force's share along the axis, and the friction's share ``F_t (t . d)``
-reaches E past it. The massless tip's balance along the axis says the spring carries both::
+The friction's axial share. The massless tip's balance along the tool axis says the spring carries
+the friction's axial share ``F_t (t . d)`` as well as the normal force's::
 
     f = F_n c_eff,   c_eff = cos_a - s (t . d),   s = F_t / F_n = -mu tanh(v_t / v_reg),
 
 so that the wall seen along the axis is ``k_w cos_a c_eff`` (its damping likewise) and
-``F_n = f / c_eff``. ``ContactLaw(..., axial_friction=True)`` (``PlantOptions.tool_axial_friction``)
-evaluates this: ``s`` from the tip's tangential speed at the loaded length of a first pass without
-friction, then once more at the loaded length of that pass; ``c_eff`` bounded below by ``cos_a / 5``
-(a tool that jams, ``mu |t . d| >= cos_a``, is outside this model). With ``mu = 0`` both are the
-same. See docs/decisions/112-tool-axial-balance.md.
+``F_n = f / c_eff``. ``s`` comes from the tip's tangential speed at the loaded length of a first pass
+without friction, then once more at the loaded length of that pass; ``c_eff`` is bounded below by
+``cos_a / 5`` (a tool that jams, ``mu |t . d| >= cos_a``, is outside this model). ``axial_friction=False``
+(``PlantOptions.tool_axial_friction = False``) is the plant's tool before decision 112: the spring
+carries only ``F_n cos_a`` and the friction's axial share reaches E past it. With ``mu = 0`` both are
+the same. See docs/decisions/112-tool-axial-balance.md.
 """
 
 from __future__ import annotations
@@ -169,11 +169,11 @@ class ContactLaw:
     min_cos : float
         Smallest ``-(d . n)`` for which contact is evaluated.
     axial_friction : bool
-        The spring carries the friction's axial share too (the massless tip's balance; module docstring);
-        False: only the normal force's (the default).
+        The spring carries the friction's axial share too (the massless tip's balance; module docstring; the
+        default); False: only the normal force's (the plant's tool before decision 112).
     """
 
-    def __init__(self, tool: Tool, wall: Wall, min_cos: float = MIN_COS, axial_friction: bool = False):
+    def __init__(self, tool: Tool, wall: Wall, min_cos: float = MIN_COS, axial_friction: bool = True):
         self.tool, self.wall, self.min_cos = tool, wall, min_cos
         self.axial_friction = bool(axial_friction)
         self.normal = wall.unit_normal
@@ -260,7 +260,7 @@ def contact_force(
     d: np.ndarray,
     d_dot: np.ndarray | None = None,
     min_cos: float = MIN_COS,
-    axial_friction: bool = False,
+    axial_friction: bool = True,
 ) -> ContactState:
     """Evaluate tool and wall at the end-effector state (:class:`ContactLaw` on 2-vectors).
 

@@ -129,9 +129,8 @@ class PlantOptions:
         Not used by the FFRF plant.
     tool_axial_friction : bool
         The tool spring (and its force sensor) carries the wall friction's share along the tool axis too, as the
-        massless tip's balance says (:class:`lambda_exu.contact.ContactLaw`, ``axial_friction``); False (the
-        default, the paper study's plant): only the normal force's share. Off by default until the contact
-        results are re-measured with it: docs/decisions/112-tool-axial-balance.md.
+        massless tip's balance says (:class:`lambda_exu.contact.ContactLaw`, ``axial_friction``; the default);
+        False: only the normal force's share, the plant's tool before docs/decisions/112-tool-axial-balance.md.
     """
 
     step_size: float | None = None
@@ -149,7 +148,7 @@ class PlantOptions:
     solution_file: str | None = None
     formulation: str = "ffrf"
     beam_elements: tuple[int, int] | None = None
-    tool_axial_friction: bool = False
+    tool_axial_friction: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.tool_axial_friction, bool):

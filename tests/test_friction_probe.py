@@ -64,7 +64,7 @@ def test_tip_force_inverts_the_drive_rows_of_the_statics():
 
 @pytest.mark.parametrize("mu", [0.0, 0.1, 0.3])
 def test_probe_identifies_the_walls_friction_noise_free(mu):
-    # measured: 0.0049 / 0.0988 / 0.3046 (std 0.004-0.010); residual against the force sensor 0.07-0.13 %
+    # measured: 0.0049 / 0.1031 / 0.2965 (std 0.006-0.016); residual against the force sensor 0.06-0.53 %
     ident = sc.probe_wall(replace(KNOWN, wall_friction=mu), load_robot())
     assert abs(ident.mu - mu) < 0.02
     assert ident.std < 0.02
@@ -73,10 +73,10 @@ def test_probe_identifies_the_walls_friction_noise_free(mu):
 
 
 def test_probe_on_the_tool_with_axial_friction_and_its_residual_tells_the_tool_models_apart(monkeypatch):
-    """On the plant whose tool spring carries the friction's axial share (``plant.tool_axial_friction``, decision
-    112) the probe identifies the same friction (measured 0.2965 ± 0.016 at μ = 0.3, residual 0.06 %); read with the
-    default tool's sensor model the same kind of pass does not explain the sensor (residual 8 % at μ = 0.1) and is
-    refused."""
+    """On the plant whose tool spring carries the friction's axial share (``plant.tool_axial_friction``, the default
+    since decision 112) the probe identifies the friction (measured 0.2965 ± 0.016 at μ = 0.3, residual 0.06 %);
+    read with the former tool's sensor model the same kind of pass does not explain the sensor (residual 8 % at
+    μ = 0.1) and is refused."""
     balanced = PlantOptions(tool_axial_friction=True)
     ident = sc.probe_wall(replace(KNOWN, wall_friction=0.3), load_robot(), plant_options=balanced)
     assert abs(ident.mu - 0.3) < 0.02 and ident.std < 0.03 and ident.residual < 0.01
@@ -96,19 +96,19 @@ def test_probe_identifies_the_walls_friction_with_realistic_sensors(mu):
         assert abs(ident.mu - mu) < 0.03 and ident.std < 0.03, (seed, ident)
 
 
-@pytest.mark.parametrize("plant", [{}, {"tool_axial_friction": True}], ids=["plant-default", "tool-axial-friction"])
+@pytest.mark.parametrize("plant", [{}, {"tool_axial_friction": False}], ids=["plant-default", "tool-before-112"])
 def test_calibrated_known_surface_beats_the_uncalibrated_one_on_the_rough_wall(plant):
-    # mu = 0.3, noise-free, force / position NRMSE: the default plant 1.22 / 1.16 % uncalibrated (target 1 %)
-    # against 0.83 / 0.57 % calibrated; the tool with the friction's axial share (decision 112) 1.56 / 1.71 %
-    # against 0.85 / 0.48 %
+    # mu = 0.3, noise-free, force / position NRMSE: the default tool (the friction's axial share in the spring,
+    # decision 112) 1.56 / 1.71 % uncalibrated (target 1 %) against 0.85 / 0.48 % calibrated; the tool before 112
+    # 1.22 / 1.16 % against 0.83 / 0.57 %
     wall = {"wall_friction": 0.3}
     plain = run_scenario(ScenarioConfig("known-surface", controller="flexible", scenario_options=wall, plant=plant))
     cal = run_scenario(ScenarioConfig("known-surface", controller="flexible", scenario_options=wall, plant=plant,
                                       controller_options={"calibrate_wall": True}))
     assert plain["status"] == cal["status"] == "ok"
     assert plain["position_nrmse"] > 0.01
-    if plant:  # the option reaches the plant: 1.56 % force NRMSE against the default tool's 1.22 %
-        assert plain["force_nrmse"] > 0.014
+    if plant:  # the option reaches the plant: 1.22 % force NRMSE against the default tool's 1.56 %
+        assert plain["force_nrmse"] < 0.014
     assert cal["position_nrmse"] < 0.008 and cal["force_nrmse"] < 0.015
     assert cal["position_nrmse"] < 0.7 * plain["position_nrmse"]
     # the compensation uses the lower 2-sigma bound of the identified value

@@ -131,13 +131,19 @@ def _check_unknown_surface_accuracy(seeds: int) -> None:
         assert noisy["force_accuracy"] >= 0.99 and noisy["velocity_accuracy_slide"] >= 0.95, rep
 
 
+_SPEC_UNKNOWN_NOT_MET = pytest.mark.xfail(
+    strict=True, reason="not met: force accuracy 98.92 % (rep 1; reps 0-4: 99.08 / 98.92 / 99.05 / 99.04 / 99.13 %, "
+                        "whole-slide velocity 96.45-96.77 %, met) with the friction's axial share in the tool "
+                        "(decision 112); 99.11 % worst of 5 before it")
+
+
+@_SPEC_UNKNOWN_NOT_MET
 def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors():
-    # met since the slide's ramps are shaped against the contact loop's least damped mode (decision 503): worst of
-    # 5 seeds force accuracy 99.11 % (unshaped 98.96 %), whole-slide velocity 96.52 % (unshaped 95.35 %)
     _check_unknown_surface_accuracy(SEEDS_FAST)
 
 
 @pytest.mark.slow
+@_SPEC_UNKNOWN_NOT_MET
 def test_unknown_surface_force_and_velocity_targets_with_realistic_sensors_five_seeds():
     _check_unknown_surface_accuracy(SEEDS_FULL)
 
@@ -150,23 +156,21 @@ WALLS = {"mu-0": {"wall_friction": 0.0}, "mu-0.05": {"wall_friction": 0.05}, "mu
 #: measured where a target is not met: (wall, scenario, sensors) -> the measured numbers (worst of 2 seeds;
 #: docs/decisions/019-force-estimate-under-noise.md, 503's last section)
 _WALL_NOT_MET = {
-    ("mu-0.3", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.21 %, met): the breakaway lag of "
-                                       "a friction the controller is not told; the online estimate on meets it "
-                                       "(0.82 %) but moves the SPEC wall 0.38 -> 0.69 % (decision 018, fifth session); "
-                                       "met with the wall's friction identified first (calibrate_wall, 0.57 %, "
-                                       "decision 020, the test below)",
-    ("mu-0.3", "known-surface", "realistic"): "position NRMSE 1.17 %, force NRMSE 2.11 % (2.28 % before the known "
-                                              "surface's rotation rate, decision 503; with its anchor at the contact "
-                                              "point, off: 1.14 / 1.53 %, 503 fifth session); met with "
-                                              "calibrate_wall (0.58 / 1.27 %, decision 020)",
-    # unknown surface: the force sensor's noise in the slide's ramps (decision 019, fifth session: without it
-    # 99.54-99.59 % on the mu 0.2 / 0.3 walls); damping x0.1 met since theta's time constant comes from the ramp
-    # (99.02 %, was 98.99 %)
-    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.98 % (98.95 % before the fifth session; "
-                                                "whole-slide velocity 97.10 %, met; the SPEC wall's own seeds: "
-                                                "99.12 % worst of 5, met)",
-    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.78 % (98.71 %; whole-slide velocity 96.18 %, met)",
-    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 98.78 % (98.74 %; whole-slide velocity 96.34 %, met)",
+    # the known surface uncalibrated: the breakaway lag of a friction the controller is not told (decision 018);
+    # with the friction's axial share in the tool (decision 112) from mu = 0.2 on; every wall met with the wall
+    # calibrated first (calibrate_wall, decision 020, the test below)
+    ("mu-0.2", "known-surface", None): "position NRMSE 1.16 % (target 1 %; force 1.22 %, met); calibrated 0.41 %",
+    ("mu-0.2", "known-surface", "realistic"): "position NRMSE 1.15 % (force 1.89 %, met); met with calibrate_wall",
+    ("mu-0.3", "known-surface", None): "position NRMSE 1.71 % (force 1.56 %, met); calibrated 0.48 %",
+    ("mu-0.3", "known-surface", "realistic"): "force NRMSE 2.55 %, position NRMSE 1.71 %; met with calibrate_wall",
+    # unknown surface: the force sensor's noise in the slide's ramps (decision 019); worse with the friction's
+    # axial share in the tool (decision 112: the force law regulates a reading that moves with the friction)
+    ("mu-0.05", "unknown-surface", "realistic"): "force accuracy 98.95 % (rep 0; whole-slide velocity 97.28 %, met)",
+    ("mu-0.1", "unknown-surface", "realistic"): "force accuracy 98.78 % (rep 0; whole-slide velocity 96.32 %, met)",
+    ("mu-0.2", "unknown-surface", "realistic"): "force accuracy 98.38 % (rep 1; whole-slide velocity 95.04 %, met)",
+    ("mu-0.3", "unknown-surface", "realistic"): "force accuracy 97.86 %, whole-slide velocity 93.46 % (rep 0)",
+    ("damping-x10", "unknown-surface", "realistic"): "force accuracy 98.97 % (rep 1; whole-slide velocity 96.43 %, "
+                                                     "met)",
 }
 
 
@@ -201,10 +205,9 @@ def _calibrated_case(wall: str, sensors: str | None):
 def test_known_surface_with_the_wall_calibrated_meets_the_targets_on_every_wall(wall, sensors):
     """Issue 12 item 3: the wall's friction identified by a probe pass (``controller.calibrate_wall``,
     docs/decisions/020-wall-friction-probe.md) and told to the known surface's compensation with the tool's lever.
-    Measured (force / position NRMSE, worst of noise-free and the two seeds): μ 0 0.73 / 0.30 %, 0.05 0.84 /
-    0.29 %, 0.1 0.77 / 0.32 %, 0.2 1.49 / 0.50 %, 0.3 1.27 / 0.58 %, damping × 0.1 0.89 / 0.33 %, × 10 0.80 /
-    0.35 % (uncalibrated μ 0.3: 1.21 / 1.16 % noise-free, 2.11 / 1.17 % realistic, the xfails above); the
-    identified μ within 0.005 of the wall's (asserted: 0.02)."""
+    Measured noise-free (force / position NRMSE; the friction's axial share in the tool, decision 112): μ 0
+    0.46 / 0.29 %, 0.05 0.54 / 0.32 %, 0.1 0.59 / 0.35 %, 0.2 0.77 / 0.41 %, 0.3 0.85 / 0.48 % (uncalibrated μ 0.3:
+    1.56 / 1.71 %, the xfails above); the identified μ within 0.004 of the wall's (asserted: 0.02)."""
     for rep in range(SEEDS_FAST if sensors else 1):
         run = _run("known-surface", "flexible", sensors, rep, tuple(sorted(WALLS[wall].items())), True)
         assert run["status"] == "ok" and run["contact_losses"] == 0 and run["saturated_samples"] == 0

@@ -273,13 +273,13 @@ def test_tool_balance_verdicts_per_tool_on_synthetic_results(tmp_path):
 
     _fake_results(tmp_path, study, metric_of)
     result = tool_balance_report(study, tmp_path)
-    assert result["target_walls_default_known-surface"] == "met"
+    assert result["target_walls_former_known-surface"] == "met"
     assert result["target_walls_axial_known-surface"] == "not met (position_nrmse 1.7 %)"
     assert result["target_walls_axial_known-surface (wall calibrated)"] == "met"
-    assert result["target_walls_default_unknown-surface"] == "met"
+    assert result["target_walls_former_unknown-surface"] == "met"
     assert result["target_walls_axial_unknown-surface"] == "not met (force_accuracy 97.8 %)"
     table = pd.read_csv(tmp_path / "tool-balance_table.csv")
-    assert len(table) == 60 and set(table["tool"]) == {"default tool", "tool with axial friction"}
+    assert len(table) == 60 and set(table["tool"]) == {"former tool", "tool with axial friction"}
     assert (tmp_path / "figures" / "tool-balance.png").stat().st_size > 10_000
 
 
