@@ -815,19 +815,20 @@ def _calibrated_label(table: pd.DataFrame) -> pd.Series:
 # ---------------------------------------------------------------------------------------------
 # the tool's axial balance (decision 112)
 # ---------------------------------------------------------------------------------------------
-_TOOLS = {False: "default tool", True: "tool with axial friction"}
+_TOOLS = {False: "former tool", True: "tool with axial friction"}
 
 
 def tool_balance_report(study: StudyConfig, out_dir: str | Path,
                         run_info: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The contact scenarios over the wall's friction on the plant's default tool and on the tool whose spring
-    carries the friction's axial share (``plant.tool_axial_friction``, docs/decisions/112-tool-axial-balance.md),
-    the known surface with and without its wall calibrated (decision 020).
+    """The contact scenarios over the wall's friction on the plant's tool, whose spring carries the friction's
+    axial share (``plant.tool_axial_friction``, the default, docs/decisions/112-tool-axial-balance.md), and on the
+    former tool (``false``: only the normal force's share), the known surface with and without its wall
+    calibrated (decision 020).
 
     Writes ``figures/<study>.{png,pdf}`` (known-surface position and force NRMSE, unknown-surface force and
     whole-slide velocity accuracy against μ; a line per scenario label, controller and tool) and
     ``<study>_table.{csv,md}``; ``report.json`` holds issue 12's wall targets per tool,
-    ``target_walls_<tool>_<label>`` (the flexible controller over every μ of the study).
+    ``target_walls_<tool>_<label>`` (``axial`` or ``former``; the flexible controller over every μ of the study).
     """
     import matplotlib.pyplot as plt
 
@@ -835,8 +836,11 @@ def tool_balance_report(study: StudyConfig, out_dir: str | Path,
     table = study_results(out_dir, study)
     if table.empty:
         return _empty_result(out_dir, "no runs in results.csv")
-    axial = (table["plant.tool_axial_friction"].astype(str).str.lower() == "true"
-             if "plant.tool_axial_friction" in table.columns else pd.Series(False, index=table.index))
+    from lambda_exu.plant import PlantOptions
+
+    default = PlantOptions().tool_axial_friction
+    axial = (table["plant.tool_axial_friction"].map(lambda v: default if pd.isna(v) else str(v).lower() == "true")
+             if "plant.tool_axial_friction" in table.columns else pd.Series(default, index=table.index))
     mu = (_num(table, "scenario.wall_friction") if "scenario.wall_friction" in table.columns
           else pd.Series(np.nan, index=table.index))
     data = pd.DataFrame({"scenario": _calibrated_label(table), "controller": table["controller"],
@@ -852,7 +856,7 @@ def tool_balance_report(study: StudyConfig, out_dir: str | Path,
     data = data.sort_values(["scenario", "controller", "tool", "wall_friction"], kind="stable").reset_index(drop=True)
     extra: dict[str, Any] = {}
     for flag, tool in _TOOLS.items():
-        prefix = f"target_walls_{'axial' if flag else 'default'}"
+        prefix = f"target_walls_{'axial' if flag else 'former'}"
         extra.update(_wall_verdicts(data[data["tool"] == tool], prefix=prefix))
     panels = (("known", "position_nrmse", "known surface: position NRMSE (%)"),
               ("known", "force_nrmse", "known surface: force NRMSE (%)"),
@@ -862,7 +866,7 @@ def tool_balance_report(study: StudyConfig, out_dir: str | Path,
     for ax, (kind, metric, label) in zip(axes.flat, panels, strict=True):
         rows = data[data["scenario"].str.startswith(kind) & (data["status"] == "ok")]
         for (scen, ctrl, tool), grp in rows.groupby(["scenario", "controller", "tool"], sort=True):
-            style = "-" if tool == _TOOLS[False] else "--"
+            style = "--" if tool == _TOOLS[False] else "-"
             ax.plot(grp["wall_friction"], 100 * grp[metric], style, marker="o" if ctrl == "flexible" else "s",
                     label=f"{scen}, {ctrl}, {tool}")
         ax.set_xlabel("wall friction μ (-)")
