@@ -199,14 +199,11 @@ class ContactLaw:
             return ContactFloats(False, delta, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), 0.0, tool_tip(Ex, Ey, dx, dy, l0),
                                  False)
         if self.axial_friction:
-            s, c_eff = self._friction_share(Evx, Evy, dx, dy, ddx, ddy, cos_a, delta)
+            s, c_eff, k_w, c = self._friction_share(Evx, Evy, dx, dy, ddx, ddy, cos_a, delta)
         else:  # the normal force's axial share only: f_axis = F_n cos_a
             s, c_eff = None, cos_a
-        # series springs: solve k_tool(c) = k_w (delta - c) for the compression c (closed form per branch)
-        k_w = k_wall * cos_a * c_eff
-        c = k_w * delta / (k + k_w)
-        if c > stroke:
-            c = (k_w * delta + ks * stroke) / (k + ks + k_w)
+            k_w = k_wall * cos_a * c_eff
+            c = _compression(k_w, delta, k, ks, stroke)
         f_axis = k_w * (delta - c)
         lc = l0 - c
         tip_x, tip_y = tool_tip(Ex, Ey, dx, dy, lc)
@@ -231,25 +228,31 @@ class ContactLaw:
         return ContactFloats(True, delta, c, sensor, F_n, F_t, (fx, fy), rx * fy - ry * fx, (tip_x, tip_y),
                              c > stroke)
 
-    def _friction_share(self, Evx, Evy, dx, dy, ddx, ddy, cos_a, delta) -> tuple[float, float]:
-        """With ``axial_friction``: the friction's ratio ``s = F_t / F_n`` and ``c_eff = cos_a − s (t · d)``
-        (module docstring), ``s`` from the tip's tangential speed at the loaded length of a first pass without
-        friction, then once more at the loaded length of that pass."""
+    def _friction_share(self, Evx, Evy, dx, dy, ddx, ddy, cos_a, delta) -> tuple[float, float, float, float]:
+        """With ``axial_friction``: the friction's ratio ``s = F_t / F_n``, ``c_eff = cos_a − s (t · d)`` (module
+        docstring), the wall's stiffness along the axis ``k_w`` and the compression ``c`` that go with them; ``s``
+        from the tip's tangential speed at the loaded length of a first pass without friction, then once more at
+        the loaded length of that pass."""
         n0, n1, w0, w1, l0, k, stroke, ks, k_wall, damping, mu, v_f, min_cos = self._constants
         td = -n1 * dx + n0 * dy  # t . d, t = (-n1, n0)
         k_w = k_wall * cos_a * cos_a
         c = k_w * delta / (k + k_w)  # the first pass, without friction
-        for last in (False, True):
+        for _ in range(2):
             lc = l0 - c
             s = -mu * math.tanh(((Evx + lc * ddx) * -n1 + (Evy + lc * ddy) * n0) / v_f)
             c_eff = max(cos_a - s * td, 0.2 * cos_a)
-            if last:
-                return s, c_eff
             k_w = k_wall * cos_a * c_eff
-            c = k_w * delta / (k + k_w)
-            if c > stroke:
-                c = (k_w * delta + ks * stroke) / (k + ks + k_w)
-        raise AssertionError("unreachable")
+            c = _compression(k_w, delta, k, ks, stroke)
+        return s, c_eff, k_w, c
+
+
+def _compression(k_w: float, delta: float, k: float, ks: float, stroke: float) -> float:
+    """Series springs: the tool's compression ``c`` with ``k_tool(c) = k_w (delta − c)`` (closed form per branch:
+    the spring alone, or beyond ``stroke`` with the safety stop ``ks`` in parallel)."""
+    c = k_w * delta / (k + k_w)
+    if c > stroke:
+        c = (k_w * delta + ks * stroke) / (k + ks + k_w)
+    return c
 
 
 def contact_force(
