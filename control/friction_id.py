@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from control.estimation import modal_coordinate
-from control.force_laws import tool_length
+from control.force_laws import tool_angle_beta, tool_length
 from control.models import ControllerModel, long_link_mode
 from fem_data.errors import LambdaExuError
 from fem_data.parameters import RobotParameters
@@ -52,7 +52,7 @@ MIN_SAMPLES = 500
 BATCHES = 10
 #: largest standard deviation of ``μ̂`` accepted (a larger one is refused: too little data for its noise)
 MAX_STD = 0.05
-#: largest relative difference of the identified normal force from the force sensor's reading accepted
+#: largest relative difference of the identified force's axial share from the force sensor's reading accepted
 MAX_RESIDUAL = 0.05
 
 
@@ -78,12 +78,10 @@ class FrictionIdentification:
     tool_force : float
         Mean tool force sensor reading over the same samples in N.
     residual : float
-        ``|mean(F_n cos a) − mean(f)| / mean(f)``, ``cos a = −n · d`` (with ``axial_friction``:
-        ``|mean(−F · d) − mean(f)| / mean(f)``): the identified normal force against the
-        independent force sensor, which reads the tool spring's compression, the normal force's share along the
-        tool axis (the tool is rigid sideways: the friction reaches the link past the spring,
-        :mod:`lambda_exu.contact`), or, with the massless tip's axial balance (``axial_friction``), the whole axial
-        component (docs/decisions/112-tool-axial-balance.md).
+        ``|mean(−F · d) − mean(f)| / mean(f)``: the identified force's axial component against the independent
+        force sensor, which reads the tool spring's compression (docs/decisions/112-tool-axial-balance.md); on the
+        former tool (``axial_friction`` False) ``|mean(F_n cos a) − mean(f)| / mean(f)``, ``cos a = −n · d``, the
+        normal force's share alone (there the friction reached the link past the spring).
     """
 
     mu: float
@@ -152,7 +150,7 @@ def tip_jacobian(model: ControllerModel, terms, lever: float, r: float) -> np.nd
     r : float
         The mode's tip slope in rad/m.
     """
-    beta = 0.5 * math.pi - (float(terms.q[model.n_i]) + r * float(terms.q[2]))
+    beta = tool_angle_beta(terms.q[model.n_i], terms.q[2], r)
     d_beta = np.array([math.cos(beta), -math.sin(beta)])  # ∂d/∂β
     grad = -(np.asarray(terms.J_c)[model.n_i].copy())
     grad[2] -= r
@@ -169,7 +167,7 @@ def tip_force(model: ControllerModel, terms, u, lever: float, r: float) -> np.nd
 
 def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotParameters, normal, tangent,
                            window: tuple[float, float], force_limit: float | None = None,
-                           axial_friction: bool = False) -> FrictionIdentification:
+                           axial_friction: bool = True) -> FrictionIdentification:
     """The wall's Coulomb coefficient from a probe pass's recording (sensor readings and commanded forces only).
 
     Parameters
@@ -187,10 +185,10 @@ def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotPara
         The drives' force limit in N: a sample at it is refused (the balance needs the force the drive gave).
     axial_friction : bool
         What the tool's force sensor reads, for the residual: the identified force's whole axial component
-        ``−F · d`` (True: the tool spring carries the friction's axial share, as the massless tip's balance says)
-        or the normal force's share ``F_n cos a`` alone (False: the plant's default tool,
-        :class:`lambda_exu.contact.ContactLaw`). A property of the tool's construction, which the lab knows; it does
-        not enter ``μ̂``.
+        ``−F · d`` (True, as ``PlantOptions.tool_axial_friction``'s default: the tool spring carries the friction's
+        axial share, as the massless tip's balance says) or the normal force's share ``F_n cos a`` alone (False: the
+        former tool, :class:`lambda_exu.contact.ContactLaw`). A property of the tool's construction, which the lab
+        knows; it does not enter ``μ̂``.
 
     Raises
     ------
@@ -232,7 +230,7 @@ def identify_wall_friction(recording: Mapping[str, np.ndarray], robot: RobotPara
                                           f"over {MAX_STD:g} (too little data for the drives' noise: a longer "
                                           "slide)")
     if not residual <= MAX_RESIDUAL:
-        raise FrictionIdentificationError(f"friction probe: the identified normal force's axial share differs from "
+        raise FrictionIdentificationError(f"friction probe: the identified force's axial share differs from "
                                           f"the force sensor's reading by {residual * 100:.1f} % (limit "
                                           f"{MAX_RESIDUAL * 100:g} %: the wall is not where it was given, or the "
                                           "pass is not quasi-static)")
@@ -262,7 +260,7 @@ def balance_forces(recording: Mapping[str, np.ndarray], robot: RobotParameters, 
         terms = model.evaluate(np.array([s[j, 0], s[j, 1], q_e]), np.array([sd[j, 0], sd[j, 1], 0.0]))
         lever = tool_length(f[j], k_tool, l0)
         F = tip_force(model, terms, u[j], lever, mode.tip_slope)
-        beta = 0.5 * math.pi - (float(terms.q[model.n_i]) + mode.tip_slope * q_e)
+        beta = tool_angle_beta(terms.q[model.n_i], q_e, mode.tip_slope)
         Fn[j], Ft[j] = F @ n, -(F @ tt)
         d0, d1 = math.sin(beta), math.cos(beta)
         cos_a[j] = -(n[0] * d0 + n[1] * d1)
