@@ -492,15 +492,15 @@ def probe_wall(scenario: ContactScenario, robot: RobotParameters, model_robot: R
         raise ParameterError("controller.calibrate_wall", True, "a known-surface task (the unknown surface's wall "
                              "is not known to probe; it estimates its friction online, decision 018)")
     model_robot = model_robot or robot
-    probe = replace(scenario, time_scale=PROBE_TIME_SCALE, check_drives=True)
+    probe = scenario.scaled(PROBE_TIME_SCALE)  # the scenario's own time_scale is not used
     plant = robot.replace(sensors={"seed": robot.sensors.seed + PROBE_SEED_OFFSET}) if robot.sensors.seed else robot
     return _probes.get(lambda: (plant, probe, scenario.robot_for(model_robot), plant_options),
                        lambda: _probe_wall(probe, plant, scenario.robot_for(model_robot), plant_options))
 
 
-def _probe_wall(probe: ContactScenario, plant_robot: RobotParameters, model_robot: RobotParameters,
+def _probe_wall(scaled: ContactScenario, plant_robot: RobotParameters, model_robot: RobotParameters,
                 plant_options: PlantOptions | None) -> FrictionIdentification:
-    scaled = probe.scaled(PROBE_TIME_SCALE)
+    """The probe pass of the already stretched ``scaled`` scenario on the plant, and its identification."""
     wall, geo = wall_for(scaled, plant_robot)
     # the planned carriage path from the controller's robot and the known wall (no friction planned)
     motion = contact_motion(scaled, model_robot, geo, friction=0.0, step=model_robot.sample_time)
