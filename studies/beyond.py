@@ -804,10 +804,17 @@ def _wall_verdicts(data: pd.DataFrame, prefix: str = "target_walls") -> dict[str
     return out
 
 
+def _flag(table: pd.DataFrame, column: str, default: bool) -> pd.Series:
+    """A true/false column of a results table as booleans (as read back from the CSV: bools or their text);
+    ``default`` where the column is missing or empty (the run did not set it)."""
+    if column not in table.columns:
+        return pd.Series(default, index=table.index, dtype=bool)
+    return table[column].map(lambda v: default if pd.isna(v) else str(v).lower() == "true").astype(bool)
+
+
 def _calibrated_label(table: pd.DataFrame) -> pd.Series:
     """The scenario, with " (wall calibrated)" where ``controller.calibrate_wall`` is on."""
-    calibrated = (table["controller.calibrate_wall"].astype(str).str.lower() == "true"
-                  if "controller.calibrate_wall" in table.columns else pd.Series(False, index=table.index))
+    calibrated = _flag(table, "controller.calibrate_wall", False)
     return pd.Series(np.where(calibrated, table["scenario"] + " (wall calibrated)", table["scenario"]),
                      index=table.index)
 
@@ -838,9 +845,7 @@ def tool_balance_report(study: StudyConfig, out_dir: str | Path,
         return _empty_result(out_dir, "no runs in results.csv")
     from lambda_exu.plant import PlantOptions
 
-    default = PlantOptions().tool_axial_friction
-    axial = (table["plant.tool_axial_friction"].map(lambda v: default if pd.isna(v) else str(v).lower() == "true")
-             if "plant.tool_axial_friction" in table.columns else pd.Series(default, index=table.index))
+    axial = _flag(table, "plant.tool_axial_friction", PlantOptions().tool_axial_friction)
     mu = (_num(table, "scenario.wall_friction") if "scenario.wall_friction" in table.columns
           else pd.Series(np.nan, index=table.index))
     data = pd.DataFrame({"scenario": _calibrated_label(table), "controller": table["controller"],
